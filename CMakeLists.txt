@@ -1,0 +1,52 @@
+cmake_minimum_required(VERSION 3.22)
+# C is enabled because ITK's FindHDF5 try-compiles C sources.
+project(fathom VERSION 0.1.0 LANGUAGES C CXX)
+
+option(FATHOM_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(FATHOM_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(FATHOM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# Flags live on INTERFACE targets, never in CMAKE_CXX_FLAGS (STYLE.md item 1).
+add_library(fathom_warnings INTERFACE)
+target_compile_options(fathom_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter)
+
+add_library(fathom_opt INTERFACE)
+# No -march / -m<isa> here: ISA-specific kernels get their flags per source file.
+target_compile_options(fathom_opt INTERFACE -fno-math-errno)
+if(FATHOM_SANITIZE)
+  target_compile_options(fathom_opt INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                              -fno-sanitize-recover=undefined)
+  target_link_options(fathom_opt INTERFACE -fsanitize=address,undefined)
+endif()
+
+find_package(PkgConfig REQUIRED)
+find_package(TBB REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(ZLIB REQUIRED)
+# Debian 12's OpenImageIOConfig.cmake refers to missing OpenCV paths; pkg-config works.
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+find_package(ITK REQUIRED COMPONENTS ITKIOImageBase ITKIOGDCM ITKIONIFTI ITKIONRRD ITKIOMeta
+             ITKImageIntensity)
+find_package(CLI11 REQUIRED)
+
+add_subdirectory(core)
+add_subdirectory(render)
+add_subdirectory(cli)
+
+if(FATHOM_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(FATHOM_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,46 @@
+// fathom: CPU direct volume rendering for CT and MR. Subcommands live in cmd_*.cpp.
+#include "commands.h"
+#include "options.h"
+
+#include <fathom/core/error.h>
+
+#include <cstdio>
+#include <exception>
+#include <new>
+
+int main(int argc, char** argv) {
+    using namespace fathom::cli;
+    CLI::App app{"fathom: a CPU direct volume renderer for medical CT and MR"};
+    app.require_subcommand(1, 1);
+    app.set_version_flag("--version", "fathom 0.1.0");
+    std::vector<Command> commands = {add_info(app), add_phantom(app), add_render(app),
+                                     add_compare(app)};
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        app.exit(e);
+        return kUsage;
+    }
+    for (const Command& c : commands) {
+        if (!c.app->parsed()) continue;
+        try {
+            return c.run();
+        } catch (const fathom::Error& e) {
+            std::fprintf(stderr, "fathom %s: error: %s\n", c.app->get_name().c_str(), e.what());
+            return exit_code_for(e);
+        } catch (const std::bad_alloc&) {
+            std::fprintf(stderr, "fathom %s: error: out of memory\n", c.app->get_name().c_str());
+            return kFailure;
+        } catch (const std::exception& e) {
+            std::fprintf(stderr, "fathom %s: error: %s\n", c.app->get_name().c_str(), e.what());
+            return kFailure;
+        }
+    }
+    return kUsage;
+}

@@ -1,0 +1,142 @@
+#include "options.h"
+
+#include <fathom/core/color.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
+#include <vector>
+
+namespace fathom::cli {
+
+int exit_code_for(const Error& e) {
+    switch (e.code()) {
+    case ErrorCode::InvalidArgument: return kUsage;
+    case ErrorCode::CorruptData:
+    case ErrorCode::Unsupported:
+    case ErrorCode::Io:
+    case ErrorCode::OutOfBudget: return kBadInput;
+    }
+    return kFailure;
+}
+
+namespace {
+std::vector<std::string> split_commas(const std::string& text) {
+    std::vector<std::string> parts;
+    std::string cur;
+    std::istringstream in(text);
+    while (std::getline(in, cur, ',')) parts.push_back(cur);
+    if (!text.empty() && text.back() == ',') parts.emplace_back();
+    return parts;
+}
+
+double to_double(const std::string& s, const std::string& flag) {
+    size_t used = 0;
+    double v = 0;
+    try {
+        v = std::stod(s, &used);
+    } catch (...) {
+        used = 0;
+    }
+    FATHOM_THROW_IF(used == 0 || used != s.size() || !std::isfinite(v), InvalidArgument,
+                    "%s: '%s' is not a finite number", flag.c_str(), s.c_str());
+    return v;
+}
+}  // namespace
+
+Vec3d parse_vec3(const std::string& text, const std::string& flag) {
+    const auto parts = split_commas(text);
+    FATHOM_THROW_IF(parts.size() != 3, InvalidArgument,
+                    "%s '%s': expected three comma-separated numbers", flag.c_str(), text.c_str());
+    return {to_double(parts[0], flag), to_double(parts[1], flag), to_double(parts[2], flag)};
+}
+
+Vec3i parse_dims(const std::string& text, const std::string& flag) {
+    const Vec3d v = parse_vec3(text, flag);
+    Vec3i d;
+    for (int a = 0; a < 3; ++a) {
+        FATHOM_THROW_IF(v[a] != std::floor(v[a]) || v[a] < 1 || v[a] > (1 << 20), InvalidArgument,
+                        "%s '%s': dimensions must be whole numbers in 1..1048576", flag.c_str(),
+                        text.c_str());
+        d[a] = int(v[a]);
+    }
+    return d;
+}
+
+void parse_size(const std::string& text, int& width, int& height) {
+    const auto x = text.find('x');
+    FATHOM_THROW_IF(x == std::string::npos, InvalidArgument,
+                    "--size '%s': expected WIDTHxHEIGHT, e.g. 1024x1024", text.c_str());
+    const double w = to_double(text.substr(0, x), "--size");
+    const double h = to_double(text.substr(x + 1), "--size");
+    FATHOM_THROW_IF(w != std::floor(w) || h != std::floor(h) || w < 1 || h < 1 || w > 32768 ||
+                        h > 32768,
+                    InvalidArgument, "--size '%s': width and height must be whole numbers in 1..32768",
+                    text.c_str());
+    width = int(w);
+    height = int(h);
+}
+
+Vec3d parse_srgb_color(const std::string& text, const std::string& flag) {
+    Vec3d srgb;
+    if (text == "black") srgb = {0, 0, 0};
+    else if (text == "white") srgb = {1, 1, 1};
+    else if (!text.empty() && text[0] == '#') {
+        FATHOM_THROW_IF(text.size() != 7 ||
+                            text.find_first_not_of("0123456789abcdefABCDEF", 1) != std::string::npos,
+                        InvalidArgument, "%s '%s': expected #rrggbb", flag.c_str(), text.c_str());
+        for (int c = 0; c < 3; ++c)
+            srgb[c] = double(std::stoi(text.substr(size_t(1 + 2 * c), 2), nullptr, 16)) / 255.0;
+    } else {
+        srgb = parse_vec3(text, flag);
+        for (int c = 0; c < 3; ++c)
+            FATHOM_THROW_IF(srgb[c] < 0 || srgb[c] > 1, InvalidArgument,
+                            "%s '%s': sRGB components must be in [0, 1]", flag.c_str(), text.c_str());
+    }
+    return srgb_to_linear(srgb);
+}
+
+void write_text_file(const std::string& path, const std::string& text) {
+    const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+    {
+        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+        FATHOM_THROW_IF(!out, Io, "%s: cannot create (%s)", path.c_str(), std::strerror(errno));
+        out << text;
+        out.close();
+        if (!out) {
+            std::remove(tmp.c_str());
+            FATHOM_THROW(Io, "%s: write failed", path.c_str());
+        }
+    }
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) std::remove(tmp.c_str());
+    FATHOM_THROW_IF(bool(ec), Io, "%s: cannot rename into place (%s)", path.c_str(),
+                    ec.message().c_str());
+}
+
+}  // namespace fathom::cli
+
+#include <CLI/CLI.hpp>
+
+namespace fathom::cli {
+
+ReadOptions InputOptions::resolve() const {
+    ReadOptions r;
+    if (!raw.empty()) r.raw = parse_raw_spec(raw);
+    r.series_uid = series;
+    return r;
+}
+
+void add_input_options(CLI::App& sub, InputOptions& in) {
+    sub.add_option("--raw", in.raw,
+                   "Read FILE as headerless voxels: X,Y,Z:type:sx,sy,sz[:be] with type uint8, "
+                   "int16, uint16 or float32 and spacing in mm");
+    sub.add_option("--series", in.series, "SeriesInstanceUID to read from a DICOM folder");
+}
+
+}  // namespace fathom::cli

@@ -1,0 +1,46 @@
+#pragma once
+// Parsing of the command line's small value syntaxes, and the exit-code policy.
+#include <fathom/core/error.h>
+#include <fathom/core/math.h>
+
+#include <string>
+
+namespace fathom::cli {
+
+/// Exit codes: 0 success, 2 usage error, 3 bad input, 1 anything else.
+enum Exit { kOk = 0, kFailure = 1, kUsage = 2, kBadInput = 3 };
+
+/// Maps a library error to an exit code.
+int exit_code_for(const Error& e);
+
+/// "a,b,c" → a vector; InvalidArgument naming `flag` otherwise.
+Vec3d parse_vec3(const std::string& text, const std::string& flag);
+/// "X,Y,Z" → positive integers.
+Vec3i parse_dims(const std::string& text, const std::string& flag);
+/// "WxH" → width and height.
+void parse_size(const std::string& text, int& width, int& height);
+/// "r,g,b" in sRGB 0..1, or "#rrggbb", or "black"/"white" → linear RGB.
+Vec3d parse_srgb_color(const std::string& text, const std::string& flag);
+
+/// Writes `text` to `path` through a temporary file and a rename.
+void write_text_file(const std::string& path, const std::string& text);
+
+}  // namespace fathom::cli
+
+#include <fathom/core/volume_io.h>
+
+namespace CLI {
+class App;
+}
+
+namespace fathom::cli {
+
+/// The options every command that reads a volume shares: --raw and --series.
+struct InputOptions {
+    std::string raw;
+    std::string series;
+    ReadOptions resolve() const;
+};
+void add_input_options(CLI::App& sub, InputOptions& in);
+
+}  // namespace fathom::cli

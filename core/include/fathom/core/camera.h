@@ -1,0 +1,34 @@
+#pragma once
+/// Cameras in patient space (LPS, mm).
+#include <fathom/core/math.h>
+#include <fathom/core/volume.h>
+
+namespace fathom {
+
+/// A ray with a unit direction; t is in mm.
+struct Ray {
+    Vec3d origin;
+    Vec3d dir;
+};
+
+/// Orthographic or perspective pinhole camera.
+struct Camera {
+    Vec3d eye{0, -1, 0};
+    Vec3d target{0, 0, 0};
+    Vec3d up{0, 0, 1};
+    bool perspective = false;
+    double fov_deg = 30;       ///< vertical field of view (perspective)
+    double view_height_mm = 100;  ///< height of the view (orthographic)
+
+    /// Ray through the centre of pixel (px, py) of a width × height image; row 0 at the top.
+    Ray ray(double px, double py, int width, int height) const;
+
+    /// A camera orbiting the volume centre. Azimuth 0, elevation 0 is the anterior view
+    /// with the head up, as if facing the patient (patient left on image right).
+    /// Azimuth 90 looks from the patient's left; elevation 90 looks down from above the
+    /// head. Zoom 1 fits the volume's bounding sphere in the view.
+    static Camera orbit(const VolumeGeometry& g, double azimuth_deg, double elevation_deg,
+                        double zoom = 1.0, bool perspective = false, double fov_deg = 30);
+};
+
+}  // namespace fathom

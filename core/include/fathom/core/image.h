@@ -1,0 +1,35 @@
+#pragma once
+/// RGBA float images and their files (OpenImageIO).
+#include <fathom/core/math.h>
+
+#include <string>
+#include <vector>
+
+namespace fathom {
+
+/// A width × height image of linear RGB plus alpha, row 0 at the top.
+/// Renderers store the colour already composited over the background.
+struct Image {
+    int width = 0;
+    int height = 0;
+    std::vector<float> rgba;  ///< 4 floats per pixel, linear
+
+    Image() = default;
+    Image(int w, int h) : width(w), height(h), rgba(size_t(w) * size_t(h) * 4, 0.0f) {}
+    float* pixel(int x, int y) { return &rgba[(size_t(y) * size_t(width) + size_t(x)) * 4]; }
+    const float* pixel(int x, int y) const {
+        return &rgba[(size_t(y) * size_t(width) + size_t(x)) * 4];
+    }
+};
+
+/// Writes by extension: .png (8-bit sRGB RGB), .exr (float linear RGBA), .tif/.tiff (16-bit
+/// sRGB RGB). Writes a temporary file beside `path`, then renames it, so a failed write
+/// never leaves a partial file. Throws Error(Io) or Error(InvalidArgument) (bad extension).
+void write_image(const std::string& path, const Image& image);
+
+/// Reads any image OpenImageIO knows into linear RGB (alpha = 1 when absent).
+/// 8- and 16-bit files are taken to be sRGB-encoded; float files linear.
+/// Throws Error(Io) when missing, Error(CorruptData) when unreadable.
+Image read_image(const std::string& path);
+
+}  // namespace fathom

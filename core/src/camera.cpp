@@ -1,0 +1,54 @@
+#include <fathom/core/camera.h>
+#include <fathom/core/error.h>
+
+#include <cmath>
+#include <numbers>
+
+namespace fathom {
+
+Ray Camera::ray(double px, double py, int width, int height) const {
+    const Vec3d forward = normalize(target - eye);
+    const Vec3d right = normalize(cross(forward, up));
+    const Vec3d true_up = cross(right, forward);
+    // Pixel centres; screen x grows to the right, screen y grows downward (row 0 on top).
+    const double sx = ((px + 0.5) / width - 0.5);
+    const double sy = (0.5 - (py + 0.5) / height);
+    const double aspect = double(width) / double(height);
+    if (perspective) {
+        const double h = 2.0 * std::tan(0.5 * fov_deg * std::numbers::pi / 180.0);
+        const Vec3d dir = normalize(forward + right * (sx * h * aspect) + true_up * (sy * h));
+        return {eye, dir};
+    }
+    const Vec3d origin = eye + right * (sx * view_height_mm * aspect) + true_up * (sy * view_height_mm);
+    return {origin, forward};
+}
+
+Camera Camera::orbit(const VolumeGeometry& g, double azimuth_deg, double elevation_deg,
+                     double zoom, bool perspective, double fov_deg) {
+    FATHOM_THROW_IF(!(zoom > 0) || !std::isfinite(zoom), InvalidArgument,
+                    "--zoom must be a positive number, got %g", zoom);
+    FATHOM_THROW_IF(perspective && !(fov_deg > 0 && fov_deg < 170), InvalidArgument,
+                    "--perspective: the field of view must be in (0, 170) degrees, got %g",
+                    fov_deg);
+    const double az = azimuth_deg * std::numbers::pi / 180.0;
+    const double el = elevation_deg * std::numbers::pi / 180.0;
+    // LPS: the anterior direction is −y, superior +z, the patient's left +x.
+    const Vec3d toward_eye{std::cos(el) * std::sin(az), -std::cos(el) * std::cos(az), std::sin(el)};
+    const Vec3d up{-std::sin(el) * std::sin(az), std::sin(el) * std::cos(az), std::cos(el)};
+    const double radius = g.radius();
+    Camera c;
+    c.target = g.centre();
+    c.up = up;
+    c.perspective = perspective;
+    c.fov_deg = fov_deg;
+    if (perspective) {
+        const double dist = radius / std::sin(0.5 * fov_deg * std::numbers::pi / 180.0) / zoom;
+        c.eye = c.target + toward_eye * std::max(dist, 1e-3);
+    } else {
+        c.eye = c.target + toward_eye * (2.0 * radius + 1.0);
+        c.view_height_mm = 2.0 * radius / zoom;
+    }
+    return c;
+}
+
+}  // namespace fathom

@@ -1,0 +1,821 @@
+// Volume readers. This is the only translation unit that sees ITK or GDCM headers: they are
+// slow to compile and define macros we do not want elsewhere (DESIGN.md, Debian facts).
+#include <fathom/core/error.h>
+#include <fathom/core/volume_io.h>
+
+#include <gdcmReader.h>
+#include <itkGDCMImageIO.h>
+#include <itkGDCMSeriesFileNames.h>
+#include <itkImage.h>
+#include <itkImageIOBase.h>
+#include <itkImageSeriesReader.h>
+#include <itkMetaDataObject.h>
+#include <itkMetaImageIO.h>
+#include <itkNiftiImageIO.h>
+#include <itkNrrdImageIO.h>
+
+#include <zlib.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+
+namespace fathom {
+
+namespace {
+
+using IOComponent = itk::IOComponentEnum;
+
+std::string lower(std::string s) {
+    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+    return s;
+}
+
+bool ends_with(const std::string& s, const std::string& suffix) {
+    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+/// ITK messages carry a class prefix and NrrdIO a trace of nested calls; keep one line that
+/// says what is wrong.
+std::string itk_reason(const itk::ExceptionObject& e) {
+    std::vector<std::string> lines;
+    std::istringstream in(e.GetDescription());
+    std::string l, last_nrrd;
+    while (std::getline(in, l)) {
+        while (!l.empty() && (l.back() == ' ' || l.back() == '\r')) l.pop_back();
+        if (l.empty()) continue;
+        if (l.rfind("[nrrd]", 0) == 0) {
+            const size_t c = l.find(": ", 7);
+            last_nrrd = c == std::string::npos ? l.substr(std::min<size_t>(7, l.size())) : l.substr(c + 2);
+            continue;
+        }
+        // "itk::ERROR: NrrdImageIO(0x...): Method: text" -> "text"
+        for (int i = 0; i < 2; ++i) {
+            const size_t c = l.find("): ");
+            if (l.rfind("itk::ERROR", 0) == 0 && c != std::string::npos) l = l.substr(c + 3);
+        }
+        lines.push_back(l);
+    }
+    if (!last_nrrd.empty()) return last_nrrd;
+    std::string out;
+    for (const auto& x : lines) out += (out.empty() ? "" : "; ") + x;
+    return out.empty() ? std::string("unknown ITK error") : out;
+}
+
+size_t physical_memory_bytes() {
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+    return pages > 0 && page > 0 ? size_t(pages) * size_t(page) : size_t(1) << 34;
+}
+
+/// Refuses sizes that cannot be real before anything is allocated.
+void check_allocation(const std::string& source, const VolumeGeometry& g, size_t bytes_per_voxel,
+                      size_t file_bytes_bound) {
+    g.validate(source);
+    const double bytes = double(g.voxel_count()) * double(bytes_per_voxel);
+    FATHOM_THROW_IF(bytes > double(physical_memory_bytes()) * 0.8, CorruptData,
+                    "%s: the header declares %d x %d x %d voxels (%.1f GiB), more than this "
+                    "machine's memory; the header is probably corrupt",
+                    source.c_str(), g.dims.x, g.dims.y, g.dims.z, bytes / double(1ull << 30));
+    // gzip cannot exceed ~1032:1, so an attached-data file this small cannot hold the voxels.
+    FATHOM_THROW_IF(file_bytes_bound > 0 && bytes > double(file_bytes_bound) * 1100.0 + 1e6,
+                    CorruptData,
+                    "%s: the header declares %d x %d x %d voxels but the file has only %zu "
+                    "bytes; the file is truncated or its header is corrupt",
+                    source.c_str(), g.dims.x, g.dims.y, g.dims.z, file_bytes_bound);
+}
+
+/// Stores `values` (physical = slope*stored + intercept, stored possibly fractional) in the
+/// narrowest of the four voxel types that holds them exactly, else float32.
+template <class T>
+Volume store_narrowed(const std::string& source, const VolumeGeometry& g, const T* src,
+                      Rescale rescale, bool refuse_inexact) {
+    const size_t n = g.voxel_count();
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    bool integral = true;
+    for (size_t i = 0; i < n; ++i) {
+        const double v = double(src[i]);
+        FATHOM_THROW_IF(!std::isfinite(v), CorruptData, "%s: voxel %zu is not a finite number",
+                        source.c_str(), i);
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+        if (!std::is_integral_v<T> && integral && v != std::nearbyint(v)) integral = false;
+    }
+    if (n == 0) lo = hi = 0;
+    VoxelType type = VoxelType::Float32;
+    if (integral) {
+        if (lo >= 0 && hi <= 255) type = VoxelType::UInt8;
+        else if (lo >= -32768 && hi <= 32767) type = VoxelType::Int16;
+        else if (lo >= 0 && hi <= 65535) type = VoxelType::UInt16;
+        else
+            FATHOM_THROW_IF(refuse_inexact, Unsupported,
+                            "%s: integer voxels span %.0f..%.0f, which fits none of uint8, "
+                            "int16 or uint16; rescale the data to 16 bits first",
+                            source.c_str(), lo, hi);
+    }
+    Volume vol(g, type, source);
+    vol.rescale = rescale;
+    auto fill = [&](auto* dst) {
+        using D = std::remove_pointer_t<decltype(dst)>;
+        for (size_t i = 0; i < n; ++i) dst[i] = D(src[i]);
+    };
+    switch (type) {
+    case VoxelType::UInt8: fill(vol.data<uint8_t>()); break;
+    case VoxelType::Int16: fill(vol.data<int16_t>()); break;
+    case VoxelType::UInt16: fill(vol.data<uint16_t>()); break;
+    case VoxelType::Float32: fill(vol.data<float>()); break;
+    }
+    return vol;
+}
+
+/// Rebuilds stored integers from rescaled floats when slope/intercept undo exactly.
+Volume from_physical_floats(const std::string& source, const VolumeGeometry& g,
+                            const float* physical, Rescale rescale) {
+    const size_t n = g.voxel_count();
+    if (rescale.slope != 0 && std::isfinite(rescale.slope) && std::isfinite(rescale.intercept) &&
+        !(rescale.slope == 1 && rescale.intercept == 0)) {
+        std::vector<float> stored(n);
+        bool exact = true;
+        for (size_t i = 0; i < n && exact; ++i) {
+            const double s = std::nearbyint(rescale.to_stored(physical[i]));
+            const double back = rescale.to_physical(s);
+            exact = std::abs(back - physical[i]) <= 1e-4 * std::max(1.0, std::abs(back));
+            stored[i] = float(s);
+        }
+        if (exact) {
+            Volume v = store_narrowed(source, g, stored.data(), rescale, false);
+            if (v.type() != VoxelType::Float32) return v;
+        }
+    }
+    return store_narrowed(source, g, physical, Rescale{}, false);
+}
+
+VolumeGeometry geometry_from_io(const std::string& source, itk::ImageIOBase& io) {
+    const unsigned nd = io.GetNumberOfDimensions();
+    FATHOM_THROW_IF(nd < 2 || nd > 4, Unsupported, "%s: %u-dimensional images are not volumes",
+                    source.c_str(), nd);
+    if (nd == 4)
+        FATHOM_THROW_IF(io.GetDimensions(3) != 1, Unsupported,
+                        "%s: a 4-D series with %zu time points; extract one 3-D volume first",
+                        source.c_str(), size_t(io.GetDimensions(3)));
+    VolumeGeometry g;
+    Vec3d cols[3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    for (unsigned a = 0; a < std::min(nd, 3u); ++a) {
+        const auto d = io.GetDimensions(a);
+        FATHOM_THROW_IF(d == 0 || d > (1u << 20), CorruptData,
+                        "%s: dimension %u is %zu; fix the header's size field", source.c_str(), a,
+                        size_t(d));
+        g.dims[int(a)] = int(d);
+        g.spacing[int(a)] = io.GetSpacing(a);
+        g.origin[int(a)] = io.GetOrigin(a);
+        const std::vector<double> dir = io.GetDirection(a);
+        for (unsigned r = 0; r < std::min<size_t>(3, dir.size()); ++r) cols[a][int(r)] = dir[r];
+    }
+    if (nd == 2) g.dims.z = 1;
+    g.direction = Mat3::from_columns(cols[0], cols[1], cols[2]);
+    return g;
+}
+
+std::string meta_string(const itk::MetaDataDictionary& dict, const std::string& key) {
+    std::string v;
+    itk::ExposeMetaData<std::string>(dict, key, v);
+    return v;
+}
+
+/// scl_slope / scl_inter / datatype straight from a NIfTI-1 header (gzip or plain).
+struct NiftiScale {
+    bool valid = false;
+    int datatype = 0;
+    double slope = 0, intercept = 0;
+};
+
+NiftiScale read_nifti_scale(const std::string& path) {
+    NiftiScale s;
+    gzFile f = gzopen(path.c_str(), "rb");
+    if (!f) return s;
+    unsigned char h[348];
+    const int got = gzread(f, h, sizeof h);
+    gzclose(f);
+    if (got != int(sizeof h)) return s;
+    int32_t sizeof_hdr;
+    std::memcpy(&sizeof_hdr, h, 4);
+    const bool swap = sizeof_hdr != 348;
+    auto rd16 = [&](int off) {
+        uint16_t v;
+        std::memcpy(&v, h + off, 2);
+        return swap ? uint16_t((v >> 8) | (v << 8)) : v;
+    };
+    auto rdf = [&](int off) {
+        uint32_t v;
+        std::memcpy(&v, h + off, 4);
+        if (swap) v = __builtin_bswap32(v);
+        float f32;
+        std::memcpy(&f32, &v, 4);
+        return double(f32);
+    };
+    s.datatype = int16_t(rd16(70));
+    s.slope = rdf(112);
+    s.intercept = rdf(116);
+    s.valid = true;
+    return s;
+}
+
+template <class Src>
+Volume copy_buffer(const std::string& source, const VolumeGeometry& g, const std::vector<char>& buf,
+                   Rescale rescale) {
+    // The four stored types are kept as they are; other integer types are narrowed.
+    constexpr bool native = std::is_same_v<Src, uint8_t> || std::is_same_v<Src, int16_t> ||
+                            std::is_same_v<Src, uint16_t>;
+    if constexpr (native) {
+        const VoxelType t = std::is_same_v<Src, uint8_t>    ? VoxelType::UInt8
+                            : std::is_same_v<Src, int16_t> ? VoxelType::Int16
+                                                           : VoxelType::UInt16;
+        Volume vol(g, t, source);
+        std::memcpy(vol.bytes(), buf.data(), vol.byte_count());
+        vol.rescale = rescale;
+        return vol;
+    } else {
+        return store_narrowed(source, g, reinterpret_cast<const Src*>(buf.data()), rescale, true);
+    }
+}
+
+/// Counts the bytes a gzip file inflates to, and fails on a damaged stream.
+size_t gzip_inflated_size(const std::string& path) {
+    gzFile f = gzopen(path.c_str(), "rb");
+    FATHOM_THROW_IF(!f, Io, "%s: cannot open", path.c_str());
+    std::vector<char> buf(1 << 18);
+    size_t total = 0;
+    for (;;) {
+        const int n = gzread(f, buf.data(), unsigned(buf.size()));
+        if (n < 0) {
+            int err = 0;
+            const std::string msg = gzerror(f, &err);
+            gzclose(f);
+            FATHOM_THROW(CorruptData, "%s: the gzip stream is corrupt (%s)", path.c_str(), msg.c_str());
+        }
+        if (n == 0) break;
+        total += size_t(n);
+    }
+    FATHOM_THROW_IF(gzclose(f) != Z_OK, CorruptData, "%s: the gzip stream is truncated",
+                    path.c_str());
+    return total;
+}
+
+/// NIfTI-1 sanity before ITK sees the file: ITK accepts short files and bad magic.
+void check_nifti(const std::string& path) {
+    gzFile f = gzopen(path.c_str(), "rb");
+    FATHOM_THROW_IF(!f, Io, "%s: cannot open", path.c_str());
+    unsigned char h[348];
+    const int got = gzread(f, h, sizeof h);
+    gzclose(f);
+    FATHOM_THROW_IF(got != int(sizeof h), CorruptData,
+                    "%s: shorter than a NIfTI-1 header (348 bytes)", path.c_str());
+    int32_t sizeof_hdr;
+    std::memcpy(&sizeof_hdr, h, 4);
+    FATHOM_THROW_IF(sizeof_hdr != 348 && __builtin_bswap32(uint32_t(sizeof_hdr)) != 348,
+                    CorruptData, "%s: field sizeof_hdr is %d, not 348: not a NIfTI-1 file",
+                    path.c_str(), sizeof_hdr);
+    const bool swap = sizeof_hdr != 348;
+    FATHOM_THROW_IF(std::memcmp(h + 344, "n+1", 4) != 0, CorruptData,
+                    "%s: field magic is not \"n+1\": not a single-file NIfTI-1 image",
+                    path.c_str());
+    uint32_t raw;
+    std::memcpy(&raw, h + 108, 4);
+    if (swap) raw = __builtin_bswap32(raw);
+    float vox_offset;
+    std::memcpy(&vox_offset, &raw, 4);
+    FATHOM_THROW_IF(!(vox_offset >= 348 && vox_offset < 1e9f), CorruptData,
+                    "%s: field vox_offset is %g", path.c_str(), double(vox_offset));
+    auto rd16 = [&](int off) {
+        uint16_t v;
+        std::memcpy(&v, h + off, 2);
+        return swap ? int16_t((v >> 8) | (v << 8)) : int16_t(v);
+    };
+    const int ndim = rd16(40), bitpix = rd16(72);
+    FATHOM_THROW_IF(ndim < 1 || ndim > 7, CorruptData, "%s: field dim[0] is %d; it must be 1..7",
+                    path.c_str(), ndim);
+    FATHOM_THROW_IF(bitpix <= 0 || bitpix % 8 != 0, CorruptData, "%s: field bitpix is %d",
+                    path.c_str(), bitpix);
+    double image_bytes = bitpix / 8.0;
+    for (int d = 1; d <= ndim; ++d) {
+        const int n = rd16(40 + 2 * d);
+        FATHOM_THROW_IF(n < 1, CorruptData, "%s: field dim[%d] is %d", path.c_str(), d, n);
+        image_bytes *= n;
+    }
+    FATHOM_THROW_IF(image_bytes > double(physical_memory_bytes()), CorruptData,
+                    "%s: the header declares %.0f bytes of voxels, more than this machine's memory",
+                    path.c_str(), image_bytes);
+    const bool gz = ends_with(lower(path), ".gz");
+    std::error_code ec;
+    const size_t have = gz ? gzip_inflated_size(path) : size_t(fs::file_size(path, ec));
+    const size_t need = size_t(vox_offset) + size_t(image_bytes);
+    FATHOM_THROW_IF(have < need, CorruptData,
+                    "%s: the file holds %zu bytes but its header needs %zu; it is truncated",
+                    path.c_str(), have, need);
+}
+
+/// MetaImage with ElementDataFile = LOCAL: the data after the header must be complete.
+void check_metaimage(const std::string& path, size_t image_bytes) {
+    std::ifstream in(path, std::ios::binary);
+    std::string line;
+    bool compressed = false;
+    while (std::getline(in, line)) {
+        const std::string key = lower(line.substr(0, line.find('=')));
+        std::string value = line.find('=') == std::string::npos ? "" : line.substr(line.find('=') + 1);
+        value.erase(0, value.find_first_not_of(" \t"));
+        while (!value.empty() && (value.back() == ' ' || value.back() == '\r')) value.pop_back();
+        if (key.rfind("compresseddata", 0) == 0) compressed = lower(value) == "true";
+        if (key.rfind("elementdatafile", 0) == 0) {
+            if (lower(value) != "local" || compressed) return;
+            const auto pos = in.tellg();
+            std::error_code ec;
+            const size_t total = size_t(fs::file_size(path, ec));
+            const size_t data = pos < 0 ? 0 : total - size_t(pos);
+            FATHOM_THROW_IF(data < image_bytes, CorruptData,
+                            "%s: %zu bytes of voxel data follow the header, %zu are needed; the "
+                            "file is truncated",
+                            path.c_str(), data, image_bytes);
+            return;
+        }
+    }
+}
+
+Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool attached_data) {
+    if (dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) check_nifti(path);
+    io->SetFileName(path);
+    try {
+        io->ReadImageInformation();
+    } catch (const itk::ExceptionObject& e) {
+        FATHOM_THROW(CorruptData, "%s: unreadable header: %s", path.c_str(),
+                        itk_reason(e).c_str());
+    }
+    FATHOM_THROW_IF(io->GetNumberOfComponents() != 1, Unsupported,
+                    "%s: %u components per voxel; fathom renders scalar volumes only",
+                    path.c_str(), io->GetNumberOfComponents());
+    VolumeGeometry g = geometry_from_io(path, *io);
+    const size_t comp = io->GetComponentSize();
+    std::error_code ec;
+    const size_t file_bytes = attached_data ? size_t(fs::file_size(path, ec)) : 0;
+    check_allocation(path, g, comp, ec ? 0 : file_bytes);
+    if (dynamic_cast<itk::MetaImageIO*>(io.GetPointer()))
+        check_metaimage(path, size_t(io->GetImageSizeInBytes()));
+
+    const unsigned nd = io->GetNumberOfDimensions();
+    itk::ImageIORegion region(nd);
+    for (unsigned a = 0; a < nd; ++a) {
+        region.SetIndex(a, 0);
+        region.SetSize(a, io->GetDimensions(a));
+    }
+    io->SetIORegion(region);
+    std::vector<char> buf;
+    try {
+        buf.resize(size_t(io->GetImageSizeInBytes()));
+        io->Read(buf.data());
+    } catch (const itk::ExceptionObject& e) {
+        FATHOM_THROW(CorruptData, "%s: cannot read the voxel data: %s", path.c_str(),
+                        itk_reason(e).c_str());
+    } catch (const std::bad_alloc&) {
+        FATHOM_THROW(OutOfBudget, "%s: not enough memory for the voxel data",
+                        path.c_str());
+    }
+    FATHOM_THROW_IF(buf.size() != g.voxel_count() * comp, CorruptData,
+                    "%s: the reader returned %zu bytes, expected %zu", path.c_str(), buf.size(),
+                    g.voxel_count() * comp);
+
+    const auto& dict = io->GetMetaDataDictionary();
+    Rescale rescale;
+    std::string modality = "OT", units;
+    // fathom's own NRRD keys (written by write_nrrd) carry the rescale and units.
+    if (const std::string s = meta_string(dict, "fathom_rescale_slope"); !s.empty()) {
+        rescale.slope = std::atof(s.c_str());
+        rescale.intercept = std::atof(meta_string(dict, "fathom_rescale_intercept").c_str());
+        FATHOM_THROW_IF(!(rescale.slope != 0) || !std::isfinite(rescale.slope) ||
+                            !std::isfinite(rescale.intercept),
+                        CorruptData, "%s: field fathom_rescale_slope/intercept is invalid",
+                        path.c_str());
+    }
+    if (const std::string m = meta_string(dict, "fathom_modality"); !m.empty()) modality = m;
+    units = meta_string(dict, "fathom_units");
+
+    Volume vol;
+    switch (io->GetComponentType()) {
+    case IOComponent::UCHAR: vol = copy_buffer<uint8_t>(path, g, buf, rescale); break;
+    case IOComponent::CHAR: vol = copy_buffer<int8_t>(path, g, buf, rescale); break;
+    case IOComponent::USHORT: vol = copy_buffer<uint16_t>(path, g, buf, rescale); break;
+    case IOComponent::SHORT: vol = copy_buffer<int16_t>(path, g, buf, rescale); break;
+    case IOComponent::UINT: vol = copy_buffer<uint32_t>(path, g, buf, rescale); break;
+    case IOComponent::INT: vol = copy_buffer<int32_t>(path, g, buf, rescale); break;
+    case IOComponent::ULONG:
+    case IOComponent::ULONGLONG: vol = copy_buffer<uint64_t>(path, g, buf, rescale); break;
+    case IOComponent::LONG:
+    case IOComponent::LONGLONG: vol = copy_buffer<int64_t>(path, g, buf, rescale); break;
+    case IOComponent::FLOAT:
+    case IOComponent::DOUBLE: {
+        std::vector<float> f(g.voxel_count());
+        if (io->GetComponentType() == IOComponent::FLOAT)
+            std::memcpy(f.data(), buf.data(), f.size() * 4);
+        else
+            for (size_t i = 0; i < f.size(); ++i) f[i] = float(reinterpret_cast<double*>(buf.data())[i]);
+        buf.clear();
+        buf.shrink_to_fit();
+        Rescale r = rescale;
+        // ITK's NIfTI reader applies scl_slope/scl_inter and hands back floats; undo that to
+        // keep the stored integers beside their rescale.
+        if (auto* nifti = dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) {
+            (void)nifti;
+            const NiftiScale s = read_nifti_scale(path);
+            const bool integer_on_disk = s.valid && s.datatype != 16 && s.datatype != 64;
+            if (integer_on_disk && s.slope != 0 && std::isfinite(s.slope))
+                r = Rescale{s.slope, std::isfinite(s.intercept) ? s.intercept : 0.0};
+        }
+        vol = from_physical_floats(path, g, f.data(), r);
+        break;
+    }
+    default:
+        FATHOM_THROW(Unsupported, "%s: voxel component type %s is not supported",
+                        path.c_str(), io->GetComponentTypeAsString(io->GetComponentType()).c_str());
+    }
+    vol.modality = modality;
+    vol.units = units;
+    return vol;
+}
+
+// ---- NRRD headers that NrrdIO refuses ----
+
+/// Some classic datasets (VTK's headsq) combine "space:" with per-axis "spacings:", which the
+/// NRRD spec forbids and NrrdIO rejects. Rewrite such a header into a temporary folder, with
+/// the data file(s) given as absolute paths, and let ITK read that. The input is untouched.
+std::optional<std::string> patch_nrrd_header(const std::string& path, const fs::path& tmpdir) {
+    std::ifstream in(path, std::ios::binary);
+    std::vector<std::string> lines;
+    std::string line;
+    bool has_space = false, has_spacings = false, has_directions = false, has_data_file = false;
+    size_t header_lines = 0;
+    while (std::getline(in, line)) {
+        ++header_lines;
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        if (line.empty()) break;
+        if (header_lines > 4096 || line.size() > 65536) return std::nullopt;
+        const std::string key = lower(line.substr(0, line.find(':')));
+        has_space = has_space || key == "space";
+        has_spacings = has_spacings || key == "spacings";
+        has_directions = has_directions || key == "space directions";
+        has_data_file = has_data_file || key == "data file" || key == "datafile";
+        lines.push_back(line);
+    }
+    if (!(has_space && has_spacings && !has_directions)) return std::nullopt;
+    const fs::path dir = fs::absolute(fs::path(path)).parent_path();
+    std::ostringstream out;
+    for (size_t i = 0; i < lines.size(); ++i) {
+        const std::string& l = lines[i];
+        const std::string key = lower(l.substr(0, l.find(':')));
+        if (key == "space") continue;  // keep the per-axis spacings, drop the conflicting space
+        if (key == "data file" || key == "datafile") {
+            std::string value = l.substr(l.find(':') + 1);
+            while (!value.empty() && value.front() == ' ') value.erase(value.begin());
+            if (value.rfind("LIST", 0) == 0) {
+                out << l << "\n";
+                for (size_t j = i + 1; j < lines.size(); ++j) out << (dir / lines[j]).string() << "\n";
+                break;
+            }
+            out << "data file: " << (fs::path(value).is_absolute() ? fs::path(value) : dir / value).string()
+                << "\n";
+            continue;
+        }
+        out << l << "\n";
+    }
+    if (!has_data_file) {
+        out << "data file: " << fs::absolute(fs::path(path)).string() << "\n";
+        out << "line skip: " << header_lines << "\n";
+    }
+    out << "\n";
+    const std::string patched = (tmpdir / "patched.nhdr").string();
+    std::ofstream(patched, std::ios::binary) << out.str();
+    return patched;
+}
+
+// ---- DICOM ----
+
+struct TempDir {
+    fs::path path;
+    TempDir() {
+        std::string tmpl = (fs::temp_directory_path() / "fathom-dicom-XXXXXX").string();
+        FATHOM_THROW_IF(::mkdtemp(tmpl.data()) == nullptr, Io,
+                        "cannot create a temporary folder for gzip-wrapped DICOM files");
+        path = tmpl;
+    }
+    ~TempDir() {
+        std::error_code ec;
+        fs::remove_all(path, ec);
+    }
+};
+
+/// Unwraps one .dcm.gz into `out`; refuses files that inflate beyond 2 GiB.
+void gunzip_file(const fs::path& in, const fs::path& out) {
+    gzFile f = gzopen(in.c_str(), "rb");
+    FATHOM_THROW_IF(!f, Io, "%s: cannot open", in.c_str());
+    std::ofstream o(out, std::ios::binary);
+    std::vector<char> buf(1 << 16);
+    size_t total = 0;
+    for (;;) {
+        const int n = gzread(f, buf.data(), unsigned(buf.size()));
+        if (n < 0) {
+            int err = 0;
+            std::string msg = gzerror(f, &err);
+            gzclose(f);
+            FATHOM_THROW(CorruptData, "%s: gzip data is corrupt (%s)", in.c_str(),
+                            msg.c_str());
+        }
+        if (n == 0) break;
+        total += size_t(n);
+        if (total > (size_t(1) << 31)) {
+            gzclose(f);
+            FATHOM_THROW(CorruptData, "%s: inflates beyond 2 GiB; refusing", in.c_str());
+        }
+        o.write(buf.data(), n);
+    }
+    // gzread returns 0 early on a truncated stream; gzclose reports that as an error.
+    const int rc = gzclose(f);
+    FATHOM_THROW_IF(rc != Z_OK, CorruptData, "%s: gzip stream is truncated or corrupt",
+                    in.c_str());
+    FATHOM_THROW_IF(!o, Io, "%s: cannot write the unwrapped copy", in.c_str());
+}
+
+/// GDCM reads a slice with truncated pixel data without complaint; check each file's pixel
+/// data element holds a whole frame before the series reader runs.
+void check_dicom_files(const std::string& dir, const std::vector<std::string>& files) {
+    for (const std::string& f : files) {
+        gdcm::Reader r;
+        r.SetFileName(f.c_str());
+        const std::string name = fs::path(f).filename().string();
+        FATHOM_THROW_IF(!r.Read(), CorruptData, "%s: slice %s is not a readable DICOM file",
+                        dir.c_str(), name.c_str());
+        const gdcm::DataSet& ds = r.GetFile().GetDataSet();
+        auto us = [&](uint16_t elem) -> long {
+            const gdcm::Tag tag(0x0028, elem);
+            if (!ds.FindDataElement(tag)) return -1;
+            const gdcm::ByteValue* bv = ds.GetDataElement(tag).GetByteValue();
+            if (!bv || bv->GetLength() < 2) return -1;
+            uint16_t v;
+            std::memcpy(&v, bv->GetPointer(), 2);
+            return v;
+        };
+        const long rows = us(0x0010), cols = us(0x0011), bits = us(0x0100);
+        const gdcm::Tag pixel_tag(0x7fe0, 0x0010);
+        FATHOM_THROW_IF(rows <= 0 || cols <= 0 || bits <= 0 || !ds.FindDataElement(pixel_tag),
+                        CorruptData, "%s: slice %s lacks Rows, Columns, BitsAllocated or PixelData",
+                        dir.c_str(), name.c_str());
+        const gdcm::DataElement& pd = ds.GetDataElement(pixel_tag);
+        if (const gdcm::ByteValue* bv = pd.GetByteValue()) {  // uncompressed
+            const size_t need = size_t(rows) * size_t(cols) * size_t((bits + 7) / 8);
+            std::error_code ec;
+            const size_t file_bytes = size_t(fs::file_size(f, ec));
+            FATHOM_THROW_IF(!ec && file_bytes < need, CorruptData,
+                            "%s: slice %s has %zu bytes, less than one %ldx%ld frame; the file "
+                            "is truncated",
+                            dir.c_str(), name.c_str(), file_bytes, rows, cols);
+            FATHOM_THROW_IF(bv->GetLength() < need, CorruptData,
+                            "%s: slice %s has %u bytes of PixelData, %zu are needed; the file is "
+                            "truncated",
+                            dir.c_str(), name.c_str(), unsigned(bv->GetLength()), need);
+        }
+    }
+}
+
+Volume read_dicom_series(const std::string& dir, const std::string& series_uid) {
+    std::vector<fs::path> entries;
+    bool any_gz = false;
+    for (const auto& e : fs::directory_iterator(dir)) {
+        if (!e.is_regular_file()) continue;
+        entries.push_back(e.path());
+        any_gz = any_gz || ends_with(lower(e.path().filename().string()), ".gz");
+    }
+    FATHOM_THROW_IF(entries.empty(), CorruptData, "%s: the folder holds no files", dir.c_str());
+
+    std::optional<TempDir> unwrapped;
+    std::string scan_dir = dir;
+    if (any_gz) {
+        unwrapped.emplace();
+        for (const auto& p : entries) {
+            const std::string name = p.filename().string();
+            if (ends_with(lower(name), ".gz"))
+                gunzip_file(p, unwrapped->path / name.substr(0, name.size() - 3));
+            else
+                fs::copy_file(p, unwrapped->path / name);
+        }
+        scan_dir = unwrapped->path.string();
+    }
+
+    auto names = itk::GDCMSeriesFileNames::New();
+    names->SetUseSeriesDetails(false);
+    names->SetGlobalWarningDisplay(false);
+    std::vector<std::string> uids;
+    try {
+        names->SetDirectory(scan_dir);
+        uids = names->GetSeriesUIDs();
+    } catch (const itk::ExceptionObject& e) {
+        FATHOM_THROW(CorruptData, "%s: cannot scan the DICOM folder: %s", dir.c_str(),
+                        itk_reason(e).c_str());
+    }
+    FATHOM_THROW_IF(uids.empty(), CorruptData, "%s: no readable DICOM image series in the folder",
+                    dir.c_str());
+    std::string uid = series_uid;
+    if (uid.empty()) {
+        if (uids.size() > 1) {
+            std::string list;
+            for (const auto& u : uids) list += "\n  " + u;
+            FATHOM_THROW(InvalidArgument,
+                            "%s: the folder holds %zu series; pick one with --series UID:%s",
+                            dir.c_str(), uids.size(), list.c_str());
+        }
+        uid = uids.front();
+    } else {
+        FATHOM_THROW_IF(std::find(uids.begin(), uids.end(), uid) == uids.end(), InvalidArgument,
+                        "%s: no series with UID %s in the folder", dir.c_str(), uid.c_str());
+    }
+    // GDCMSeriesFileNames orders the files by ImagePositionPatient projected on the slice
+    // normal (gdcm::IPPSorter); file names and SliceLocation are not trusted.
+    const std::vector<std::string> files = names->GetFileNames(uid);
+    FATHOM_THROW_IF(files.empty(), CorruptData, "%s: series %s has no files", dir.c_str(),
+                    uid.c_str());
+
+    check_dicom_files(dir, files);
+
+    using ImageType = itk::Image<float, 3>;
+    auto io = itk::GDCMImageIO::New();
+    auto reader = itk::ImageSeriesReader<ImageType>::New();
+    reader->SetImageIO(io);
+    reader->SetFileNames(files);
+    try {
+        // Check the geometry from the first slice before committing memory to the series.
+        io->SetFileName(files.front());
+        io->ReadImageInformation();
+        VolumeGeometry g0;
+        g0.dims = {int(io->GetDimensions(0)), int(io->GetDimensions(1)), int(files.size())};
+        check_allocation(dir, g0, 4, 0);
+        reader->Update();
+    } catch (const itk::ExceptionObject& e) {
+        FATHOM_THROW(CorruptData, "%s: cannot read DICOM series %s: %s", dir.c_str(),
+                        uid.c_str(), itk_reason(e).c_str());
+    }
+    ImageType* img = reader->GetOutput();
+    const auto size = img->GetLargestPossibleRegion().GetSize();
+    VolumeGeometry g;
+    for (int a = 0; a < 3; ++a) {
+        g.dims[a] = int(size[unsigned(a)]);
+        g.spacing[a] = img->GetSpacing()[unsigned(a)];
+        g.origin[a] = img->GetOrigin()[unsigned(a)];
+    }
+    if (g.dims.z == 1 && !(g.spacing.z > 0)) g.spacing.z = 1;
+    const auto& d = img->GetDirection();
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) g.direction(r, c) = d[unsigned(r)][unsigned(c)];
+    g.validate(dir);
+
+    Rescale rescale{io->GetRescaleSlope(), io->GetRescaleIntercept()};
+    Volume vol = from_physical_floats(dir, g, img->GetBufferPointer(), rescale);
+    std::string modality;
+    io->GetValueFromTag("0008|0060", modality);
+    while (!modality.empty() && modality.back() == ' ') modality.pop_back();
+    vol.modality = modality.empty() ? "OT" : modality;
+    vol.units = vol.modality == "CT" ? "HU" : "";
+    return vol;
+}
+
+Volume read_raw(const std::string& path, const RawSpec& spec) {
+    VolumeGeometry g;
+    g.dims = spec.dims;
+    g.spacing = spec.spacing;
+    g.validate(path);
+    const size_t bytes = g.voxel_count() * voxel_bytes(spec.type);
+    std::error_code ec;
+    const auto file_bytes = fs::file_size(path, ec);
+    FATHOM_THROW_IF(bool(ec), Io, "%s: cannot read (%s)", path.c_str(), ec.message().c_str());
+    FATHOM_THROW_IF(file_bytes != bytes, CorruptData,
+                    "%s: the file has %zu bytes but --raw %d,%d,%d:%s needs %zu; check the "
+                    "dimensions and voxel type",
+                    path.c_str(), size_t(file_bytes), g.dims.x, g.dims.y, g.dims.z,
+                    voxel_type_name(spec.type), bytes);
+    check_allocation(path, g, voxel_bytes(spec.type), size_t(file_bytes));
+    Volume vol(g, spec.type, path);
+    std::ifstream in(path, std::ios::binary);
+    in.read(reinterpret_cast<char*>(vol.bytes()), std::streamsize(bytes));
+    FATHOM_THROW_IF(!in, Io, "%s: read failed", path.c_str());
+    if (spec.big_endian && voxel_bytes(spec.type) > 1) {
+        if (voxel_bytes(spec.type) == 2) {
+            auto* p = vol.data<uint16_t>();
+            for (size_t i = 0; i < vol.voxel_count(); ++i) p[i] = uint16_t((p[i] >> 8) | (p[i] << 8));
+        } else {
+            auto* p = vol.data<uint32_t>();
+            for (size_t i = 0; i < vol.voxel_count(); ++i) p[i] = __builtin_bswap32(p[i]);
+        }
+    }
+    if (spec.type == VoxelType::Float32) {
+        const float* p = vol.data<float>();
+        for (size_t i = 0; i < vol.voxel_count(); ++i)
+            FATHOM_THROW_IF(!std::isfinite(p[i]), CorruptData,
+                            "%s: voxel %zu is not a finite number", path.c_str(), i);
+    }
+    return vol;
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+    std::vector<std::string> out;
+    std::string cur;
+    std::istringstream in(s);
+    while (std::getline(in, cur, sep)) out.push_back(cur);
+    if (!s.empty() && s.back() == sep) out.emplace_back();
+    return out;
+}
+
+template <class T> T parse_number(const std::string& s, const char* what) {
+    size_t used = 0;
+    T v{};
+    try {
+        if constexpr (std::is_integral_v<T>) v = T(std::stoll(s, &used));
+        else v = T(std::stod(s, &used));
+    } catch (...) {
+        used = 0;
+    }
+    FATHOM_THROW_IF(used == 0 || used != s.size(), InvalidArgument,
+                    "--raw: %s '%s' is not a number (expected X,Y,Z:type:sx,sy,sz)", what,
+                    s.c_str());
+    return v;
+}
+
+}  // namespace
+
+RawSpec parse_raw_spec(const std::string& text) {
+    const auto parts = split(text, ':');
+    FATHOM_THROW_IF(parts.size() < 3 || parts.size() > 4, InvalidArgument,
+                    "--raw '%s': expected X,Y,Z:type:sx,sy,sz (e.g. 512,512,300:int16:0.7,0.7,1)",
+                    text.c_str());
+    RawSpec spec;
+    const auto d = split(parts[0], ','), s = split(parts[2], ',');
+    FATHOM_THROW_IF(d.size() != 3 || s.size() != 3, InvalidArgument,
+                    "--raw '%s': give three dimensions and three spacings", text.c_str());
+    for (int a = 0; a < 3; ++a) {
+        const long long n = parse_number<long long>(d[size_t(a)], "dimension");
+        FATHOM_THROW_IF(n <= 0 || n > (1 << 20), InvalidArgument,
+                        "--raw: dimension %lld must be in 1..1048576", n);
+        spec.dims[a] = int(n);
+        spec.spacing[a] = parse_number<double>(s[size_t(a)], "spacing");
+        FATHOM_THROW_IF(!(spec.spacing[a] > 0) || !std::isfinite(spec.spacing[a]),
+                        InvalidArgument, "--raw: spacing must be positive");
+    }
+    spec.type = parse_voxel_type(parts[1], "--raw");
+    if (parts.size() == 4) {
+        FATHOM_THROW_IF(parts[3] != "be" && parts[3] != "le", InvalidArgument,
+                        "--raw: the optional byte order must be 'le' or 'be'");
+        spec.big_endian = parts[3] == "be";
+    }
+    return spec;
+}
+
+Volume read_volume(const std::string& path, const ReadOptions& options) {
+    std::error_code ec;
+    const auto status = fs::status(path, ec);
+    FATHOM_THROW_IF(ec || !fs::exists(status), Io, "%s: no such file or folder", path.c_str());
+    if (options.raw) return read_raw(path, *options.raw);
+    if (fs::is_directory(status)) return read_dicom_series(path, options.series_uid);
+
+    const std::string name = lower(fs::path(path).filename().string());
+    try {
+        if (ends_with(name, ".nrrd") || ends_with(name, ".nhdr")) {
+            const bool attached = ends_with(name, ".nrrd");
+            try {
+                return read_with_io(path, itk::NrrdImageIO::New().GetPointer(), attached);
+            } catch (const Error& e) {
+                if (std::string(e.what()).find("SpacingStatusScalarWithSpace") == std::string::npos)
+                    throw;
+                TempDir tmp;
+                const auto patched = patch_nrrd_header(path, tmp.path);
+                if (!patched) throw;
+                Volume v = read_with_io(*patched, itk::NrrdImageIO::New().GetPointer(), false);
+                return v;
+            }
+        }
+        if (ends_with(name, ".mha")) return read_with_io(path, itk::MetaImageIO::New().GetPointer(), true);
+        if (ends_with(name, ".mhd")) return read_with_io(path, itk::MetaImageIO::New().GetPointer(), false);
+        if (ends_with(name, ".nii") || ends_with(name, ".nii.gz"))
+            return read_with_io(path, itk::NiftiImageIO::New().GetPointer(), true);
+        if (ends_with(name, ".dcm") || ends_with(name, ".dcm.gz")) {
+            // A single DICOM file: read the series it belongs to from its folder.
+            return read_dicom_series(fs::path(path).parent_path().string(), options.series_uid);
+        }
+    } catch (const itk::ExceptionObject& e) {
+        FATHOM_THROW(CorruptData, "%s: %s", path.c_str(), itk_reason(e).c_str());
+    }
+    FATHOM_THROW(Unsupported,
+                    "%s: unknown file type; fathom reads .nrrd/.nhdr, .mha/.mhd, .nii/.nii.gz, "
+                    ".fvb, DICOM folders, and raw voxels with --raw X,Y,Z:type:sx,sy,sz",
+                    path.c_str());
+}
+
+}  // namespace fathom

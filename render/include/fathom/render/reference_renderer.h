@@ -1,0 +1,58 @@
+#pragma once
+/// The reference renderer: scalar, double precision, full resolution. It is the oracle
+/// every faster path is measured against (DESIGN.md, testing model).
+#include <fathom/core/camera.h>
+#include <fathom/core/image.h>
+#include <fathom/core/transfer_function.h>
+#include <fathom/core/volume.h>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace fathom {
+
+/// A ray step, in mm or as a fraction of the smallest voxel spacing.
+struct StepSize {
+    double value = 0.5;
+    bool in_voxels = true;  ///< true: value × smallest spacing; false: value in mm
+    /// The step in mm for a geometry; throws InvalidArgument when not positive.
+    double resolve_mm(const VolumeGeometry& g) const;
+    /// Parses "0.5mm", "0.5vox" or a plain number (mm).
+    static StepSize parse(const std::string& text);
+};
+
+enum class RenderMode { Composite, Mip };
+
+/// Everything about a frame that is not the volume, the TF or the camera.
+struct RenderSettings {
+    int width = 512;
+    int height = 512;
+    StepSize step;
+    double early_termination = 0.99;  ///< stop a ray once its opacity reaches this
+    bool shade = false;               ///< gradient Blinn–Phong with a headlight
+    RenderMode mode = RenderMode::Composite;
+    Vec3d background{0, 0, 0};        ///< linear RGB
+    double ambient = 0.3, diffuse = 0.7, specular = 0.25, shininess = 32;
+
+    /// Throws InvalidArgument for sizes or thresholds that make no sense.
+    void validate() const;
+};
+
+/// What a frame cost.
+struct RenderStats {
+    double wall_ms = 0;
+    uint64_t samples = 0;  ///< interpolations + TF lookups + compositing steps
+    uint64_t rays = 0;     ///< rays that entered the volume
+    int width = 0, height = 0, threads = 0;
+};
+
+/// Renders `volume` through `tf` from `camera`. Deterministic: each pixel depends only on
+/// its own ray, so the image is bit-identical for any thread count. When `depth` is given
+/// it receives, per pixel, the distance (mm from the ray origin) to the middle of the step
+/// in which the ray first met non-zero opacity, or +inf.
+Image render_reference(const Volume& volume, const TransferFunction& tf, const Camera& camera,
+                       const RenderSettings& settings, RenderStats* stats = nullptr,
+                       std::vector<double>* depth = nullptr);
+
+}  // namespace fathom

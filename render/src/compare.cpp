@@ -1,0 +1,80 @@
+#include <fathom/core/color.h>
+#include <fathom/core/error.h>
+#include <fathom/render/compare.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace fathom {
+
+namespace {
+
+// Out-of-gamut and non-finite values are clamped to the displayable range: ΔE compares what
+// a display would show. NaN maps to 0.
+double displayable(double v) {
+    return v > 0.0 ? (v < 1.0 ? v : 1.0) : 0.0;
+}
+
+Vec3d pixel_luv(const Image& img, size_t i) {
+    const float* p = &img.rgba[i * 4];
+    return linear_rgb_to_luv({displayable(p[0]), displayable(p[1]), displayable(p[2])});
+}
+
+void check_image(const Image& img, const char* which) {
+    FATHOM_THROW_IF(img.width < 0 || img.height < 0 ||
+                        img.rgba.size() != size_t(img.width) * size_t(img.height) * 4,
+                    InvalidArgument, "compare_images: image %s is %dx%d but holds %zu floats",
+                    which, img.width, img.height, img.rgba.size());
+}
+
+}  // namespace
+
+// thesis §3.1.3: per-pixel ΔE in CIELUV, summarised as ΔE_RMS and ΔE6.
+ImageDiff compare_images(const Image& a, const Image& b) {
+    check_image(a, "a");
+    check_image(b, "b");
+    FATHOM_THROW_IF(a.width != b.width || a.height != b.height, InvalidArgument,
+                    "compare_images: sizes differ (%dx%d vs %dx%d); render both at one size",
+                    a.width, a.height, b.width, b.height);
+    ImageDiff d;
+    d.width = a.width;
+    d.height = a.height;
+    const size_t n = size_t(a.width) * size_t(a.height);
+    d.per_pixel.resize(n);
+    double sum_sq = 0;
+    size_t above6 = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const double de = delta_e(pixel_luv(a, i), pixel_luv(b, i));
+        d.per_pixel[i] = float(de);
+        sum_sq += de * de;
+        if (de > 6.0) ++above6;
+        d.delta_e_max = std::max(d.delta_e_max, de);
+    }
+    if (n > 0) {
+        d.delta_e_rms = std::sqrt(sum_sq / double(n));
+        d.delta_e6 = double(above6) / double(n);
+    }
+    return d;
+}
+
+Image delta_e_heatmap(const ImageDiff& diff, double max_de) {
+    FATHOM_THROW_IF(!(std::isfinite(max_de) && max_de > 0), InvalidArgument,
+                    "delta_e_heatmap: max_de %g must be a positive number", max_de);
+    FATHOM_THROW_IF(diff.width < 0 || diff.height < 0 ||
+                        diff.per_pixel.size() != size_t(diff.width) * size_t(diff.height),
+                    InvalidArgument, "delta_e_heatmap: %dx%d diff holds %zu values", diff.width,
+                    diff.height, diff.per_pixel.size());
+    Image img(diff.width, diff.height);
+    for (size_t i = 0; i < diff.per_pixel.size(); ++i) {
+        // Black → red → yellow → white in thirds, linear RGB.
+        const double t = 3.0 * displayable(double(diff.per_pixel[i]) / max_de);
+        float* p = &img.rgba[i * 4];
+        p[0] = float(std::clamp(t, 0.0, 1.0));
+        p[1] = float(std::clamp(t - 1.0, 0.0, 1.0));
+        p[2] = float(std::clamp(t - 2.0, 0.0, 1.0));
+        p[3] = 1.0f;
+    }
+    return img;
+}
+
+}  // namespace fathom

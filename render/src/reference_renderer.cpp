@@ -1,0 +1,226 @@
+#include <fathom/core/error.h>
+#include <fathom/core/parallel.h>
+#include <fathom/render/reference_renderer.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace fathom {
+
+double StepSize::resolve_mm(const VolumeGeometry& g) const {
+    const double mm = in_voxels ? value * g.min_spacing() : value;
+    FATHOM_THROW_IF(!(mm > 0) || !std::isfinite(mm), InvalidArgument,
+                    "--step must be positive, got %g%s", value, in_voxels ? "vox" : "mm");
+    FATHOM_THROW_IF(mm < 1e-4 * g.min_spacing(), InvalidArgument,
+                    "--step %g mm is below 1/10000 of a voxel; use a larger step", mm);
+    return mm;
+}
+
+StepSize StepSize::parse(const std::string& text) {
+    StepSize s;
+    std::string num = text;
+    s.in_voxels = false;
+    if (num.size() > 3 && num.compare(num.size() - 3, 3, "vox") == 0) {
+        s.in_voxels = true;
+        num.resize(num.size() - 3);
+    } else if (num.size() > 2 && num.compare(num.size() - 2, 2, "mm") == 0) {
+        num.resize(num.size() - 2);
+    }
+    size_t used = 0;
+    try {
+        s.value = std::stod(num, &used);
+    } catch (...) {
+        used = 0;
+    }
+    FATHOM_THROW_IF(used == 0 || used != num.size() || !(s.value > 0), InvalidArgument,
+                    "--step '%s': give a positive length such as 0.5mm or 0.5vox", text.c_str());
+    return s;
+}
+
+void RenderSettings::validate() const {
+    FATHOM_THROW_IF(width < 1 || height < 1 || width > 32768 || height > 32768, InvalidArgument,
+                    "--size %dx%d: width and height must be in 1..32768", width, height);
+    FATHOM_THROW_IF(!(early_termination > 0 && early_termination <= 1), InvalidArgument,
+                    "--early-termination must be in (0, 1], got %g", early_termination);
+    for (int c = 0; c < 3; ++c)
+        FATHOM_THROW_IF(!(background[c] >= 0 && background[c] <= 1), InvalidArgument,
+                        "--background components must be in [0, 1]");
+}
+
+namespace {
+
+/// Trilinear interpolation of stored values at a continuous index, clamped to the voxel
+/// centres at the border (the outer half voxel repeats the edge value).
+template <class T> struct TrilinearSampler {
+    const T* data;
+    int nx, ny, nz;
+    size_t sx, sxy;
+
+    double fetch(int i, int j, int k) const { return double(data[size_t(k) * sxy + size_t(j) * sx + size_t(i)]); }
+
+    double operator()(const Vec3d& p) const {
+        const double x = std::clamp(p.x, 0.0, double(nx - 1));
+        const double y = std::clamp(p.y, 0.0, double(ny - 1));
+        const double z = std::clamp(p.z, 0.0, double(nz - 1));
+        const int i0 = std::min(int(x), nx - 1), j0 = std::min(int(y), ny - 1), k0 = std::min(int(z), nz - 1);
+        const int i1 = std::min(i0 + 1, nx - 1), j1 = std::min(j0 + 1, ny - 1), k1 = std::min(k0 + 1, nz - 1);
+        const double fx = x - i0, fy = y - j0, fz = z - k0;
+        const double c00 = lerp(fetch(i0, j0, k0), fetch(i1, j0, k0), fx);
+        const double c10 = lerp(fetch(i0, j1, k0), fetch(i1, j1, k0), fx);
+        const double c01 = lerp(fetch(i0, j0, k1), fetch(i1, j0, k1), fx);
+        const double c11 = lerp(fetch(i0, j1, k1), fetch(i1, j1, k1), fx);
+        return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+    }
+};
+
+/// Ray/box overlap in index space; the box spans voxel faces [-0.5, n-0.5].
+bool clip_ray(const Vec3d& o, const Vec3d& d, const Vec3i& n, double& t0, double& t1) {
+    t0 = -std::numeric_limits<double>::infinity();
+    t1 = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a) {
+        const double lo = -0.5, hi = double(n[a]) - 0.5;
+        if (std::abs(d[a]) < 1e-300) {
+            if (o[a] < lo || o[a] > hi) return false;
+            continue;
+        }
+        double ta = (lo - o[a]) / d[a], tb = (hi - o[a]) / d[a];
+        if (ta > tb) std::swap(ta, tb);
+        t0 = std::max(t0, ta);
+        t1 = std::min(t1, tb);
+    }
+    return t0 <= t1;
+}
+
+struct RayResult {
+    Vec3d color;      // premultiplied, linear
+    double alpha = 0;
+    uint64_t samples = 0;
+    double depth = std::numeric_limits<double>::infinity();
+};
+
+template <class T>
+RayResult march(const TrilinearSampler<T>& sampler, const Volume& vol, const Mat3& to_index,
+                const TransferFunction& tf, const RenderSettings& s, double step_mm,
+                const Ray& ray) {
+    RayResult r;
+    const VolumeGeometry& g = vol.geometry();
+    const Vec3d o = to_index * (ray.origin - g.origin);
+    const Vec3d d = to_index * ray.dir;  // index units per mm
+    double t0, t1;
+    if (!clip_ray(o, d, g.dims, t0, t1)) return r;
+    t0 = std::max(t0, 0.0);
+    if (t1 < t0) return r;
+    r.samples = 0;
+    // Sample positions are anchored at multiples of the step from the ray origin, so that
+    // renderers and volumes agree on where samples fall.
+    const long long k_begin = (long long)std::ceil(t0 / step_mm);
+    const long long k_end = (long long)std::floor(t1 / step_mm);
+    const double exponent = step_mm / tf.reference_step_mm();
+    const Rescale rs = vol.rescale;
+    const Mat3 grad_to_patient = g.direction;  // applied to per-mm index gradients
+    const Vec3d inv_spacing{1.0 / g.spacing.x, 1.0 / g.spacing.y, 1.0 / g.spacing.z};
+    double max_value = -std::numeric_limits<double>::infinity();
+    bool any = false;
+    for (long long k = k_begin; k <= k_end; ++k) {
+        const double t = double(k) * step_mm;
+        const Vec3d p = o + d * t;
+        const double v = rs.to_physical(sampler(p));
+        ++r.samples;
+        if (s.mode == RenderMode::Mip) {
+            max_value = std::max(max_value, v);
+            any = true;
+            continue;
+        }
+        const Rgba c = tf.evaluate(v);
+        if (c.a <= 0) continue;
+        const double a = c.a >= 1 ? 1.0 : 1.0 - std::pow(1.0 - c.a, exponent);  // opacity correction
+        if (!std::isfinite(r.depth)) r.depth = t - 0.5 * step_mm;
+        Vec3d rgb{c.r, c.g, c.b};
+        if (s.shade) {
+            // Central differences one voxel apart, converted to a patient-space gradient.
+            Vec3d gi;
+            for (int ax = 0; ax < 3; ++ax) {
+                Vec3d e{0, 0, 0};
+                e[ax] = 1.0;
+                gi[ax] = 0.5 * (sampler(p + e) - sampler(p - e)) * rs.slope;
+            }
+            const Vec3d grad = grad_to_patient * (gi * inv_spacing);
+            const double len = length(grad);
+            double diffuse = 1.0, spec = 0.0;
+            if (len > 1e-9) {
+                // Headlight: the light comes from the eye, so L = V = −ray direction, H = L.
+                const double ndl = std::abs(dot(grad / len, ray.dir));
+                diffuse = ndl;
+                spec = std::pow(ndl, s.shininess);
+            }
+            rgb = rgb * (s.ambient + s.diffuse * diffuse) + Vec3d(1, 1, 1) * (s.specular * spec);
+        }
+        r.color += rgb * ((1.0 - r.alpha) * a);  // thesis eq. 1.2, front to back
+        r.alpha += (1.0 - r.alpha) * a;
+        if (r.alpha >= s.early_termination) break;
+    }
+    if (s.mode == RenderMode::Mip && any) {
+        const Rgba c = tf.evaluate(max_value);
+        r.alpha = std::clamp(c.a, 0.0, 1.0);
+        r.color = Vec3d(c.r, c.g, c.b) * r.alpha;
+        if (r.alpha > 0) r.depth = 0;
+    }
+    return r;
+}
+
+}  // namespace
+
+Image render_reference(const Volume& volume, const TransferFunction& tf, const Camera& camera,
+                       const RenderSettings& settings, RenderStats* stats,
+                       std::vector<double>* depth) {
+    settings.validate();
+    const auto start = std::chrono::steady_clock::now();
+    const VolumeGeometry& g = volume.geometry();
+    const double step_mm = settings.step.resolve_mm(g);
+    const Vec3d inv_s{1.0 / g.spacing.x, 1.0 / g.spacing.y, 1.0 / g.spacing.z};
+    Mat3 to_index = g.direction.inverse();
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) to_index(r, c) *= inv_s[r];
+
+    Image img(settings.width, settings.height);
+    if (depth) depth->assign(size_t(settings.width) * size_t(settings.height),
+                             std::numeric_limits<double>::infinity());
+    std::atomic<uint64_t> samples{0}, rays{0};
+    visit_voxels(volume, [&](const auto* data) {
+        using T = std::remove_const_t<std::remove_pointer_t<decltype(data)>>;
+        const TrilinearSampler<T> sampler{data, g.dims.x, g.dims.y, g.dims.z, size_t(g.dims.x),
+                                          size_t(g.dims.x) * size_t(g.dims.y)};
+        parallel_for_2d(settings.width, settings.height, 16, [&](int x0, int x1, int y0, int y1) {
+            uint64_t tile_samples = 0, tile_rays = 0;
+            for (int y = y0; y < y1; ++y)
+                for (int x = x0; x < x1; ++x) {
+                    const Ray ray = camera.ray(x, y, settings.width, settings.height);
+                    const RayResult r = march(sampler, volume, to_index, tf, settings, step_mm, ray);
+                    tile_samples += r.samples;
+                    tile_rays += r.samples > 0;
+                    const Vec3d c = r.color + settings.background * (1.0 - r.alpha);
+                    float* px = img.pixel(x, y);
+                    px[0] = float(c.x);
+                    px[1] = float(c.y);
+                    px[2] = float(c.z);
+                    px[3] = float(r.alpha);
+                    if (depth) (*depth)[size_t(y) * size_t(settings.width) + size_t(x)] = r.depth;
+                }
+            samples += tile_samples;
+            rays += tile_rays;
+        });
+    });
+    if (stats) {
+        stats->wall_ms =
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+        stats->samples = samples;
+        stats->rays = rays;
+        stats->width = settings.width;
+        stats->height = settings.height;
+    }
+    return img;
+}
+
+}  // namespace fathom

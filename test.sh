@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Builds and runs fathom's whole test suite twice: a Release build, then an ASan+UBSan build.
+# Installs missing Debian packages first. Idempotent.
+set -euo pipefail
+cd "$(dirname "$0")"
+.ci/install-deps.sh
+
+jobs=${FATHOM_JOBS:-$(nproc)}
+
+echo "== Release build =="
+cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake --build build/release -j "$jobs"
+(cd build/release && ctest --output-on-failure -j "$jobs")
+
+echo "== Sanitizer build (ASan + UBSan) =="
+cmake -S . -B build/sanitize -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFATHOM_SANITIZE=ON \
+  -DFATHOM_BUILD_BENCH=OFF >/dev/null
+cmake --build build/sanitize -j "$jobs"
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+(cd build/sanitize && ctest --output-on-failure -j "$jobs")
+echo "all tests passed in both builds"

@@ -1,0 +1,24 @@
+include(GoogleTest)
+add_executable(fathom_tests
+  test_main.cpp
+  core/color_test.cpp
+  core/image_test.cpp
+  core/transfer_function_test.cpp
+  core/phantom_test.cpp
+  core/volume_test.cpp
+  core/volume_io_test.cpp
+  core/camera_test.cpp
+  core/data_test.cpp
+  core/parallel_test.cpp
+  render/compare_test.cpp
+  render/reference_renderer_test.cpp
+  cli/cli_test.cpp
+)
+target_include_directories(fathom_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(fathom_tests PRIVATE fathom_render fathom_core fathom_warnings GTest::gtest PkgConfig::OIIO
+                                           nlohmann_json::nlohmann_json)
+target_compile_definitions(fathom_tests PRIVATE
+  FATHOM_EXE="$<TARGET_FILE:fathom>"
+  FATHOM_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data")
+add_dependencies(fathom_tests fathom)
+gtest_discover_tests(fathom_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

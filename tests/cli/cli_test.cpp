@@ -1,0 +1,129 @@
+// The fathom executable: exit codes (0 ok, 2 usage, 3 bad input), outputs, no partial files.
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+
+namespace fathom {
+
+using test::run_fathom;
+using test::scratch_dir;
+using test::write_file;
+
+namespace fs = std::filesystem;
+
+namespace {
+/// A small phantom shared by the CLI tests, written once.
+const std::string& small_phantom() {
+    static const std::string path = [] {
+        const std::string dir = scratch_dir("phantom");
+        const std::string p = dir + "/body.nrrd";
+        const auto r = run_fathom("phantom --dims 48,40,96 --spacing 8,8,18 --seed 3 -o '" + p + "'");
+        EXPECT_EQ(r.exit_code, 0) << r.out;
+        return p;
+    }();
+    return path;
+}
+}  // namespace
+
+TEST(Cli, HelpForEverySubcommand) {
+    for (const char* sub : {"", "info", "phantom", "render", "compare"}) {
+        const auto r = run_fathom(std::string(sub) + " --help");
+        EXPECT_EQ(r.exit_code, 0) << sub << r.out;
+        EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub << r.out;
+    }
+}
+
+TEST(Cli, UsageErrorsExitTwo) {
+    EXPECT_EQ(run_fathom("").exit_code, 2);
+    EXPECT_EQ(run_fathom("frobnicate").exit_code, 2);
+    EXPECT_EQ(run_fathom("render x.nrrd -o y.png --no-such-flag").exit_code, 2);
+    EXPECT_EQ(run_fathom("render x.nrrd").exit_code, 2);  // no -o
+    const std::string& p = small_phantom();
+    const std::string out = scratch_dir("o") + "/x.png";
+    EXPECT_EQ(run_fathom("render '" + p + "' -o '" + out + "' --size 10by10").exit_code, 2);
+    EXPECT_EQ(run_fathom("render '" + p + "' -o '" + out + "' --step -1").exit_code, 2);
+    EXPECT_EQ(run_fathom("render '" + p + "' -o '" + out + "' --tf nosuchpreset").exit_code, 2);
+    EXPECT_EQ(run_fathom("phantom --dims 0,4,4 -o '" + out + ".nrrd'").exit_code, 2);
+    EXPECT_FALSE(fs::exists(out));
+}
+
+TEST(Cli, BadInputExitsThreeWithOneMessageAndNoOutput) {
+    const std::string dir = scratch_dir("bad");
+    write_file(dir + "/trunc.nrrd",
+               "NRRD0004\ntype: short\ndimension: 3\nsizes: 32 32 32\nencoding: raw\n\n" +
+                   std::string(100, '\0'));
+    write_file(dir + "/tf.json", R"({"name": "x", "points": [], "colour": 1})");
+    for (const std::string& cmd :
+         {"info '" + dir + "/trunc.nrrd'", "info '" + dir + "/missing.nii.gz'",
+          "render '" + dir + "/trunc.nrrd' -o '" + dir + "/out.png'",
+          "render '" + small_phantom() + "' --tf '" + dir + "/tf.json' -o '" + dir + "/out.png'",
+          "compare '" + dir + "/trunc.nrrd' '" + dir + "/trunc.nrrd'"}) {
+        const auto r = run_fathom(cmd);
+        EXPECT_EQ(r.exit_code, 3) << cmd << "\n" << r.out;
+        EXPECT_NE(r.out.find("error"), std::string::npos) << r.out;
+        EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << "one message: " << r.out;
+    }
+    EXPECT_FALSE(fs::exists(dir + "/out.png"));
+    for (const auto& e : fs::directory_iterator(dir))
+        EXPECT_EQ(e.path().string().find(".tmp"), std::string::npos) << e.path();
+}
+
+TEST(Cli, RenderWritesImageAndStats) {
+    const std::string dir = scratch_dir("render");
+    const auto r = run_fathom("render '" + small_phantom() + "' --tf bone --size 40x30 --threads 2 "
+                              "--shade -o '" + dir + "/a.png' --stats '" + dir + "/s.json'");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    ASSERT_TRUE(fs::exists(dir + "/a.png"));
+    const auto j = nlohmann::json::parse(test::read_file(dir + "/s.json"));
+    for (const char* key : {"wall_ms", "samples", "rays", "width", "height", "threads"})
+        EXPECT_TRUE(j.contains(key)) << key;
+    EXPECT_EQ(j["width"], 40);
+    EXPECT_EQ(j["height"], 30);
+    EXPECT_EQ(j["threads"], 2);
+    EXPECT_GT(j["samples"].get<double>(), 0);
+    EXPECT_LE(j["rays"].get<double>(), 40 * 30);
+}
+
+TEST(Cli, CompareReportsZeroForIdenticalImagesAndJsonKeys) {
+    const std::string dir = scratch_dir("cmp");
+    ASSERT_EQ(run_fathom("render '" + small_phantom() + "' --tf skin --size 32x32 -o '" + dir +
+                         "/a.png'").exit_code, 0);
+    ASSERT_EQ(run_fathom("render '" + small_phantom() + "' --tf bone --size 32x32 -o '" + dir +
+                         "/b.png'").exit_code, 0);
+    auto same = run_fathom("compare '" + dir + "/a.png' '" + dir + "/a.png' --json");
+    ASSERT_EQ(same.exit_code, 0) << same.out;
+    auto j = nlohmann::json::parse(same.out);
+    EXPECT_EQ(j["delta_e_rms"], 0.0);
+    EXPECT_EQ(j["delta_e6"], 0.0);
+    EXPECT_EQ(j["delta_e_max"], 0.0);
+    auto diff = run_fathom("compare '" + dir + "/a.png' '" + dir + "/b.png' --json --heatmap '" +
+                           dir + "/h.png'");
+    ASSERT_EQ(diff.exit_code, 0) << diff.out;
+    j = nlohmann::json::parse(diff.out);
+    EXPECT_GT(j["delta_e_rms"].get<double>(), 0.5);
+    EXPECT_TRUE(fs::exists(dir + "/h.png"));
+}
+
+TEST(Cli, InfoDescribesTheVolume) {
+    const auto r = run_fathom("info '" + small_phantom() + "' --json");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j["dims"], nlohmann::json({48, 40, 96}));
+    EXPECT_EQ(j["units"], "HU");
+    EXPECT_EQ(j["orientation"], "LPS");
+    EXPECT_LT(j["physical_range"][0].get<double>(), -900);
+    EXPECT_GT(j["physical_range"][1].get<double>(), 3000);  // the metal fragment
+}
+
+TEST(Cli, RawInputNeedsTheRightSize) {
+    const std::string dir = scratch_dir("raw");
+    write_file(dir + "/v.raw", std::string(2 * 4 * 4 * 4, '\0'));
+    EXPECT_EQ(run_fathom("info '" + dir + "/v.raw' --raw 4,4,4:int16:1,1,1").exit_code, 0);
+    EXPECT_EQ(run_fathom("info '" + dir + "/v.raw' --raw 4,4,5:int16:1,1,1").exit_code, 3);
+    EXPECT_EQ(run_fathom("info '" + dir + "/v.raw' --raw 4,4:int16").exit_code, 2);
+}
+
+}  // namespace fathom

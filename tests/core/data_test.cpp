@@ -1,0 +1,119 @@
+// Every real scan in ../shared/data opens with the dimensions, spacing and value range its
+// README gives. Each test skips with a message when the folder is absent.
+#include "test_util.h"
+
+#include <fathom/core/volume_io.h>
+
+#include <gtest/gtest.h>
+
+namespace fathom {
+
+namespace {
+struct Expected {
+    const char* path;
+    Vec3i dims;
+    Vec3d spacing;
+    double lo, hi;          ///< physical range from the README
+    double range_tol;       ///< README rounding of the range
+    double spacing_tol;
+};
+
+[[maybe_unused]] void PrintTo(const Expected& e, std::ostream* os) { *os << e.path; }
+
+void check(const Expected& e, const Volume& v) {
+    EXPECT_EQ(v.dims(), e.dims) << e.path;
+    for (int a = 0; a < 3; ++a)
+        EXPECT_NEAR(v.geometry().spacing[a], e.spacing[a], e.spacing_tol) << e.path << " axis " << a;
+    const auto [lo, hi] = v.physical_range();
+    EXPECT_NEAR(lo, e.lo, e.range_tol) << e.path;
+    EXPECT_NEAR(hi, e.hi, e.range_tol) << e.path;
+}
+}  // namespace
+
+class Dataset : public testing::TestWithParam<Expected> {};
+
+TEST_P(Dataset, MatchesReadme) {
+    const Expected& e = GetParam();
+    FATHOM_REQUIRE_DATA(path, e.path);
+    check(e, read_volume(path));
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    SharedData, Dataset,
+    testing::Values(
+        Expected{"totalseg_ct_torso_nifti/example_ct.nii.gz", {122, 101, 112}, {3, 3, 3}, -1207, 3382, 0.5, 1e-4},
+        Expected{"prism_avm_cta_nifti/AVM.nii.gz", {337, 319, 154}, {0.5469, 0.5469, 1.0}, 0, 563.2, 0.1, 1e-3},
+        Expected{"imageio_stent_cta_npz/stent.nrrd", {128, 128, 256}, {1, 1, 1}, 0, 2000, 0.5, 1e-6},
+        Expected{"seg3d_tooth_nrrd/tooth.nhdr", {103, 94, 161}, {1, 1, 1}, 0, 1300, 0.5, 1e-6},
+        Expected{"opensci_engine_nifti/engine.nii.gz", {256, 256, 128}, {1, 1, 1}, 0, 255, 0.5, 1e-6},
+        Expected{"vtk_headsq_quarter_nrrd/quarter.nhdr", {64, 64, 93}, {3.2, 3.2, 1.5}, 0, 3926, 0.5, 1e-6},
+        Expected{"mricron_colin27_t1_nifti/ch2.nii.gz", {181, 217, 181}, {1, 1, 1}, 0, 254, 0.5, 1e-4},
+        Expected{"mricron_colin27_t1_nifti/ch2better.nii.gz", {301, 370, 316}, {0.5, 0.5, 0.5}, 0, 130, 0.5, 1e-4},
+        Expected{"xa30i_mr_t1w_sag_dicom_gz", {128, 128, 96}, {2, 2, 2}, 0, 2712, 0.5, 1e-3},
+        Expected{"lidc_chest_ct_dicom", {512, 512, 128}, {0.78125, 0.78125, 1.0}, -1000, 1766, 0.5, 1e-6}),
+    [](const testing::TestParamInfo<Expected>& info) {
+        std::string n = info.param.path;
+        n = n.substr(0, n.find('/'));
+        if (std::string(info.param.path).find("ch2better") != std::string::npos) n += "_better";
+        return n;
+    });
+
+TEST(DatasetDetails, LidcIsHounsfieldSortedByPosition) {
+    FATHOM_REQUIRE_DATA(path, "lidc_chest_ct_dicom");
+    const Volume v = read_volume(path);
+    EXPECT_EQ(v.modality, "CT");
+    EXPECT_EQ(v.units, "HU");
+    // Stored unsigned 12-bit values with RescaleIntercept −1000 stay integers beside the rescale.
+    EXPECT_TRUE(v.type() == VoxelType::UInt16 || v.type() == VoxelType::Int16);
+    EXPECT_DOUBLE_EQ(v.rescale.slope, 1.0);
+    EXPECT_DOUBLE_EQ(v.rescale.intercept, -1000.0);
+    const auto [slo, shi] = v.stored_range();
+    EXPECT_EQ(slo, 0);
+    EXPECT_EQ(shi, 2766);
+    // Slices run along +z from IPP z = −606.8 to −479.8 mm (README), whatever the file names.
+    const Vec3d first = v.geometry().index_to_patient({0, 0, 0});
+    const Vec3d last = v.geometry().index_to_patient({0, 0, 127});
+    EXPECT_NEAR(std::min(first.z, last.z), -606.8, 0.05);
+    EXPECT_NEAR(std::max(first.z, last.z), -479.8, 0.05);
+    EXPECT_NEAR(std::abs(last.z - first.z), 127.0, 0.05);
+}
+
+TEST(DatasetDetails, SagittalMrDirectionCosines) {
+    FATHOM_REQUIRE_DATA(path, "xa30i_mr_t1w_sag_dicom_gz");
+    const Volume v = read_volume(path);
+    EXPECT_EQ(v.modality, "MR");
+    // ImageOrientationPatient 0,1,0 / 0,0,−1: rows run posterior, columns inferior.
+    const Vec3d i = v.geometry().direction.column(0), j = v.geometry().direction.column(1),
+                k = v.geometry().direction.column(2);
+    EXPECT_NEAR(i.y, 1.0, 1e-3);
+    EXPECT_NEAR(j.z, -1.0, 1e-3);
+    EXPECT_NEAR(std::abs(k.x), 1.0, 1e-3);
+}
+
+TEST(DatasetDetails, NiftiSlopeKeepsStoredIntegers) {
+    FATHOM_REQUIRE_DATA(path, "prism_avm_cta_nifti/AVM.nii.gz");
+    const Volume v = read_volume(path);
+    EXPECT_EQ(v.type(), VoxelType::UInt8);
+    EXPECT_NEAR(v.rescale.slope, 2.2086, 1e-4);
+    const auto [slo, shi] = v.stored_range();
+    EXPECT_EQ(slo, 0);
+    EXPECT_EQ(shi, 255);
+}
+
+TEST(DatasetDetails, Int32CtIsNarrowedToInt16) {
+    FATHOM_REQUIRE_DATA(path, "totalseg_ct_torso_nifti/example_ct.nii.gz");
+    EXPECT_EQ(read_volume(path).type(), VoxelType::Int16);
+}
+
+TEST(DatasetDetails, BigEndianToothIsByteSwapped) {
+    FATHOM_REQUIRE_DATA(path, "seg3d_tooth_nrrd/tooth.nhdr");
+    const Volume v = read_volume(path);
+    EXPECT_EQ(v.type(), VoxelType::UInt16);
+    // Background ≈ 360–400 (README): the median must be there, not a byte-swapped value.
+    std::vector<uint16_t> vals(v.data<uint16_t>(), v.data<uint16_t>() + v.voxel_count());
+    std::nth_element(vals.begin(), vals.begin() + long(vals.size() / 2), vals.end());
+    EXPECT_GT(vals[vals.size() / 2], 300);
+    EXPECT_LT(vals[vals.size() / 2], 450);
+}
+
+}  // namespace fathom

@@ -1,0 +1,281 @@
+// Readers and the NRRD writer: round-trips, and a clear error for every malformed input.
+#include "test_util.h"
+
+#include <fathom/core/error.h>
+#include <fathom/core/volume_io.h>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <cstring>
+#include <zlib.h>
+
+namespace fathom {
+
+using test::read_file;
+using test::scratch_dir;
+using test::write_file;
+
+namespace {
+
+Volume ramp_volume(VoxelType type, Vec3i dims) {
+    VolumeGeometry g;
+    g.dims = dims;
+    g.spacing = {0.7, 0.8, 2.5};
+    g.origin = {-100.25, 50.5, -600.75};
+    const double c = std::cos(0.4), s = std::sin(0.4);
+    g.direction = Mat3::from_columns({c, 0, -s}, {0, 1, 0}, {s, 0, c});
+    Volume v(g, type);
+    v.rescale = type == VoxelType::UInt16 ? Rescale{1, -1024} : Rescale{};
+    v.modality = "CT";
+    v.units = "HU";
+    for (size_t i = 0; i < v.voxel_count(); ++i) {
+        switch (type) {
+        case VoxelType::UInt8: v.data<uint8_t>()[i] = uint8_t(i * 7); break;
+        case VoxelType::Int16: v.data<int16_t>()[i] = int16_t(int(i * 37) - 32768); break;
+        case VoxelType::UInt16: v.data<uint16_t>()[i] = uint16_t(i * 131); break;
+        case VoxelType::Float32: v.data<float>()[i] = float(i) * 0.25f - 7.0f; break;
+        }
+    }
+    // The integer types' extremes must survive too.
+    if (type == VoxelType::Int16) {
+        v.data<int16_t>()[0] = -32768;
+        v.data<int16_t>()[1] = 32767;
+    }
+    return v;
+}
+
+std::string nrrd_header(const std::string& sizes, const std::string& type = "short",
+                        const std::string& extra = "") {
+    return "NRRD0004\ntype: " + type + "\ndimension: 3\nsizes: " + sizes +
+           "\nspacings: 1 1 1\nencoding: raw\nendian: little\n" + extra + "\n";
+}
+
+void expect_error(const std::string& path, ErrorCode code, const std::string& must_contain) {
+    try {
+        read_volume(path);
+        ADD_FAILURE() << "no error for " << path;
+    } catch (const Error& e) {
+        EXPECT_EQ(int(e.code()), int(code)) << e.what();
+        EXPECT_NE(std::string(e.what()).find(must_contain), std::string::npos) << e.what();
+    }
+}
+
+}  // namespace
+
+class NrrdRoundTrip : public testing::TestWithParam<VoxelType> {};
+
+TEST_P(NrrdRoundTrip, WriteThenReadIsExact) {
+    const Volume v = ramp_volume(GetParam(), {13, 7, 5});
+    const std::string path = scratch_dir("nrrd") + "/v.nrrd";
+    write_nrrd(path, v);
+    const Volume r = read_volume(path);
+    ASSERT_EQ(r.dims(), v.dims());
+    // A float volume of whole numbers may come back narrowed; compare physical values.
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_NEAR(r.geometry().spacing[a], v.geometry().spacing[a], 1e-12);
+        EXPECT_NEAR(r.geometry().origin[a], v.geometry().origin[a], 1e-12);
+    }
+    for (int i = 0; i < 9; ++i) EXPECT_NEAR(r.geometry().direction.m[size_t(i)], v.geometry().direction.m[size_t(i)], 1e-12);
+    EXPECT_EQ(r.modality, "CT");
+    EXPECT_EQ(r.units, "HU");
+    if (GetParam() != VoxelType::Float32) {
+        EXPECT_EQ(r.type(), GetParam());
+        EXPECT_EQ(r.rescale.slope, v.rescale.slope);
+        EXPECT_EQ(r.rescale.intercept, v.rescale.intercept);
+        EXPECT_EQ(0, std::memcmp(r.bytes(), v.bytes(), v.byte_count()));
+    }
+    for (size_t i = 0; i < v.voxel_count(); ++i)
+        ASSERT_EQ(r.rescale.to_physical(r.stored(i)), v.rescale.to_physical(v.stored(i))) << i;
+}
+
+INSTANTIATE_TEST_SUITE_P(AllTypes, NrrdRoundTrip,
+                         testing::Values(VoxelType::UInt8, VoxelType::Int16, VoxelType::UInt16,
+                                         VoxelType::Float32));
+
+TEST(NrrdWriter, LeavesNoFileUntilCommitted) {
+    const std::string dir = scratch_dir("slab");
+    VolumeGeometry g;
+    g.dims = {4, 4, 4};
+    {
+        NrrdSlabWriter w(dir + "/v.nrrd", g, VoxelType::Int16, {}, "CT", "HU");
+        std::vector<int16_t> slice(16, 5);
+        w.write_slices(slice.data(), slice.size() * 2);
+        EXPECT_THROW(w.commit(), Error);  // 1 of 4 slices
+    }
+    EXPECT_TRUE(std::filesystem::is_empty(dir)) << "a partial file was left behind";
+}
+
+TEST(RawReader, ReadsLittleAndBigEndian) {
+    const std::string dir = scratch_dir("raw");
+    std::string le, be;
+    for (int i = 0; i < 24; ++i) {
+        const int16_t v = int16_t(i * 1000 - 12000);
+        le.push_back(char(v & 0xff));
+        le.push_back(char((v >> 8) & 0xff));
+        be.push_back(char((v >> 8) & 0xff));
+        be.push_back(char(v & 0xff));
+    }
+    write_file(dir + "/le.raw", le);
+    write_file(dir + "/be.raw", be);
+    ReadOptions o;
+    o.raw = parse_raw_spec("2,3,4:int16:0.5,0.5,2");
+    const Volume a = read_volume(dir + "/le.raw", o);
+    o.raw = parse_raw_spec("2,3,4:int16:0.5,0.5,2:be");
+    const Volume b = read_volume(dir + "/be.raw", o);
+    for (size_t i = 0; i < 24; ++i) {
+        EXPECT_EQ(a.data<int16_t>()[i], int16_t(int(i) * 1000 - 12000));
+        EXPECT_EQ(b.data<int16_t>()[i], a.data<int16_t>()[i]);
+    }
+    EXPECT_EQ(a.geometry().spacing.z, 2.0);
+}
+
+TEST(RawReader, RejectsWrongSizeAndBadSpec) {
+    const std::string dir = scratch_dir("raw");
+    write_file(dir + "/v.raw", std::string(47, '\0'));
+    ReadOptions o;
+    o.raw = parse_raw_spec("2,3,4:int16:1,1,1");
+    try {
+        read_volume(dir + "/v.raw", o);
+        ADD_FAILURE();
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::CorruptData);
+        EXPECT_NE(std::string(e.what()).find("47 bytes"), std::string::npos) << e.what();
+    }
+    EXPECT_THROW(parse_raw_spec("2,3:int16:1,1,1"), Error);
+    EXPECT_THROW(parse_raw_spec("2,3,4:int64:1,1,1"), Error);
+    EXPECT_THROW(parse_raw_spec("2,3,4:int16:1,0,1"), Error);
+    EXPECT_THROW(parse_raw_spec("2,x,4:int16:1,1,1"), Error);
+    EXPECT_THROW(parse_raw_spec("99999999999,1,1:int16:1,1,1"), Error);
+}
+
+TEST(BadInput, MissingFileAndUnknownType) {
+    const std::string dir = scratch_dir("bad");
+    expect_error(dir + "/nope.nrrd", ErrorCode::Io, "nope.nrrd");
+    write_file(dir + "/v.xyz", "hello");
+    expect_error(dir + "/v.xyz", ErrorCode::Unsupported, "v.xyz");
+}
+
+TEST(BadInput, NrrdTruncatedWrongHeaderHugeDims) {
+    const std::string dir = scratch_dir("bad");
+    write_file(dir + "/trunc.nrrd", nrrd_header("16 16 16") + std::string(1000, '\1'));
+    expect_error(dir + "/trunc.nrrd", ErrorCode::CorruptData, "trunc.nrrd");
+    write_file(dir + "/magic.nrrd", "NRRX0004\ntype: short\n\n" + std::string(64, '\0'));
+    expect_error(dir + "/magic.nrrd", ErrorCode::CorruptData, "magic.nrrd");
+    write_file(dir + "/huge.nrrd", nrrd_header("4000000000 4000000000 4000000000") + "xx");
+    expect_error(dir + "/huge.nrrd", ErrorCode::CorruptData, "huge.nrrd");
+    write_file(dir + "/big.nrrd", nrrd_header("100000 100000 100000") + "xx");
+    expect_error(dir + "/big.nrrd", ErrorCode::CorruptData, "big.nrrd");
+    write_file(dir + "/neg.nrrd", nrrd_header("-5 16 16") + std::string(512, '\0'));
+    expect_error(dir + "/neg.nrrd", ErrorCode::CorruptData, "neg.nrrd");
+    write_file(dir + "/empty.nrrd", "");
+    expect_error(dir + "/empty.nrrd", ErrorCode::CorruptData, "empty.nrrd");
+    write_file(dir + "/rgb.nrrd",
+               "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 3 4 4 4\nencoding: raw\n\n" +
+                   std::string(192, '\0'));
+    expect_error(dir + "/rgb.nrrd", ErrorCode::Unsupported, "rgb.nrrd");
+}
+
+TEST(BadInput, NrrdInt32OutOfRangeIsRefusedInRangeIsNarrowed) {
+    const std::string dir = scratch_dir("bad");
+    std::string data(4 * 8, '\0');
+    int32_t vals[8] = {-1207, 3382, 0, 1, 2, 3, 4, 5};
+    std::memcpy(data.data(), vals, sizeof vals);
+    write_file(dir + "/ok.nrrd", nrrd_header("2 2 2", "int") + data);
+    const Volume v = read_volume(dir + "/ok.nrrd");
+    EXPECT_EQ(v.type(), VoxelType::Int16);
+    EXPECT_EQ(v.physical(0, 0, 0), -1207);
+    EXPECT_EQ(v.physical(1, 0, 0), 3382);
+    vals[0] = 100000;
+    std::memcpy(data.data(), vals, sizeof vals);
+    write_file(dir + "/wide.nrrd", nrrd_header("2 2 2", "int") + data);
+    expect_error(dir + "/wide.nrrd", ErrorCode::Unsupported, "wide.nrrd");
+}
+
+TEST(BadInput, MetaImageTruncatedAndWrongHeader) {
+    const std::string dir = scratch_dir("bad");
+    const std::string hdr = "ObjectType = Image\nNDims = 3\nDimSize = 32 32 32\n"
+                            "ElementType = MET_SHORT\nElementDataFile = LOCAL\n";
+    write_file(dir + "/trunc.mha", hdr + std::string(100, '\0'));
+    expect_error(dir + "/trunc.mha", ErrorCode::CorruptData, "trunc.mha");
+    write_file(dir + "/junk.mha", "this is not a metaimage header\n");
+    expect_error(dir + "/junk.mha", ErrorCode::CorruptData, "junk.mha");
+    write_file(dir + "/huge.mha",
+               "ObjectType = Image\nNDims = 3\nDimSize = 900000 900000 900000\n"
+               "ElementType = MET_SHORT\nElementDataFile = LOCAL\nxx");
+    expect_error(dir + "/huge.mha", ErrorCode::CorruptData, "huge.mha");
+}
+
+TEST(BadInput, NiftiTruncatedWrongHeaderHugeDims) {
+    const std::string dir = scratch_dir("bad");
+    // A minimal NIfTI-1 single-file header: sizeof_hdr, dim[], datatype, bitpix, vox_offset.
+    std::string h(352, '\0');
+    auto put32 = [&](size_t off, int32_t v) { std::memcpy(&h[off], &v, 4); };
+    auto put16 = [&](size_t off, int16_t v) { std::memcpy(&h[off], &v, 2); };
+    auto putf = [&](size_t off, float v) { std::memcpy(&h[off], &v, 4); };
+    put32(0, 348);
+    put16(40, 3);
+    put16(42, 16);
+    put16(44, 16);
+    put16(46, 16);
+    put16(70, 4);   // DT_SIGNED_SHORT
+    put16(72, 16);  // bitpix
+    putf(76, 1);
+    putf(80, 1);
+    putf(84, 1);
+    putf(88, 1);
+    putf(108, 352);  // vox_offset
+    putf(112, 1);    // scl_slope
+    std::memcpy(&h[344], "n+1\0", 4);
+    write_file(dir + "/ok.nii", h + std::string(16 * 16 * 16 * 2, '\0'));
+    EXPECT_NO_THROW(read_volume(dir + "/ok.nii"));
+    write_file(dir + "/trunc.nii", h + std::string(1000, '\0'));
+    expect_error(dir + "/trunc.nii", ErrorCode::CorruptData, "trunc.nii");
+    std::string bad = h;
+    std::memcpy(&bad[344], "xxxx", 4);
+    std::memcpy(&bad[0], "\x01\x02\x03\x04", 4);
+    write_file(dir + "/magic.nii", bad + std::string(16 * 16 * 16 * 2, '\0'));
+    expect_error(dir + "/magic.nii", ErrorCode::CorruptData, "magic.nii");
+    std::string huge = h;
+    std::memcpy(&huge[42], "\xff\x7f\xff\x7f\xff\x7f", 6);  // 32767^3
+    write_file(dir + "/huge.nii", huge + "xx");
+    expect_error(dir + "/huge.nii", ErrorCode::CorruptData, "huge.nii");
+    // A gzip stream cut in half.
+    const std::string full = read_file(dir + "/ok.nii");
+    gzFile gz = gzopen((dir + "/ok.nii.gz").c_str(), "wb");
+    gzwrite(gz, full.data(), unsigned(full.size()));
+    gzclose(gz);
+    const std::string z = read_file(dir + "/ok.nii.gz");
+    write_file(dir + "/cut.nii.gz", z.substr(0, z.size() / 2));
+    expect_error(dir + "/cut.nii.gz", ErrorCode::CorruptData, "cut.nii.gz");
+}
+
+TEST(BadInput, DicomFolderWithoutImagesAndCorruptGzip) {
+    const std::string dir = scratch_dir("dcm");
+    write_file(dir + "/a.dcm", "not dicom at all");
+    expect_error(dir, ErrorCode::CorruptData, dir);
+    const std::string gzdir = scratch_dir("dcmgz");
+    write_file(gzdir + "/a.dcm.gz", "\x1f\x8b\x08\x00garbage");
+    expect_error(gzdir, ErrorCode::CorruptData, "a.dcm.gz");
+}
+
+TEST(BadInput, DicomTruncatedSlice) {
+    FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
+    const std::string dir = scratch_dir("lidc");
+    int n = 0;
+    for (const auto& e : std::filesystem::directory_iterator(lidc)) {
+        if (e.path().extension() != ".dcm" || n >= 3) continue;
+        std::string bytes = read_file(e.path().string());
+        if (n == 1) bytes.resize(bytes.size() / 2);
+        write_file(dir + "/" + e.path().filename().string(), bytes);
+        ++n;
+    }
+    try {
+        read_volume(dir);
+        ADD_FAILURE() << "a truncated slice was accepted";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::CorruptData) << e.what();
+    }
+}
+
+}  // namespace fathom

@@ -1,0 +1,74 @@
+#include <fathom/core/error.h>
+#include <fathom/core/histogram.h>
+#include <fathom/core/volume.h>
+
+#include <gtest/gtest.h>
+
+namespace fathom {
+
+TEST(Volume, IndexPatientRoundTripWithObliqueDirection) {
+    VolumeGeometry g;
+    g.dims = {10, 20, 30};
+    g.spacing = {0.5, 0.7, 2.5};
+    g.origin = {-10, 5, 100};
+    const double c = std::cos(0.3), s = std::sin(0.3);
+    g.direction = Mat3::from_columns({c, s, 0}, {-s, c, 0}, {0, 0, 1});
+    const Vec3d ijk{3.25, 7.5, 12.0};
+    const Vec3d back = g.patient_to_index(g.index_to_patient(ijk));
+    EXPECT_NEAR(back.x, ijk.x, 1e-12);
+    EXPECT_NEAR(back.y, ijk.y, 1e-12);
+    EXPECT_NEAR(back.z, ijk.z, 1e-12);
+    // One step along i moves spacing.x mm along the first direction column.
+    const Vec3d d = g.index_to_patient({1, 0, 0}) - g.index_to_patient({0, 0, 0});
+    EXPECT_NEAR(length(d), 0.5, 1e-12);
+    EXPECT_NEAR(d.x / 0.5, c, 1e-12);
+}
+
+TEST(Volume, ValidateRejectsNonsenseGeometry) {
+    VolumeGeometry g;
+    g.dims = {0, 4, 4};
+    EXPECT_THROW(g.validate("x"), Error);
+    g.dims = {4, 4, 4};
+    g.spacing = {1, -1, 1};
+    EXPECT_THROW(g.validate("x"), Error);
+    g.spacing = {1, 1, 1};
+    g.direction = Mat3::from_columns({1, 0, 0}, {1, 0, 0}, {0, 0, 1});
+    EXPECT_THROW(g.validate("x"), Error);
+    g.direction = Mat3::identity();
+    EXPECT_NO_THROW(g.validate("x"));
+}
+
+TEST(Volume, PhysicalValuesUseRescaleAndClampOnStore) {
+    VolumeGeometry g;
+    g.dims = {4, 1, 1};
+    Volume v(g, VoxelType::UInt16);
+    v.rescale = {1.0, -1000.0};
+    v.set_physical(0, -1000);  // stored 0
+    v.set_physical(1, 1766);   // stored 2766
+    v.set_physical(2, -5000);  // below the type: clamps to 0
+    v.set_physical(3, 1e9);    // above: clamps to 65535
+    EXPECT_EQ(v.data<uint16_t>()[0], 0);
+    EXPECT_EQ(v.data<uint16_t>()[1], 2766);
+    EXPECT_EQ(v.data<uint16_t>()[2], 0);
+    EXPECT_EQ(v.data<uint16_t>()[3], 65535);
+    EXPECT_DOUBLE_EQ(v.physical(1, 0, 0), 1766);
+    const auto [lo, hi] = v.physical_range();
+    EXPECT_DOUBLE_EQ(lo, -1000);
+    EXPECT_DOUBLE_EQ(hi, 65535 - 1000);
+}
+
+TEST(Histogram, CountsAndQuantiles) {
+    VolumeGeometry g;
+    g.dims = {100, 1, 1};
+    Volume v(g, VoxelType::Int16);
+    for (int i = 0; i < 100; ++i) v.data<int16_t>()[i] = int16_t(i);
+    const Histogram h = compute_histogram(v, 10);
+    EXPECT_EQ(h.total, 100u);
+    uint64_t sum = 0;
+    for (auto c : h.counts) sum += c;
+    EXPECT_EQ(sum, 100u);
+    EXPECT_NEAR(h.mean, 49.5, 1e-12);
+    EXPECT_NEAR(h.quantile(0.5), 49.5, 10.0);  // bin resolution is 9.9
+}
+
+}  // namespace fathom
