@@ -38,6 +38,7 @@ find_package(ITK REQUIRED COMPONENTS ITKIOImageBase ITKIOGDCM ITKIONIFTI ITKIONR
 find_package(CLI11 REQUIRED)
 
 add_subdirectory(core)
+add_subdirectory(codec)
 add_subdirectory(render)
 add_subdirectory(cli)
 

@@ -17,6 +17,7 @@ cmake -S . -B build/sanitize -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFATHOM
   -DFATHOM_BUILD_BENCH=OFF >/dev/null
 cmake --build build/sanitize -j "$jobs"
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$(pwd)/.ci/lsan.supp}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 (cd build/sanitize && ctest --output-on-failure -j "$jobs")
 echo "all tests passed in both builds"

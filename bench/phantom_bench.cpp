@@ -15,9 +15,8 @@ void run(benchmark::State& state, const fathom::PhantomSpec& spec) {
     fathom::ThreadLimit limit(int(state.range(0)));
     int64_t checksum = 0;
     for (auto _ : state) {
-        fathom::generate_body_phantom(spec, [&](int, int, const int16_t* voxels) {
-            checksum += voxels[0];
-        });
+        fathom::generate_body_phantom(
+            spec, [&](int, int, const int16_t* voxels) { checksum += voxels[0]; });
     }
     benchmark::DoNotOptimize(checksum);
     state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(spec.dims.x) *

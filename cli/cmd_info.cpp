@@ -2,12 +2,14 @@
 #include "commands.h"
 #include "options.h"
 
+#include <fathom/codec/fvb.h>
 #include <fathom/core/histogram.h>
 #include <fathom/core/volume_io.h>
 
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <memory>
 
@@ -22,6 +24,64 @@ char axis_letter(const Vec3d& d) {
     static const char pos[] = "LPS", neg[] = "RAI";
     return d[a] >= 0 ? pos[a] : neg[a];
 }
+/// The .fvb summary: ratio, and bytes and error per level.
+int fvb_info(const std::string& path, bool json) {
+    const FvbReader r(path);
+    const VolumeGeometry& g = r.geometry();
+    const size_t raw = g.voxel_count() * voxel_bytes(r.original_type());
+    double level_bytes[5] = {}, emax[4] = {}, ess[4] = {}, vox = 0;
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (size_t b = 0; b < r.block_count(); ++b) {
+        const BlockEntry& e = r.entry(b);
+        const BlockMeta& m = r.meta(b);
+        for (int i = 0; i < 5; ++i) level_bytes[i] += e.ends[size_t(i)];
+        for (int i = 0; i < 4; ++i) {
+            emax[i] = std::max(emax[i], double(m.error_max[i]));
+            ess[i] += double(m.error_rms[i]) * m.error_rms[i] * m.voxels;
+        }
+        vox += m.voxels;
+        lo = std::min(lo, double(m.min));
+        hi = std::max(hi, double(m.max));
+    }
+    const double ratio = double(raw) / double(r.file_bytes());
+    if (json) {
+        nlohmann::json j;
+        j["file"] = path;
+        j["dims"] = {g.dims.x, g.dims.y, g.dims.z};
+        j["spacing_mm"] = {g.spacing.x, g.spacing.y, g.spacing.z};
+        j["blocks"] = r.block_count();
+        j["lossless"] = r.lossless();
+        j["ratio"] = ratio;
+        j["raw_bytes"] = raw;
+        j["file_bytes"] = r.file_bytes();
+        j["physical_range"] = {lo, hi};
+        for (int i = 0; i < 5; ++i) {
+            nlohmann::json l = {{"level", kBlockLevels[i]}, {"bytes", level_bytes[i]}};
+            if (i < 4) {
+                l["error_max"] = emax[i];
+                l["error_rms"] = std::sqrt(ess[i] / vox);
+            }
+            j["levels"].push_back(l);
+        }
+        std::printf("%s\n", j.dump(2).c_str());
+        return 0;
+    }
+    std::printf("file          %s (.fvb, %s)\n", path.c_str(), r.lossless() ? "lossless" : "lossy");
+    std::printf("dimensions    %d x %d x %d, %zu blocks of 16^3\n", g.dims.x, g.dims.y, g.dims.z,
+                r.block_count());
+    std::printf("spacing       %.6g x %.6g x %.6g mm\n", g.spacing.x, g.spacing.y, g.spacing.z);
+    std::printf("input         %s, %s %s, value range %g..%g\n", voxel_type_name(r.original_type()),
+                r.modality().c_str(), r.units().c_str(), lo, hi);
+    std::printf("ratio         %.3f:1 (%zu raw bytes, %zu file bytes)\n", ratio, raw, r.file_bytes());
+    std::printf("level   bytes (cumulative)   ratio     max error   RMS error\n");
+    for (int i = 0; i < 5; ++i) {
+        std::printf("%5d   %18.0f   %7.2f", kBlockLevels[i], level_bytes[i], double(raw) / level_bytes[i]);
+        if (i < 4) std::printf("   %9.2f   %9.3f\n", emax[i], std::sqrt(ess[i] / vox));
+        else std::printf("   %9s   %9s\n", r.lossless() ? "0" : "(lossy)", "");
+    }
+    return 0;
+}
+
 }  // namespace
 
 Command add_info(CLI::App& app) {
@@ -37,6 +97,7 @@ Command add_info(CLI::App& app) {
     add_input_options(*sub, o->input);
     sub->add_flag("--json", o->json, "Print JSON instead of text");
     return {sub, [o]() {
+                if (o->input.raw.empty() && is_fvb_file(o->file)) return fvb_info(o->file, o->json);
                 const Volume v = read_volume(o->file, o->input.resolve());
                 const VolumeGeometry& g = v.geometry();
                 const Histogram h = compute_histogram(v, 64);

@@ -27,7 +27,7 @@ Command add_render(CLI::App& app) {
     };
     auto o = std::make_shared<Opts>();
     CLI::App* sub = app.add_subcommand("render", "Render a volume with a transfer function");
-    sub->add_option("FILE", o->file, "Volume file or DICOM folder")->required();
+    sub->add_option("FILE", o->file, "Volume file, DICOM folder or .fvb")->required();
     add_input_options(*sub, o->input);
     sub->add_option("--tf", o->tf,
                     "Transfer function: a preset (bodybag, skin, bone, vessels, soft) or a "
@@ -78,7 +78,7 @@ Command add_render(CLI::App& app) {
                 const TransferFunction tf = TransferFunction::load(o->tf);
 
                 const auto t_load = std::chrono::steady_clock::now();
-                const Volume vol = read_volume(o->file, o->input.resolve());
+                const Volume vol = load_volume(o->file, o->input);
                 const double load_ms = std::chrono::duration<double, std::milli>(
                                            std::chrono::steady_clock::now() - t_load)
                                            .count();

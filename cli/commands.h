@@ -15,5 +15,7 @@ Command add_info(CLI::App& app);
 Command add_phantom(CLI::App& app);
 Command add_render(CLI::App& app);
 Command add_compare(CLI::App& app);
+Command add_pack(CLI::App& app);
+Command add_unpack(CLI::App& app);
 
 }  // namespace fathom::cli

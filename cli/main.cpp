@@ -14,7 +14,7 @@ int main(int argc, char** argv) {
     app.require_subcommand(1, 1);
     app.set_version_flag("--version", "fathom 0.1.0");
     std::vector<Command> commands = {add_info(app), add_phantom(app), add_render(app),
-                                     add_compare(app)};
+                                     add_compare(app), add_pack(app),    add_unpack(app)};
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

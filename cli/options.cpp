@@ -122,6 +122,7 @@ void write_text_file(const std::string& path, const std::string& text) {
 }  // namespace fathom::cli
 
 #include <CLI/CLI.hpp>
+#include <fathom/codec/fvb.h>
 
 namespace fathom::cli {
 
@@ -137,6 +138,15 @@ void add_input_options(CLI::App& sub, InputOptions& in) {
                    "Read FILE as headerless voxels: X,Y,Z:type:sx,sy,sz[:be] with type uint8, "
                    "int16, uint16 or float32 and spacing in mm");
     sub.add_option("--series", in.series, "SeriesInstanceUID to read from a DICOM folder");
+}
+
+}  // namespace fathom::cli
+
+namespace fathom::cli {
+
+Volume load_volume(const std::string& path, const InputOptions& in) {
+    if (in.raw.empty() && is_fvb_file(path)) return FvbReader(path).decode_volume(16);
+    return read_volume(path, in.resolve());
 }
 
 }  // namespace fathom::cli

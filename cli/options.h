@@ -43,4 +43,7 @@ struct InputOptions {
 };
 void add_input_options(CLI::App& sub, InputOptions& in);
 
+/// Reads a volume file, DICOM folder or (decoded at full resolution) a .fvb file.
+Volume load_volume(const std::string& path, const InputOptions& in);
+
 }  // namespace fathom::cli

@@ -3,4 +3,4 @@ add_library(fathom_render
   src/compare.cpp
 )
 target_include_directories(fathom_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(fathom_render PUBLIC fathom_core PRIVATE fathom_warnings)
+target_link_libraries(fathom_render PUBLIC fathom_codec fathom_core PRIVATE fathom_warnings)

@@ -10,12 +10,14 @@ add_executable(fathom_tests
   core/camera_test.cpp
   core/data_test.cpp
   core/parallel_test.cpp
+  codec/wavelet_test.cpp
+  codec/fvb_test.cpp
   render/compare_test.cpp
   render/reference_renderer_test.cpp
   cli/cli_test.cpp
 )
 target_include_directories(fathom_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(fathom_tests PRIVATE fathom_render fathom_core fathom_warnings GTest::gtest PkgConfig::OIIO
+target_link_libraries(fathom_tests PRIVATE fathom_render fathom_codec fathom_core fathom_warnings GTest::gtest PkgConfig::OIIO
                                            nlohmann_json::nlohmann_json)
 target_compile_definitions(fathom_tests PRIVATE
   FATHOM_EXE="$<TARGET_FILE:fathom>"

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <cmath>
 #include <sstream>
 #include <unistd.h>
 
@@ -92,6 +93,83 @@ void NrrdSlabWriter::commit() {
     FATHOM_THROW_IF(bool(ec), Io, "%s: cannot rename the finished file into place (%s)",
                     m_path.c_str(), ec.message().c_str());
     m_committed = true;
+}
+
+std::optional<RawNrrdLayout> raw_nrrd_layout(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return std::nullopt;
+    std::string line;
+    if (!std::getline(in, line) || line.rfind("NRRD000", 0) != 0) return std::nullopt;
+    RawNrrdLayout r;
+    bool raw = false, little = false, have_sizes = false, have_dirs = false;
+    Vec3d cols[3];
+    auto parse_vec = [](const std::string& s, Vec3d& v) {
+        return std::sscanf(s.c_str(), " (%lf,%lf,%lf)", &v.x, &v.y, &v.z) == 3;
+    };
+    for (int lines = 0; std::getline(in, line) && lines < 1000; ++lines) {
+        if (line.empty()) break;
+        if (line[0] == '#') continue;
+        const auto colon = line.find(':');
+        if (colon == std::string::npos) return std::nullopt;
+        const std::string key = line.substr(0, colon);
+        std::string value = line.substr(colon + 1);
+        if (!value.empty() && value[0] == '=') {  // key/value pair "key:=value"
+            value.erase(0, 1);
+            if (key == "fathom_rescale_slope") r.rescale.slope = std::atof(value.c_str());
+            if (key == "fathom_rescale_intercept") r.rescale.intercept = std::atof(value.c_str());
+            if (key == "fathom_modality") r.modality = value;
+            if (key == "fathom_units") r.units = value;
+            continue;
+        }
+        value.erase(0, value.find_first_not_of(' '));
+        if (key == "type") {
+            if (value == "int16" || value == "short") r.type = VoxelType::Int16;
+            else if (value == "uint16" || value == "ushort" || value == "unsigned short") r.type = VoxelType::UInt16;
+            else if (value == "uint8" || value == "uchar" || value == "unsigned char") r.type = VoxelType::UInt8;
+            else if (value == "float") r.type = VoxelType::Float32;
+            else return std::nullopt;
+        } else if (key == "dimension") {
+            if (value != "3") return std::nullopt;
+        } else if (key == "sizes") {
+            have_sizes = std::sscanf(value.c_str(), "%d %d %d", &r.geometry.dims.x,
+                                     &r.geometry.dims.y, &r.geometry.dims.z) == 3;
+        } else if (key == "space directions") {
+            std::istringstream vs(value);
+            std::string a, b, c;
+            vs >> a >> b >> c;
+            have_dirs = parse_vec(a, cols[0]) && parse_vec(b, cols[1]) && parse_vec(c, cols[2]);
+        } else if (key == "space origin") {
+            if (!parse_vec(value, r.geometry.origin)) return std::nullopt;
+        } else if (key == "encoding") {
+            raw = value == "raw";
+        } else if (key == "endian") {
+            little = value == "little";
+        } else if (key == "data file" || key == "datafile" || key == "line skip" ||
+                   key == "byte skip") {
+            return std::nullopt;
+        }
+    }
+    if (!raw || !have_sizes || !have_dirs || (!little && r.type != VoxelType::UInt8))
+        return std::nullopt;
+    for (int a = 0; a < 3; ++a) {
+        r.geometry.spacing[a] = length(cols[a]);
+        if (!(r.geometry.spacing[a] > 0)) return std::nullopt;
+        cols[a] = cols[a] / r.geometry.spacing[a];
+    }
+    r.geometry.direction = Mat3::from_columns(cols[0], cols[1], cols[2]);
+    if (!(r.rescale.slope != 0) || !std::isfinite(r.rescale.slope)) return std::nullopt;
+    try {
+        r.geometry.validate(path);
+    } catch (const Error&) {
+        return std::nullopt;
+    }
+    const auto pos = in.tellg();
+    if (pos < 0) return std::nullopt;
+    r.data_offset = size_t(pos);
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec || size < r.data_offset + r.geometry.voxel_count() * voxel_bytes(r.type)) return std::nullopt;
+    return r;
 }
 
 void write_nrrd(const std::string& path, const Volume& volume) {

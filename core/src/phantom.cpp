@@ -11,8 +11,6 @@
 #include <array>
 #include <cmath>
 #include <cstring>
-#include <cstdio> // DEBUG
-#include <cstdlib> // DEBUG
 #include <limits>
 #include <string>
 #include <utility>
@@ -93,10 +91,10 @@ struct Box {
 /// A primitive with an approximate signed distance (negative inside), in model mm.
 struct Part {
     Shape shape = Shape::Ellipsoid;
-    Vec3f c{};                  ///< ellipsoid centre, capsule start
-    Vec3f e{};                  ///< capsule end
-    Vec3f r{1, 1, 1};           ///< ellipsoid semi-axes along its local axes
-    float ra = 0, rb = 0;       ///< capsule radii at c and e
+    Vec3f c{};             ///< ellipsoid centre, capsule start
+    Vec3f e{};             ///< capsule end
+    Vec3f r{1, 1, 1};      ///< ellipsoid semi-axes along its local axes
+    float ra = 0, rb = 0;  ///< capsule radii at c and e
     std::array<Vec3f, 3> rot{Vec3f{1, 0, 0}, Vec3f{0, 1, 0}, Vec3f{0, 0, 1}};  ///< world→local
     bool axis_aligned = true;
     std::vector<TubeKey> keys;  ///< tube and bag cross-sections, increasing z
@@ -105,7 +103,7 @@ struct Part {
     Vec3f cut_n{};
     float cut_o = 0;
     std::array<float, kMaxLayers> off{};  ///< layer offsets for this part (mm)
-    Box box;                    ///< model bounds, no margin
+    Box box;                              ///< model bounds, no margin
 };
 
 struct Structure {
@@ -119,7 +117,9 @@ struct Pt {
     float x, y, z, r;
 };
 
-inline Vec3f mirror(Vec3f p, float side) { return {p.x * side, p.y, p.z}; }
+inline Vec3f mirror(Vec3f p, float side) {
+    return {p.x * side, p.y, p.z};
+}
 
 TubeKey interpolate(const std::vector<TubeKey>& keys, float z) {
     if (z <= keys.front().z) return keys.front();
@@ -136,33 +136,34 @@ TubeKey interpolate(const std::vector<TubeKey>& keys, float z) {
 Box part_box(const Part& p) {
     Box b;
     switch (p.shape) {
-    case Shape::Ellipsoid: {
-        Vec3f h;
-        for (int a = 0; a < 3; ++a) {
-            float s = 0;
-            for (int j = 0; j < 3; ++j) s += (p.rot[size_t(j)][a] * p.r[j]) * (p.rot[size_t(j)][a] * p.r[j]);
-            h[a] = std::sqrt(s);
+        case Shape::Ellipsoid: {
+            Vec3f h;
+            for (int a = 0; a < 3; ++a) {
+                float s = 0;
+                for (int j = 0; j < 3; ++j)
+                    s += (p.rot[size_t(j)][a] * p.r[j]) * (p.rot[size_t(j)][a] * p.r[j]);
+                h[a] = std::sqrt(s);
+            }
+            b.lo = p.c - h;
+            b.hi = p.c + h;
+            break;
         }
-        b.lo = p.c - h;
-        b.hi = p.c + h;
-        break;
-    }
-    case Shape::Capsule: {
-        const float r = std::max(p.ra, p.rb);
-        const Vec3f rr{r, r, r};
-        b.lo = vmin(p.c, p.e) - rr;
-        b.hi = vmax(p.c, p.e) + rr;
-        break;
-    }
-    case Shape::Tube:
-    case Shape::Bag:
-        for (const TubeKey& k : p.keys) {
-            Box kb;
-            kb.lo = {k.cx - k.a, k.cy - k.b, k.z};
-            kb.hi = {k.cx + k.a, k.cy + k.b, k.z};
-            b.add(kb);
+        case Shape::Capsule: {
+            const float r = std::max(p.ra, p.rb);
+            const Vec3f rr{r, r, r};
+            b.lo = vmin(p.c, p.e) - rr;
+            b.hi = vmax(p.c, p.e) + rr;
+            break;
         }
-        break;
+        case Shape::Tube:
+        case Shape::Bag:
+            for (const TubeKey& k : p.keys) {
+                Box kb;
+                kb.lo = {k.cx - k.a, k.cy - k.b, k.z};
+                kb.hi = {k.cx + k.a, k.cy + k.b, k.z};
+                b.add(kb);
+            }
+            break;
     }
     return b;
 }
@@ -274,7 +275,8 @@ float spine_y(float z) {
     constexpr int n = 11;
     if (z <= zs[0]) return ys[0];
     for (int i = 1; i < n; ++i)
-        if (z <= zs[i]) return ys[i - 1] + (ys[i] - ys[i - 1]) * (z - zs[i - 1]) / (zs[i] - zs[i - 1]);
+        if (z <= zs[i])
+            return ys[i - 1] + (ys[i] - ys[i - 1]) * (z - zs[i - 1]) / (zs[i] - zs[i - 1]);
     return ys[n - 1];
 }
 
@@ -292,7 +294,8 @@ std::vector<Vertebra> vertebrae() {
     }
     for (int i = 1; i <= 5; ++i) {
         const float t = float(i - 1);
-        v.push_back({1138 - 33.0f * t, 26, 26 + 0.5f * t, 20 + 0.3f * t, 10, 20, 34 + (i == 3 ? 6.0f : 0.0f)});
+        v.push_back({1138 - 33.0f * t, 26, 26 + 0.5f * t, 20 + 0.3f * t, 10, 20,
+                     34 + (i == 3 ? 6.0f : 0.0f)});
     }
     return v;
 }
@@ -301,16 +304,14 @@ std::vector<Vertebra> vertebrae() {
 constexpr int kT1 = 7;
 
 struct AnatomyHandles {
-    size_t bag = 0;           ///< structure index of the body bag
-    size_t metal = 0;         ///< structure index of the metal fragment
+    size_t bag = 0;    ///< structure index of the body bag
+    size_t metal = 0;  ///< structure index of the metal fragment
 };
 
 void build_body(AnatomyBuilder& b) {
     // Skin, subcutaneous fat and muscle: one union of body parts, each with its own fat.
     b.begin("body", {{hu::skin, 0}, {hu::fat, 2}, {hu::muscle, 16}});
-    auto fat = [](Part& p, float fat_mm) {
-        p.off[2] = 2 + fat_mm;
-    };
+    auto fat = [](Part& p, float fat_mm) { p.off[2] = 2 + fat_mm; };
     fat(b.tube({{840, 0, 5, 150, 100},
                 {880, 0, 5, 172, 112},
                 {930, 0, 3, 178, 115},
@@ -438,7 +439,10 @@ void build_thorax(AnatomyBuilder& b) {
 
 void build_vessels(AnatomyBuilder& b) {
     b.begin("ivc", {{hu::ivc, 0}});
-    b.chain({{-20, 0, 940, 10}, {-25, -5, 1050, 11}, {-28, 0, 1150, 12}, {-26, -25, 1225, 12},
+    b.chain({{-20, 0, 940, 10},
+             {-25, -5, 1050, 11},
+             {-28, 0, 1150, 12},
+             {-26, -25, 1225, 12},
              {-22, -36, 1255, 11}});
     b.begin("svc", {{hu::svc, 0}});
     b.chain({{-24, -30, 1405, 9}, {-25, -34, 1275, 10}});
@@ -448,31 +452,40 @@ void build_vessels(AnatomyBuilder& b) {
     b.begin("pulmonary_arteries", {{hu::pulmonary, 0}});
     b.chain({{10, -72, 1262, 12}, {14, -55, 1318, 13}});
     for (float side : {1.0f, -1.0f}) {
-        b.chain({{14, -55, 1318, 11}, {45 * side, -20, 1328, 10},
-                 {65 * side, 2, 1318, 8}});
+        b.chain({{14, -55, 1318, 11}, {45 * side, -20, 1328, 10}, {65 * side, 2, 1318, 8}});
         // Lobar and segmental branches fanning out from the hilum.
         const Vec3f hilum{65 * side, 2, 1318};
-        const Vec3f tips[] = {{95, -40, 1390}, {110, 30, 1380}, {120, -50, 1280},
+        const Vec3f tips[] = {{95, -40, 1390}, {110, 30, 1380},  {120, -50, 1280},
                               {125, 45, 1250}, {105, -10, 1200}, {90, 60, 1180}};
         for (const Vec3f& t : tips) {
             const Vec3f tip{t.x * side, t.y, t.z};
             const Vec3f mid = (hilum + tip) * 0.5f + Vec3f{0, 0, 5};
-            b.chain({{hilum.x, hilum.y, hilum.z, 6}, {mid.x, mid.y, mid.z, 4},
+            b.chain({{hilum.x, hilum.y, hilum.z, 6},
+                     {mid.x, mid.y, mid.z, 4},
                      {tip.x, tip.y, tip.z, 2}});
         }
     }
 
     b.begin("aorta", {{hu::aorta, 0}});
-    b.chain({{10, -38, 1262, 13}, {4, -42, 1310, 15}, {1, -38, 1370, 15}, {6, -25, 1405, 13},
-             {18, 0, 1412, 12}, {28, 18, 1395, 12}, {30, 20, 1340, 12}, {28, 18, 1250, 11.5f},
-             {22, 10, 1170, 11}, {12, -5, 1120, 10.5f}, {8, -12, 1040, 10}});
+    b.chain({{10, -38, 1262, 13},
+             {4, -42, 1310, 15},
+             {1, -38, 1370, 15},
+             {6, -25, 1405, 13},
+             {18, 0, 1412, 12},
+             {28, 18, 1395, 12},
+             {30, 20, 1340, 12},
+             {28, 18, 1250, 11.5f},
+             {22, 10, 1170, 11},
+             {12, -5, 1120, 10.5f},
+             {8, -12, 1040, 10}});
 
     b.begin("arteries", {{hu::artery, 0}});
     // Arch branches: brachiocephalic trunk, carotids, subclavians.
     b.chain({{2, -30, 1405, 7}, {-12, -25, 1440, 7}});
     b.chain({{-12, -25, 1440, 4.5f}, {-25, -12, 1490, 4}, {-28, -2, 1560, 4}, {-25, 10, 1612, 3}});
     b.chain({{10, -20, 1410, 4.5f}, {25, -12, 1470, 4}, {28, -2, 1560, 4}, {25, 10, 1612, 3}});
-    b.chain({{-12, -25, 1440, 4.5f}, {-50, -8, 1462, 4.5f}, {-110, 0, 1456, 4}, {-170, 15, 1420, 4}});
+    b.chain(
+        {{-12, -25, 1440, 4.5f}, {-50, -8, 1462, 4.5f}, {-110, 0, 1456, 4}, {-170, 15, 1420, 4}});
     b.chain({{22, 8, 1408, 4.5f}, {50, -8, 1462, 4.5f}, {110, 0, 1456, 4}, {170, 15, 1420, 4}});
     // Abdominal branches: celiac trunk, hepatic, splenic, SMA, renals.
     b.chain({{8, -20, 1140, 3.5f}, {5, -35, 1150, 3.5f}, {-40, -30, 1150, 2.5f}});
@@ -482,27 +495,41 @@ void build_vessels(AnatomyBuilder& b) {
     b.chain({{8, -10, 1080, 3.5f}, {-52, 30, 1048, 3}});
     for (float side : {1.0f, -1.0f}) {
         // Common and external iliac arteries.
-        b.chain({{8 * side, -12, 1040, 8}, {45, -5, 975, 7}, {70, -25, 920, 6.5f}, {85, -40, 870, 6}},
-                side);
+        b.chain(
+            {{8 * side, -12, 1040, 8}, {45, -5, 975, 7}, {70, -25, 920, 6.5f}, {85, -40, 870, 6}},
+            side);
     }
     b.begin("peripheral_arteries", {{hu::peripheral_artery, 0}});
     for (float side : {1.0f, -1.0f}) {
-        b.chain({{85, -40, 870, 6}, {88, -30, 780, 5}, {88, -10, 650, 4.5f}, {86, 20, 560, 4},
-                 {86, 45, 500, 4}, {86, 30, 420, 3}, {86, 10, 250, 2.5f}, {85, 0, 110, 2}},
+        b.chain({{85, -40, 870, 6},
+                 {88, -30, 780, 5},
+                 {88, -10, 650, 4.5f},
+                 {86, 20, 560, 4},
+                 {86, 45, 500, 4},
+                 {86, 30, 420, 3},
+                 {86, 10, 250, 2.5f},
+                 {85, 0, 110, 2}},
                 side);
-        b.chain({{170, 15, 1420, 4}, {205, 0, 1330, 3.5f}, {215, -10, 1140, 3}, {220, -5, 950, 2.5f}},
-                side);
+        b.chain(
+            {{170, 15, 1420, 4}, {205, 0, 1330, 3.5f}, {215, -10, 1140, 3}, {220, -5, 950, 2.5f}},
+            side);
     }
 }
 
 void build_neck_and_airways(AnatomyBuilder& b) {
     b.begin("esophagus", {{hu::wall, 0}});
-    b.chain({{0, -6, 1530, 6}, {3, 0, 1460, 8}, {8, 5, 1400, 9}, {12, 12, 1340, 9},
-             {15, 10, 1230, 9}, {25, -10, 1175, 9}, {40, -30, 1150, 9}});
+    b.chain({{0, -6, 1530, 6},
+             {3, 0, 1460, 8},
+             {8, 5, 1400, 9},
+             {12, 12, 1340, 9},
+             {15, 10, 1230, 9},
+             {25, -10, 1175, 9},
+             {40, -30, 1150, 9}});
     b.begin("thyroid", {{hu::thyroid, 0}});
     for (float side : {1.0f, -1.0f}) b.ellipsoid(mirror({18, -25, 1492}, side), {10, 12, 22});
     b.begin("jugular_veins", {{hu::blood, 0}});
-    for (float side : {1.0f, -1.0f}) b.chain({{40, -6, 1440, 8}, {40, -4, 1530, 7}, {35, 8, 1605, 6}}, side);
+    for (float side : {1.0f, -1.0f})
+        b.chain({{40, -6, 1440, 8}, {40, -4, 1530, 7}, {35, 8, 1605, 6}}, side);
 
     b.begin("airways", {{hu::cartilage - 40, 0}, {hu::air, 2}});
     b.chain({{0, -20, 1545, 10}, {0, -26, 1470, 11}, {0, -18, 1400, 11}, {0, -6, 1350, 10}});
@@ -516,8 +543,12 @@ void build_neck_and_airways(AnatomyBuilder& b) {
     b.chain({{75, 20, 1270, 4.5f}, {80, -25, 1225, 4}});
     // Larynx, pharynx and nasal cavity: air without a cartilage wall.
     b.begin("upper_airway", {{hu::air, 0}});
-    b.chain({{0, -20, 1540, 7}, {0, -12, 1565, 8}, {0, 4, 1585, 9}, {0, 8, 1615, 9},
-             {0, -5, 1638, 8}, {0, -30, 1645, 8}});
+    b.chain({{0, -20, 1540, 7},
+             {0, -12, 1565, 8},
+             {0, 4, 1585, 9},
+             {0, 8, 1615, 9},
+             {0, -5, 1638, 8},
+             {0, -30, 1645, 8}});
 }
 
 void build_abdomen(AnatomyBuilder& b) {
@@ -529,18 +560,19 @@ void build_abdomen(AnatomyBuilder& b) {
         for (int row = 0; row < 4; ++row) {
             for (int n = 0; n < 5; ++n) {
                 const int m = (row % 2 == 0) ? n : 4 - n;
-                path.push_back({-60 + 30.0f * float(m), (m % 2 == 0) ? -55.0f : -25.0f, zs[row], 13});
+                path.push_back(
+                    {-60 + 30.0f * float(m), (m % 2 == 0) ? -55.0f : -25.0f, zs[row], 13});
             }
         }
         b.chain(path);
     }
     b.begin("colon", {{hu::wall, 0}, {hu::feces, 3}});
-    const std::vector<Pt> colon = {
-        {-95, -20, 955, 25}, {-100, 0, 1010, 22}, {-98, 5, 1070, 22}, {-85, -20, 1100, 20},
-        {-45, -62, 1065, 20}, {0, -68, 1055, 20}, {45, -62, 1070, 20}, {92, -10, 1120, 20},
-        {105, 20, 1080, 18}, {105, 20, 1000, 17}, {98, 0, 950, 17}, {60, -30, 925, 15},
-        {20, -20, 935, 15}, {0, 20, 925, 17}, {0, 45, 905, 18}, {0, 60, 860, 15},
-        {0, 65, 840, 8}};
+    const std::vector<Pt> colon = {{-95, -20, 955, 25},  {-100, 0, 1010, 22},  {-98, 5, 1070, 22},
+                                   {-85, -20, 1100, 20}, {-45, -62, 1065, 20}, {0, -68, 1055, 20},
+                                   {45, -62, 1070, 20},  {92, -10, 1120, 20},  {105, 20, 1080, 18},
+                                   {105, 20, 1000, 17},  {98, 0, 950, 17},     {60, -30, 925, 15},
+                                   {20, -20, 935, 15},   {0, 20, 925, 17},     {0, 45, 905, 18},
+                                   {0, 60, 860, 15},     {0, 65, 840, 8}};
     b.chain(colon);
     // Bowel gas floats anteriorly (−y) in a supine patient: air-fluid levels.
     b.begin("bowel_gas", {{hu::gas, 0}});
@@ -606,7 +638,8 @@ void build_spine(AnatomyBuilder& b) {
         const Vertebra& v = vs[n];
         const float yc = spine_y(v.z) + v.b + v.canal;
         canal.push_back({v.z, 0, yc, v.canal, v.canal});
-        if (v.z >= 1130) cord.push_back({v.z, 0, yc, v.z > 1480 ? 6.5f : 5.0f, v.z > 1480 ? 6.0f : 4.5f});
+        if (v.z >= 1130)
+            cord.push_back({v.z, 0, yc, v.z > 1480 ? 6.5f : 5.0f, v.z > 1480 ? 6.0f : 4.5f});
     }
     canal.push_back({1650, 0, 30, 14, 14});
     cord.push_back({1650, 0, 30, 9, 9});
@@ -678,11 +711,12 @@ void build_ribs(AnatomyBuilder& b) {
         const float th_cart = i < 10 ? th_end - 0.6f : 10;
         auto at = [&](float th) {
             const float t = std::max(0.0f, (th - th0) / (pi - th0));
-            return Pt{A * std::sin(th), yc + B * std::cos(th),
-                      v.z - drop[i] * std::pow(t, 1.3f), 4.5f};
+            return Pt{A * std::sin(th), yc + B * std::cos(th), v.z - drop[i] * std::pow(t, 1.3f),
+                      4.5f};
         };
-        std::vector<Pt> bone_pts = {{v.a + 2, ys, v.z, 4.5f},
-                                    {v.canal + 3.5f + v.transverse, ys + v.b + v.canal + 8, v.z, 4.5f}};
+        std::vector<Pt> bone_pts = {
+            {v.a + 2, ys, v.z, 4.5f},
+            {v.canal + 3.5f + v.transverse, ys + v.b + v.canal + 8, v.z, 4.5f}};
         std::vector<Pt> cart_pts;
         constexpr int steps = 8;
         for (int s = 0; s <= steps; ++s) {
@@ -728,12 +762,13 @@ void build_limbs_and_girdles(AnatomyBuilder& b) {
     // Shoulder girdle.
     b.begin("shoulder_girdle", bone(hu::cortical, hu::spongy, 1.5f));
     for (float side : {1.0f, -1.0f}) {
-        b.oriented(mirror({112, 72, 1365}, side), {0.74f * side, -0.67f, 0}, {0, 0, 1}, {50, 75, 6});
+        b.oriented(mirror({112, 72, 1365}, side), {0.74f * side, -0.67f, 0}, {0, 0, 1},
+                   {50, 75, 6});
         b.chain({{85, 95, 1405, 6}, {140, 70, 1440, 6}, {175, 40, 1462, 6}}, side);  // spine
-        b.ellipsoid(mirror({163, 25, 1440}, side), {10, 14, 18});                     // glenoid
-        b.chain({{18, -70, 1452, 6}, {70, -78, 1462, 6.5f}, {130, -45, 1470, 6},
-                 {168, 25, 1466, 6}},
-                side);  // clavicle
+        b.ellipsoid(mirror({163, 25, 1440}, side), {10, 14, 18});                    // glenoid
+        b.chain(
+            {{18, -70, 1452, 6}, {70, -78, 1462, 6.5f}, {130, -45, 1470, 6}, {168, 25, 1466, 6}},
+            side);  // clavicle
     }
     // Pelvis: sacrum, iliac wings, acetabula and rami.
     b.begin("pelvis", bone(hu::cortical - 200, hu::spongy, 1.5f));
@@ -767,8 +802,8 @@ void build_limbs_and_girdles(AnatomyBuilder& b) {
         b.capsule(mirror({68, 0, 90}, side), mirror({66, 0, 65}, side), 7, 7);
         b.capsule(mirror({122, 18, 455}, side), mirror({110, 15, 75}, side), 7, 7).off[1] = 2.5f;
         // Foot.
-        b.ellipsoid(mirror({86, 0, 68}, side), {17, 22, 14});   // talus
-        b.ellipsoid(mirror({86, 10, 38}, side), {17, 28, 20});  // calcaneus
+        b.ellipsoid(mirror({86, 0, 68}, side), {17, 22, 14});    // talus
+        b.ellipsoid(mirror({86, 10, 38}, side), {17, 28, 20});   // calcaneus
         b.ellipsoid(mirror({86, -30, 45}, side), {28, 25, 17});  // midfoot
         for (float dx : {-20.0f, -10.0f, 0.0f, 10.0f, 20.0f})
             b.capsule(mirror({86 + dx, -45, 38}, side), mirror({86 + 1.2f * dx, -165, 28}, side), 5,
@@ -798,8 +833,9 @@ void build_limbs_and_girdles(AnatomyBuilder& b) {
 void build_head(AnatomyBuilder& b) {
     b.begin("maxilla", bone(hu::cortical - 200, hu::spongy + 50, 2));
     b.ellipsoid({0, -52, 1628}, {48, 32, 28});
-    b.begin("skull", {{hu::skull, 0}, {hu::diploe, 2}, {hu::skull, 4.5f}, {hu::csf, 6.5f},
-                      {hu::brain, 8.5f}});
+    b.begin(
+        "skull",
+        {{hu::skull, 0}, {hu::diploe, 2}, {hu::skull, 4.5f}, {hu::csf, 6.5f}, {hu::brain, 8.5f}});
     {
         // Cranial vault cut by the sloping skull base (higher anteriorly over the orbits).
         Part& vault = b.ellipsoid({0, 8, 1700}, {70, 92, 95});
@@ -821,7 +857,10 @@ void build_head(AnatomyBuilder& b) {
 
     b.begin("mandible", bone(hu::cortical, hu::spongy + 50, 2.5f));
     for (float side : {1.0f, -1.0f})
-        b.chain({{50, 20, 1645, 7}, {48, 12, 1600, 9}, {45, 5, 1570, 9}, {35, -35, 1565, 9},
+        b.chain({{50, 20, 1645, 7},
+                 {48, 12, 1600, 9},
+                 {45, 5, 1570, 9},
+                 {35, -35, 1565, 9},
                  {0, -62, 1562, 10}},
                 side);
     b.begin("teeth", {{hu::enamel, 0}});
@@ -839,8 +878,8 @@ void build_head(AnatomyBuilder& b) {
     for (float side : {1.0f, -1.0f}) b.ellipsoid(mirror({32, -62, 1675}, side), {12, 12, 12});
     b.begin("sinuses", {{hu::air, 0}});
     for (float side : {1.0f, -1.0f}) b.ellipsoid(mirror({28, -50, 1632}, side), {14, 18, 16});
-    b.ellipsoid({0, -48, 1642}, {7, 36, 20});     // nasal cavity
-    b.ellipsoid({0, -75, 1715}, {13, 3.5f, 9});   // frontal sinus
+    b.ellipsoid({0, -48, 1642}, {7, 36, 20});    // nasal cavity
+    b.ellipsoid({0, -75, 1715}, {13, 3.5f, 9});  // frontal sinus
 }
 
 struct Anatomy {
@@ -889,12 +928,12 @@ Anatomy build_anatomy() {
 struct Scene {
     Anatomy anatomy;
     Vec3i dims;
-    float x0 = 0, y0 = 0, z0 = 0;     ///< model position of voxel (0,0,0)
-    float dx = 1, dy = 1, dz = 1;     ///< model mm per voxel step
-    float w = 1, inv_w = 1;           ///< antialiasing width (model mm)
-    float margin = 1;                 ///< bounds slack covering the antialiased edge
+    float x0 = 0, y0 = 0, z0 = 0;  ///< model position of voxel (0,0,0)
+    float dx = 1, dy = 1, dz = 1;  ///< model mm per voxel step
+    float w = 1, inv_w = 1;        ///< antialiasing width (model mm)
+    float margin = 1;              ///< bounds slack covering the antialiased edge
     uint64_t seed_key = 0;
-    float noise_scale = 0;            ///< HU per unit of centred_quarter_sum
+    float noise_scale = 0;  ///< HU per unit of centred_quarter_sum
 };
 
 Scene make_scene(const PhantomSpec& spec) {
@@ -934,7 +973,6 @@ Scene make_scene(const PhantomSpec& spec) {
     }
     sc.seed_key = splitmix64(spec.seed ^ 0x66617468'6f6d2121ull);
     sc.noise_scale = float(spec.noise_hu * std::sqrt(3.0) / 65536.0);
-    if (std::getenv("FATHOM_PHANTOM_DEBUG")) std::fprintf(stderr, "s=%g z0=%g dz=%g y0=%g x0=%g bounds %g %g %g .. %g %g %g\n", s, sc.z0, sc.dz, sc.y0, sc.x0, bb.lo.x, bb.lo.y, bb.lo.z, bb.hi.x, bb.hi.y, bb.hi.z); // DEBUG
     return sc;
 }
 
@@ -1021,7 +1059,10 @@ inline float rounded_rect_half_width(float hx, float hy, float rc, float dy) {
 class RowRenderer {
   public:
     explicit RowRenderer(const Scene& sc)
-        : m_sc(sc), m_nx(sc.dims.x), m_value(size_t(m_nx)), m_d(size_t(m_nx)),
+        : m_sc(sc),
+          m_nx(sc.dims.x),
+          m_value(size_t(m_nx)),
+          m_d(size_t(m_nx)),
           m_union(size_t(m_nx) * kMaxLayers) {}
 
     void render(const SlicePlan& plan, int j, int k, int16_t* out) {
@@ -1035,9 +1076,7 @@ class RowRenderer {
     }
 
   private:
-    int to_i0(float x) const {
-        return std::max(0, int(std::ceil((x - m_sc.x0) / m_sc.dx)));
-    }
+    int to_i0(float x) const { return std::max(0, int(std::ceil((x - m_sc.x0) / m_sc.dx))); }
     int to_i1(float x) const {
         return std::min(m_nx - 1, int(std::floor((x - m_sc.x0) / m_sc.dx)));
     }
@@ -1069,7 +1108,8 @@ class RowRenderer {
             if (outer < 0) return 0;
             const bool full = sp.dz > -e || std::abs(dy) >= sp.b - e;
             const float inner =
-                full ? -1 : rounded_rect_half_width(sp.a - e, sp.b - e, std::max(0.0f, sp.rc - e), dy);
+                full ? -1
+                     : rounded_rect_half_width(sp.a - e, sp.b - e, std::max(0.0f, sp.rc - e), dy);
             if (inner <= 0) {
                 out[0] = {&sp, to_i0(sp.cx - outer), to_i1(sp.cx + outer)};
                 return out[0].i0 <= out[0].i1 ? 1 : 0;
@@ -1092,66 +1132,66 @@ class RowRenderer {
         float* d = m_d.data();
         const float x0 = m_sc.x0, dx = m_sc.dx;
         switch (p.shape) {
-        case Shape::Ellipsoid: {
-            const float py = y - p.c.y, pz = z - p.c.z;
-            const Vec3f& r0 = p.rot[0];
-            const Vec3f& r1 = p.rot[1];
-            const Vec3f& r2 = p.rot[2];
-            const float q0 = r0.y * py + r0.z * pz, q1 = r1.y * py + r1.z * pz,
-                        q2 = r2.y * py + r2.z * pz;
-            const float ia = 1 / p.r.x, ib = 1 / p.r.y, ic = 1 / p.r.z;
-            const float rmin = std::min({p.r.x, p.r.y, p.r.z});
-            for (int i = s.i0; i <= s.i1; ++i) {
-                const float px = x0 + float(i) * dx - p.c.x;
-                const float a = (q0 + r0.x * px) * ia, b = (q1 + r1.x * px) * ib,
-                            c = (q2 + r2.x * px) * ic;
-                const float k0 = std::sqrt(a * a + b * b + c * c);
-                const float k1 = std::sqrt(a * a * ia * ia + b * b * ib * ib + c * c * ic * ic);
-                d[i] = k1 > 1e-6f ? k0 * (k0 - 1) / k1 : -rmin;
+            case Shape::Ellipsoid: {
+                const float py = y - p.c.y, pz = z - p.c.z;
+                const Vec3f& r0 = p.rot[0];
+                const Vec3f& r1 = p.rot[1];
+                const Vec3f& r2 = p.rot[2];
+                const float q0 = r0.y * py + r0.z * pz, q1 = r1.y * py + r1.z * pz,
+                            q2 = r2.y * py + r2.z * pz;
+                const float ia = 1 / p.r.x, ib = 1 / p.r.y, ic = 1 / p.r.z;
+                const float rmin = std::min({p.r.x, p.r.y, p.r.z});
+                for (int i = s.i0; i <= s.i1; ++i) {
+                    const float px = x0 + float(i) * dx - p.c.x;
+                    const float a = (q0 + r0.x * px) * ia, b = (q1 + r1.x * px) * ib,
+                                c = (q2 + r2.x * px) * ic;
+                    const float k0 = std::sqrt(a * a + b * b + c * c);
+                    const float k1 = std::sqrt(a * a * ia * ia + b * b * ib * ib + c * c * ic * ic);
+                    d[i] = k1 > 1e-6f ? k0 * (k0 - 1) / k1 : -rmin;
+                }
+                break;
             }
-            break;
-        }
-        case Shape::Capsule: {
-            const Vec3f ba = p.e - p.c;
-            const float inv = 1 / std::max(dot(ba, ba), 1e-12f);
-            const float py = y - p.c.y, pz = z - p.c.z;
-            const float c0 = py * ba.y + pz * ba.z;
-            const float dr = p.rb - p.ra;
-            for (int i = s.i0; i <= s.i1; ++i) {
-                const float px = x0 + float(i) * dx - p.c.x;
-                const float h = std::clamp((c0 + px * ba.x) * inv, 0.0f, 1.0f);
-                const float ex = px - ba.x * h, ey = py - ba.y * h, ez = pz - ba.z * h;
-                d[i] = std::sqrt(ex * ex + ey * ey + ez * ez) - (p.ra + dr * h);
+            case Shape::Capsule: {
+                const Vec3f ba = p.e - p.c;
+                const float inv = 1 / std::max(dot(ba, ba), 1e-12f);
+                const float py = y - p.c.y, pz = z - p.c.z;
+                const float c0 = py * ba.y + pz * ba.z;
+                const float dr = p.rb - p.ra;
+                for (int i = s.i0; i <= s.i1; ++i) {
+                    const float px = x0 + float(i) * dx - p.c.x;
+                    const float h = std::clamp((c0 + px * ba.x) * inv, 0.0f, 1.0f);
+                    const float ex = px - ba.x * h, ey = py - ba.y * h, ez = pz - ba.z * h;
+                    d[i] = std::sqrt(ex * ex + ey * ey + ez * ez) - (p.ra + dr * h);
+                }
+                break;
             }
-            break;
-        }
-        case Shape::Tube: {
-            const float ia = 1 / sp.a, ib = 1 / sp.b;
-            const float py = (y - sp.cy) * ib, dz = sp.dz;
-            const float rmin = std::min(sp.a, sp.b);
-            for (int i = s.i0; i <= s.i1; ++i) {
-                const float px = (x0 + float(i) * dx - sp.cx) * ia;
-                const float k0 = std::sqrt(px * px + py * py);
-                const float k1 = std::sqrt(px * px * ia * ia + py * py * ib * ib);
-                const float d2 = k1 > 1e-6f ? k0 * (k0 - 1) / k1 : -rmin;
-                d[i] = dz <= 0 ? std::max(d2, dz)
-                               : (d2 > 0 ? std::sqrt(d2 * d2 + dz * dz) : dz);
+            case Shape::Tube: {
+                const float ia = 1 / sp.a, ib = 1 / sp.b;
+                const float py = (y - sp.cy) * ib, dz = sp.dz;
+                const float rmin = std::min(sp.a, sp.b);
+                for (int i = s.i0; i <= s.i1; ++i) {
+                    const float px = (x0 + float(i) * dx - sp.cx) * ia;
+                    const float k0 = std::sqrt(px * px + py * py);
+                    const float k1 = std::sqrt(px * px * ia * ia + py * py * ib * ib);
+                    const float d2 = k1 > 1e-6f ? k0 * (k0 - 1) / k1 : -rmin;
+                    d[i] =
+                        dz <= 0 ? std::max(d2, dz) : (d2 > 0 ? std::sqrt(d2 * d2 + dz * dz) : dz);
+                }
+                break;
             }
-            break;
-        }
-        case Shape::Bag: {
-            const float qy = std::abs(y - sp.cy) - (sp.b - sp.rc), dz = sp.dz;
-            const float qy0 = std::max(qy, 0.0f);
-            for (int i = s.i0; i <= s.i1; ++i) {
-                const float qx = std::abs(x0 + float(i) * dx - sp.cx) - (sp.a - sp.rc);
-                const float qx0 = std::max(qx, 0.0f);
-                const float d2 =
-                    std::sqrt(qx0 * qx0 + qy0 * qy0) + std::min(std::max(qx, qy), 0.0f) - sp.rc;
-                d[i] = dz <= 0 ? std::max(d2, dz)
-                               : (d2 > 0 ? std::sqrt(d2 * d2 + dz * dz) : dz);
+            case Shape::Bag: {
+                const float qy = std::abs(y - sp.cy) - (sp.b - sp.rc), dz = sp.dz;
+                const float qy0 = std::max(qy, 0.0f);
+                for (int i = s.i0; i <= s.i1; ++i) {
+                    const float qx = std::abs(x0 + float(i) * dx - sp.cx) - (sp.a - sp.rc);
+                    const float qx0 = std::max(qx, 0.0f);
+                    const float d2 =
+                        std::sqrt(qx0 * qx0 + qy0 * qy0) + std::min(std::max(qx, qy), 0.0f) - sp.rc;
+                    d[i] =
+                        dz <= 0 ? std::max(d2, dz) : (d2 > 0 ? std::sqrt(d2 * d2 + dz * dz) : dz);
+                }
+                break;
             }
-            break;
-        }
         }
         if (p.cut) {
             const float c = p.cut_n.y * y + p.cut_n.z * z - p.cut_o;
@@ -1169,7 +1209,8 @@ class RowRenderer {
             const float hs = 0.5f * layer.sheet, hw = 0.5f * m_sc.w;
             for (int i = i0; i <= i1; ++i) {
                 const float di = d[i] + off;
-                const float c = std::max(0.0f, std::min(di + hw, hs) - std::max(di - hw, -hs)) * inv_w;
+                const float c =
+                    std::max(0.0f, std::min(di + hw, hs) - std::max(di - hw, -hs)) * inv_w;
                 v[i] += (h - v[i]) * c;
             }
         } else {
@@ -1273,9 +1314,10 @@ void generate_body_phantom(const PhantomSpec& spec,
     const Scene sc = make_scene(spec);
     const Vec3i n = spec.dims;
     const size_t slice = size_t(n.x) * size_t(n.y);
-    // About 16 MiB per slab group: enough slices to keep every core busy, bounded memory.
+    // About 16 MiB per slab group (at most 32 slices); the cores share out its rows, so even
+    // one slice keeps them busy.
     int group = spec.slab_slices;
-    if (group == 0) group = int(std::clamp<size_t>((size_t(16) << 20) / (slice * 2), 4, 32));
+    if (group == 0) group = int(std::clamp<size_t>((size_t(16) << 20) / (slice * 2), 1, 32));
     group = std::min(group, n.z);
     std::vector<int16_t> buffer(slice * static_cast<size_t>(group));
     std::vector<SlicePlan> plans(static_cast<size_t>(group));
@@ -1345,7 +1387,9 @@ Volume make_sphere_phantom(Vec3i dims, Vec3d spacing, double radius_mm, double i
                     const double r = length(d);
                     // The voxel size along the radial (gradient) direction.
                     const double voxel = r > 0 ? length(d * spacing) / r : smin;
-                    const double t = clamp01(0.5 - (r - radius_mm) / voxel);
+                    // A ramp two voxels either side of R: trilinear interpolation then
+                    // reproduces the linear ramp, so the mid-value iso-surface is the sphere.
+                    const double t = clamp01(0.5 - (r - radius_mm) / (4.0 * voxel));
                     p[v.index(i, j, int(k))] = float(lerp(outside, inside, t));
                 }
     });
@@ -1393,7 +1437,8 @@ Volume make_extremes_phantom(Vec3i dims, uint64_t seed) {
                 for (int i = 0; i < dims.x; ++i) {
                     double s = 0;
                     for (int w = 0; w < waves; ++w)
-                        s += std::sin(dot(freq[size_t(w)], Vec3d(i, j, double(k))) + phase[size_t(w)]);
+                        s += std::sin(dot(freq[size_t(w)], Vec3d(i, j, double(k))) +
+                                      phase[size_t(w)]);
                     const double val = std::clamp(1.2 * 32768.0 * s / 2.0, -32768.0, 32767.0);
                     p[v.index(i, j, int(k))] = int16_t(std::lround(val));
                 }

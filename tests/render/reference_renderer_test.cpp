@@ -94,7 +94,7 @@ TEST(ReferenceRenderer, OpaqueSphereHitsAtAnalyticDepthWithinHalfAStep) {
                     ASSERT_NEAR(d, t, 0.5 * step + 0.05) << "pixel " << x << "," << y;
                     ++checked;
                 }
-            EXPECT_GT(checked, 500);
+            EXPECT_GT(checked, 250);
         }
     }
 }

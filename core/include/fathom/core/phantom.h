@@ -40,7 +40,8 @@ void write_body_phantom(const std::string& path, const PhantomSpec& spec,
 // ---- small hard cases for tests (DESIGN.md, testing model) ----
 
 /// A ball of `inside` HU in `outside` HU, radius in mm, centred in the volume; float32 with a
-/// one-voxel antialiased edge so its iso-surface at the mid value is the analytic sphere.
+/// linear edge ramp ±2 voxels wide, so that trilinear interpolation reproduces it and the
+/// iso-surface at the mid value is the analytic sphere.
 Volume make_sphere_phantom(Vec3i dims, Vec3d spacing, double radius_mm, double inside = 1000,
                            double outside = -1000);
 

@@ -35,6 +35,19 @@ Volume read_volume(const std::string& path, const ReadOptions& options = {});
 /// rescale in "fathom_" key/value fields; temp file + rename.
 void write_nrrd(const std::string& path, const Volume& volume);
 
+/// Where the voxels of an attached, raw, little-endian NRRD file lie, for readers that stream
+/// slices straight from disk (the packer).
+struct RawNrrdLayout {
+    VolumeGeometry geometry;
+    VoxelType type = VoxelType::Int16;
+    Rescale rescale;
+    std::string modality = "OT", units;
+    size_t data_offset = 0;  ///< bytes from the start of the file to voxel (0,0,0)
+};
+/// The layout of `path` when it is such a file (as fathom writes them) and the file is long
+/// enough; nullopt for anything else (other encodings, detached data, other types).
+std::optional<RawNrrdLayout> raw_nrrd_layout(const std::string& path);
+
 /// Streams a NRRD file slab by slab, so a volume larger than memory can be written.
 /// The file appears at `path` only after commit().
 class NrrdSlabWriter {

@@ -1,0 +1,40 @@
+#pragma once
+// The on-disk header of .fvb files. Private to codec/. Little-endian, fixed 512 bytes.
+#include <cstddef>
+#include <cstdint>
+
+namespace fathom::detail {
+
+inline constexpr char kFvbMagic[8] = {'F', 'V', 'B', '1', '\r', '\n', 0x1a, '\n'};
+inline constexpr uint32_t kFvbVersion = 1;
+
+struct FvbHeader {
+    char magic[8];
+    uint32_t version;
+    uint32_t header_bytes;  // 512
+    int32_t dims[3];
+    uint32_t block_size;  // 16
+    double spacing[3];
+    double origin[3];
+    double direction[9];
+    double slope, intercept;      // stored → physical, float quantization folded in
+    double float_scale;           // float32 inputs: physical step; 0 otherwise
+    double max_error;             // largest |decoded − input|, physical
+    uint8_t original_type;        // VoxelType of the input
+    uint8_t stored_type;          // VoxelType the decoded integers fit
+    uint8_t lossless;
+    uint8_t levels;               // 5: 1, 2, 4, 8, 16
+    char modality[16];
+    char units[16];
+    uint64_t block_count;
+    uint64_t streams_offset, streams_bytes;
+    uint64_t table_offset, table_bytes;
+    uint64_t meta_offset, meta_bytes;
+    uint32_t table_crc, meta_crc;
+    uint8_t pad[512 - 292];
+    uint32_t header_crc;  // CRC-32 of the preceding 508 bytes
+};
+static_assert(sizeof(FvbHeader) == 512);
+static_assert(offsetof(FvbHeader, header_crc) == 508);
+
+}  // namespace fathom::detail

@@ -1,0 +1,259 @@
+// The memory-mapped .fvb reader. Everything read from the file is checked before use.
+#include "fvb_format_local.h"
+
+#include <fathom/codec/fvb.h>
+#include <fathom/core/error.h>
+#include <fathom/core/parallel.h>
+
+#include <zlib.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+namespace fathom {
+
+BlockGrid::BlockGrid(Vec3i voxel_dims) : dims(voxel_dims) {
+    for (int a = 0; a < 3; ++a) blocks[a] = (voxel_dims[a] + kBlockSize - 1) / kBlockSize;
+}
+
+Vec3i BlockGrid::extent(size_t b) const {
+    const Vec3i o = origin(b);
+    return {std::min(16, dims.x - o.x), std::min(16, dims.y - o.y), std::min(16, dims.z - o.z)};
+}
+
+bool is_fvb_file(const std::string& path) {
+    char m[8] = {};
+    FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f) return false;
+    const size_t n = std::fread(m, 1, 8, f);
+    std::fclose(f);
+    return n == 8 && std::memcmp(m, detail::kFvbMagic, 8) == 0;
+}
+
+struct FvbReader::Impl {
+    std::string path;
+    int fd = -1;
+    const uint8_t* map = nullptr;
+    size_t size = 0;
+    detail::FvbHeader h{};
+    VolumeGeometry geometry;
+    BlockGrid grid;
+    std::string modality, units;
+    const BlockEntry* table = nullptr;
+    const BlockMeta* meta = nullptr;
+    const uint8_t* streams = nullptr;
+
+    ~Impl() {
+        if (map) ::munmap(const_cast<uint8_t*>(map), size);
+        if (fd >= 0) ::close(fd);
+    }
+};
+
+namespace {
+
+uint32_t crc(const void* p, size_t n) {
+    uLong c = crc32(0L, Z_NULL, 0);
+    const auto* b = static_cast<const Bytef*>(p);
+    while (n > 0) {  // zlib takes 32-bit lengths
+        const uInt chunk = uInt(std::min<size_t>(n, 1u << 30));
+        c = crc32(c, b, chunk);
+        b += chunk;
+        n -= chunk;
+    }
+    return uint32_t(c);
+}
+
+bool valid_type(uint8_t t) { return t <= uint8_t(VoxelType::Float32); }
+
+std::string fixed_string(const char* p, size_t n) {
+    size_t len = 0;
+    while (len < n && p[len] != '\0') ++len;
+    std::string s(p, len);
+    for (char& c : s)
+        if (c < 32 || c > 126) c = '?';
+    return s;
+}
+
+}  // namespace
+
+FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>()) {
+    Impl& m = *m_impl;
+    m.path = path;
+    m.fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    FATHOM_THROW_IF(m.fd < 0, Io, "%s: cannot open (%s)", path.c_str(), std::strerror(errno));
+    struct stat st {};
+    FATHOM_THROW_IF(::fstat(m.fd, &st) != 0, Io, "%s: cannot stat", path.c_str());
+    m.size = size_t(st.st_size);
+    FATHOM_THROW_IF(m.size < sizeof(detail::FvbHeader), CorruptData,
+                    "%s: header: the file has %zu bytes, less than the 512-byte header; it is "
+                    "truncated",
+                    path.c_str(), m.size);
+    void* p = ::mmap(nullptr, m.size, PROT_READ, MAP_PRIVATE, m.fd, 0);
+    FATHOM_THROW_IF(p == MAP_FAILED, Io, "%s: cannot map (%s)", path.c_str(), std::strerror(errno));
+    m.map = static_cast<const uint8_t*>(p);
+    std::memcpy(&m.h, m.map, sizeof m.h);
+    const detail::FvbHeader& h = m.h;
+    const char* f = path.c_str();
+
+    FATHOM_THROW_IF(std::memcmp(h.magic, detail::kFvbMagic, 8) != 0, CorruptData,
+                    "%s: header: not a .fvb file (bad magic)", f);
+    FATHOM_THROW_IF(h.version != detail::kFvbVersion, Unsupported,
+                    "%s: header: format version %u; this fathom reads version %u", f, h.version,
+                    detail::kFvbVersion);
+    FATHOM_THROW_IF(crc(&h, offsetof(detail::FvbHeader, header_crc)) != h.header_crc, CorruptData,
+                    "%s: header: checksum mismatch; the header is damaged", f);
+    FATHOM_THROW_IF(h.header_bytes != 512 || h.block_size != 16 || h.levels != 5, CorruptData,
+                    "%s: header: fields header_bytes/block_size/levels are %u/%u/%u, expected "
+                    "512/16/5",
+                    f, h.header_bytes, h.block_size, unsigned(h.levels));
+    FATHOM_THROW_IF(!valid_type(h.original_type) || !valid_type(h.stored_type) ||
+                        h.stored_type == uint8_t(VoxelType::Float32),
+                    CorruptData, "%s: header: field voxel type is invalid", f);
+    for (int a = 0; a < 3; ++a) {
+        m.geometry.dims[a] = h.dims[a];
+        m.geometry.spacing[a] = h.spacing[a];
+        m.geometry.origin[a] = h.origin[a];
+    }
+    for (int i = 0; i < 9; ++i) m.geometry.direction.m[size_t(i)] = h.direction[i];
+    try {
+        m.geometry.validate(path + ": header");
+    } catch (const Error& e) {
+        FATHOM_THROW(CorruptData, "%s", e.what());
+    }
+    FATHOM_THROW_IF(!std::isfinite(h.slope) || h.slope == 0 || !std::isfinite(h.intercept),
+                    CorruptData, "%s: header: field rescale is invalid", f);
+    m.grid = BlockGrid(m.geometry.dims);
+    FATHOM_THROW_IF(h.block_count != m.grid.count(), CorruptData,
+                    "%s: header: field block_count is %llu, the dimensions need %zu", f,
+                    (unsigned long long)h.block_count, m.grid.count());
+    auto check_section = [&](const char* name, uint64_t off, uint64_t bytes, uint64_t expect) {
+        FATHOM_THROW_IF(off < 512 || off > m.size || bytes > m.size - off, CorruptData,
+                        "%s: %s: the section lies outside the file (offset %llu, %llu bytes, file "
+                        "%zu); the file is truncated",
+                        f, name, (unsigned long long)off, (unsigned long long)bytes, m.size);
+        FATHOM_THROW_IF(expect != 0 && bytes != expect, CorruptData,
+                        "%s: %s: %llu bytes, expected %llu", f, name, (unsigned long long)bytes,
+                        (unsigned long long)expect);
+    };
+    check_section("streams section", h.streams_offset, h.streams_bytes, 0);
+    check_section("block table", h.table_offset, h.table_bytes, h.block_count * sizeof(BlockEntry));
+    check_section("metadata section", h.meta_offset, h.meta_bytes, h.block_count * sizeof(BlockMeta));
+    FATHOM_THROW_IF(h.table_offset % alignof(BlockEntry) != 0 || h.meta_offset % alignof(BlockMeta) != 0,
+                    CorruptData, "%s: header: section offsets are misaligned", f);
+    FATHOM_THROW_IF(crc(m.map + h.table_offset, h.table_bytes) != h.table_crc, CorruptData,
+                    "%s: block table: checksum mismatch; the table is damaged", f);
+    FATHOM_THROW_IF(crc(m.map + h.meta_offset, h.meta_bytes) != h.meta_crc, CorruptData,
+                    "%s: metadata section: checksum mismatch; the metadata is damaged", f);
+    m.table = reinterpret_cast<const BlockEntry*>(m.map + h.table_offset);
+    m.meta = reinterpret_cast<const BlockMeta*>(m.map + h.meta_offset);
+    m.streams = m.map + h.streams_offset;
+    for (size_t b = 0; b < h.block_count; ++b) {
+        const BlockEntry& e = m.table[b];
+        bool ok = e.offset <= h.streams_bytes && e.ends[4] <= h.streams_bytes - e.offset &&
+                  e.ends[0] >= 4 && e.ends[4] <= (1u << 16) && e.qstep >= 1 && e.qstep <= 65536;
+        for (int i = 1; i < 5 && ok; ++i) ok = e.ends[size_t(i)] >= e.ends[size_t(i - 1)];
+        const BlockMeta& md = m.meta[b];
+        ok = ok && std::isfinite(md.min) && std::isfinite(md.max) && std::isfinite(md.mean) &&
+             md.min <= md.max && md.voxels >= 1 && md.voxels <= 4096;
+        FATHOM_THROW_IF(!ok, CorruptData,
+                        "%s: block %zu: its table entry or metadata is inconsistent", f, b);
+    }
+    m.modality = fixed_string(h.modality, sizeof h.modality);
+    m.units = fixed_string(h.units, sizeof h.units);
+}
+
+FvbReader::~FvbReader() = default;
+
+const std::string& FvbReader::path() const { return m_impl->path; }
+const VolumeGeometry& FvbReader::geometry() const { return m_impl->geometry; }
+const BlockGrid& FvbReader::grid() const { return m_impl->grid; }
+Rescale FvbReader::rescale() const { return {m_impl->h.slope, m_impl->h.intercept}; }
+VoxelType FvbReader::stored_type() const { return VoxelType(m_impl->h.stored_type); }
+VoxelType FvbReader::original_type() const { return VoxelType(m_impl->h.original_type); }
+const std::string& FvbReader::modality() const { return m_impl->modality; }
+const std::string& FvbReader::units() const { return m_impl->units; }
+bool FvbReader::lossless() const { return m_impl->h.lossless != 0; }
+double FvbReader::float_scale() const { return m_impl->h.float_scale; }
+size_t FvbReader::block_count() const { return size_t(m_impl->h.block_count); }
+const BlockMeta& FvbReader::meta(size_t b) const { return m_impl->meta[b]; }
+const BlockEntry& FvbReader::entry(size_t b) const { return m_impl->table[b]; }
+size_t FvbReader::stream_bytes() const { return size_t(m_impl->h.streams_bytes); }
+size_t FvbReader::file_bytes() const { return m_impl->size; }
+
+void FvbReader::decode(size_t b, int n, int32_t* out) const {
+    const Impl& m = *m_impl;
+    FATHOM_THROW_IF(b >= block_count(), InvalidArgument, "block %zu is beyond the %zu blocks", b,
+                    block_count());
+    const int li = level_index(n);
+    FATHOM_THROW_IF(li < 0, InvalidArgument, "level %d: use 1, 2, 4, 8 or 16", n);
+    const BlockEntry& e = m.table[b];
+    const uint8_t* s = m.streams + e.offset;
+    for (int i = 0; i <= li; ++i) {
+        const uint32_t from = i == 0 ? 0 : e.ends[size_t(i - 1)];
+        FATHOM_THROW_IF(crc(s + from, e.ends[size_t(i)] - from) != e.crc[i], CorruptData,
+                        "%s: block %zu: level %d stream checksum mismatch; the file is damaged",
+                        m.path.c_str(), b, kBlockLevels[i]);
+    }
+    FATHOM_THROW_IF(!decode_block(s, e.ends, int(e.qstep), n, out), CorruptData,
+                    "%s: block %zu: the level %d stream does not decode; the file is damaged",
+                    m.path.c_str(), b, n);
+}
+
+Volume FvbReader::decode_volume(int n, const std::function<void(size_t, size_t)>& progress) const {
+    const int li = level_index(n);
+    FATHOM_THROW_IF(li < 0, InvalidArgument, "--level %d: use 16, 8, 4, 2 or 1", n);
+    const int f = 16 / n;
+    const VolumeGeometry& g = geometry();
+    VolumeGeometry out_g = g;
+    for (int a = 0; a < 3; ++a) {
+        out_g.dims[a] = (g.dims[a] + f - 1) / f;
+        out_g.spacing[a] = g.spacing[a] * f;
+    }
+    // The 5/3 low-pass is centred on even samples, so coarse sample i sits on voxel i·f.
+    out_g.origin = g.origin;
+    Volume vol(out_g, stored_type(), path());
+    vol.rescale = rescale();
+    vol.modality = modality();
+    vol.units = units();
+    const BlockGrid& grid = m_impl->grid;
+    const size_t rows = size_t(grid.blocks.y) * size_t(grid.blocks.z);
+    size_t done = 0;
+    for (size_t r0 = 0; r0 < rows; r0 += 64) {
+        const size_t r1 = std::min(rows, r0 + 64);
+        parallel_for(r0 * size_t(grid.blocks.x), r1 * size_t(grid.blocks.x), 1, [&](size_t b0, size_t b1) {
+            alignas(64) int32_t c[kBlockVoxels];
+            for (size_t b = b0; b < b1; ++b) {
+                decode(b, n, c);
+                const Vec3i o = grid.origin(b);
+                const Vec3i ob{o.x / f, o.y / f, o.z / f};
+                const Vec3i ne{std::min(n, out_g.dims.x - ob.x), std::min(n, out_g.dims.y - ob.y),
+                               std::min(n, out_g.dims.z - ob.z)};
+                auto store = [&](auto* dst) {
+                    using T = std::remove_pointer_t<decltype(dst)>;
+                    for (int z = 0; z < ne.z; ++z)
+                        for (int y = 0; y < ne.y; ++y)
+                            for (int x = 0; x < ne.x; ++x) {
+                                const int32_t v = c[(z * 16 + y) * 16 + x];
+                                dst[vol.index(ob.x + x, ob.y + y, ob.z + z)] = T(std::clamp<int32_t>(
+                                    v, std::numeric_limits<T>::min(), std::numeric_limits<T>::max()));
+                            }
+                };
+                switch (vol.type()) {
+                case VoxelType::UInt8: store(vol.data<uint8_t>()); break;
+                case VoxelType::Int16: store(vol.data<int16_t>()); break;
+                default: store(vol.data<uint16_t>()); break;
+                }
+            }
+        });
+        done = r1;
+        if (progress) progress(done, rows);
+    }
+    return vol;
+}
+
+}  // namespace fathom

@@ -1,0 +1,412 @@
+// Packing: stream the input through z-slabs of 16 slices, code the slab's blocks in
+// parallel, append their streams, and write the block table and metadata at the end.
+#include "fvb_format_local.h"
+
+#include <fathom/codec/fvb.h>
+#include <fathom/core/error.h>
+#include <fathom/core/parallel.h>
+
+#include <zlib.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <unistd.h>
+
+namespace fathom {
+
+namespace {
+
+constexpr int S = kBlockSize;
+
+uint32_t crc(const uint8_t* p, size_t n) { return uint32_t(crc32(crc32(0L, Z_NULL, 0), p, uInt(n))); }
+
+/// A source of z-slices as stored integers, for volumes in memory or on disk.
+class SlabSource {
+  public:
+    virtual ~SlabSource() = default;
+    /// Fills `out` with slices [k0, k1), x fastest, as the integers to be coded.
+    virtual void read(int k0, int k1, int32_t* out) = 0;
+    VolumeGeometry geometry;
+    VoxelType original = VoxelType::Int16;
+    VoxelType stored = VoxelType::Int16;
+    Rescale rescale;  ///< stored → physical
+    double float_scale = 0;
+    std::string modality, units;
+};
+
+/// A volume in memory; float32 is quantized to uint16 over its own range.
+class MemorySource final : public SlabSource {
+  public:
+    explicit MemorySource(const Volume& v) : m_vol(v) {
+        geometry = v.geometry();
+        original = stored = v.type();
+        rescale = v.rescale;
+        modality = v.modality;
+        units = v.units;
+        if (v.type() == VoxelType::Float32) {
+            const auto [lo, hi] = v.stored_range();
+            m_lo = lo;
+            m_scale = hi > lo ? (hi - lo) / 65535.0 : 1.0;
+            stored = VoxelType::UInt16;
+            // physical = slope·(lo + scale·q) + intercept
+            rescale = {v.rescale.slope * m_scale, v.rescale.slope * lo + v.rescale.intercept};
+            float_scale = std::abs(v.rescale.slope) * m_scale;
+        }
+    }
+    void read(int k0, int k1, int32_t* out) override {
+        const size_t slice = size_t(geometry.dims.x) * size_t(geometry.dims.y);
+        const size_t first = size_t(k0) * slice, n = size_t(k1 - k0) * slice;
+        visit_voxels(m_vol, [&](const auto* p) {
+            using T = std::remove_const_t<std::remove_pointer_t<decltype(p)>>;
+            for (size_t i = 0; i < n; ++i) {
+                if constexpr (std::is_floating_point_v<T>)
+                    out[i] = int32_t(std::lround((double(p[first + i]) - m_lo) / m_scale));
+                else
+                    out[i] = int32_t(p[first + i]);
+            }
+        });
+    }
+
+  private:
+    const Volume& m_vol;
+    double m_lo = 0, m_scale = 1;
+};
+
+/// An attached, raw, little-endian NRRD (as fathom writes): slices are read with pread.
+class RawNrrdSource final : public SlabSource {
+  public:
+    RawNrrdSource(const std::string& path, const RawNrrdLayout& layout) : m_layout(layout) {
+        geometry = layout.geometry;
+        original = stored = layout.type;
+        rescale = layout.rescale;
+        modality = layout.modality;
+        units = layout.units;
+        m_in.open(path, std::ios::binary);
+        FATHOM_THROW_IF(!m_in, Io, "%s: cannot open", path.c_str());
+        m_path = path;
+    }
+    void read(int k0, int k1, int32_t* out) override {
+        const size_t slice = size_t(geometry.dims.x) * size_t(geometry.dims.y);
+        const size_t bpv = voxel_bytes(original);
+        std::vector<char> buf(size_t(k1 - k0) * slice * bpv);
+        m_in.seekg(std::streamoff(m_layout.data_offset + size_t(k0) * slice * bpv));
+        m_in.read(buf.data(), std::streamsize(buf.size()));
+        FATHOM_THROW_IF(!m_in, CorruptData, "%s: slices %d..%d cannot be read; the file is truncated",
+                        m_path.c_str(), k0, k1 - 1);
+        const size_t n = size_t(k1 - k0) * slice;
+        switch (original) {
+        case VoxelType::UInt8:
+            for (size_t i = 0; i < n; ++i) out[i] = reinterpret_cast<const uint8_t*>(buf.data())[i];
+            break;
+        case VoxelType::Int16:
+            for (size_t i = 0; i < n; ++i) out[i] = reinterpret_cast<const int16_t*>(buf.data())[i];
+            break;
+        case VoxelType::UInt16:
+            for (size_t i = 0; i < n; ++i) out[i] = reinterpret_cast<const uint16_t*>(buf.data())[i];
+            break;
+        default: FATHOM_THROW(Unsupported, "%s: float NRRD cannot be streamed", m_path.c_str());
+        }
+    }
+
+  private:
+    RawNrrdLayout m_layout;
+    std::ifstream m_in;
+    std::string m_path;
+};
+
+/// Figures for one coded block.
+struct CodedBlock {
+    std::vector<uint8_t> bytes;
+    LevelEnds ends{};
+    uint32_t qstep = 1;
+    BlockMeta meta;
+    double max_error = 0;  ///< stored units, full resolution
+};
+
+/// Gathers block b of a slab (slices z0..z0+nz of the volume) with edge replication.
+void gather_block(const int32_t* slab, const Vec3i& dims, int nz, const Vec3i& o, int32_t* blk) {
+    for (int z = 0; z < S; ++z) {
+        const int sz = std::min(z, nz - 1);
+        for (int y = 0; y < S; ++y) {
+            const int sy = std::min(o.y + y, dims.y - 1);
+            const int32_t* row = slab + (size_t(sz) * size_t(dims.y) + size_t(sy)) * size_t(dims.x);
+            for (int x = 0; x < S; ++x) blk[(z * S + y) * S + x] = row[std::min(o.x + x, dims.x - 1)];
+        }
+    }
+}
+
+/// Max |error| over the true extent of a full decode with quantizer step q (stored units).
+double max_error_at(const int32_t* blk, const Vec3i& ext, const std::vector<uint8_t>& bytes,
+                    const LevelEnds& ends, int q) {
+    alignas(64) int32_t dec[kBlockVoxels];
+    if (!decode_block(bytes.data(), ends, q, 16, dec)) return std::numeric_limits<double>::infinity();
+    double e = 0;
+    for (int z = 0; z < ext.z; ++z)
+        for (int y = 0; y < ext.y; ++y)
+            for (int x = 0; x < ext.x; ++x) {
+                const int i = (z * S + y) * S + x;
+                e = std::max(e, std::abs(double(dec[i]) - double(blk[i])));
+            }
+    return e;
+}
+
+/// Quantizer steps tried in lossy mode, growing by about √2.
+constexpr int kSteps[] = {1, 2, 3, 4, 6, 8, 11, 16, 23, 32, 45, 64, 90, 128, 181, 256, 362, 512, 724, 1024};
+
+/// The largest step whose full-resolution error stays within `limit` (stored units).
+void choose_step(const int32_t* blk, const Vec3i& ext, double limit, CodedBlock& cb) {
+    int lo = 0, hi = int(std::size(kSteps)) - 1;  // kSteps[lo] is known to satisfy (lossless)
+    std::vector<uint8_t> trial;
+    while (lo < hi) {
+        const int mid = (lo + hi + 1) / 2;
+        trial.clear();
+        const LevelEnds e = encode_block(blk, kSteps[mid], trial);
+        if (max_error_at(blk, ext, trial, e, kSteps[mid]) <= limit) lo = mid;
+        else hi = mid - 1;
+    }
+    cb.qstep = uint32_t(kSteps[lo]);
+}
+
+/// Codes one block and computes its metadata (physical units).
+void code_block(const int32_t* blk, const Vec3i& ext, const Rescale& rs, double limit_stored,
+                bool lossy, CodedBlock& cb) {
+    if (lossy) choose_step(blk, ext, limit_stored, cb);
+    cb.bytes.clear();
+    cb.ends = encode_block(blk, int(cb.qstep), cb.bytes);
+
+    BlockMeta& m = cb.meta;
+    const int nvox = ext.x * ext.y * ext.z;
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum = 0;
+    for (int z = 0; z < ext.z; ++z)
+        for (int y = 0; y < ext.y; ++y)
+            for (int x = 0; x < ext.x; ++x) {
+                const double v = rs.to_physical(blk[(z * S + y) * S + x]);
+                lo = std::min(lo, v);
+                hi = std::max(hi, v);
+                sum += v;
+            }
+    m.min = float(lo);
+    m.max = float(hi);
+    m.mean = float(sum / nvox);
+    m.voxels = uint16_t(nvox);
+    const double w = (hi - lo) / 8.0;
+    for (int z = 0; z < ext.z; ++z)
+        for (int y = 0; y < ext.y; ++y)
+            for (int x = 0; x < ext.x; ++x) {
+                const double v = rs.to_physical(blk[(z * S + y) * S + x]);
+                const int seg = w > 0 ? std::min(7, int((v - lo) / w)) : 0;
+                ++m.histogram[seg];
+            }
+
+    // Detail RMS: the coefficients a level-n decode leaves out (all finer steps).
+    alignas(64) int32_t c[kBlockVoxels];
+    std::copy(blk, blk + kBlockVoxels, c);
+    wavelet_forward_53(c);
+    const double slope = std::abs(rs.slope);
+    for (int li = 0; li < 4; ++li) {
+        const int n = kBlockLevels[li];
+        double ss = 0;
+        size_t cnt = 0;
+        for (int z = 0; z < S; ++z)
+            for (int y = 0; y < S; ++y)
+                for (int x = 0; x < S; ++x) {
+                    if (x < n && y < n && z < n) continue;
+                    const double d = c[(z * S + y) * S + x];
+                    ss += d * d;
+                    ++cnt;
+                }
+        m.detail_rms[li] = float(slope * std::sqrt(ss / double(cnt)));
+    }
+    // Reconstruction error of each coarse level against the input, over the true extent.
+    alignas(64) int32_t dec[kBlockVoxels];
+    for (int li = 0; li < 5; ++li) {
+        const int n = kBlockLevels[li], f = S / n;
+        if (!decode_block(cb.bytes.data(), cb.ends, int(cb.qstep), n, dec))
+            FATHOM_THROW(CorruptData, "internal: a freshly coded block does not decode");
+        double emax = 0, ess = 0;
+        for (int z = 0; z < ext.z; ++z)
+            for (int y = 0; y < ext.y; ++y)
+                for (int x = 0; x < ext.x; ++x) {
+                    const double d = double(dec[((z / f) * S + y / f) * S + x / f]) -
+                                     double(blk[(z * S + y) * S + x]);
+                    emax = std::max(emax, std::abs(d));
+                    ess += d * d;
+                }
+        if (li < 4) {
+            m.error_max[li] = float(slope * emax);
+            m.error_rms[li] = float(slope * std::sqrt(ess / nvox));
+        } else {
+            cb.max_error = emax;
+        }
+    }
+}
+
+std::string temp_path(const std::string& path) {
+    static std::atomic<unsigned> n{0};
+    return path + ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(n++);
+}
+
+/// Writes the .fvb for a source; `limit_stored` < 0 means lossless.
+PackStats pack_source(SlabSource& src, const std::string& out_path, double limit_stored,
+                      const PackOptions& options) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const VolumeGeometry& g = src.geometry;
+    g.validate(out_path);
+    const BlockGrid grid(g.dims);
+    const bool lossy = limit_stored >= 0;
+    PackStats stats;
+    stats.raw_bytes = g.voxel_count() * voxel_bytes(src.original);
+    stats.float_max_error = src.float_scale * 0.5;
+
+    const std::string tmp = temp_path(out_path);
+    struct Cleanup {
+        const std::string& p;
+        bool keep = false;
+        ~Cleanup() {
+            if (!keep) std::remove(p.c_str());
+        }
+    } cleanup{tmp};
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    FATHOM_THROW_IF(!out, Io, "%s: cannot create the output file", out_path.c_str());
+    detail::FvbHeader h{};
+    out.write(reinterpret_cast<const char*>(&h), sizeof h);
+
+    std::vector<BlockEntry> table(grid.count());
+    std::vector<BlockMeta> meta(grid.count());
+    const size_t slab_voxels = size_t(g.dims.x) * size_t(g.dims.y) * S;
+    std::vector<int32_t> slab(slab_voxels);
+    const size_t row_blocks = size_t(grid.blocks.x) * size_t(grid.blocks.y);
+    std::vector<CodedBlock> coded(row_blocks);
+    uint64_t stream_pos = 0;
+    double max_err = 0;
+    for (int bz = 0; bz < grid.blocks.z; ++bz) {
+        const int k0 = bz * S, k1 = std::min(g.dims.z, k0 + S);
+        src.read(k0, k1, slab.data());
+        parallel_for(0, row_blocks, 1, [&](size_t r0, size_t r1) {
+            alignas(64) int32_t blk[kBlockVoxels];
+            for (size_t r = r0; r < r1; ++r) {
+                const size_t b = size_t(bz) * row_blocks + r;
+                const Vec3i o = grid.origin(b), ext = grid.extent(b);
+                gather_block(slab.data(), g.dims, k1 - k0, o, blk);
+                coded[r] = CodedBlock{};
+                code_block(blk, ext, src.rescale, limit_stored, lossy, coded[r]);
+            }
+        });
+        size_t buffered = slab.size() * sizeof(int32_t);
+        for (size_t r = 0; r < row_blocks; ++r) {
+            const CodedBlock& cb = coded[r];
+            const size_t b = size_t(bz) * row_blocks + r;
+            BlockEntry& e = table[b];
+            e.offset = stream_pos;
+            e.ends = cb.ends;
+            e.qstep = cb.qstep;
+            for (int i = 0; i < 5; ++i) {
+                const uint32_t from = i == 0 ? 0 : cb.ends[size_t(i - 1)];
+                e.crc[i] = crc(cb.bytes.data() + from, cb.ends[size_t(i)] - from);
+            }
+            meta[b] = cb.meta;
+            out.write(reinterpret_cast<const char*>(cb.bytes.data()), std::streamsize(cb.bytes.size()));
+            stream_pos += cb.bytes.size();
+            buffered += cb.bytes.capacity();
+            max_err = std::max(max_err, cb.max_error);
+        }
+        stats.peak_buffer_bytes = std::max(stats.peak_buffer_bytes, buffered);
+        if (options.progress) options.progress(size_t(k1), size_t(g.dims.z));
+    }
+    FATHOM_THROW_IF(!out, Io, "%s: write failed (disk full?)", out_path.c_str());
+
+    // Table and metadata after the streams, aligned to 8 bytes.
+    auto pad_to_8 = [&](uint64_t pos) {
+        static const char zeros[8] = {};
+        const uint64_t pad = (8 - pos % 8) % 8;
+        out.write(zeros, std::streamsize(pad));
+        return pos + pad;
+    };
+    h.streams_offset = sizeof h;
+    h.streams_bytes = stream_pos;
+    uint64_t pos = pad_to_8(sizeof h + stream_pos);
+    h.table_offset = pos;
+    h.table_bytes = table.size() * sizeof(BlockEntry);
+    out.write(reinterpret_cast<const char*>(table.data()), std::streamsize(h.table_bytes));
+    pos += h.table_bytes;
+    h.meta_offset = pos;
+    h.meta_bytes = meta.size() * sizeof(BlockMeta);
+    out.write(reinterpret_cast<const char*>(meta.data()), std::streamsize(h.meta_bytes));
+    h.table_crc = crc(reinterpret_cast<const uint8_t*>(table.data()), h.table_bytes);
+    h.meta_crc = crc(reinterpret_cast<const uint8_t*>(meta.data()), h.meta_bytes);
+
+    std::memcpy(h.magic, detail::kFvbMagic, 8);
+    h.version = detail::kFvbVersion;
+    h.header_bytes = sizeof h;
+    h.block_size = S;
+    h.levels = 5;
+    for (int a = 0; a < 3; ++a) {
+        h.dims[a] = g.dims[a];
+        h.spacing[a] = g.spacing[a];
+        h.origin[a] = g.origin[a];
+    }
+    for (int i = 0; i < 9; ++i) h.direction[i] = g.direction.m[size_t(i)];
+    h.slope = src.rescale.slope;
+    h.intercept = src.rescale.intercept;
+    h.float_scale = src.float_scale;
+    stats.max_error = max_err * std::abs(src.rescale.slope);
+    h.max_error = stats.max_error;
+    h.original_type = uint8_t(src.original);
+    h.stored_type = uint8_t(src.stored);
+    h.lossless = lossy ? 0 : 1;
+    std::strncpy(h.modality, src.modality.c_str(), sizeof h.modality - 1);
+    std::strncpy(h.units, src.units.c_str(), sizeof h.units - 1);
+    h.block_count = grid.count();
+    h.header_crc = uint32_t(crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(&h),
+                                  uInt(offsetof(detail::FvbHeader, header_crc))));
+    out.seekp(0);
+    out.write(reinterpret_cast<const char*>(&h), sizeof h);
+    out.close();
+    FATHOM_THROW_IF(!out, Io, "%s: write failed (disk full?)", out_path.c_str());
+    std::error_code ec;
+    std::filesystem::rename(tmp, out_path, ec);
+    FATHOM_THROW_IF(bool(ec), Io, "%s: cannot rename into place (%s)", out_path.c_str(),
+                    ec.message().c_str());
+    cleanup.keep = true;
+    stats.packed_bytes = size_t(std::filesystem::file_size(out_path));
+    stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return stats;
+}
+
+/// Lossy error limit in stored units, or −1 for lossless.
+double stored_limit(const SlabSource& src, const PackOptions& o) {
+    if (!o.lossy) return -1;
+    FATHOM_THROW_IF(o.ratio > 0, Unsupported,
+                    "--ratio is not implemented yet; use --max-error to set the lossy target");
+    FATHOM_THROW_IF(!(o.max_error > 0) || !std::isfinite(o.max_error), InvalidArgument,
+                    "--lossy needs --max-error E with E > 0 (physical units, e.g. HU)");
+    return o.max_error / std::abs(src.rescale.slope);
+}
+
+}  // namespace
+
+PackStats pack_volume(const Volume& volume, const std::string& out_path, const PackOptions& options) {
+    MemorySource src(volume);
+    return pack_source(src, out_path, stored_limit(src, options), options);
+}
+
+PackStats pack_file(const std::string& in_path, const ReadOptions& read, const std::string& out_path,
+                    const PackOptions& options) {
+    if (!read.raw) {
+        if (const auto layout = raw_nrrd_layout(in_path);
+            layout && layout->type != VoxelType::Float32) {
+            RawNrrdSource src(in_path, *layout);
+            return pack_source(src, out_path, stored_limit(src, options), options);
+        }
+    }
+    const Volume v = read_volume(in_path, read);
+    return pack_volume(v, out_path, options);
+}
+
+}  // namespace fathom

@@ -1,0 +1,251 @@
+// The .fvb container: exact lossless round-trips, level decodes, lossy targets, metadata,
+// and a clear error for every damaged file.
+#include "test_util.h"
+
+#include <fathom/codec/fvb.h>
+#include <fathom/core/error.h>
+#include <fathom/core/phantom.h>
+#include <fathom/core/volume_io.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+
+namespace fathom {
+
+using test::read_file;
+using test::scratch_dir;
+using test::write_file;
+
+namespace {
+
+Volume small_body(Vec3i dims = {45, 38, 70}) {
+    PhantomSpec spec;
+    spec.dims = dims;  // not multiples of 16: edge blocks are padded
+    spec.spacing = {10, 10, 27};
+    return make_body_phantom(spec);
+}
+
+void expect_identical(const Volume& a, const Volume& b) {
+    ASSERT_EQ(a.dims(), b.dims());
+    for (size_t i = 0; i < a.voxel_count(); ++i)
+        ASSERT_EQ(a.rescale.to_physical(a.stored(i)), b.rescale.to_physical(b.stored(i))) << "voxel " << i;
+}
+
+void expect_corrupt(const std::string& path, const std::string& must_contain) {
+    try {
+        FvbReader r(path);
+        // The header and table may be intact; then the damage shows when blocks decode.
+        r.decode_volume(16);
+        ADD_FAILURE() << "damage not detected in " << path;
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::CorruptData) << e.what();
+        EXPECT_NE(std::string(e.what()).find(must_contain), std::string::npos) << e.what();
+    }
+}
+
+}  // namespace
+
+TEST(Fvb, LosslessRoundTripOnPhantomsIsExact) {
+    const std::string dir = scratch_dir("fvb");
+    std::vector<Volume> vols;
+    vols.push_back(small_body());
+    vols.push_back(make_extremes_phantom({19, 33, 17}, 5));
+    vols.push_back(make_sphere_phantom({20, 20, 1}, {1, 1, 1}, 6));  // 1 voxel thick, float32
+    for (size_t i = 0; i < vols.size(); ++i) {
+        const std::string p = dir + "/v" + std::to_string(i) + ".fvb";
+        const PackStats s = pack_volume(vols[i], p);
+        EXPECT_GT(s.packed_bytes, 0u);
+        const FvbReader r(p);
+        const Volume back = r.decode_volume(16);
+        if (vols[i].type() == VoxelType::Float32) {
+            // float32 is quantized to 16 bits; the error is at most half a step.
+            for (size_t k = 0; k < back.voxel_count(); ++k)
+                ASSERT_NEAR(back.rescale.to_physical(back.stored(k)), vols[i].stored(k),
+                            r.float_scale() * 0.5 + 1e-6);
+        } else {
+            expect_identical(vols[i], back);
+            EXPECT_EQ(back.type(), vols[i].type());
+        }
+        for (int a = 0; a < 3; ++a) {
+            EXPECT_EQ(back.geometry().spacing[a], vols[i].geometry().spacing[a]);
+            EXPECT_EQ(back.geometry().origin[a], vols[i].geometry().origin[a]);
+        }
+    }
+}
+
+TEST(Fvb, StreamedNrrdPackingEqualsInMemoryPacking) {
+    const std::string dir = scratch_dir("fvb");
+    const Volume v = small_body();
+    write_nrrd(dir + "/v.nrrd", v);
+    ASSERT_TRUE(raw_nrrd_layout(dir + "/v.nrrd").has_value());
+    pack_file(dir + "/v.nrrd", {}, dir + "/a.fvb");
+    pack_volume(v, dir + "/b.fvb");
+    EXPECT_EQ(read_file(dir + "/a.fvb"), read_file(dir + "/b.fvb"));
+}
+
+TEST(Fvb, LevelDecodeIsTheWaveletApproximation) {
+    const std::string dir = scratch_dir("fvb");
+    const Volume v = small_body({32, 32, 32});
+    pack_volume(v, dir + "/v.fvb");
+    const FvbReader r(dir + "/v.fvb");
+    std::vector<int32_t> blk(kBlockVoxels), dec(kBlockVoxels);
+    for (size_t b = 0; b < r.block_count(); ++b) {
+        const Vec3i o = r.grid().origin(b);
+        for (int z = 0; z < 16; ++z)
+            for (int y = 0; y < 16; ++y)
+                for (int x = 0; x < 16; ++x)
+                    blk[size_t((z * 16 + y) * 16 + x)] = int32_t(v.stored(v.index(o.x + x, o.y + y, o.z + z)));
+        wavelet_forward_53(blk.data());
+        for (int n : {1, 2, 4, 8}) {
+            auto ref = blk;
+            wavelet_inverse_53(ref.data(), n);
+            r.decode(b, n, dec.data());
+            for (int z = 0; z < n; ++z)
+                for (int y = 0; y < n; ++y)
+                    for (int x = 0; x < n; ++x)
+                        ASSERT_EQ(dec[size_t((z * 16 + y) * 16 + x)], ref[size_t((z * 16 + y) * 16 + x)]);
+        }
+    }
+    // unpack at level 8 halves every dimension and doubles the spacing.
+    const Volume half = r.decode_volume(8);
+    EXPECT_EQ(half.dims(), Vec3i(16, 16, 16));
+    EXPECT_DOUBLE_EQ(half.geometry().spacing.x, 2 * v.geometry().spacing.x);
+}
+
+TEST(Fvb, LossyMeetsMaxError) {
+    const std::string dir = scratch_dir("fvb");
+    const Volume v = small_body();
+    const PackStats lossless = pack_volume(v, dir + "/l.fvb");
+    for (double e : {2.0, 10.0, 50.0}) {
+        PackOptions o;
+        o.lossy = true;
+        o.max_error = e;
+        const PackStats s = pack_volume(v, dir + "/q.fvb", o);
+        EXPECT_LE(s.packed_bytes, lossless.packed_bytes) << e;
+        if (e >= 10) EXPECT_LT(s.packed_bytes, lossless.packed_bytes) << e;
+        const Volume back = FvbReader(dir + "/q.fvb").decode_volume(16);
+        double worst = 0;
+        for (size_t i = 0; i < v.voxel_count(); ++i)
+            worst = std::max(worst, std::abs(back.physical(0, 0, 0) * 0 +
+                                             back.rescale.to_physical(back.stored(i)) -
+                                             v.rescale.to_physical(v.stored(i))));
+        EXPECT_LE(worst, e) << "max error " << e;
+        EXPECT_LE(s.max_error, e);
+        EXPECT_NEAR(s.max_error, worst, 1e-9);
+    }
+}
+
+TEST(Fvb, MetadataMatchesDecodedVoxels) {
+    const std::string dir = scratch_dir("fvb");
+    const Volume v = small_body();
+    pack_volume(v, dir + "/v.fvb");
+    const FvbReader r(dir + "/v.fvb");
+    for (size_t b = 0; b < r.block_count(); ++b) {
+        const Vec3i o = r.grid().origin(b), ext = r.grid().extent(b);
+        double lo = 1e30, hi = -1e30, sum = 0;
+        std::vector<double> vals;
+        for (int z = 0; z < ext.z; ++z)
+            for (int y = 0; y < ext.y; ++y)
+                for (int x = 0; x < ext.x; ++x) {
+                    const double p = v.physical(o.x + x, o.y + y, o.z + z);
+                    lo = std::min(lo, p);
+                    hi = std::max(hi, p);
+                    sum += p;
+                    vals.push_back(p);
+                }
+        const BlockMeta& m = r.meta(b);
+        ASSERT_EQ(m.voxels, vals.size()) << "block " << b;
+        EXPECT_FLOAT_EQ(m.min, float(lo));
+        EXPECT_FLOAT_EQ(m.max, float(hi));
+        EXPECT_NEAR(m.mean, sum / double(vals.size()), 1e-3 * std::max(1.0, std::abs(sum / double(vals.size()))));
+        uint32_t total = 0;
+        for (uint16_t c : m.histogram) total += c;
+        EXPECT_EQ(total, vals.size());  // padding never enters the histogram
+        // The per-level errors are those of the decoded coarse samples: sample (x,y,z) of
+        // level n stands for the voxels [x·16/n, (x+1)·16/n) of each axis.
+        std::vector<int32_t> dec(kBlockVoxels);
+        for (int li = 0; li < 4; ++li) {
+            const int n = kBlockLevels[li], f = 16 / n;
+            r.decode(b, n, dec.data());
+            double emax = 0, ess = 0;
+            size_t k = 0;
+            for (int z = 0; z < ext.z; ++z)
+                for (int y = 0; y < ext.y; ++y)
+                    for (int x = 0; x < ext.x; ++x, ++k) {
+                        const double c = r.rescale().to_physical(dec[size_t(((z / f) * 16 + y / f) * 16 + x / f)]);
+                        emax = std::max(emax, std::abs(c - vals[k]));
+                        ess += (c - vals[k]) * (c - vals[k]);
+                    }
+            EXPECT_NEAR(m.error_max[li], emax, 1e-3 * std::max(1.0, emax)) << "block " << b << " level " << n;
+            EXPECT_NEAR(m.error_rms[li], std::sqrt(ess / double(vals.size())), 1e-3 * std::max(1.0, emax));
+        }
+    }
+}
+
+TEST(Fvb, DamagedFilesAreRefusedByName) {
+    const std::string dir = scratch_dir("fvb");
+    pack_volume(small_body(), dir + "/v.fvb");
+    const std::string good = read_file(dir + "/v.fvb");
+    const FvbReader r(dir + "/v.fvb");
+    auto variant = [&](const std::string& name, std::string bytes) {
+        const std::string p = dir + "/" + name + ".fvb";
+        write_file(p, bytes);
+        return p;
+    };
+    // Truncations: inside the header, inside the streams, inside the table.
+    expect_corrupt(variant("trunc_header", good.substr(0, 100)), "header");
+    expect_corrupt(variant("trunc_streams", good.substr(0, 2000)), "outside the file");
+    expect_corrupt(variant("trunc_end", good.substr(0, good.size() - 10)), "outside the file");
+    // Bit flips: header field, table, metadata, and one block's stream.
+    std::string flip = good;
+    flip[20] ^= 0x40;  // dims
+    expect_corrupt(variant("flip_header", flip), "header");
+    flip = good;
+    flip[size_t(good.size() - r.block_count() * sizeof(BlockMeta) - 30)] ^= 0x01;
+    expect_corrupt(variant("flip_table", flip), "block table");
+    flip = good;
+    flip[good.size() - 7] ^= 0x10;
+    expect_corrupt(variant("flip_meta", flip), "metadata");
+    flip = good;
+    const size_t victim = r.block_count() / 2;
+    flip[size_t(512 + r.entry(victim).offset + r.entry(victim).ends[4] - 1)] ^= 0x08;
+    expect_corrupt(variant("flip_stream", flip), "block " + std::to_string(victim));
+    // Not an .fvb at all, and an unknown version.
+    expect_corrupt(variant("magic", "NRRD0004\n" + good.substr(9)), "magic");
+    std::string ver = good;
+    ver[8] = 9;
+    try {
+        FvbReader bad(variant("version", ver));
+        ADD_FAILURE();
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::Unsupported);
+    }
+    // The input file is never modified by reading.
+    EXPECT_EQ(read_file(dir + "/v.fvb"), good);
+}
+
+TEST(Fvb, LosslessRoundTripOnRealScans) {
+    const char* sets[] = {"totalseg_ct_torso_nifti/example_ct.nii.gz", "seg3d_tooth_nrrd/tooth.nhdr",
+                          "vtk_headsq_quarter_nrrd/quarter.nhdr", "imageio_stent_cta_npz/stent.nrrd",
+                          "prism_avm_cta_nifti/AVM.nii.gz", "opensci_engine_nifti/engine.nii.gz",
+                          "mricron_colin27_t1_nifti/ch2.nii.gz", "xa30i_mr_t1w_sag_dicom_gz",
+                          "lidc_chest_ct_dicom", "mricron_colin27_t1_nifti/ch2better.nii.gz"};
+    int ran = 0;
+    const std::string dir = scratch_dir("real");
+    for (const char* s : sets) {
+        const std::string path = test::data_path(s);
+        if (path.empty()) continue;
+        const Volume v = read_volume(path);
+        const PackStats st = pack_volume(v, dir + "/v.fvb");
+        const Volume back = FvbReader(dir + "/v.fvb").decode_volume(16);
+        expect_identical(v, back);
+        RecordProperty(s, std::to_string(double(st.raw_bytes) / double(st.packed_bytes)));
+        ++ran;
+    }
+    if (ran == 0) GTEST_SKIP() << "real-scan folder not found (" << test::data_dir() << ")";
+}
+
+}  // namespace fathom

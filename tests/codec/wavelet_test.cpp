@@ -1,0 +1,134 @@
+#include <fathom/codec/block_codec.h>
+#include <fathom/codec/wavelet.h>
+
+#include <gtest/gtest.h>
+
+#include <random>
+#include <vector>
+
+namespace fathom {
+
+namespace {
+std::vector<int32_t> block_of(int kind, std::mt19937& rng) {
+    std::vector<int32_t> b(kBlockVoxels);
+    for (int i = 0; i < kBlockVoxels; ++i) {
+        const int x = i % 16, y = (i / 16) % 16, z = i / 256;
+        switch (kind) {
+        case 0: b[size_t(i)] = int32_t(rng() % 65536) - 32768; break;       // int16, white noise
+        case 1: b[size_t(i)] = (rng() & 1) ? -32768 : 32767; break;          // int16 extremes
+        case 2: b[size_t(i)] = int32_t(rng() % 65536); break;                // uint16 full range
+        case 3: b[size_t(i)] = (rng() & 1) ? 0 : 65535; break;               // uint16 extremes
+        case 4: b[size_t(i)] = int32_t(rng() % 256); break;                  // uint8
+        default: b[size_t(i)] = 40 * x - 25 * y + 7 * z + int32_t(rng() % 30);  // smooth CT-like
+        }
+    }
+    return b;
+}
+}  // namespace
+
+TEST(Wavelet, LosslessRoundTripAtEveryTypesExtremes) {
+    std::mt19937 rng(7);
+    for (int kind = 0; kind < 6; ++kind)
+        for (int rep = 0; rep < 20; ++rep) {
+            const auto a = block_of(kind, rng);
+            auto b = a;
+            wavelet_forward_53(b.data());
+            wavelet_inverse_53(b.data(), 16);
+            ASSERT_EQ(a, b) << "kind " << kind;
+        }
+}
+
+TEST(Wavelet, ConstantBlockHasOnlyDc) {
+    std::vector<int32_t> b(kBlockVoxels, -1000);
+    wavelet_forward_53(b.data());
+    EXPECT_EQ(b[0], -1000);
+    for (int i = 1; i < kBlockVoxels; ++i) ASSERT_EQ(b[size_t(i)], 0) << i;
+}
+
+TEST(Wavelet, ApproximationIsInDataUnits) {
+    // The 5/3 low-pass has unit DC gain and is centred on even samples: on a linear ramp the
+    // level-n approximation stays within the values of the 16/n voxels it stands for.
+    std::vector<int32_t> b(kBlockVoxels);
+    for (int i = 0; i < kBlockVoxels; ++i) b[size_t(i)] = 10 * (i % 16);
+    wavelet_forward_53(b.data());
+    wavelet_inverse_53(b.data(), 4);
+    for (int z = 0; z < 4; ++z)
+        for (int y = 0; y < 4; ++y)
+            for (int x = 0; x < 4; ++x) {
+                const int32_t v = b[size_t((z * 16 + y) * 16 + x)];
+                EXPECT_GE(v, 10 * (4 * x));
+                EXPECT_LE(v, 10 * (4 * x + 3));
+            }
+}
+
+TEST(BlockCodec, LosslessAndLevelDecodeEqualsWaveletApproximation) {
+    std::mt19937 rng(11);
+    for (int kind = 0; kind < 6; ++kind)
+        for (int rep = 0; rep < 10; ++rep) {
+            const auto a = block_of(kind, rng);
+            std::vector<uint8_t> s;
+            const LevelEnds e = encode_block(a.data(), 1, s);
+            ASSERT_EQ(e[4], s.size());
+            for (int n : {1, 2, 4, 8, 16}) {
+                std::vector<int32_t> dec(kBlockVoxels, 77777), ref = a;
+                ASSERT_TRUE(decode_block(s.data(), e, 1, n, dec.data()));
+                wavelet_forward_53(ref.data());
+                wavelet_inverse_53(ref.data(), n);
+                for (int z = 0; z < n; ++z)
+                    for (int y = 0; y < n; ++y)
+                        for (int x = 0; x < n; ++x) {
+                            const size_t i = size_t((z * 16 + y) * 16 + x);
+                            ASSERT_EQ(dec[i], ref[i]) << "kind " << kind << " level " << n;
+                        }
+            }
+        }
+}
+
+TEST(BlockCodec, LevelPrefixesAreNested) {
+    std::mt19937 rng(3);
+    const auto a = block_of(5, rng);
+    std::vector<uint8_t> s;
+    const LevelEnds e = encode_block(a.data(), 1, s);
+    for (int i = 1; i < 5; ++i) EXPECT_LE(e[size_t(i - 1)], e[size_t(i)]);
+    // Decoding level 8 from a buffer cut right after level 8 works: it reads only that prefix.
+    std::vector<uint8_t> prefix(s.begin(), s.begin() + e[3]);
+    std::vector<int32_t> out(kBlockVoxels);
+    EXPECT_TRUE(decode_block(prefix.data(), e, 1, 8, out.data()));
+}
+
+TEST(BlockCodec, QuantizationBoundsTheError) {
+    std::mt19937 rng(5);
+    const auto a = block_of(5, rng);
+    for (int q : {2, 4, 16}) {
+        std::vector<uint8_t> s, lossless;
+        const LevelEnds e = encode_block(a.data(), q, s);
+        encode_block(a.data(), 1, lossless);
+        EXPECT_LT(s.size(), lossless.size()) << q;
+        std::vector<int32_t> dec(kBlockVoxels);
+        ASSERT_TRUE(decode_block(s.data(), e, q, 16, dec.data()));
+        int32_t worst = 0;
+        for (int i = 0; i < kBlockVoxels; ++i) worst = std::max(worst, std::abs(dec[size_t(i)] - a[size_t(i)]));
+        // Each detail moves by < q; 4 levels of synthesis gain keep the voxel error within 8q.
+        EXPECT_LE(worst, 8 * q) << q;
+    }
+}
+
+TEST(BlockCodec, GarbageNeverCrashes) {
+    std::mt19937 rng(9);
+    std::vector<int32_t> out(kBlockVoxels);
+    for (int rep = 0; rep < 300; ++rep) {
+        std::vector<uint8_t> junk(size_t(rng() % 3000 + 4));
+        for (auto& c : junk) c = uint8_t(rng());
+        LevelEnds e{};
+        e[0] = 4;
+        for (int i = 1; i < 5; ++i) e[size_t(i)] = std::min<uint32_t>(uint32_t(junk.size()), e[size_t(i - 1)] + rng() % 1000);
+        decode_block(junk.data(), e, 1 + int(rng() % 4), 16, out.data());  // any result, no UB
+    }
+    LevelEnds bad{};
+    bad[0] = 8;
+    bad[1] = 4;  // not monotone
+    std::vector<uint8_t> z(64, 0);
+    EXPECT_FALSE(decode_block(z.data(), bad, 1, 16, out.data()));
+}
+
+}  // namespace fathom
