@@ -20,4 +20,7 @@ export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$(pwd)/.ci/lsan.supp}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 (cd build/sanitize && ctest --output-on-failure -j "$jobs")
+
+echo "== Fuzz smoke pass of the .fvb reader (libFuzzer) =="
+tests/fuzz/run_smoke.sh build/release/cli/fathom "${FATHOM_FUZZ_SECONDS:-30}"
 echo "all tests passed in both builds"

@@ -47,11 +47,13 @@ class BitReader {
   public:
     BitReader(const uint8_t* begin, const uint8_t* end) : m_p(begin), m_end(end) { refill(); }
     uint32_t peek32() { return uint32_t(m_acc); }
+    /// At least 48 valid bits (zeros past the end).
+    uint64_t peek64() const { return m_acc; }
     void skip(int n) {
         m_acc >>= n;
         m_bits -= n;
         m_consumed += uint64_t(n);
-        if (m_bits < 32) refill();
+        if (m_bits < 48) refill();
     }
     uint32_t get(int n) {
         if (n == 0) return 0;
@@ -74,6 +76,16 @@ class BitReader {
 
   private:
     void refill() {
+        if (m_end - m_p >= 8) {  // fast path: one unaligned 64-bit load
+            uint64_t w;
+            std::memcpy(&w, m_p, 8);
+            const int take = (63 - m_bits) >> 3;
+            m_acc |= w << m_bits;
+            m_p += take;
+            m_bits += take * 8;
+            m_total_bits += uint64_t(take) * 8;
+            return;
+        }
         while (m_bits <= 56) {
             uint64_t byte = 0;
             if (m_p < m_end) {

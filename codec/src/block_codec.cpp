@@ -22,20 +22,32 @@ inline int32_t unzigzag(uint32_t u) { return int32_t(u >> 1) ^ -int32_t(u & 1); 
 
 /// Rice parameter from the magnitudes of already-coded causal neighbours.
 inline int rice_k(uint32_t context_sum) {
-    // context_sum ≈ 3 neighbours' zigzag magnitudes; mean ≈ sum/3 ≈ (sum·11) >> 5.
-    const uint32_t mean = (context_sum * 11) >> 5;
+    // context_sum holds 3 neighbours' zigzag magnitudes. Half of it (rather than the mean,
+    // a third) gave the best lossless ratio on LIDC CT and the phantom (BENCHMARKS.md).
+    const uint32_t mean = context_sum >> 1;
     return mean == 0 ? 0 : std::min(20, int(std::bit_width(mean)) - 1);
 }
 
-/// The three causal neighbours (x−1, y−1, z−1) inside a subband of side h, as zigzag values;
-/// missing neighbours repeat the previous coded magnitude.
-template <class Get>
-inline uint32_t context(const Get& get, int x, int y, int z, uint32_t prev) {
-    const uint32_t l = x > 0 ? get(x - 1, y, z) : prev;
-    const uint32_t u = y > 0 ? get(x, y - 1, z) : prev;
-    const uint32_t b = z > 0 ? get(x, y, z - 1) : prev;
-    return l + u + b;
-}
+/// Zigzag magnitudes of one subband with a one-sample border on the low side of each axis,
+/// so the causal neighbours (x−1, y−1, z−1) need no bounds checks. The border holds a small
+/// prior magnitude.
+struct PaddedSubband {
+    static constexpr int P = kBlockSize / 2 + 1;
+    static constexpr uint32_t kBorder = 2;
+    uint32_t v[P * P * P];
+    int h = 0;
+    void reset(int side) {
+        h = side;
+        const int p = side + 1;
+        std::fill_n(v, p * p * p, kBorder);
+    }
+    uint32_t& at(int x, int y, int z) { return v[((z + 1) * (h + 1) + y + 1) * (h + 1) + x + 1]; }
+    uint32_t context(int x, int y, int z) const {
+        const int p = h + 1;
+        const int i = ((z + 1) * p + y + 1) * p + x + 1;
+        return v[i - 1] + v[i - p] + v[i - p * p];
+    }
+};
 
 inline int32_t quantize(int32_t c, int q) {
     if (q <= 1) return c;
@@ -74,29 +86,28 @@ LevelEnds encode_block(const int32_t* voxels, int qstep, std::vector<uint8_t>& o
     w.put(zigzag(c[0]), 32);
     w.align();
     ends[0] = uint32_t(out.size() - base);
-    alignas(64) uint32_t zz[kBlockVoxels / 8];
+    PaddedSubband zz;
     for (int li = 1; li < 5; ++li) {
         const int n = kBlockLevels[li], h = n / 2;
         for (int o = 1; o < 8; ++o) {
             int ox, oy, oz;
             octant_origin(o, h, ox, oy, oz);
             bool all_zero = true;
+            zz.reset(h);
             for (int z = 0; z < h; ++z)
                 for (int y = 0; y < h; ++y)
                     for (int x = 0; x < h; ++x) {
                         const int32_t v = quantize(c[((oz + z) * S + oy + y) * S + ox + x], qstep);
-                        zz[(z * h + y) * h + x] = zigzag(v);
+                        zz.at(x, y, z) = zigzag(v);
                         all_zero = all_zero && v == 0;
                     }
             w.put(all_zero ? 1 : 0, 1);
             if (all_zero) continue;
-            auto get = [&](int x, int y, int z) { return zz[(z * h + y) * h + x]; };
-            uint32_t prev = 2;
             for (int z = 0; z < h; ++z)
                 for (int y = 0; y < h; ++y)
                     for (int x = 0; x < h; ++x) {
-                        const uint32_t u = zz[(z * h + y) * h + x];
-                        const int k = rice_k(context(get, x, y, z, prev));
+                        const uint32_t u = zz.at(x, y, z);
+                        const int k = rice_k(zz.context(x, y, z));
                         const uint32_t q = u >> k;
                         if (q < uint32_t(kUnaryLimit)) {
                             w.put_unary(int(q));
@@ -105,7 +116,6 @@ LevelEnds encode_block(const int32_t* voxels, int qstep, std::vector<uint8_t>& o
                             w.put((uint64_t(1) << kUnaryLimit) - 1, kUnaryLimit);
                             w.put(u, 32);
                         }
-                        prev = u;
                     }
         }
         w.align();
@@ -114,9 +124,51 @@ LevelEnds encode_block(const int32_t* voxels, int qstep, std::vector<uint8_t>& o
     return ends;
 }
 
+namespace {
+
+/// Decodes one level's seven subbands into c; false on an inconsistent stream.
+template <bool kLossless>
+bool decode_level(detail::BitReader& r, int h, int qstep, int32_t* c) {
+    PaddedSubband zz;
+    for (int o = 1; o < 8; ++o) {
+        int ox, oy, oz;
+        octant_origin(o, h, ox, oy, oz);
+        if (r.get(1) != 0) {  // all-zero subband
+            for (int z = 0; z < h; ++z)
+                for (int y = 0; y < h; ++y) std::fill_n(c + ((oz + z) * S + oy + y) * S + ox, h, 0);
+            continue;
+        }
+        zz.reset(h);
+        for (int z = 0; z < h; ++z)
+            for (int y = 0; y < h; ++y) {
+                int32_t* row = c + ((oz + z) * S + oy + y) * S + ox;
+                for (int x = 0; x < h; ++x) {
+                    const int k = rice_k(zz.context(x, y, z));
+                    const uint64_t bits = r.peek64();
+                    const int q = std::countr_one(uint32_t(bits));
+                    uint32_t u;
+                    if (q < kUnaryLimit) {
+                        // q ones, a zero and k bits: at most 24 + 1 + 20 < 56 bits.
+                        u = (uint32_t(q) << k) | (uint32_t(bits >> (q + 1)) & ((1u << k) - 1));
+                        r.skip(q + 1 + k);
+                    } else {
+                        r.skip(kUnaryLimit);
+                        u = r.get(32);
+                        if (u > uint32_t(2 * kCoefficientLimit)) return false;
+                    }
+                    zz.at(x, y, z) = u;
+                    row[x] = kLossless ? unzigzag(u) : dequantize(unzigzag(u), qstep);
+                }
+            }
+    }
+    return !r.overrun();
+}
+
+}  // namespace
+
 bool decode_block(const uint8_t* data, const LevelEnds& ends, int qstep, int n, int32_t* c) {
     const int top = level_index(n);
-    if (top < 0) return false;
+    if (top < 0 || qstep < 1 || qstep > 65536) return false;
     for (int i = 1; i < 5; ++i)
         if (ends[size_t(i)] < ends[size_t(i - 1)]) return false;
     if (ends[0] < 4) return false;
@@ -124,43 +176,11 @@ bool decode_block(const uint8_t* data, const LevelEnds& ends, int qstep, int n, 
     const int32_t dc = unzigzag(r.get(32));
     if (std::abs(int64_t(dc)) > kCoefficientLimit) return false;
     c[0] = dc;
-    alignas(64) uint32_t zz[kBlockVoxels / 8];
     for (int li = 1; li <= top; ++li) {
-        const int lvl = kBlockLevels[li], h = lvl / 2;
         r.start(data + ends[size_t(li - 1)], data + ends[size_t(li)]);
-        for (int o = 1; o < 8; ++o) {
-            int ox, oy, oz;
-            octant_origin(o, h, ox, oy, oz);
-            const bool all_zero = r.get(1) != 0;
-            if (all_zero) {
-                for (int z = 0; z < h; ++z)
-                    for (int y = 0; y < h; ++y)
-                        std::fill_n(c + ((oz + z) * S + oy + y) * S + ox, h, 0);
-                continue;
-            }
-            auto get = [&](int x, int y, int z) { return zz[(z * h + y) * h + x]; };
-            uint32_t prev = 2;
-            for (int z = 0; z < h; ++z)
-                for (int y = 0; y < h; ++y)
-                    for (int x = 0; x < h; ++x) {
-                        const int k = rice_k(context(get, x, y, z, prev));
-                        const int q = r.ones();
-                        uint32_t u;
-                        if (q < kUnaryLimit) {
-                            r.skip(q + 1);
-                            u = (uint32_t(q) << k) | r.get(k);
-                        } else {
-                            r.skip(kUnaryLimit);
-                            u = r.get(32);
-                        }
-                        zz[(z * h + y) * h + x] = u;
-                        prev = u;
-                        const int32_t v = dequantize(unzigzag(u), qstep);
-                        if (v > kCoefficientLimit || v < -kCoefficientLimit) return false;
-                        c[((oz + z) * S + oy + y) * S + ox + x] = v;
-                    }
-        }
-        if (r.overrun()) return false;
+        const int h = kBlockLevels[li] / 2;
+        const bool ok = qstep == 1 ? decode_level<true>(r, h, qstep, c) : decode_level<false>(r, h, qstep, c);
+        if (!ok) return false;
     }
     wavelet_inverse_53(c, n);
     return true;

@@ -56,6 +56,13 @@ struct FvbReader::Impl {
 
 namespace {
 
+#ifdef FATHOM_FUZZING
+// The fuzz target skips checksums so that mutated bytes reach the parser and the decoder.
+constexpr bool kVerifyChecksums = false;
+#else
+constexpr bool kVerifyChecksums = true;
+#endif
+
 uint32_t crc(const void* p, size_t n) {
     uLong c = crc32(0L, Z_NULL, 0);
     const auto* b = static_cast<const Bytef*>(p);
@@ -105,7 +112,7 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
     FATHOM_THROW_IF(h.version != detail::kFvbVersion, Unsupported,
                     "%s: header: format version %u; this fathom reads version %u", f, h.version,
                     detail::kFvbVersion);
-    FATHOM_THROW_IF(crc(&h, offsetof(detail::FvbHeader, header_crc)) != h.header_crc, CorruptData,
+    FATHOM_THROW_IF(kVerifyChecksums && crc(&h, offsetof(detail::FvbHeader, header_crc)) != h.header_crc, CorruptData,
                     "%s: header: checksum mismatch; the header is damaged", f);
     FATHOM_THROW_IF(h.header_bytes != 512 || h.block_size != 16 || h.levels != 5, CorruptData,
                     "%s: header: fields header_bytes/block_size/levels are %u/%u/%u, expected "
@@ -145,9 +152,9 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
     check_section("metadata section", h.meta_offset, h.meta_bytes, h.block_count * sizeof(BlockMeta));
     FATHOM_THROW_IF(h.table_offset % alignof(BlockEntry) != 0 || h.meta_offset % alignof(BlockMeta) != 0,
                     CorruptData, "%s: header: section offsets are misaligned", f);
-    FATHOM_THROW_IF(crc(m.map + h.table_offset, h.table_bytes) != h.table_crc, CorruptData,
+    FATHOM_THROW_IF(kVerifyChecksums && crc(m.map + h.table_offset, h.table_bytes) != h.table_crc, CorruptData,
                     "%s: block table: checksum mismatch; the table is damaged", f);
-    FATHOM_THROW_IF(crc(m.map + h.meta_offset, h.meta_bytes) != h.meta_crc, CorruptData,
+    FATHOM_THROW_IF(kVerifyChecksums && crc(m.map + h.meta_offset, h.meta_bytes) != h.meta_crc, CorruptData,
                     "%s: metadata section: checksum mismatch; the metadata is damaged", f);
     m.table = reinterpret_cast<const BlockEntry*>(m.map + h.table_offset);
     m.meta = reinterpret_cast<const BlockMeta*>(m.map + h.meta_offset);
@@ -195,7 +202,7 @@ void FvbReader::decode(size_t b, int n, int32_t* out) const {
     const uint8_t* s = m.streams + e.offset;
     for (int i = 0; i <= li; ++i) {
         const uint32_t from = i == 0 ? 0 : e.ends[size_t(i - 1)];
-        FATHOM_THROW_IF(crc(s + from, e.ends[size_t(i)] - from) != e.crc[i], CorruptData,
+        FATHOM_THROW_IF(kVerifyChecksums && crc(s + from, e.ends[size_t(i)] - from) != e.crc[i], CorruptData,
                         "%s: block %zu: level %d stream checksum mismatch; the file is damaged",
                         m.path.c_str(), b, kBlockLevels[i]);
     }

@@ -1,7 +1,10 @@
 // 5/3 lifting with whole-sample symmetric extension, as in JPEG 2000 Part 1 (Annex F).
+// The y and z passes lift whole rows at once (n contiguous x values), which the compiler
+// vectorizes; only the x pass works along single short lines.
 #include <fathom/codec/wavelet.h>
 
 #include <algorithm>
+#include <cstring>
 
 namespace fathom {
 
@@ -9,74 +12,92 @@ namespace {
 
 constexpr int S = kBlockSize;
 
-inline int32_t floor_div2(int32_t v) { return v >> 1; }  // arithmetic shift = floor
-inline int32_t floor_div4(int32_t v) { return v >> 2; }
-
-/// One level on a line of even length n (stride apart): low-pass to the first n/2 slots,
-/// high-pass to the last n/2.
-void forward_line(int32_t* x, int n, int stride, int32_t* tmp) {
+/// One forward level along x of a contiguous line of even length n.
+void forward_x(int32_t* x, int n) {
     const int h = n / 2;
-    for (int i = 0; i < n; ++i) tmp[i] = x[i * stride];
-    int32_t* lo = tmp + n;
-    int32_t* hi = tmp + n + h;
+    int32_t lo[S / 2], hi[S / 2];
     for (int i = 0; i < h; ++i) {
-        const int32_t right = (2 * i + 2 < n) ? tmp[2 * i + 2] : tmp[2 * i];  // mirror
-        hi[i] = tmp[2 * i + 1] - floor_div2(tmp[2 * i] + right);
+        const int32_t right = (2 * i + 2 < n) ? x[2 * i + 2] : x[2 * i];  // mirror
+        hi[i] = x[2 * i + 1] - ((x[2 * i] + right) >> 1);
     }
+    for (int i = 0; i < h; ++i) lo[i] = x[2 * i] + (((i > 0 ? hi[i - 1] : hi[0]) + hi[i] + 2) >> 2);
+    std::memcpy(x, lo, sizeof(int32_t) * size_t(h));
+    std::memcpy(x + h, hi, sizeof(int32_t) * size_t(h));
+}
+
+void inverse_x(int32_t* x, int n) {
+    const int h = n / 2;
+    int32_t ev[S / 2], od[S / 2];
+    const int32_t* lo = x;
+    const int32_t* hi = x + h;
+    for (int i = 0; i < h; ++i) ev[i] = lo[i] - (((i > 0 ? hi[i - 1] : hi[0]) + hi[i] + 2) >> 2);
+    for (int i = 0; i < h; ++i) od[i] = hi[i] + ((ev[i] + (i + 1 < h ? ev[i + 1] : ev[i])) >> 1);
     for (int i = 0; i < h; ++i) {
-        const int32_t left = i > 0 ? hi[i - 1] : hi[0];
-        lo[i] = tmp[2 * i] + floor_div4(left + hi[i] + 2);
-    }
-    for (int i = 0; i < h; ++i) {
-        x[i * stride] = lo[i];
-        x[(h + i) * stride] = hi[i];
+        x[2 * i] = ev[i];
+        x[2 * i + 1] = od[i];
     }
 }
 
-void inverse_line(int32_t* x, int n, int stride, int32_t* tmp) {
+/// One forward level across n rows (row i at base + i·stride), each n values long.
+void forward_rows(int32_t* base, int n, int stride) {
     const int h = n / 2;
-    const int32_t* src_lo = tmp + n;
-    int32_t* lo = tmp + n;
-    int32_t* hi = tmp + n + h;
+    int32_t lo[S / 2][S], hi[S / 2][S];
+    auto row = [&](int i) { return base + i * stride; };
     for (int i = 0; i < h; ++i) {
-        lo[i] = x[i * stride];
-        hi[i] = x[(h + i) * stride];
-    }
-    (void)src_lo;
-    for (int i = 0; i < h; ++i) {
-        const int32_t left = i > 0 ? hi[i - 1] : hi[0];
-        tmp[2 * i] = lo[i] - floor_div4(left + hi[i] + 2);
+        const int32_t* e = row(2 * i);
+        const int32_t* o = row(2 * i + 1);
+        const int32_t* r = row(2 * i + 2 < n ? 2 * i + 2 : 2 * i);
+        for (int x = 0; x < n; ++x) hi[i][x] = o[x] - ((e[x] + r[x]) >> 1);
     }
     for (int i = 0; i < h; ++i) {
-        const int32_t right = (2 * i + 2 < n) ? tmp[2 * i + 2] : tmp[2 * i];
-        tmp[2 * i + 1] = hi[i] + floor_div2(tmp[2 * i] + right);
+        const int32_t* e = row(2 * i);
+        const int32_t* hp = hi[i > 0 ? i - 1 : 0];
+        for (int x = 0; x < n; ++x) lo[i][x] = e[x] + ((hp[x] + hi[i][x] + 2) >> 2);
     }
-    for (int i = 0; i < n; ++i) x[i * stride] = tmp[i];
+    for (int i = 0; i < h; ++i) {
+        std::memcpy(row(i), lo[i], sizeof(int32_t) * size_t(n));
+        std::memcpy(row(h + i), hi[i], sizeof(int32_t) * size_t(n));
+    }
+}
+
+void inverse_rows(int32_t* base, int n, int stride) {
+    const int h = n / 2;
+    int32_t ev[S / 2][S], od[S / 2][S];
+    auto row = [&](int i) { return base + i * stride; };
+    for (int i = 0; i < h; ++i) {
+        const int32_t* l = row(i);
+        const int32_t* hc = row(h + i);
+        const int32_t* hp = row(h + (i > 0 ? i - 1 : 0));
+        for (int x = 0; x < n; ++x) ev[i][x] = l[x] - ((hp[x] + hc[x] + 2) >> 2);
+    }
+    for (int i = 0; i < h; ++i) {
+        const int32_t* hc = row(h + i);
+        const int32_t* en = ev[i + 1 < h ? i + 1 : i];
+        for (int x = 0; x < n; ++x) od[i][x] = hc[x] + ((ev[i][x] + en[x]) >> 1);
+    }
+    for (int i = 0; i < h; ++i) {
+        std::memcpy(row(2 * i), ev[i], sizeof(int32_t) * size_t(n));
+        std::memcpy(row(2 * i + 1), od[i], sizeof(int32_t) * size_t(n));
+    }
 }
 
 }  // namespace
 
 void wavelet_forward_53(int32_t* b) {
-    int32_t tmp[3 * S];
     for (int n = S; n >= 2; n /= 2) {
         for (int z = 0; z < n; ++z)
-            for (int y = 0; y < n; ++y) forward_line(b + (z * S + y) * S, n, 1, tmp);
-        for (int z = 0; z < n; ++z)
-            for (int x = 0; x < n; ++x) forward_line(b + z * S * S + x, n, S, tmp);
-        for (int y = 0; y < n; ++y)
-            for (int x = 0; x < n; ++x) forward_line(b + y * S + x, n, S * S, tmp);
+            for (int y = 0; y < n; ++y) forward_x(b + (z * S + y) * S, n);
+        for (int z = 0; z < n; ++z) forward_rows(b + z * S * S, n, S);       // along y
+        for (int y = 0; y < n; ++y) forward_rows(b + y * S, n, S * S);       // along z
     }
 }
 
 void wavelet_inverse_53(int32_t* b, int target) {
-    int32_t tmp[3 * S];
     for (int n = 2; n <= std::min(target, S); n *= 2) {
-        for (int y = 0; y < n; ++y)
-            for (int x = 0; x < n; ++x) inverse_line(b + y * S + x, n, S * S, tmp);
+        for (int y = 0; y < n; ++y) inverse_rows(b + y * S, n, S * S);       // along z
+        for (int z = 0; z < n; ++z) inverse_rows(b + z * S * S, n, S);       // along y
         for (int z = 0; z < n; ++z)
-            for (int x = 0; x < n; ++x) inverse_line(b + z * S * S + x, n, S, tmp);
-        for (int z = 0; z < n; ++z)
-            for (int y = 0; y < n; ++y) inverse_line(b + (z * S + y) * S, n, 1, tmp);
+            for (int y = 0; y < n; ++y) inverse_x(b + (z * S + y) * S, n);
     }
 }
 

@@ -29,7 +29,7 @@ const std::string& small_phantom() {
 }  // namespace
 
 TEST(Cli, HelpForEverySubcommand) {
-    for (const char* sub : {"", "info", "phantom", "render", "compare"}) {
+    for (const char* sub : {"", "info", "phantom", "render", "compare", "pack", "unpack"}) {
         const auto r = run_fathom(std::string(sub) + " --help");
         EXPECT_EQ(r.exit_code, 0) << sub << r.out;
         EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub << r.out;
@@ -124,6 +124,61 @@ TEST(Cli, RawInputNeedsTheRightSize) {
     EXPECT_EQ(run_fathom("info '" + dir + "/v.raw' --raw 4,4,4:int16:1,1,1").exit_code, 0);
     EXPECT_EQ(run_fathom("info '" + dir + "/v.raw' --raw 4,4,5:int16:1,1,1").exit_code, 3);
     EXPECT_EQ(run_fathom("info '" + dir + "/v.raw' --raw 4,4:int16").exit_code, 2);
+}
+
+}  // namespace fathom
+
+namespace fathom {
+
+TEST(Cli, PackInfoUnpackRenderFvb) {
+    const std::string dir = scratch_dir("fvb");
+    const std::string fvb = dir + "/body.fvb";
+    auto r = run_fathom("pack '" + small_phantom() + "' -o '" + fvb + "'");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    r = run_fathom("info '" + fvb + "' --json");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_TRUE(j["lossless"].get<bool>());
+    EXPECT_GT(j["ratio"].get<double>(), 1.0);
+    ASSERT_EQ(j["levels"].size(), 5u);
+    EXPECT_LT(j["levels"][0]["bytes"].get<double>(), j["levels"][4]["bytes"].get<double>());
+    // Unpacking at full resolution gives back the input's voxels.
+    r = run_fathom("unpack '" + fvb + "' --level 16 -o '" + dir + "/back.nrrd'");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    const auto a = nlohmann::json::parse(run_fathom("info '" + small_phantom() + "' --json").out);
+    const auto b = nlohmann::json::parse(run_fathom("info '" + dir + "/back.nrrd' --json").out);
+    EXPECT_EQ(a["dims"], b["dims"]);
+    EXPECT_EQ(a["physical_range"], b["physical_range"]);
+    EXPECT_EQ(a["mean"], b["mean"]);
+    r = run_fathom("unpack '" + fvb + "' --level 4 -o '" + dir + "/quarter.nrrd'");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    const auto q = nlohmann::json::parse(run_fathom("info '" + dir + "/quarter.nrrd' --json").out);
+    EXPECT_EQ(q["dims"], nlohmann::json({12, 10, 24}));
+    EXPECT_EQ(run_fathom("unpack '" + fvb + "' --level 3 -o '" + dir + "/x.nrrd'").exit_code, 2);
+    // render reads .fvb too, and the image matches rendering the NRRD.
+    ASSERT_EQ(run_fathom("render '" + fvb + "' --size 24x24 -o '" + dir + "/f.png'").exit_code, 0);
+    ASSERT_EQ(run_fathom("render '" + small_phantom() + "' --size 24x24 -o '" + dir + "/n.png'").exit_code, 0);
+    const auto c = nlohmann::json::parse(
+        run_fathom("compare '" + dir + "/f.png' '" + dir + "/n.png' --json").out);
+    EXPECT_EQ(c["delta_e_max"], 0.0);
+}
+
+TEST(Cli, DamagedFvbExitsThree) {
+    const std::string dir = scratch_dir("fvb");
+    const std::string fvb = dir + "/body.fvb";
+    ASSERT_EQ(run_fathom("pack '" + small_phantom() + "' -o '" + fvb + "'").exit_code, 0);
+    const std::string good = test::read_file(fvb);
+    write_file(dir + "/cut.fvb", good.substr(0, good.size() / 2));
+    for (const char* cmd : {"info", "unpack", "render"}) {
+        const auto r = run_fathom(std::string(cmd) + " '" + dir + "/cut.fvb' -o '" + dir + "/o.nrrd'");
+        if (std::string(cmd) == "info") continue;  // info takes no -o: usage error checked below
+        EXPECT_EQ(r.exit_code, 3) << cmd << r.out;
+        EXPECT_NE(r.out.find("cut.fvb"), std::string::npos) << r.out;
+    }
+    EXPECT_EQ(run_fathom("info '" + dir + "/cut.fvb'").exit_code, 3);
+    EXPECT_FALSE(fs::exists(dir + "/o.nrrd"));
+    EXPECT_EQ(run_fathom("pack '" + small_phantom() + "' -o '" + dir + "/x.fvb' --max-error 5").exit_code, 2);
+    EXPECT_EQ(run_fathom("pack '" + small_phantom() + "' -o '" + dir + "/x.fvb' --lossy").exit_code, 2);
 }
 
 }  // namespace fathom

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Builds the .fvb reader fuzz target with clang's libFuzzer (when clang is installed) and runs
+# a short smoke pass seeded with real .fvb files. Usage: run_smoke.sh FATHOM_EXE [SECONDS]
+set -euo pipefail
+root=$(cd "$(dirname "$0")/../.." && pwd)
+fathom=$1
+seconds=${2:-20}
+if ! command -v clang++ >/dev/null; then
+  echo "fuzz smoke: clang++ not installed; skipped"
+  exit 0
+fi
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+clang++ -std=c++20 -O1 -g -DFATHOM_FUZZING -fsanitize=fuzzer,address,undefined -I"$root/core/include" \
+  -I"$root/codec/include" "$root/tests/fuzz/fvb_reader_fuzz.cpp" \
+  "$root"/codec/src/{wavelet,block_codec,fvb_reader}.cpp \
+  "$root"/core/src/{error,math,volume,parallel}.cpp -ltbb -lz -o "$work/fuzz"
+mkdir -p "$work/corpus"
+"$fathom" phantom --dims 20,18,40 --spacing 20,20,45 -o "$work/p.nrrd" >/dev/null
+"$fathom" pack "$work/p.nrrd" -o "$work/corpus/lossless.fvb" >/dev/null
+"$fathom" pack "$work/p.nrrd" -o "$work/corpus/lossy.fvb" --lossy --max-error 20 >/dev/null
+"$work/fuzz" -max_total_time="$seconds" -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
+  "$work/corpus" 2>"$work/log" || { tail -40 "$work/log"; exit 1; }
+grep -E "^#[0-9]+.*DONE|Done [0-9]+ runs" "$work/log" | tail -1
+echo "fuzz smoke: no crash in ${seconds}s"
