@@ -6,6 +6,9 @@
 #include <fathom/core/parallel.h>
 #include <fathom/core/transfer_function.h>
 #include <fathom/core/volume_io.h>
+#include <fathom/codec/fvb.h>
+#include <fathom/render/block_pool.h>
+#include <fathom/render/lod.h>
 #include <fathom/render/reference_renderer.h>
 
 #include <nlohmann/json.hpp>
@@ -20,6 +23,7 @@ Command add_render(CLI::App& app) {
     struct Opts {
         std::string file, tf = "bone", out, size = "512x512", stats, step = "0.5vox";
         std::string eye, target, up = "0,0,1", background = "black";
+        std::string budget, lod = "tf", frames;
         InputOptions input;
         int threads = 0;
         double azimuth = 0, elevation = 0, zoom = 1, perspective = 0, early = 0.99;
@@ -64,6 +68,14 @@ Command add_render(CLI::App& app) {
     sub->add_flag("--mip", o->mip, "Maximum intensity projection");
     sub->add_flag("--reference", o->reference,
                   "Use the reference renderer (the only renderer in this version)");
+    sub->add_option("--budget", o->budget,
+                    ".fvb input: render from a block pool of at most this many voxel bytes "
+                    "(e.g. 64MiB), each block at the level the LOD selection picks");
+    sub->add_option("--lod", o->lod, "LOD strategy with --budget: tf, rece or uni")
+        ->capture_default_str();
+    sub->add_option("--frames", o->frames,
+                    "Render a camera orbit, e.g. orbit:36, reusing the block pool between frames; "
+                    "images are written as OUT_000.png, OUT_001.png, ...");
     return {sub, [o]() {
                 RenderSettings s;
                 parse_size(o->size, s.width, s.height);
@@ -76,49 +88,119 @@ Command add_render(CLI::App& app) {
                 FATHOM_THROW_IF(o->eye.empty() != o->target.empty(), InvalidArgument,
                                 "--eye and --target go together");
                 const TransferFunction tf = TransferFunction::load(o->tf);
+                int frames = 1;
+                if (!o->frames.empty()) {
+                    FATHOM_THROW_IF(o->frames.rfind("orbit:", 0) != 0, InvalidArgument,
+                                    "--frames '%s': expected orbit:N", o->frames.c_str());
+                    frames = std::atoi(o->frames.c_str() + 6);
+                    FATHOM_THROW_IF(frames < 1 || frames > 100000, InvalidArgument,
+                                    "--frames '%s': N must be in 1..100000", o->frames.c_str());
+                }
+                const bool pooled = !o->budget.empty();
+                const LodStrategy strategy = parse_lod_strategy(o->lod);
+                const size_t budget = pooled ? parse_budget(o->budget) : 0;
+                ThreadLimit limit(o->threads);
 
                 const auto t_load = std::chrono::steady_clock::now();
-                const Volume vol = load_volume(o->file, o->input);
+                std::unique_ptr<FvbReader> fvb;
+                std::unique_ptr<Volume> vol;
+                if (pooled) {
+                    FATHOM_THROW_IF(!o->input.raw.empty() || !is_fvb_file(o->file), InvalidArgument,
+                                    "--budget renders from packed blocks: give a .fvb file "
+                                    "(make one with fathom pack)");
+                    fvb = std::make_unique<FvbReader>(o->file);
+                } else {
+                    vol = std::make_unique<Volume>(load_volume(o->file, o->input));
+                }
+                const VolumeGeometry& geom = pooled ? fvb->geometry() : vol->geometry();
                 const double load_ms = std::chrono::duration<double, std::milli>(
                                            std::chrono::steady_clock::now() - t_load)
                                            .count();
-                Camera cam;
-                if (!o->eye.empty()) {
-                    cam.eye = parse_vec3(o->eye, "--eye");
-                    cam.target = parse_vec3(o->target, "--target");
-                    cam.up = parse_vec3(o->up, "--up");
-                    FATHOM_THROW_IF(length(cross(cam.target - cam.eye, cam.up)) < 1e-9,
-                                    InvalidArgument,
-                                    "--eye, --target and --up: the view direction must not be "
-                                    "parallel to up");
-                    cam.perspective = o->perspective > 0;
-                    cam.fov_deg = o->perspective > 0 ? o->perspective : 30;
-                    cam.view_height_mm = 2.0 * vol.geometry().radius() / o->zoom;
-                } else {
-                    cam = Camera::orbit(vol.geometry(), o->azimuth, o->elevation, o->zoom,
-                                        o->perspective > 0, o->perspective > 0 ? o->perspective : 30);
+                std::unique_ptr<BlockPool> pool;
+                if (pooled) pool = std::make_unique<BlockPool>(*fvb);
+
+                nlohmann::json frame_stats = nlohmann::json::array();
+                nlohmann::json j;
+                for (int f = 0; f < frames; ++f) {
+                    const double az = o->azimuth + 360.0 * f / frames;
+                    Camera cam;
+                    if (!o->eye.empty()) {
+                        cam.eye = parse_vec3(o->eye, "--eye");
+                        cam.target = parse_vec3(o->target, "--target");
+                        cam.up = parse_vec3(o->up, "--up");
+                        FATHOM_THROW_IF(length(cross(cam.target - cam.eye, cam.up)) < 1e-9,
+                                        InvalidArgument,
+                                        "--eye, --target and --up: the view direction must not be "
+                                        "parallel to up");
+                        cam.perspective = o->perspective > 0;
+                        cam.fov_deg = o->perspective > 0 ? o->perspective : 30;
+                        cam.view_height_mm = 2.0 * geom.radius() / o->zoom;
+                    } else {
+                        cam = Camera::orbit(geom, az, o->elevation, o->zoom, o->perspective > 0,
+                                            o->perspective > 0 ? o->perspective : 30);
+                    }
+                    RenderStats stats;
+                    nlohmann::json fj;
+                    Image img;
+                    if (pooled) {
+                        LodOptions lo;
+                        lo.strategy = strategy;
+                        lo.budget_bytes = budget;
+                        const LodSelection sel = select_lod(*fvb, tf, lo);
+                        const BlockPool::Update up = pool->apply(sel);
+                        img = render_reference(*pool, tf, cam, s, &stats);
+                        fj = {{"select_ms", sel.select_ms},
+                              {"decode_ms", up.decode_ms},
+                              {"blocks_decoded", up.decoded_blocks},
+                              {"voxels_decoded", up.voxels_decoded},
+                              {"budget_bytes", sel.budget_bytes},
+                              {"resident_bytes", pool->resident_bytes()},
+                              {"blocks_per_level",
+                               {{"1", sel.blocks_per_level[0]}, {"2", sel.blocks_per_level[1]},
+                                {"4", sel.blocks_per_level[2]}, {"8", sel.blocks_per_level[3]},
+                                {"16", sel.blocks_per_level[4]}}},
+                              {"empty_blocks", sel.empty_blocks},
+                              {"flat_blocks", sel.flat_blocks},
+                              {"lod", lod_strategy_name(strategy)}};
+                    } else {
+                        img = render_reference(*vol, tf, cam, s, &stats);
+                    }
+                    stats.threads = limit.threads();
+                    std::string out = o->out;
+                    if (frames > 1) {
+                        const auto dot = out.find_last_of('.');
+                        char idx[16];
+                        std::snprintf(idx, sizeof idx, "_%03d", f);
+                        out = out.substr(0, dot) + idx + (dot == std::string::npos ? "" : out.substr(dot));
+                    }
+                    write_image(out, img);
+                    fj["wall_ms"] = stats.wall_ms;
+                    fj["samples"] = stats.samples;
+                    fj["rays"] = stats.rays;
+                    fj["azimuth"] = az;
+                    if (f == 0) {
+                        j = fj;
+                        j["renderer"] = pooled ? "reference-pool" : "reference";
+                        j["load_ms"] = load_ms;
+                        j["width"] = stats.width;
+                        j["height"] = stats.height;
+                        j["threads"] = stats.threads;
+                        j["step_mm"] = s.step.resolve_mm(geom);
+                        j["tf"] = tf.name();
+                    }
+                    frame_stats.push_back(fj);
+                    std::printf("%s: %dx%d, %s, %.1f ms, %llu samples", out.c_str(), s.width,
+                                s.height, tf.name().c_str(), stats.wall_ms,
+                                (unsigned long long)stats.samples);
+                    if (pooled)
+                        std::printf(", select %.2f ms, decoded %zu blocks in %.1f ms, resident %.1f MiB",
+                                    fj["select_ms"].get<double>(), fj["blocks_decoded"].get<size_t>(),
+                                    fj["decode_ms"].get<double>(),
+                                    double(pool->resident_bytes()) / (1 << 20));
+                    std::printf("\n");
                 }
-                ThreadLimit limit(o->threads);
-                RenderStats stats;
-                const Image img = render_reference(vol, tf, cam, s, &stats);
-                stats.threads = limit.threads();
-                write_image(o->out, img);
-                if (!o->stats.empty()) {
-                    nlohmann::json j = {{"renderer", "reference"},
-                                        {"wall_ms", stats.wall_ms},
-                                        {"load_ms", load_ms},
-                                        {"samples", stats.samples},
-                                        {"rays", stats.rays},
-                                        {"width", stats.width},
-                                        {"height", stats.height},
-                                        {"threads", stats.threads},
-                                        {"step_mm", s.step.resolve_mm(vol.geometry())},
-                                        {"tf", tf.name()}};
-                    write_text_file(o->stats, j.dump(2) + "\n");
-                }
-                std::printf("%s: %dx%d, %s, %.1f ms, %llu samples\n", o->out.c_str(), s.width,
-                            s.height, tf.name().c_str(), stats.wall_ms,
-                            (unsigned long long)stats.samples);
+                if (frames > 1) j["frames"] = frame_stats;
+                if (!o->stats.empty()) write_text_file(o->stats, j.dump(2) + "\n");
                 return 0;
             }};
 }

@@ -14,6 +14,7 @@ add_executable(fathom_tests
   codec/fvb_test.cpp
   render/compare_test.cpp
   render/reference_renderer_test.cpp
+  render/lod_test.cpp
   cli/cli_test.cpp
 )
 target_include_directories(fathom_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -1,5 +1,6 @@
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
+#include <fathom/render/block_pool.h>
 #include <fathom/render/reference_renderer.h>
 
 #include <atomic>
@@ -75,6 +76,57 @@ template <class T> struct TrilinearSampler {
     }
 };
 
+/// Samples a block pool with nearest-block access (physical units). The block holding the
+/// nearest voxel answers alone: a coarse block interpolates trilinearly between its own
+/// samples (sample s sits on voxel s·16/n, and positions past its last sample clamp); a
+/// full-resolution block interpolates between voxels, reading neighbours' nearest coarse
+/// samples across its faces; a block that is not resident gives its mean.
+struct PoolSampler {
+    const BlockPool& pool;
+    int nx, ny, nz;
+
+    double voxel_trilinear(double x, double y, double z) const {
+        const int i0 = std::min(int(x), nx - 1), j0 = std::min(int(y), ny - 1), k0 = std::min(int(z), nz - 1);
+        const int i1 = std::min(i0 + 1, nx - 1), j1 = std::min(j0 + 1, ny - 1), k1 = std::min(k0 + 1, nz - 1);
+        const double fx = x - i0, fy = y - j0, fz = z - k0;
+        const double c00 = lerp(pool.voxel(i0, j0, k0), pool.voxel(i1, j0, k0), fx);
+        const double c10 = lerp(pool.voxel(i0, j1, k0), pool.voxel(i1, j1, k0), fx);
+        const double c01 = lerp(pool.voxel(i0, j0, k1), pool.voxel(i1, j0, k1), fx);
+        const double c11 = lerp(pool.voxel(i0, j1, k1), pool.voxel(i1, j1, k1), fx);
+        return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+    }
+
+    double operator()(const Vec3d& p) const {
+        const double x = std::clamp(p.x, 0.0, double(nx - 1));
+        const double y = std::clamp(p.y, 0.0, double(ny - 1));
+        const double z = std::clamp(p.z, 0.0, double(nz - 1));
+        const int ri = int(x + 0.5), rj = int(y + 0.5), rk = int(z + 0.5);
+        const size_t b = pool.grid().index(ri >> 4, rj >> 4, rk >> 4);
+        const int n = pool.level(b);
+        if (n == 0) return pool.mean(b);
+        if (n == 16) return voxel_trilinear(x, y, z);
+        const int f = 16 / n;
+        const Vec3i o{(ri >> 4) * 16, (rj >> 4) * 16, (rk >> 4) * 16};
+        const Vec3i ext = pool.grid().extent(b);
+        double u[3] = {(x - o.x) / f, (y - o.y) / f, (z - o.z) / f};
+        int c0[3], c1[3];
+        double w[3];
+        for (int a = 0; a < 3; ++a) {
+            const int m = (ext[a] + f - 1) / f;  // coarse samples over real voxels
+            u[a] = std::clamp(u[a], 0.0, double(m - 1));
+            c0[a] = std::min(int(u[a]), m - 1);
+            c1[a] = std::min(c0[a] + 1, m - 1);
+            w[a] = u[a] - c0[a];
+        }
+        auto s = [&](int xi, int yi, int zi) { return pool.sample(b, xi, yi, zi); };
+        const double c00 = lerp(s(c0[0], c0[1], c0[2]), s(c1[0], c0[1], c0[2]), w[0]);
+        const double c10 = lerp(s(c0[0], c1[1], c0[2]), s(c1[0], c1[1], c0[2]), w[0]);
+        const double c01 = lerp(s(c0[0], c0[1], c1[2]), s(c1[0], c0[1], c1[2]), w[0]);
+        const double c11 = lerp(s(c0[0], c1[1], c1[2]), s(c1[0], c1[1], c1[2]), w[0]);
+        return lerp(lerp(c00, c10, w[1]), lerp(c01, c11, w[1]), w[2]);
+    }
+};
+
 /// Ray/box overlap in index space; the box spans voxel faces [-0.5, n-0.5].
 bool clip_ray(const Vec3d& o, const Vec3d& d, const Vec3i& n, double& t0, double& t1) {
     t0 = -std::numeric_limits<double>::infinity();
@@ -100,12 +152,11 @@ struct RayResult {
     double depth = std::numeric_limits<double>::infinity();
 };
 
-template <class T>
-RayResult march(const TrilinearSampler<T>& sampler, const Volume& vol, const Mat3& to_index,
-                const TransferFunction& tf, const RenderSettings& s, double step_mm,
-                const Ray& ray) {
+template <class Sampler>
+RayResult march(const Sampler& sampler, const VolumeGeometry& g, const Rescale& rs,
+                const Mat3& to_index, const TransferFunction& tf, const RenderSettings& s,
+                double step_mm, const Ray& ray) {
     RayResult r;
-    const VolumeGeometry& g = vol.geometry();
     const Vec3d o = to_index * (ray.origin - g.origin);
     const Vec3d d = to_index * ray.dir;  // index units per mm
     double t0, t1;
@@ -118,7 +169,6 @@ RayResult march(const TrilinearSampler<T>& sampler, const Volume& vol, const Mat
     const long long k_begin = (long long)std::ceil(t0 / step_mm);
     const long long k_end = (long long)std::floor(t1 / step_mm);
     const double exponent = step_mm / tf.reference_step_mm();
-    const Rescale rs = vol.rescale;
     const Mat3 grad_to_patient = g.direction;  // applied to per-mm index gradients
     const Vec3d inv_spacing{1.0 / g.spacing.x, 1.0 / g.spacing.y, 1.0 / g.spacing.z};
     double max_value = -std::numeric_limits<double>::infinity();
@@ -172,12 +222,14 @@ RayResult march(const TrilinearSampler<T>& sampler, const Volume& vol, const Mat
 
 }  // namespace
 
-Image render_reference(const Volume& volume, const TransferFunction& tf, const Camera& camera,
-                       const RenderSettings& settings, RenderStats* stats,
-                       std::vector<double>* depth) {
+namespace {
+
+template <class Sampler>
+Image render_with(const Sampler& sampler, const VolumeGeometry& g, const Rescale& rescale,
+                  const TransferFunction& tf, const Camera& camera, const RenderSettings& settings,
+                  RenderStats* stats, std::vector<double>* depth) {
     settings.validate();
     const auto start = std::chrono::steady_clock::now();
-    const VolumeGeometry& g = volume.geometry();
     const double step_mm = settings.step.resolve_mm(g);
     const Vec3d inv_s{1.0 / g.spacing.x, 1.0 / g.spacing.y, 1.0 / g.spacing.z};
     Mat3 to_index = g.direction.inverse();
@@ -188,29 +240,24 @@ Image render_reference(const Volume& volume, const TransferFunction& tf, const C
     if (depth) depth->assign(size_t(settings.width) * size_t(settings.height),
                              std::numeric_limits<double>::infinity());
     std::atomic<uint64_t> samples{0}, rays{0};
-    visit_voxels(volume, [&](const auto* data) {
-        using T = std::remove_const_t<std::remove_pointer_t<decltype(data)>>;
-        const TrilinearSampler<T> sampler{data, g.dims.x, g.dims.y, g.dims.z, size_t(g.dims.x),
-                                          size_t(g.dims.x) * size_t(g.dims.y)};
-        parallel_for_2d(settings.width, settings.height, 16, [&](int x0, int x1, int y0, int y1) {
-            uint64_t tile_samples = 0, tile_rays = 0;
-            for (int y = y0; y < y1; ++y)
-                for (int x = x0; x < x1; ++x) {
-                    const Ray ray = camera.ray(x, y, settings.width, settings.height);
-                    const RayResult r = march(sampler, volume, to_index, tf, settings, step_mm, ray);
-                    tile_samples += r.samples;
-                    tile_rays += r.samples > 0;
-                    const Vec3d c = r.color + settings.background * (1.0 - r.alpha);
-                    float* px = img.pixel(x, y);
-                    px[0] = float(c.x);
-                    px[1] = float(c.y);
-                    px[2] = float(c.z);
-                    px[3] = float(r.alpha);
-                    if (depth) (*depth)[size_t(y) * size_t(settings.width) + size_t(x)] = r.depth;
-                }
-            samples += tile_samples;
-            rays += tile_rays;
-        });
+    parallel_for_2d(settings.width, settings.height, 16, [&](int x0, int x1, int y0, int y1) {
+        uint64_t tile_samples = 0, tile_rays = 0;
+        for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) {
+                const Ray ray = camera.ray(x, y, settings.width, settings.height);
+                const RayResult r = march(sampler, g, rescale, to_index, tf, settings, step_mm, ray);
+                tile_samples += r.samples;
+                tile_rays += r.samples > 0;
+                const Vec3d c = r.color + settings.background * (1.0 - r.alpha);
+                float* px = img.pixel(x, y);
+                px[0] = float(c.x);
+                px[1] = float(c.y);
+                px[2] = float(c.z);
+                px[3] = float(r.alpha);
+                if (depth) (*depth)[size_t(y) * size_t(settings.width) + size_t(x)] = r.depth;
+            }
+        samples += tile_samples;
+        rays += tile_rays;
     });
     if (stats) {
         stats->wall_ms =
@@ -221,6 +268,28 @@ Image render_reference(const Volume& volume, const TransferFunction& tf, const C
         stats->height = settings.height;
     }
     return img;
+}
+
+}  // namespace
+
+Image render_reference(const Volume& volume, const TransferFunction& tf, const Camera& camera,
+                       const RenderSettings& settings, RenderStats* stats,
+                       std::vector<double>* depth) {
+    const VolumeGeometry& g = volume.geometry();
+    return visit_voxels(volume, [&](const auto* data) {
+        using T = std::remove_const_t<std::remove_pointer_t<decltype(data)>>;
+        const TrilinearSampler<T> sampler{data, g.dims.x, g.dims.y, g.dims.z, size_t(g.dims.x),
+                                          size_t(g.dims.x) * size_t(g.dims.y)};
+        return render_with(sampler, g, volume.rescale, tf, camera, settings, stats, depth);
+    });
+}
+
+Image render_reference(const BlockPool& pool, const TransferFunction& tf, const Camera& camera,
+                       const RenderSettings& settings, RenderStats* stats,
+                       std::vector<double>* depth) {
+    const VolumeGeometry& g = pool.fvb().geometry();
+    const PoolSampler sampler{pool, g.dims.x, g.dims.y, g.dims.z};
+    return render_with(sampler, g, Rescale{}, tf, camera, settings, stats, depth);
 }
 
 }  // namespace fathom

@@ -55,4 +55,14 @@ Image render_reference(const Volume& volume, const TransferFunction& tf, const C
                        const RenderSettings& settings, RenderStats* stats = nullptr,
                        std::vector<double>* depth = nullptr);
 
+class BlockPool;
+
+/// Renders the blocks a pool holds, each at its level, with nearest-block access: every voxel
+/// takes the value of the coarse sample that covers it in its own block (no interblock
+/// interpolation), then samples are trilinear between voxels as above. With every block at
+/// level 16 this is exactly render_reference on the full volume.
+Image render_reference(const BlockPool& pool, const TransferFunction& tf, const Camera& camera,
+                       const RenderSettings& settings, RenderStats* stats = nullptr,
+                       std::vector<double>* depth = nullptr);
+
 }  // namespace fathom

@@ -1,0 +1,60 @@
+#pragma once
+/// The budget-bounded pool of decoded blocks, each at the level the LOD selection chose.
+#include <fathom/codec/fvb.h>
+#include <fathom/render/lod.h>
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace fathom {
+
+/// Decoded blocks in size-class slabs (one per level), plus the block index table the
+/// renderer reads: level and slot per block.
+class BlockPool {
+  public:
+    explicit BlockPool(const FvbReader& fvb);
+
+    /// What applying a selection cost.
+    struct Update {
+        size_t decoded_blocks = 0;  ///< blocks whose level changed and were decoded
+        size_t kept_blocks = 0;     ///< resident blocks whose level stayed
+        size_t voxels_decoded = 0;
+        double decode_ms = 0;
+    };
+    /// Makes the pool hold `selection`: decodes only the blocks whose level changed, in
+    /// parallel; unchanged blocks keep their samples. Resident bytes end at
+    /// selection.resident_bytes ≤ its budget. (While switching, the old and new slabs of a
+    /// size class briefly coexist.)
+    Update apply(const LodSelection& selection);
+
+    const FvbReader& fvb() const { return m_fvb; }
+    /// 0 (not resident), 1, 2, 4, 8 or 16.
+    int level(size_t b) const { return m_level[b]; }
+    /// Voxel bytes held in the slabs.
+    size_t resident_bytes() const;
+    /// Blocks decoded since construction (for tests: empty blocks are never decoded).
+    size_t decode_calls() const { return m_decode_calls; }
+
+    /// The physical value the pool stands for at voxel (i, j, k), nearest-block: the coarse
+    /// sample covering that voxel in its block, or the block mean when it is not resident.
+    double voxel(int i, int j, int k) const;
+    /// Physical value of coarse sample (x, y, z) of resident block b (each < its level).
+    double sample(size_t b, int x, int y, int z) const;
+    /// Physical mean of block b (what a non-resident block stands for).
+    double mean(size_t b) const { return m_mean[b]; }
+    const BlockGrid& grid() const { return m_grid; }
+
+  private:
+    const FvbReader& m_fvb;
+    BlockGrid m_grid;
+    size_t m_bpv;
+    Rescale m_rescale;
+    std::vector<uint8_t> m_level;
+    std::vector<uint32_t> m_slot;
+    std::vector<float> m_mean;  ///< physical block means, for non-resident blocks
+    std::array<std::vector<uint8_t>, 5> m_slab;  ///< per level: slots of n³ stored values
+    size_t m_decode_calls = 0;
+};
+
+}  // namespace fathom

@@ -1,0 +1,69 @@
+#pragma once
+/// Per-frame, TF-driven level-of-detail selection under a memory budget (thesis §3.1.2).
+#include <fathom/codec/fvb.h>
+#include <fathom/core/transfer_function.h>
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace fathom {
+
+/// How blocks earn resolution: TF significance (the thesis), reconstruction error in data
+/// units ignoring the TF (RecE), or one level everywhere (Uni).
+enum class LodStrategy { Tf, RecE, Uni };
+/// "tf", "rece" or "uni"; InvalidArgument otherwise.
+LodStrategy parse_lod_strategy(const std::string& name);
+const char* lod_strategy_name(LodStrategy s);
+
+/// What a TF makes of a block, judged from its value range alone.
+enum class BlockClass : uint8_t {
+    Empty,    ///< α = 0 on [min, max]: never decoded or sampled
+    Flat,     ///< colour and α constant on [min, max]: one voxel suffices
+    Varying,  ///< resolution by significance
+};
+
+/// The perceptual TF T*(v) = CIELUV(α(v)·rgb(v)) (thesis eq. 3.1), tabulated once per TF.
+class PerceptualTf {
+  public:
+    PerceptualTf(const TransferFunction& tf, double lo, double hi, int entries = 4096);
+    /// L*u*v* of the associated colour at physical value v (linear interpolation).
+    Vec3d operator()(double v) const;
+
+  private:
+    double m_lo, m_scale;
+    std::vector<Vec3d> m_table;
+};
+
+/// A budget in bytes from "64MiB", "1.5GiB", "512KiB" or plain bytes; InvalidArgument otherwise.
+size_t parse_budget(const std::string& text);
+
+struct LodOptions {
+    LodStrategy strategy = LodStrategy::Tf;
+    size_t budget_bytes = size_t(64) << 20;  ///< decoded voxel bytes the pool may hold
+};
+
+/// The chosen level of every block, and what it costs.
+struct LodSelection {
+    std::vector<uint8_t> level;     ///< per block: 0 (not resident), 1, 2, 4, 8 or 16
+    std::vector<BlockClass> klass;  ///< per block
+    size_t budget_bytes = 0;
+    size_t resident_bytes = 0;  ///< Σ level³ · bytes per voxel
+    std::array<size_t, 5> blocks_per_level{};  ///< at 1, 2, 4, 8, 16
+    size_t empty_blocks = 0, flat_blocks = 0;
+    double select_ms = 0;
+};
+
+/// Significance s(λ) of one block for λ = 1, 2, 4, 8, 16 (thesis eq. 3.2; s(16) = 0). The
+/// intermediate levels take a share of s(1) in proportion to the square root of the detail
+/// energy they drop (the stored per-level detail RMS).
+std::array<double, 5> block_significance(const BlockMeta& meta, const PerceptualTf& tstar);
+
+/// Classifies every block and runs the greedy upgrade queue keyed by Δsignificance/Δbytes
+/// until the next step would pass the budget. Deterministic: ties go to the lower block
+/// index. Throws Error(OutOfBudget) naming the smallest workable budget when even the
+/// lowest level of every non-empty block does not fit.
+LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptions& options);
+
+}  // namespace fathom

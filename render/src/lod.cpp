@@ -1,0 +1,194 @@
+#include <fathom/core/color.h>
+#include <fathom/core/error.h>
+#include <fathom/render/lod.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <queue>
+
+namespace fathom {
+
+LodStrategy parse_lod_strategy(const std::string& name) {
+    if (name == "tf") return LodStrategy::Tf;
+    if (name == "rece") return LodStrategy::RecE;
+    if (name == "uni") return LodStrategy::Uni;
+    FATHOM_THROW(InvalidArgument, "--lod '%s': use tf, rece or uni", name.c_str());
+}
+
+const char* lod_strategy_name(LodStrategy s) {
+    switch (s) {
+    case LodStrategy::Tf: return "tf";
+    case LodStrategy::RecE: return "rece";
+    case LodStrategy::Uni: return "uni";
+    }
+    return "?";
+}
+
+PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int entries)
+    : m_lo(lo), m_scale(hi > lo ? (entries - 1) / (hi - lo) : 0.0), m_table(size_t(std::max(2, entries))) {
+    for (size_t i = 0; i < m_table.size(); ++i) {
+        const double v = m_scale > 0 ? lo + double(i) / m_scale : lo;
+        const Rgba c = tf.evaluate(v);
+        m_table[i] = linear_rgb_to_luv(Vec3d(c.r, c.g, c.b) * c.a);  // thesis eq. 3.1
+    }
+}
+
+Vec3d PerceptualTf::operator()(double v) const {
+    const double x = std::clamp((v - m_lo) * m_scale, 0.0, double(m_table.size() - 1));
+    const size_t i = std::min(size_t(x), m_table.size() - 2);
+    const double f = x - double(i);
+    return m_table[i] * (1 - f) + m_table[i + 1] * f;
+}
+
+size_t parse_budget(const std::string& text) {
+    size_t used = 0;
+    double v = 0;
+    try {
+        v = std::stod(text, &used);
+    } catch (...) {
+        used = 0;
+    }
+    const std::string unit = used ? text.substr(used) : "";
+    double mul = 0;
+    if (unit.empty() || unit == "B") mul = 1;
+    else if (unit == "KiB" || unit == "K" || unit == "KB") mul = 1024.0;
+    else if (unit == "MiB" || unit == "M" || unit == "MB") mul = 1024.0 * 1024;
+    else if (unit == "GiB" || unit == "G" || unit == "GB") mul = 1024.0 * 1024 * 1024;
+    FATHOM_THROW_IF(used == 0 || mul == 0 || !(v > 0) || !std::isfinite(v) || v * mul > 1e15,
+                    InvalidArgument,
+                    "--budget '%s': give bytes with an optional KiB, MiB or GiB suffix, e.g. 64MiB",
+                    text.c_str());
+    return size_t(v * mul);
+}
+
+std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf& tstar) {
+    // thesis eq. 3.2: distortion of replacing the block by its mean, from the simplified
+    // histogram (segment midpoints x_i, voxel counts h_i·w).
+    const Vec3d mean = tstar(m.mean);
+    const double w = (double(m.max) - double(m.min)) / 8.0;
+    double sum = 0;
+    for (int i = 0; i < 8; ++i) {
+        if (m.histogram[i] == 0) continue;
+        const double de = delta_e(tstar(double(m.min) + (i + 0.5) * w), mean);
+        sum += de * de * m.histogram[i];
+    }
+    std::array<double, 5> s{};
+    s[0] = std::sqrt(sum / double(kBlockVoxels));
+    // Detail energy dropped at λ: RMS² × the number of coefficients left out.
+    auto energy = [&](int li) {
+        const double n = kBlockLevels[li];
+        return double(m.detail_rms[li]) * m.detail_rms[li] * (kBlockVoxels - n * n * n);
+    };
+    const double e1 = energy(0);
+    for (int li = 1; li < 4; ++li) s[size_t(li)] = e1 > 0 ? s[0] * std::sqrt(energy(li) / e1) : 0.0;
+    s[4] = 0;
+    return s;
+}
+
+namespace {
+
+struct Step {
+    double key;
+    uint32_t block;
+    uint8_t from;  // level index
+};
+struct StepOrder {
+    bool operator()(const Step& a, const Step& b) const {
+        if (a.key != b.key) return a.key < b.key;  // max-heap on key
+        return a.block > b.block;                  // then the lower block index first
+    }
+};
+
+}  // namespace
+
+LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptions& o) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const size_t nb = fvb.block_count();
+    const size_t bpv = voxel_bytes(fvb.stored_type());
+    size_t bytes[5];
+    for (int i = 0; i < 5; ++i) bytes[i] = size_t(kBlockLevels[i]) * kBlockLevels[i] * kBlockLevels[i] * bpv;
+
+    LodSelection sel;
+    sel.budget_bytes = o.budget_bytes;
+    sel.level.assign(nb, 0);
+    sel.klass.assign(nb, BlockClass::Varying);
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (size_t b = 0; b < nb; ++b) {
+        lo = std::min(lo, double(fvb.meta(b).min));
+        hi = std::max(hi, double(fvb.meta(b).max));
+    }
+    const PerceptualTf tstar(tf, lo, hi);
+    // The TF only speaks through the "tf" strategy; the baselines ignore it entirely.
+    size_t candidates = 0;
+    for (size_t b = 0; b < nb; ++b) {
+        const BlockMeta& m = fvb.meta(b);
+        if (o.strategy == LodStrategy::Tf) {
+            if (tf.transparent_over(m.min, m.max)) sel.klass[b] = BlockClass::Empty;
+            else if (tf.constant_over(m.min, m.max)) sel.klass[b] = BlockClass::Flat;
+        }
+        if (sel.klass[b] == BlockClass::Empty) ++sel.empty_blocks;
+        else ++candidates;
+        if (sel.klass[b] == BlockClass::Flat) ++sel.flat_blocks;
+    }
+    const size_t minimum = candidates * bytes[0];
+    FATHOM_THROW_IF(minimum > o.budget_bytes, OutOfBudget,
+                    "--budget %zu bytes is too small: the %zu non-empty blocks need at least %zu "
+                    "bytes (%.2f MiB) at one voxel each; raise the budget to at least that",
+                    o.budget_bytes, candidates, minimum, double(minimum) / (1 << 20));
+
+    if (o.strategy == LodStrategy::Uni) {
+        int li = 0;
+        while (li < 4 && candidates * bytes[li + 1] <= o.budget_bytes) ++li;
+        for (size_t b = 0; b < nb; ++b)
+            if (sel.klass[b] != BlockClass::Empty) sel.level[b] = uint8_t(kBlockLevels[li]);
+        sel.resident_bytes = candidates * bytes[li];
+    } else {
+        std::vector<std::array<float, 5>> sig(nb);
+        std::vector<Step> heap;
+        heap.reserve(candidates);
+        size_t resident = 0;
+        for (size_t b = 0; b < nb; ++b) {
+            if (sel.klass[b] == BlockClass::Empty) continue;
+            sel.level[b] = 1;
+            resident += bytes[0];
+            if (sel.klass[b] == BlockClass::Flat) continue;
+            const BlockMeta& m = fvb.meta(b);
+            std::array<double, 5> s;
+            if (o.strategy == LodStrategy::Tf) {
+                s = block_significance(m, tstar);
+            } else {  // RecE: RMS reconstruction error in data units, made non-increasing
+                for (int i = 0; i < 4; ++i) s[size_t(i)] = m.error_rms[i];
+                s[4] = 0;
+                for (int i = 1; i < 5; ++i) s[size_t(i)] = std::min(s[size_t(i)], s[size_t(i - 1)]);
+            }
+            for (int i = 0; i < 5; ++i) sig[b][size_t(i)] = float(s[size_t(i)]);
+            heap.push_back({(s[0] - s[1]) / double(bytes[1] - bytes[0]), uint32_t(b), 0});
+        }
+        std::make_heap(heap.begin(), heap.end(), StepOrder{});
+        while (!heap.empty()) {
+            std::pop_heap(heap.begin(), heap.end(), StepOrder{});
+            const Step st = heap.back();
+            heap.pop_back();
+            const size_t delta = bytes[st.from + 1] - bytes[st.from];
+            if (resident + delta > o.budget_bytes) break;  // the next step would pass the budget
+            resident += delta;
+            const int to = st.from + 1;
+            sel.level[st.block] = uint8_t(kBlockLevels[to]);
+            if (to < 4) {
+                const auto& s = sig[st.block];
+                heap.push_back({(double(s[size_t(to)]) - s[size_t(to + 1)]) /
+                                    double(bytes[to + 1] - bytes[to]),
+                                st.block, uint8_t(to)});
+                std::push_heap(heap.begin(), heap.end(), StepOrder{});
+            }
+        }
+        sel.resident_bytes = resident;
+    }
+    for (size_t b = 0; b < nb; ++b)
+        if (sel.level[b]) ++sel.blocks_per_level[size_t(level_index(sel.level[b]))];
+    sel.select_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return sel;
+}
+
+}  // namespace fathom

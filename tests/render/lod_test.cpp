@@ -1,0 +1,236 @@
+// TF-driven LOD selection and the block pool: budget, culling, determinism, and image error.
+#include "test_util.h"
+
+#include <fathom/codec/fvb.h>
+#include <fathom/core/error.h>
+#include <fathom/core/phantom.h>
+#include <fathom/core/volume_io.h>
+#include <fathom/render/block_pool.h>
+#include <fathom/render/compare.h>
+#include <fathom/render/lod.h>
+#include <fathom/render/reference_renderer.h>
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace fathom {
+
+namespace {
+
+struct Packed {
+    Volume volume;
+    std::string path;
+};
+
+const Packed& body() {
+    static const Packed p = [] {
+        PhantomSpec spec;
+        spec.dims = {64, 56, 160};
+        spec.spacing = {7.5, 7.5, 12};
+        Packed r{make_body_phantom(spec), test::scratch_dir("lod") + "/body.fvb"};
+        pack_volume(r.volume, r.path);
+        return r;
+    }();
+    return p;
+}
+
+LodSelection select(const FvbReader& r, const TransferFunction& tf, LodStrategy s, size_t budget) {
+    LodOptions o;
+    o.strategy = s;
+    o.budget_bytes = budget;
+    return select_lod(r, tf, o);
+}
+
+RenderSettings settings(int w, int h) {
+    RenderSettings s;
+    s.width = w;
+    s.height = h;
+    s.step = {0.5, true};
+    return s;
+}
+
+}  // namespace
+
+TEST(Lod, ParsesBudgetsAndStrategies) {
+    EXPECT_EQ(parse_budget("64MiB"), size_t(64) << 20);
+    EXPECT_EQ(parse_budget("512KiB"), size_t(512) << 10);
+    EXPECT_EQ(parse_budget("1GiB"), size_t(1) << 30);
+    EXPECT_EQ(parse_budget("1000"), 1000u);
+    EXPECT_THROW(parse_budget("64 parsecs"), Error);
+    EXPECT_THROW(parse_budget("-5MiB"), Error);
+    EXPECT_EQ(parse_lod_strategy("rece"), LodStrategy::RecE);
+    EXPECT_THROW(parse_lod_strategy("best"), Error);
+}
+
+TEST(Lod, PoolNeverExceedsTheBudgetOverRandomTfsAndCameras) {
+    const FvbReader r(body().path);
+    BlockPool pool(r);
+    std::mt19937 rng(17);
+    const size_t raw = r.geometry().voxel_count() * 2;
+    for (int i = 0; i < 25; ++i) {
+        const double a = -900 + double(rng() % 2000), w = 20 + double(rng() % 600);
+        const TransferFunction tf({{a, {1, 0.8, 0.6}, 0.0}, {a + w, {1, 1, 1}, double(rng() % 100) / 100}});
+        const size_t budget = raw / (2 + rng() % 100);
+        const LodStrategy strat = LodStrategy(rng() % 3);
+        LodSelection sel;
+        try {
+            sel = select(r, tf, strat, budget);
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ErrorCode::OutOfBudget);
+            continue;
+        }
+        pool.apply(sel);
+        ASSERT_LE(pool.resident_bytes(), budget) << "step " << i;
+        ASSERT_EQ(pool.resident_bytes(), sel.resident_bytes);
+        if (i % 5 == 0) {  // a frame from a random camera stays finite
+            const Image img = render_reference(pool, tf, Camera::orbit(r.geometry(), rng() % 360, 0), settings(16, 16));
+            for (float v : img.rgba) ASSERT_TRUE(std::isfinite(v));
+        }
+    }
+}
+
+TEST(Lod, EmptyBlocksAreNeverDecoded) {
+    const FvbReader r(body().path);
+    BlockPool pool(r);
+    const TransferFunction bone = TransferFunction::preset("bone");
+    const LodSelection sel = select(r, bone, LodStrategy::Tf, size_t(1) << 30);
+    ASSERT_GT(sel.empty_blocks, r.block_count() / 4);  // bone leaves most blocks empty
+    pool.apply(sel);
+    size_t resident = 0;
+    for (size_t b = 0; b < r.block_count(); ++b) {
+        if (sel.klass[b] == BlockClass::Empty) EXPECT_EQ(pool.level(b), 0);
+        resident += pool.level(b) != 0;
+    }
+    EXPECT_EQ(pool.decode_calls(), r.block_count() - sel.empty_blocks);
+    EXPECT_EQ(resident, r.block_count() - sel.empty_blocks);
+    // Re-applying the same selection decodes nothing.
+    const BlockPool::Update again = pool.apply(sel);
+    EXPECT_EQ(again.decoded_blocks, 0u);
+    EXPECT_EQ(pool.decode_calls(), r.block_count() - sel.empty_blocks);
+}
+
+TEST(Lod, SmallTfChangeDecodesOnlyChangedBlocks) {
+    const FvbReader r(body().path);
+    BlockPool pool(r);
+    const size_t budget = r.geometry().voxel_count() * 2 / 10;
+    const LodSelection a = select(r, TransferFunction::preset("bone"), LodStrategy::Tf, budget);
+    pool.apply(a);
+    const TransferFunction shifted({{220, {1, 1, 1}, 0.0}, {720, {1, 1, 1}, 0.8}});
+    const LodSelection b = select(r, shifted, LodStrategy::Tf, budget);
+    size_t changed = 0;
+    for (size_t i = 0; i < r.block_count(); ++i) changed += a.level[i] != b.level[i] && b.level[i] != 0;
+    const BlockPool::Update up = pool.apply(b);
+    EXPECT_EQ(up.decoded_blocks, changed);
+    EXPECT_LT(changed, r.block_count() - b.empty_blocks);
+}
+
+TEST(Lod, FlatBlocksAtOneVoxelRenderIdentically) {
+    const FvbReader r(body().path);
+    // A TF that is constant over every value in the volume: every block is flat.
+    const TransferFunction flat({{-5000, {0.3, 0.5, 0.7}, 0.02}, {10000, {0.3, 0.5, 0.7}, 0.02}});
+    const LodSelection sel = select(r, flat, LodStrategy::Tf, size_t(1) << 30);
+    EXPECT_EQ(sel.flat_blocks, r.block_count());
+    EXPECT_EQ(sel.blocks_per_level[0], r.block_count());
+    BlockPool pool(r);
+    pool.apply(sel);
+    const Camera cam = Camera::orbit(r.geometry(), 30, 10);
+    const Image a = render_reference(pool, flat, cam, settings(40, 60));
+    const Image b = render_reference(body().volume, flat, cam, settings(40, 60));
+    EXPECT_EQ(compare_images(a, b).delta_e_max, 0.0);
+}
+
+TEST(Lod, UnlimitedBudgetMatchesFullResolution) {
+    const FvbReader r(body().path);
+    const Camera cam = Camera::orbit(r.geometry(), 0, 0);
+    for (const char* preset : {"bone", "skin"}) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        const Image full = render_reference(body().volume, tf, cam, settings(48, 96));
+        for (LodStrategy s : {LodStrategy::RecE, LodStrategy::Uni}) {
+            // Without culling every block is at 16: the same voxels, the same image.
+            BlockPool pool(r);
+            pool.apply(select(r, tf, s, size_t(1) << 32));
+            EXPECT_EQ(compare_images(render_reference(pool, tf, cam, settings(48, 96)), full).delta_e_max, 0.0)
+                << preset;
+        }
+        // The TF strategy culls empty blocks (they count as their mean where a neighbour
+        // interpolates into them), so agreement is close, not exact.
+        BlockPool pool(r);
+        pool.apply(select(r, tf, LodStrategy::Tf, size_t(1) << 32));
+        const ImageDiff d = compare_images(render_reference(pool, tf, cam, settings(48, 96)), full);
+        EXPECT_LT(d.delta_e_rms, 1.0) << preset;
+    }
+}
+
+TEST(Lod, SelectionIsDeterministic) {
+    const FvbReader r(body().path);
+    const TransferFunction tf = TransferFunction::preset("skin");
+    const size_t budget = r.geometry().voxel_count() * 2 / 30;
+    const LodSelection a = select(r, tf, LodStrategy::Tf, budget);
+    const LodSelection b = select(r, tf, LodStrategy::Tf, budget);
+    EXPECT_EQ(a.level, b.level);
+    EXPECT_EQ(a.resident_bytes, b.resident_bytes);
+}
+
+TEST(Lod, TooSmallBudgetSaysWhatWouldWork) {
+    const FvbReader r(body().path);
+    try {
+        select(r, TransferFunction::preset("skin"), LodStrategy::Tf, 100);
+        ADD_FAILURE();
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::OutOfBudget);
+        EXPECT_NE(std::string(e.what()).find("at least"), std::string::npos) << e.what();
+    }
+}
+
+namespace {
+/// ΔE_RMS of each strategy against full resolution at a data-reduction ratio.
+std::array<double, 3> strategy_errors(const Volume& vol, const std::string& fvb_path,
+                                      const TransferFunction& tf, double ratio) {
+    const FvbReader r(fvb_path);
+    const Camera cam = Camera::orbit(r.geometry(), 20, 10);
+    RenderSettings s = settings(96, 96);
+    s.step = {1.0, true};
+    const Image full = render_reference(vol, tf, cam, s);
+    std::array<double, 3> e{};
+    const size_t budget = size_t(double(vol.voxel_count() * voxel_bytes(r.stored_type())) / ratio);
+    int i = 0;
+    for (LodStrategy st : {LodStrategy::Tf, LodStrategy::RecE, LodStrategy::Uni}) {
+        BlockPool pool(r);
+        pool.apply(select(r, tf, st, budget));
+        e[size_t(i++)] = compare_images(render_reference(pool, tf, cam, s), full).delta_e_rms;
+    }
+    return e;
+}
+}  // namespace
+
+TEST(Lod, TfBeatsRecEAndUniOnPhantomWithBoneTf) {
+    PhantomSpec spec;
+    spec.dims = {128, 128, 320};
+    spec.spacing = {3.6, 3.6, 6};
+    const Volume v = make_body_phantom(spec);
+    const std::string fvb = test::scratch_dir("p") + "/p.fvb";
+    pack_volume(v, fvb);
+    // Only bone: with the skin TF the phantom's thin body-bag sheet is under-weighted by the
+    // histogram significance and RecE wins (a known gap, see BENCHMARKS.md).
+    for (double ratio : {10.0, 30.0}) {
+        const auto e = strategy_errors(v, fvb, TransferFunction::preset("bone"), ratio);
+        EXPECT_LT(e[0], e[1]) << ratio << ":1 tf " << e[0] << " rece " << e[1];
+        EXPECT_LT(e[0], e[2]) << ratio << ":1 tf " << e[0] << " uni " << e[2];
+    }
+}
+
+TEST(Lod, TfBeatsRecEAndUniOnRealCt) {
+    FATHOM_REQUIRE_DATA(path, "lidc_chest_ct_dicom");
+    const Volume v = read_volume(path);
+    const std::string fvb = test::scratch_dir("ct") + "/ct.fvb";
+    pack_volume(v, fvb);
+    for (const char* preset : {"bone", "skin"})
+        for (double ratio : {10.0, 30.0}) {
+            const auto e = strategy_errors(v, fvb, TransferFunction::preset(preset), ratio);
+            EXPECT_LT(e[0], e[1]) << preset << " " << ratio << ":1 tf " << e[0] << " rece " << e[1];
+            EXPECT_LT(e[0], e[2]) << preset << " " << ratio << ":1 tf " << e[0] << " uni " << e[2];
+        }
+}
+
+}  // namespace fathom
