@@ -137,7 +137,8 @@ Command add_render(CLI::App& app) {
                         cam.view_height_mm = 2.0 * geom.radius() / o->zoom;
                     } else {
                         cam = Camera::orbit(geom, az, o->elevation, o->zoom, o->perspective > 0,
-                                            o->perspective > 0 ? o->perspective : 30);
+                                            o->perspective > 0 ? o->perspective : 30,
+                                            double(s.width) / double(s.height));
                     }
                     RenderStats stats;
                     nlohmann::json fj;

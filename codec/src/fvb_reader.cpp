@@ -211,6 +211,14 @@ void FvbReader::decode(size_t b, int n, int32_t* out) const {
                     m.path.c_str(), b, n);
 }
 
+void FvbReader::release_stream_pages() const {
+    const Impl& m = *m_impl;
+    const long page = ::sysconf(_SC_PAGE_SIZE);
+    const uintptr_t begin = uintptr_t(m.streams) & ~uintptr_t(page - 1);
+    const uintptr_t end = uintptr_t(m.streams) + m.h.streams_bytes;
+    if (end > begin) ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_DONTNEED);
+}
+
 Volume FvbReader::decode_volume(int n, const std::function<void(size_t, size_t)>& progress) const {
     const int li = level_index(n);
     FATHOM_THROW_IF(li < 0, InvalidArgument, "--level %d: use 16, 8, 4, 2 or 1", n);

@@ -24,7 +24,9 @@ Ray Camera::ray(double px, double py, int width, int height) const {
 }
 
 Camera Camera::orbit(const VolumeGeometry& g, double azimuth_deg, double elevation_deg,
-                     double zoom, bool perspective, double fov_deg) {
+                     double zoom, bool perspective, double fov_deg, double aspect) {
+    FATHOM_THROW_IF(!(aspect > 0) || !std::isfinite(aspect), InvalidArgument,
+                    "image aspect ratio must be positive, got %g", aspect);
     FATHOM_THROW_IF(!(zoom > 0) || !std::isfinite(zoom), InvalidArgument,
                     "--zoom must be a positive number, got %g", zoom);
     FATHOM_THROW_IF(perspective && !(fov_deg > 0 && fov_deg < 170), InvalidArgument,
@@ -46,7 +48,17 @@ Camera Camera::orbit(const VolumeGeometry& g, double azimuth_deg, double elevati
         c.eye = c.target + toward_eye * std::max(dist, 1e-3);
     } else {
         c.eye = c.target + toward_eye * (2.0 * radius + 1.0);
-        c.view_height_mm = 2.0 * radius / zoom;
+        // Frame the projected corners of the volume (voxel faces) on the screen axes.
+        const Vec3d right = normalize(cross(-toward_eye, up));
+        double half_w = 0, half_h = 0;
+        for (int corner = 0; corner < 8; ++corner) {
+            const Vec3d ijk{(corner & 1) ? g.dims.x - 0.5 : -0.5, (corner & 2) ? g.dims.y - 0.5 : -0.5,
+                            (corner & 4) ? g.dims.z - 0.5 : -0.5};
+            const Vec3d d = g.index_to_patient(ijk) - c.target;
+            half_w = std::max(half_w, std::abs(dot(d, right)));
+            half_h = std::max(half_h, std::abs(dot(d, up)));
+        }
+        c.view_height_mm = 2.04 * std::max(half_h, half_w / aspect) / zoom;
     }
     return c;
 }

@@ -97,6 +97,7 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
         voxels += local;
     });
     m_decode_calls += changed.size();
+    if (!changed.empty()) m_fvb.release_stream_pages();
     m_slab = std::move(slab);
     m_slot = std::move(slot);
     m_level = sel.level;

@@ -38,13 +38,31 @@ TEST(Camera, LeftAndSuperiorViews) {
     expect_near(normalize(top.target - top.eye), {0, 0, -1});
 }
 
-TEST(Camera, OrthographicViewFitsTheBoundingSphere) {
-    const VolumeGeometry g = cube();
-    const Camera c = Camera::orbit(g, 30, 20, 1.0);
-    EXPECT_NEAR(c.view_height_mm, 2 * g.radius(), 1e-9);
-    EXPECT_GT(length(c.eye - c.target), g.radius());  // the eye is outside the volume
-    const Camera z2 = Camera::orbit(g, 30, 20, 2.0);
-    EXPECT_NEAR(z2.view_height_mm, g.radius(), 1e-9);
+TEST(Camera, OrthographicViewFramesTheProjectedVolume) {
+    // A tall body-shaped volume seen from the front fills the image height, not the sphere.
+    VolumeGeometry g;
+    g.dims = {100, 60, 400};
+    g.spacing = {2, 2, 2};
+    const Camera c = Camera::orbit(g, 0, 0, 1.0);
+    EXPECT_NEAR(c.view_height_mm, 800 * 1.02, 1e-6);  // 400 voxels of 2 mm, 2 % margin
+    EXPECT_GT(length(c.eye - c.target), g.radius());     // the eye is outside the volume
+    EXPECT_NEAR(Camera::orbit(g, 0, 0, 2.0).view_height_mm, 400 * 1.02, 1e-6);
+    // A wide image of the same view is limited by height; a narrow one by width.
+    EXPECT_NEAR(Camera::orbit(g, 0, 0, 1.0, false, 30, 2.0).view_height_mm, 816, 1e-6);
+    EXPECT_NEAR(Camera::orbit(g, 0, 0, 1.0, false, 30, 0.1).view_height_mm, 200 * 1.02 / 0.1, 1e-6);
+    // Every corner projects inside the frame from any direction.
+    for (double az : {0.0, 37.0, 90.0, 200.0})
+        for (double el : {-60.0, 0.0, 45.0, 90.0}) {
+            const Camera o = Camera::orbit(g, az, el);
+            const Vec3d f = normalize(o.target - o.eye), r = normalize(cross(f, o.up));
+            const Vec3d u = cross(r, f);
+            for (int k = 0; k < 8; ++k) {
+                const Vec3d p = g.index_to_patient({(k & 1) ? 99.5 : -0.5, (k & 2) ? 59.5 : -0.5,
+                                                    (k & 4) ? 399.5 : -0.5}) - o.target;
+                EXPECT_LE(std::abs(dot(p, u)), o.view_height_mm / 2 + 1e-9);
+                EXPECT_LE(std::abs(dot(p, r)), o.view_height_mm / 2 + 1e-9);
+            }
+        }
 }
 
 TEST(Camera, PerspectiveRaysDivergeFromTheEye) {

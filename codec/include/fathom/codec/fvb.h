@@ -113,6 +113,9 @@ class FvbReader {
     /// Decodes block b at resolution n into `out` (16³ ints, Mallat layout; the n³ corner
     /// holds the samples). Throws Error(CorruptData) naming the block.
     void decode(size_t b, int n, int32_t* out) const;
+    /// Hands the mapped stream pages back to the kernel (they are re-read on demand), so a
+    /// renderer's resident memory is its pool, not the blocks it once decoded.
+    void release_stream_pages() const;
     /// The whole volume at level n: ⌈dims·n/16⌉ voxels, spacing × 16/n, in the stored type.
     /// Coarse sample i sits on voxel i·16/n (the 5/3 low-pass is centred on even samples).
     Volume decode_volume(int n, const std::function<void(size_t, size_t)>& progress = {}) const;

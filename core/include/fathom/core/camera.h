@@ -26,9 +26,12 @@ struct Camera {
     /// A camera orbiting the volume centre. Azimuth 0, elevation 0 is the anterior view
     /// with the head up, as if facing the patient (patient left on image right).
     /// Azimuth 90 looks from the patient's left; elevation 90 looks down from above the
-    /// head. Zoom 1 fits the volume's bounding sphere in the view.
+    /// head. Zoom 1 fits the volume in the view: orthographic views frame the volume's
+    /// projected extent (with a 2 % margin) for an image of `aspect` = width / height;
+    /// perspective views fit its bounding sphere.
     static Camera orbit(const VolumeGeometry& g, double azimuth_deg, double elevation_deg,
-                        double zoom = 1.0, bool perspective = false, double fov_deg = 30);
+                        double zoom = 1.0, bool perspective = false, double fov_deg = 30,
+                        double aspect = 1.0);
 };
 
 }  // namespace fathom
