@@ -20,13 +20,38 @@ constexpr int32_t kCoefficientLimit = 1 << 24;
 inline uint32_t zigzag(int32_t v) { return (uint32_t(v) << 1) ^ uint32_t(v >> 31); }
 inline int32_t unzigzag(uint32_t u) { return int32_t(u >> 1) ^ -int32_t(u & 1); }
 
-/// Rice parameter from the magnitudes of already-coded causal neighbours.
-inline int rice_k(uint32_t context_sum) {
-    // context_sum holds 3 neighbours' zigzag magnitudes. Half of it (rather than the mean,
-    // a third) gave the best lossless ratio on LIDC CT and the phantom (BENCHMARKS.md).
-    const uint32_t mean = context_sum >> 1;
-    return mean == 0 ? 0 : std::min(20, int(std::bit_width(mean)) - 1);
-}
+/// Golomb–Rice parameters learned per context class within one level of one block. The class
+/// is the bit width of the causal neighbours' summed magnitudes; each class keeps a running
+/// mean (LOCO-I style A/N with halving), and k is the smallest with N·2^k ≥ A. Against a
+/// fixed k = f(context) this gained 1.6 % (LIDC) and 2.6 % (phantom) in ratio (BENCHMARKS.md).
+class AdaptiveRice {
+  public:
+    void reset() {
+        for (int c = 0; c < kClasses; ++c) {
+            m_n[c] = 1;
+            m_a[c] = c == 0 ? 1 : (1u << (c - 1));
+            m_k[c] = c == 0 ? 0 : c - 1;
+        }
+    }
+    static int klass(uint32_t context_sum) { return std::min(kClasses - 1, int(std::bit_width(context_sum))); }
+    int k(int c) const { return m_k[c]; }
+    void update(int c, uint32_t u) {
+        m_a[c] += u;
+        if (++m_n[c] >= 32) {
+            m_a[c] >>= 1;
+            m_n[c] >>= 1;
+        }
+        int k = m_k[c];
+        while (k < kMaxK && (m_n[c] << k) < m_a[c]) ++k;
+        while (k > 0 && (m_n[c] << (k - 1)) >= m_a[c]) --k;
+        m_k[c] = k;
+    }
+
+  private:
+    static constexpr int kClasses = 28, kMaxK = 20;
+    uint32_t m_a[kClasses], m_n[kClasses];
+    int m_k[kClasses];
+};
 
 /// Zigzag magnitudes of one subband with a one-sample border on the low side of each axis,
 /// so the causal neighbours (x−1, y−1, z−1) need no bounds checks. The border holds a small
@@ -87,8 +112,10 @@ LevelEnds encode_block(const int32_t* voxels, int qstep, std::vector<uint8_t>& o
     w.align();
     ends[0] = uint32_t(out.size() - base);
     PaddedSubband zz;
+    AdaptiveRice rice;
     for (int li = 1; li < 5; ++li) {
         const int n = kBlockLevels[li], h = n / 2;
+        rice.reset();
         for (int o = 1; o < 8; ++o) {
             int ox, oy, oz;
             octant_origin(o, h, ox, oy, oz);
@@ -107,7 +134,9 @@ LevelEnds encode_block(const int32_t* voxels, int qstep, std::vector<uint8_t>& o
                 for (int y = 0; y < h; ++y)
                     for (int x = 0; x < h; ++x) {
                         const uint32_t u = zz.at(x, y, z);
-                        const int k = rice_k(zz.context(x, y, z));
+                        const int cls = AdaptiveRice::klass(zz.context(x, y, z));
+                        const int k = rice.k(cls);
+                        rice.update(cls, u);
                         const uint32_t q = u >> k;
                         if (q < uint32_t(kUnaryLimit)) {
                             w.put_unary(int(q));
@@ -130,6 +159,8 @@ namespace {
 template <bool kLossless>
 bool decode_level(detail::BitReader& r, int h, int qstep, int32_t* c) {
     PaddedSubband zz;
+    AdaptiveRice rice;
+    rice.reset();
     for (int o = 1; o < 8; ++o) {
         int ox, oy, oz;
         octant_origin(o, h, ox, oy, oz);
@@ -143,7 +174,8 @@ bool decode_level(detail::BitReader& r, int h, int qstep, int32_t* c) {
             for (int y = 0; y < h; ++y) {
                 int32_t* row = c + ((oz + z) * S + oy + y) * S + ox;
                 for (int x = 0; x < h; ++x) {
-                    const int k = rice_k(zz.context(x, y, z));
+                    const int cls = AdaptiveRice::klass(zz.context(x, y, z));
+                    const int k = rice.k(cls);
                     const uint64_t bits = r.peek64();
                     const int q = std::countr_one(uint32_t(bits));
                     uint32_t u;
@@ -157,6 +189,7 @@ bool decode_level(detail::BitReader& r, int h, int qstep, int32_t* c) {
                         if (u > uint32_t(2 * kCoefficientLimit)) return false;
                     }
                     zz.at(x, y, z) = u;
+                    rice.update(cls, u);
                     row[x] = kLossless ? unzigzag(u) : dequantize(unzigzag(u), qstep);
                 }
             }
