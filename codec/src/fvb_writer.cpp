@@ -379,11 +379,81 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
     return stats;
 }
 
+/// The error limit (stored units) whose packed size best meets `ratio`, estimated from
+/// every block of a sample of block rows coded at each quantizer step.
+double limit_for_ratio(SlabSource& src, double ratio) {
+    const VolumeGeometry& g = src.geometry;
+    const BlockGrid grid(g.dims);
+    const int every = std::max(1, grid.blocks.z / 8);
+    const size_t row_blocks = size_t(grid.blocks.x) * size_t(grid.blocks.y);
+    constexpr int kCount = int(std::size(kSteps));
+    struct Curve {
+        float bytes[kCount];
+        float error[kCount];
+    };
+    std::vector<Curve> curves;
+    std::vector<int32_t> slab(size_t(g.dims.x) * size_t(g.dims.y) * S);
+    for (int bz = 0; bz < grid.blocks.z; bz += every) {
+        const int k0 = bz * S, k1 = std::min(g.dims.z, k0 + S);
+        src.read(k0, k1, slab.data());
+        const size_t first = curves.size();
+        curves.resize(first + row_blocks);
+        parallel_for(0, row_blocks, 1, [&](size_t r0, size_t r1) {
+            alignas(64) int32_t blk[kBlockVoxels];
+            std::vector<uint8_t> bytes;
+            for (size_t r = r0; r < r1; ++r) {
+                const size_t b = size_t(bz) * row_blocks + r;
+                gather_block(slab.data(), g.dims, k1 - k0, grid.origin(b), blk);
+                for (int i = 0; i < kCount; ++i) {
+                    bytes.clear();
+                    const LevelEnds e = encode_block(blk, kSteps[i], bytes);
+                    curves[first + r].bytes[i] = float(bytes.size());
+                    curves[first + r].error[i] = float(max_error_at(blk, grid.extent(b), bytes, e, kSteps[i]));
+                }
+            }
+        });
+    }
+    const double scale = double(grid.count()) / double(curves.size());
+    const double overhead = double(grid.count()) * double(sizeof(BlockEntry) + sizeof(BlockMeta)) + 512;
+    const double target = double(g.voxel_count() * voxel_bytes(src.original)) / ratio;
+    auto predicted = [&](double limit) {
+        double total = 0;
+        for (const Curve& c : curves) {
+            int best = 0;  // mirrors choose_step's binary search
+            int lo = 0, hi = kCount - 1;
+            while (lo < hi) {
+                const int mid = (lo + hi + 1) / 2;
+                if (c.error[mid] <= limit) lo = mid;
+                else hi = mid - 1;
+            }
+            best = lo;
+            total += c.bytes[best];
+        }
+        return total * scale + overhead;
+    };
+    double lo = 0, hi = 1;
+    while (predicted(hi) > target && hi < 1e7) hi *= 2;
+    FATHOM_THROW_IF(predicted(hi) > target, InvalidArgument,
+                    "--ratio %g cannot be reached: even the coarsest quantizer gives about %.1f:1",
+                    ratio, double(g.voxel_count() * voxel_bytes(src.original)) / predicted(hi));
+    for (int it = 0; it < 40; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        if (predicted(mid) > target) lo = mid;
+        else hi = mid;
+    }
+    return hi;
+}
+
 /// Lossy error limit in stored units, or −1 for lossless.
-double stored_limit(const SlabSource& src, const PackOptions& o) {
+double stored_limit(SlabSource& src, const PackOptions& o) {
     if (!o.lossy) return -1;
-    FATHOM_THROW_IF(o.ratio > 0, Unsupported,
-                    "--ratio is not implemented yet; use --max-error to set the lossy target");
+    FATHOM_THROW_IF(o.ratio > 0 && o.max_error > 0, InvalidArgument,
+                    "--ratio and --max-error are alternatives; give one");
+    if (o.ratio > 0) {
+        FATHOM_THROW_IF(!(o.ratio > 1) || !std::isfinite(o.ratio), InvalidArgument,
+                        "--ratio must be above 1, got %g", o.ratio);
+        return limit_for_ratio(src, o.ratio);
+    }
     FATHOM_THROW_IF(!(o.max_error > 0) || !std::isfinite(o.max_error), InvalidArgument,
                     "--lossy needs --max-error E with E > 0 (physical units, e.g. HU)");
     return o.max_error / std::abs(src.rescale.slope);

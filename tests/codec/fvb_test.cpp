@@ -129,8 +129,7 @@ TEST(Fvb, LossyMeetsMaxError) {
         const Volume back = FvbReader(dir + "/q.fvb").decode_volume(16);
         double worst = 0;
         for (size_t i = 0; i < v.voxel_count(); ++i)
-            worst = std::max(worst, std::abs(back.physical(0, 0, 0) * 0 +
-                                             back.rescale.to_physical(back.stored(i)) -
+            worst = std::max(worst, std::abs(back.rescale.to_physical(back.stored(i)) -
                                              v.rescale.to_physical(v.stored(i))));
         EXPECT_LE(worst, e) << "max error " << e;
         EXPECT_LE(s.max_error, e);
@@ -246,6 +245,33 @@ TEST(Fvb, LosslessRoundTripOnRealScans) {
         ++ran;
     }
     if (ran == 0) GTEST_SKIP() << "real-scan folder not found (" << test::data_dir() << ")";
+}
+
+}  // namespace fathom
+
+namespace fathom {
+
+TEST(Fvb, LossyRatioTargetIsMetWithinTenPercent) {
+    const std::string dir = test::scratch_dir("fvb");
+    PhantomSpec spec;
+    spec.dims = {96, 80, 160};
+    spec.spacing = {5, 5, 12};
+    const Volume v = make_body_phantom(spec);
+    for (double ratio : {5.0, 10.0, 30.0}) {
+        PackOptions o;
+        o.lossy = true;
+        o.ratio = ratio;
+        const PackStats s = pack_volume(v, dir + "/r.fvb", o);
+        const double got = double(s.raw_bytes) / double(s.packed_bytes);
+        EXPECT_NEAR(got, ratio, 0.1 * ratio) << "asked " << ratio;
+        // The stated max error is the true one.
+        const Volume back = FvbReader(dir + "/r.fvb").decode_volume(16);
+        double worst = 0;
+        for (size_t i = 0; i < v.voxel_count(); ++i)
+            worst = std::max(worst, std::abs(back.rescale.to_physical(back.stored(i)) -
+                                             v.rescale.to_physical(v.stored(i))));
+        EXPECT_NEAR(s.max_error, worst, 1e-9);
+    }
 }
 
 }  // namespace fathom
