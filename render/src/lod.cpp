@@ -88,6 +88,49 @@ std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf&
 
 namespace {
 
+/// The TF's behaviour over value bins, so that classifying a block is two lookups instead of
+/// a search through the TF's points. Conservative: a bin counts as visible (or as varying)
+/// when the TF is anywhere visible (or not constant) within it, so a block is only called
+/// empty or flat when the exact test would say so too.
+class TfBins {
+  public:
+    TfBins(const TransferFunction& tf, double lo, double hi, int bins = 4096)
+        : m_lo(lo), m_scale(hi > lo ? bins / (hi - lo) : 0.0), m_bins(bins),
+          m_visible(size_t(bins) + 1, 0), m_run(size_t(bins), 0), m_constant(size_t(bins), 0) {
+        const double w = hi > lo ? (hi - lo) / bins : 0.0;
+        uint32_t run = 0;
+        for (int i = 0; i < bins; ++i) {
+            const double a = lo + i * w, b = lo + (i + 1) * w;
+            m_visible[size_t(i) + 1] = m_visible[size_t(i)] + (tf.transparent_over(a, b) ? 0 : 1);
+            m_constant[size_t(i)] = tf.constant_over(a, b);
+            // A run continues while consecutive bins are constant and equal to each other.
+            if (i > 0 && !(m_constant[size_t(i)] && m_constant[size_t(i - 1)] && tf.constant_over(a - w, b)))
+                ++run;
+            m_run[size_t(i)] = run;
+        }
+    }
+    bool transparent(double a, double b) const {
+        const auto [i, j] = range(a, b);
+        return m_visible[size_t(j) + 1] == m_visible[size_t(i)];
+    }
+    bool constant(double a, double b) const {
+        const auto [i, j] = range(a, b);
+        return m_constant[size_t(i)] && m_constant[size_t(j)] && m_run[size_t(i)] == m_run[size_t(j)];
+    }
+
+  private:
+    std::pair<int, int> range(double a, double b) const {
+        const int i = std::clamp(int(std::floor((a - m_lo) * m_scale)), 0, m_bins - 1);
+        const int j = std::clamp(int(std::floor((b - m_lo) * m_scale)), 0, m_bins - 1);
+        return {i, j};
+    }
+    double m_lo, m_scale;
+    int m_bins;
+    std::vector<uint32_t> m_visible;  // prefix count of visible bins
+    std::vector<uint32_t> m_run;
+    std::vector<uint8_t> m_constant;
+};
+
 struct Step {
     double key;
     uint32_t block;
@@ -118,14 +161,15 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
         lo = std::min(lo, double(fvb.meta(b).min));
         hi = std::max(hi, double(fvb.meta(b).max));
     }
-    const PerceptualTf tstar(tf, lo, hi);
+    const PerceptualTf tstar(tf, lo, hi, 1024);
     // The TF only speaks through the "tf" strategy; the baselines ignore it entirely.
     size_t candidates = 0;
+    const TfBins bins(tf, lo, hi);
     for (size_t b = 0; b < nb; ++b) {
         const BlockMeta& m = fvb.meta(b);
         if (o.strategy == LodStrategy::Tf) {
-            if (tf.transparent_over(m.min, m.max)) sel.klass[b] = BlockClass::Empty;
-            else if (tf.constant_over(m.min, m.max)) sel.klass[b] = BlockClass::Flat;
+            if (bins.transparent(m.min, m.max)) sel.klass[b] = BlockClass::Empty;
+            else if (bins.constant(m.min, m.max)) sel.klass[b] = BlockClass::Flat;
         }
         if (sel.klass[b] == BlockClass::Empty) ++sel.empty_blocks;
         else ++candidates;

@@ -1,0 +1,83 @@
+// LOD selection cost per frame, and pool update cost after a small TF change, on a packed
+// full-body phantom. Set FATHOM_BENCH_FVB to a .fvb (e.g. the 512×512×3396 phantom); by
+// default a 512×512×848 phantom (a quarter of the full body's slices) is packed once to /tmp.
+#include <fathom/codec/fvb.h>
+#include <fathom/core/parallel.h>
+#include <fathom/core/phantom.h>
+#include <fathom/render/block_pool.h>
+#include <fathom/render/lod.h>
+
+#include <benchmark/benchmark.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+
+namespace {
+
+const fathom::FvbReader& fvb() {
+    static std::unique_ptr<fathom::FvbReader> r = [] {
+        std::string path;
+        if (const char* env = std::getenv("FATHOM_BENCH_FVB")) {
+            path = env;
+        } else {
+            path = (std::filesystem::temp_directory_path() / "fathom-lod-bench.fvb").string();
+            if (!std::filesystem::exists(path)) {
+                fathom::PhantomSpec spec;
+                spec.dims = {512, 512, 848};
+                spec.spacing = {0.98, 0.98, 2.4};
+                const std::string nrrd = path + ".nrrd";
+                fathom::write_body_phantom(nrrd, spec);
+                fathom::pack_file(nrrd, {}, path);
+                std::filesystem::remove(nrrd);
+            }
+        }
+        return std::make_unique<fathom::FvbReader>(path);
+    }();
+    return *r;
+}
+
+void BM_SelectLod(benchmark::State& state, const char* preset, fathom::LodStrategy strategy) {
+    const fathom::FvbReader& r = fvb();
+    const fathom::TransferFunction tf = fathom::TransferFunction::preset(preset);
+    fathom::ThreadLimit one(1);
+    fathom::LodOptions o;
+    o.strategy = strategy;
+    o.budget_bytes = r.geometry().voxel_count() * 2 / 30;  // 30:1
+    for (auto _ : state) benchmark::DoNotOptimize(fathom::select_lod(r, tf, o));
+    state.SetItemsProcessed(int64_t(state.iterations() * r.block_count()));
+    state.counters["blocks"] = double(r.block_count());
+}
+BENCHMARK_CAPTURE(BM_SelectLod, bone_tf, "bone", fathom::LodStrategy::Tf)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SelectLod, skin_tf, "skin", fathom::LodStrategy::Tf)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SelectLod, bodybag_tf, "bodybag", fathom::LodStrategy::Tf)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SelectLod, skin_rece, "skin", fathom::LodStrategy::RecE)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SelectLod, skin_uni, "skin", fathom::LodStrategy::Uni)->Unit(benchmark::kMillisecond);
+
+/// Re-selection after the bone ramp moves by 20 HU: blocks decoded and time.
+void BM_TfChangeUpdate(benchmark::State& state) {
+    const fathom::FvbReader& r = fvb();
+    fathom::LodOptions o;
+    o.budget_bytes = r.geometry().voxel_count() * 2 / 30;
+    const fathom::TransferFunction a = fathom::TransferFunction::preset("bone");
+    const fathom::TransferFunction b({{220, {1, 1, 1}, 0.0}, {720, {1, 1, 1}, 0.8}});
+    const fathom::LodSelection sa = fathom::select_lod(r, a, o), sb = fathom::select_lod(r, b, o);
+    size_t decoded = 0;
+    double ms = 0;
+    for (auto _ : state) {
+        state.PauseTiming();
+        fathom::BlockPool pool(r);
+        pool.apply(sa);
+        state.ResumeTiming();
+        const auto up = pool.apply(sb);
+        decoded = up.decoded_blocks;
+        ms = up.decode_ms;
+    }
+    state.counters["blocks_decoded"] = double(decoded);
+    state.counters["decode_ms"] = ms;
+}
+BENCHMARK(BM_TfChangeUpdate)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();
