@@ -157,7 +157,8 @@ double max_error_at(const int32_t* blk, const Vec3i& ext, const std::vector<uint
 }
 
 /// Quantizer steps tried in lossy mode, growing by about √2.
-constexpr int kSteps[] = {1, 2, 3, 4, 6, 8, 11, 16, 23, 32, 45, 64, 90, 128, 181, 256, 362, 512, 724, 1024};
+constexpr int kSteps[] = {1,   2,   3,   4,    6,    8,    11,   16,   23,   32,   45,    64,   90,
+                          128, 181, 256, 362, 512, 724, 1024, 1448, 2048, 2896, 4096, 5793, 8192};
 
 /// The largest step whose full-resolution error stays within `limit` (stored units).
 void choose_step(const int32_t* blk, const Vec3i& ext, double limit, CodedBlock& cb) {
