@@ -100,6 +100,13 @@ int level_index(int n) {
     return -1;
 }
 
+void reconstructed_coefficients(const int32_t* voxels, int qstep, int32_t* c) {
+    std::copy(voxels, voxels + kBlockVoxels, c);
+    wavelet_forward_53(c);
+    if (qstep <= 1) return;
+    for (int i = 1; i < kBlockVoxels; ++i) c[i] = dequantize(quantize(c[i], qstep), qstep);
+}
+
 LevelEnds encode_block(const int32_t* voxels, int qstep, std::vector<uint8_t>& out) {
     alignas(64) int32_t c[kBlockVoxels];
     std::copy(voxels, voxels + kBlockVoxels, c);

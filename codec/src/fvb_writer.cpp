@@ -141,11 +141,12 @@ void gather_block(const int32_t* slab, const Vec3i& dims, int nz, const Vec3i& o
     }
 }
 
-/// Max |error| over the true extent of a full decode with quantizer step q (stored units).
-double max_error_at(const int32_t* blk, const Vec3i& ext, const std::vector<uint8_t>& bytes,
-                    const LevelEnds& ends, int q) {
+/// Max |error| over the true extent of a full decode with quantizer step q (stored units),
+/// from the reconstructed coefficients (what the decoder computes, without entropy coding).
+double max_error_at(const int32_t* blk, const Vec3i& ext, int q) {
     alignas(64) int32_t dec[kBlockVoxels];
-    if (!decode_block(bytes.data(), ends, q, 16, dec)) return std::numeric_limits<double>::infinity();
+    reconstructed_coefficients(blk, q, dec);
+    wavelet_inverse_53(dec, kBlockSize);
     double e = 0;
     for (int z = 0; z < ext.z; ++z)
         for (int y = 0; y < ext.y; ++y)
@@ -163,12 +164,9 @@ constexpr int kSteps[] = {1,   2,   3,   4,    6,    8,    11,   16,   23,   32,
 /// The largest step whose full-resolution error stays within `limit` (stored units).
 void choose_step(const int32_t* blk, const Vec3i& ext, double limit, CodedBlock& cb) {
     int lo = 0, hi = int(std::size(kSteps)) - 1;  // kSteps[lo] is known to satisfy (lossless)
-    std::vector<uint8_t> trial;
     while (lo < hi) {
         const int mid = (lo + hi + 1) / 2;
-        trial.clear();
-        const LevelEnds e = encode_block(blk, kSteps[mid], trial);
-        if (max_error_at(blk, ext, trial, e, kSteps[mid]) <= limit) lo = mid;
+        if (max_error_at(blk, ext, kSteps[mid]) <= limit) lo = mid;
         else hi = mid - 1;
     }
     cb.qstep = uint32_t(kSteps[lo]);
@@ -224,12 +222,14 @@ void code_block(const int32_t* blk, const Vec3i& ext, const Rescale& rs, double 
                 }
         m.detail_rms[li] = float(slope * std::sqrt(ss / double(cnt)));
     }
-    // Reconstruction error of each coarse level against the input, over the true extent.
-    alignas(64) int32_t dec[kBlockVoxels];
+    // Reconstruction error of each coarse level against the input, over the true extent,
+    // from the coefficients the decoder will see (no entropy decoding needed).
+    alignas(64) int32_t rec[kBlockVoxels], dec[kBlockVoxels];
+    reconstructed_coefficients(blk, int(cb.qstep), rec);
     for (int li = 0; li < 5; ++li) {
         const int n = kBlockLevels[li], f = S / n;
-        if (!decode_block(cb.bytes.data(), cb.ends, int(cb.qstep), n, dec))
-            FATHOM_THROW(CorruptData, "internal: a freshly coded block does not decode");
+        std::copy(rec, rec + kBlockVoxels, dec);
+        wavelet_inverse_53(dec, n);
         double emax = 0, ess = 0;
         for (int z = 0; z < ext.z; ++z)
             for (int y = 0; y < ext.y; ++y)
@@ -407,9 +407,9 @@ double limit_for_ratio(SlabSource& src, double ratio) {
                 gather_block(slab.data(), g.dims, k1 - k0, grid.origin(b), blk);
                 for (int i = 0; i < kCount; ++i) {
                     bytes.clear();
-                    const LevelEnds e = encode_block(blk, kSteps[i], bytes);
+                    encode_block(blk, kSteps[i], bytes);
                     curves[first + r].bytes[i] = float(bytes.size());
-                    curves[first + r].error[i] = float(max_error_at(blk, grid.extent(b), bytes, e, kSteps[i]));
+                    curves[first + r].error[i] = float(max_error_at(blk, grid.extent(b), kSteps[i]));
                 }
             }
         });
