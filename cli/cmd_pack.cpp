@@ -50,6 +50,9 @@ Command add_pack(CLI::App& app) {
                             o->out.c_str(), double(s.raw_bytes) / double(s.packed_bytes),
                             s.raw_bytes, s.packed_bytes, s.seconds,
                             double(s.raw_bytes) / 1e6 / s.seconds, s.max_error);
+                if (s.float_max_error > 0)
+                    std::printf("float32 input quantized to 16 bits: max error %g (physical units)\n",
+                                s.float_max_error);
                 return 0;
             }};
 }

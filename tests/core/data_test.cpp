@@ -2,7 +2,11 @@
 // README gives. Each test skips with a message when the folder is absent.
 #include "test_util.h"
 
+#include <fathom/core/error.h>
 #include <fathom/core/volume_io.h>
+
+#include <filesystem>
+#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -114,6 +118,52 @@ TEST(DatasetDetails, BigEndianToothIsByteSwapped) {
     std::nth_element(vals.begin(), vals.begin() + long(vals.size() / 2), vals.end());
     EXPECT_GT(vals[vals.size() / 2], 300);
     EXPECT_LT(vals[vals.size() / 2], 450);
+}
+
+}  // namespace fathom
+
+namespace fathom {
+
+TEST(DatasetDetails, FolderWithTwoSeriesIsRefusedWithTheirUidsAndSeriesPicksOne) {
+    FATHOM_REQUIRE_DATA(ct, "lidc_chest_ct_dicom");
+    FATHOM_REQUIRE_DATA(mr, "xa30i_mr_t1w_sag_dicom_gz");
+    const std::string dir = test::scratch_dir("two-series");
+    int n = 0;
+    for (const auto& e : std::filesystem::directory_iterator(ct))
+        if (e.path().extension() == ".dcm" && n++ < 4)
+            std::filesystem::copy_file(e.path(), dir + "/ct-" + e.path().filename().string());
+    n = 0;
+    for (const auto& e : std::filesystem::directory_iterator(mr))
+        if (e.path().string().find(".dcm.gz") != std::string::npos && n++ < 3)
+            std::filesystem::copy_file(e.path(), dir + "/mr-" + e.path().filename().string());
+    std::string message;
+    try {
+        read_volume(dir);
+        ADD_FAILURE() << "two series were read as one";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
+        message = e.what();
+    }
+    // The message lists both SeriesInstanceUIDs, one per line after the first.
+    std::vector<std::string> uids;
+    std::istringstream lines(message);
+    std::string line;
+    std::getline(lines, line);
+    EXPECT_NE(line.find("--series"), std::string::npos) << message;
+    while (std::getline(lines, line)) uids.push_back(line.substr(line.find_first_not_of(' ')));
+    ASSERT_EQ(uids.size(), 2u) << message;
+    size_t slices = 0;
+    for (const std::string& uid : uids) {
+        ReadOptions o;
+        o.series_uid = uid;
+        const Volume v = read_volume(dir, o);
+        slices += size_t(v.dims().z);
+        EXPECT_TRUE(v.modality == "CT" || v.modality == "MR");
+    }
+    EXPECT_EQ(slices, 7u);  // 4 CT slices + 3 MR slices, each series on its own
+    ReadOptions bad;
+    bad.series_uid = "1.2.3.4.5";
+    EXPECT_THROW(read_volume(dir, bad), Error);
 }
 
 }  // namespace fathom
