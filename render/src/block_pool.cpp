@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <algorithm>
 #include <cstring>
 
 namespace fathom {
@@ -16,7 +17,7 @@ BlockPool::BlockPool(const FvbReader& fvb)
 
 size_t BlockPool::resident_bytes() const {
     size_t s = 0;
-    for (const auto& slab : m_slab) s += slab.size();
+    for (const auto& slab : m_slab) s += slab.capacity();
     return s;
 }
 
@@ -41,43 +42,96 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
                     sel.budget_bytes);
     const auto t0 = std::chrono::steady_clock::now();
     const size_t nb = m_level.size();
-    // New slots: blocks of each level in block order.
-    std::array<size_t, 5> count{};
-    std::vector<uint32_t> slot(nb, 0);
-    std::vector<uint32_t> changed;
     Update up;
+    // Per size class: the slots blocks leave and the blocks that enter.
+    std::array<std::vector<uint32_t>, 5> freed, entering;
     for (size_t b = 0; b < nb; ++b) {
-        if (!sel.level[b]) continue;
-        const int li = level_index(sel.level[b]);
-        FATHOM_THROW_IF(li < 0, InvalidArgument, "block %zu: level %d is not 1, 2, 4, 8 or 16", b,
-                        int(sel.level[b]));
-        slot[b] = uint32_t(count[size_t(li)]++);
-        if (sel.level[b] != m_level[b]) changed.push_back(uint32_t(b));
-        else ++up.kept_blocks;
+        const int to = sel.level[b];
+        FATHOM_THROW_IF(to != 0 && level_index(to) < 0, InvalidArgument,
+                        "block %zu: level %d is not 1, 2, 4, 8 or 16", b, to);
+        if (to == m_level[b]) {
+            up.kept_blocks += to != 0;
+            continue;
+        }
+        if (m_level[b]) freed[size_t(level_index(m_level[b]))].push_back(m_slot[b]);
+        if (to) entering[size_t(level_index(to))].push_back(uint32_t(b));
     }
-    std::array<std::vector<uint8_t>, 5> slab;
+    // Owner of every slot, so a slot can be moved when its class shrinks.
+    std::array<std::vector<uint32_t>, 5> owner;
     for (int li = 0; li < 5; ++li) {
         const size_t n = size_t(kBlockLevels[li]);
-        slab[size_t(li)].resize(count[size_t(li)] * n * n * n * m_bpv);
+        owner[size_t(li)].assign(m_slab[size_t(li)].size() / (n * n * n * m_bpv), UINT32_MAX);
     }
-    // Keep what stays, then decode what changed.
-    parallel_for(0, nb, 4096, [&](size_t b0, size_t b1) {
-        for (size_t b = b0; b < b1; ++b) {
-            if (!sel.level[b] || sel.level[b] != m_level[b]) continue;
-            const int li = level_index(sel.level[b]);
-            const size_t bytes = size_t(sel.level[b]) * sel.level[b] * sel.level[b] * m_bpv;
-            std::memcpy(slab[size_t(li)].data() + slot[b] * bytes,
-                        m_slab[size_t(li)].data() + m_slot[b] * bytes, bytes);
+    for (size_t b = 0; b < nb; ++b)
+        if (m_level[b] && m_level[b] == sel.level[b]) owner[size_t(level_index(m_level[b]))][m_slot[b]] = uint32_t(b);
+
+    // Shrink the classes that lose slots first, so the pool never holds more than the budget.
+    std::vector<uint32_t> to_decode;
+    for (int pass = 0; pass < 2; ++pass) {
+        for (int li = 0; li < 5; ++li) {
+            auto& fr = freed[size_t(li)];
+            auto& en = entering[size_t(li)];
+            const bool shrinking = fr.size() > en.size();
+            if ((pass == 0) != shrinking) continue;
+            const size_t slot_bytes = size_t(kBlockLevels[li]) * kBlockLevels[li] * kBlockLevels[li] * m_bpv;
+            auto& slab = m_slab[size_t(li)];
+            auto& own = owner[size_t(li)];
+            // Entering blocks reuse freed slots.
+            std::sort(fr.begin(), fr.end());
+            const size_t reuse = std::min(fr.size(), en.size());
+            for (size_t i = 0; i < reuse; ++i) {
+                m_slot[en[i]] = fr[i];
+                own[fr[i]] = en[i];
+                to_decode.push_back(en[i]);
+            }
+            if (shrinking) {
+                // Fill the remaining holes with the blocks in the last slots, then cut the tail.
+                std::vector<uint32_t> holes(fr.begin() + long(reuse), fr.end());
+                size_t used = own.size();
+                size_t h = 0;
+                while (h < holes.size()) {
+                    while (used > 0 && own[used - 1] == UINT32_MAX) --used;
+                    if (holes[h] >= used) break;
+                    const uint32_t moved = own[used - 1];
+                    std::memcpy(slab.data() + size_t(holes[h]) * slot_bytes,
+                                slab.data() + (used - 1) * slot_bytes, slot_bytes);
+                    own[holes[h]] = moved;
+                    m_slot[moved] = holes[h];
+                    own[used - 1] = UINT32_MAX;
+                    ++h;
+                }
+                while (used > 0 && own[used - 1] == UINT32_MAX) --used;
+                own.resize(used);
+                slab.resize(used * slot_bytes);
+                slab.shrink_to_fit();
+            } else if (en.size() > reuse) {
+                const size_t first = own.size();
+                const size_t grow = en.size() - reuse;
+                std::vector<uint8_t> bigger;
+                bigger.reserve((first + grow) * slot_bytes);
+                bigger.assign(slab.begin(), slab.end());
+                bigger.resize((first + grow) * slot_bytes);
+                slab.swap(bigger);
+                own.resize(first + grow, UINT32_MAX);
+                for (size_t i = 0; i < grow; ++i) {
+                    const uint32_t b = en[reuse + i];
+                    m_slot[b] = uint32_t(first + i);
+                    own[first + i] = b;
+                    to_decode.push_back(b);
+                }
+            }
         }
-    });
+    }
+    for (size_t b = 0; b < nb; ++b) m_level[b] = sel.level[b];
+
     const VoxelType type = m_fvb.stored_type();
     std::atomic<size_t> voxels{0};
-    parallel_for(0, changed.size(), 8, [&](size_t i0, size_t i1) {
+    parallel_for(0, to_decode.size(), 8, [&](size_t i0, size_t i1) {
         alignas(64) int32_t c[kBlockVoxels];
         size_t local = 0;
         for (size_t i = i0; i < i1; ++i) {
-            const size_t b = changed[i];
-            const int n = sel.level[b], li = level_index(n);
+            const size_t b = to_decode[i];
+            const int n = m_level[b], li = level_index(n);
             const size_t bytes = size_t(n) * n * n * m_bpv;
             if (sel.klass[b] == BlockClass::Flat && n == 1) {
                 // One voxel holding the mean, which lies in [min, max] where the TF is constant
@@ -86,7 +140,7 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
             } else {
                 m_fvb.decode(b, n, c);
             }
-            uint8_t* dst = slab[size_t(li)].data() + slot[b] * bytes;
+            uint8_t* dst = m_slab[size_t(li)].data() + size_t(m_slot[b]) * bytes;
             switch (type) {
             case VoxelType::UInt8: store<uint8_t>(c, n, dst); break;
             case VoxelType::Int16: store<int16_t>(c, n, dst); break;
@@ -96,12 +150,9 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
         }
         voxels += local;
     });
-    m_decode_calls += changed.size();
-    if (!changed.empty()) m_fvb.release_stream_pages();
-    m_slab = std::move(slab);
-    m_slot = std::move(slot);
-    m_level = sel.level;
-    up.decoded_blocks = changed.size();
+    m_decode_calls += to_decode.size();
+    if (!to_decode.empty()) m_fvb.release_stream_pages();
+    up.decoded_blocks = to_decode.size();
     up.voxels_decoded = voxels;
     up.decode_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return up;

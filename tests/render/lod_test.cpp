@@ -87,6 +87,14 @@ TEST(Lod, PoolNeverExceedsTheBudgetOverRandomTfsAndCameras) {
             const Image img = render_reference(pool, tf, Camera::orbit(r.geometry(), rng() % 360, 0), settings(16, 16));
             for (float v : img.rgba) ASSERT_TRUE(std::isfinite(v));
         }
+        // The incrementally updated pool holds exactly what a fresh pool would.
+        BlockPool fresh(r);
+        fresh.apply(sel);
+        const Vec3i d = r.geometry().dims;
+        for (int k = 0; k < d.z; k += 3)
+            for (int j = 0; j < d.y; j += 2)
+                for (int x = 0; x < d.x; ++x)
+                    ASSERT_EQ(pool.voxel(x, j, k), fresh.voxel(x, j, k)) << "step " << i;
     }
 }
 

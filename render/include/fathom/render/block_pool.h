@@ -23,15 +23,16 @@ class BlockPool {
         double decode_ms = 0;
     };
     /// Makes the pool hold `selection`: decodes only the blocks whose level changed, in
-    /// parallel; unchanged blocks keep their samples. Resident bytes end at
-    /// selection.resident_bytes ≤ its budget. (While switching, the old and new slabs of a
-    /// size class briefly coexist.)
+    /// parallel; unchanged blocks keep their samples and, mostly, their slots. Blocks entering
+    /// a size class reuse the slots others left; a class that shrinks is compacted and cut
+    /// before any class grows, so resident bytes end at selection.resident_bytes ≤ its budget
+    /// (a growing class is briefly copied once while it grows).
     Update apply(const LodSelection& selection);
 
     const FvbReader& fvb() const { return m_fvb; }
     /// 0 (not resident), 1, 2, 4, 8 or 16.
     int level(size_t b) const { return m_level[b]; }
-    /// Voxel bytes held in the slabs.
+    /// Voxel bytes allocated for the slabs.
     size_t resident_bytes() const;
     /// Blocks decoded since construction (for tests: empty blocks are never decoded).
     size_t decode_calls() const { return m_decode_calls; }
