@@ -188,9 +188,14 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
             if (sel.klass[b] != BlockClass::Empty) sel.level[b] = uint8_t(kBlockLevels[li]);
         sel.resident_bytes = candidates * bytes[li];
     } else {
-        std::vector<std::array<float, 5>> sig(nb);
-        std::vector<Step> heap;
-        heap.reserve(candidates);
+        // The greedy queue of thesis §3.1.2, computed without a heap. A block's next step only
+        // enters the queue once its previous step is applied, so a step is popped at the
+        // smallest key along its chain so far (its "effective" key); popping in order of
+        // effective key until a step does not fit is then the prefix of all steps sorted by
+        // (effective key ↓, block ↑, step ↑) whose byte sum stays within the budget. That
+        // prefix is found by a weighted quickselect in expected linear time.
+        std::vector<Step> steps;
+        steps.reserve(candidates * 4);
         size_t resident = 0;
         for (size_t b = 0; b < nb; ++b) {
             if (sel.klass[b] == BlockClass::Empty) continue;
@@ -206,26 +211,49 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
                 s[4] = 0;
                 for (int i = 1; i < 5; ++i) s[size_t(i)] = std::min(s[size_t(i)], s[size_t(i - 1)]);
             }
-            for (int i = 0; i < 5; ++i) sig[b][size_t(i)] = float(s[size_t(i)]);
-            heap.push_back({(s[0] - s[1]) / double(bytes[1] - bytes[0]), uint32_t(b), 0});
-        }
-        std::make_heap(heap.begin(), heap.end(), StepOrder{});
-        while (!heap.empty()) {
-            std::pop_heap(heap.begin(), heap.end(), StepOrder{});
-            const Step st = heap.back();
-            heap.pop_back();
-            const size_t delta = bytes[st.from + 1] - bytes[st.from];
-            if (resident + delta > o.budget_bytes) break;  // the next step would pass the budget
-            resident += delta;
-            const int to = st.from + 1;
-            sel.level[st.block] = uint8_t(kBlockLevels[to]);
-            if (to < 4) {
-                const auto& s = sig[st.block];
-                heap.push_back({(double(s[size_t(to)]) - s[size_t(to + 1)]) /
-                                    double(bytes[to + 1] - bytes[to]),
-                                st.block, uint8_t(to)});
-                std::push_heap(heap.begin(), heap.end(), StepOrder{});
+            double effective = std::numeric_limits<double>::infinity();
+            for (int i = 0; i < 4; ++i) {
+                effective = std::min(effective, (s[size_t(i)] - s[size_t(i + 1)]) /
+                                                    double(bytes[i + 1] - bytes[i]));
+                steps.push_back({effective, uint32_t(b), uint8_t(i)});
             }
+        }
+        auto before = [](const Step& a, const Step& b) {  // pop order
+            if (a.key != b.key) return a.key > b.key;
+            if (a.block != b.block) return a.block < b.block;
+            return a.from < b.from;
+        };
+        auto cost = [&](const Step& st) { return bytes[st.from + 1] - bytes[st.from]; };
+        // Weighted quickselect: steps[0, lo) are the first lo steps in pop order and fit;
+        // steps[lo, hi) are, as a set, the ones ranked lo..hi−1; the answer lies in [lo, hi].
+        size_t left = o.budget_bytes - resident;
+        size_t lo = 0, hi = steps.size();
+        while (lo < hi) {
+            const Step pivot = steps[lo + (hi - lo) / 2];
+            const auto first = steps.begin() + long(lo);
+            const auto split = std::partition(first, steps.begin() + long(hi),
+                                              [&](const Step& x) { return before(x, pivot); });
+            size_t head = 0;
+            for (auto it = first; it != split; ++it) head += cost(*it);
+            if (head > left) {  // the first step that does not fit is among those before the pivot
+                hi = size_t(split - steps.begin());
+                continue;
+            }
+            left -= head;
+            lo = size_t(split - steps.begin());
+            // The pivot is next in pop order.
+            const auto pit = std::find_if(steps.begin() + long(lo), steps.begin() + long(hi), [&](const Step& x) {
+                return x.block == pivot.block && x.from == pivot.from;
+            });
+            std::iter_swap(steps.begin() + long(lo), pit);
+            if (cost(steps[lo]) > left) break;
+            left -= cost(steps[lo]);
+            ++lo;
+        }
+        for (size_t i = 0; i < lo; ++i) {
+            const Step& st = steps[i];
+            sel.level[st.block] = std::max<uint8_t>(sel.level[st.block], uint8_t(kBlockLevels[st.from + 1]));
+            resident += cost(st);
         }
         sel.resident_bytes = resident;
     }

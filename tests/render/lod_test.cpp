@@ -12,7 +12,9 @@
 
 #include <gtest/gtest.h>
 
+#include <queue>
 #include <random>
+#include <tuple>
 
 namespace fathom {
 
@@ -178,6 +180,58 @@ TEST(Lod, SelectionIsDeterministic) {
     const LodSelection b = select(r, tf, LodStrategy::Tf, budget);
     EXPECT_EQ(a.level, b.level);
     EXPECT_EQ(a.resident_bytes, b.resident_bytes);
+}
+
+TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {
+    // An independent, literal version of DESIGN.md's queue: a max-heap of upgrade steps keyed by
+    // Δsignificance/Δbytes (ties to the lower block), popped until the next step does not fit.
+    const FvbReader r(body().path);
+    for (const char* preset : {"bone", "skin", "bodybag"}) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        for (double ratio : {8.0, 30.0, 100.0}) {
+            const size_t budget = size_t(double(r.geometry().voxel_count() * 2) / ratio);
+            LodSelection sel;
+            try {
+                sel = select(r, tf, LodStrategy::Tf, budget);
+            } catch (const Error&) {
+                continue;
+            }
+            double lo = 1e300, hi = -1e300;
+            for (size_t b = 0; b < r.block_count(); ++b) {
+                lo = std::min(lo, double(r.meta(b).min));
+                hi = std::max(hi, double(r.meta(b).max));
+            }
+            const PerceptualTf tstar(tf, lo, hi, 1024);
+            const size_t bytes[5] = {2, 16, 128, 1024, 8192};
+            std::vector<uint8_t> level(r.block_count(), 0);
+            std::vector<std::array<double, 5>> sig(r.block_count());
+            using Entry = std::tuple<double, long, int>;  // key, −block, from
+            std::priority_queue<Entry> heap;
+            size_t resident = 0;
+            for (size_t b = 0; b < r.block_count(); ++b) {
+                if (sel.klass[b] == BlockClass::Empty) continue;
+                level[b] = 1;
+                resident += bytes[0];
+                if (sel.klass[b] == BlockClass::Flat) continue;
+                sig[b] = block_significance(r.meta(b), tstar);
+                heap.emplace((sig[b][0] - sig[b][1]) / double(bytes[1] - bytes[0]), -long(b), 0);
+            }
+            while (!heap.empty()) {
+                const auto [key, nb, from] = heap.top();
+                heap.pop();
+                const size_t b = size_t(-nb);
+                if (resident + bytes[from + 1] - bytes[from] > budget) break;
+                resident += bytes[from + 1] - bytes[from];
+                level[b] = uint8_t(kBlockLevels[from + 1]);
+                if (from + 1 < 4)
+                    heap.emplace((sig[b][size_t(from + 1)] - sig[b][size_t(from + 2)]) /
+                                     double(bytes[from + 2] - bytes[from + 1]),
+                                 nb, from + 1);
+            }
+            EXPECT_EQ(sel.level, level) << preset << " " << ratio << ":1";
+            EXPECT_EQ(sel.resident_bytes, resident);
+        }
+    }
 }
 
 TEST(Lod, TooSmallBudgetSaysWhatWouldWork) {
