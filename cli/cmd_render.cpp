@@ -27,7 +27,7 @@ Command add_render(CLI::App& app) {
         InputOptions input;
         int threads = 0;
         double azimuth = 0, elevation = 0, zoom = 1, perspective = 0, early = 0.99;
-        bool shade = false, mip = false, reference = false;
+        bool shade = false, mip = false, reference = false, view_lod = false;
     };
     auto o = std::make_shared<Opts>();
     CLI::App* sub = app.add_subcommand("render", "Render a volume with a transfer function");
@@ -73,6 +73,9 @@ Command add_render(CLI::App& app) {
                     "(e.g. 64MiB), each block at the level the LOD selection picks");
     sub->add_option("--lod", o->lod, "LOD strategy with --budget: tf, rece or uni")
         ->capture_default_str();
+    sub->add_flag("--view-lod", o->view_lod,
+                  "With --budget: down-weight upgrades finer than a pixel and skip blocks outside "
+                  "the view");
     sub->add_option("--frames", o->frames,
                     "Render a camera orbit, e.g. orbit:36, reusing the block pool between frames; "
                     "images are written as OUT_000.png, OUT_001.png, ...");
@@ -147,6 +150,11 @@ Command add_render(CLI::App& app) {
                         LodOptions lo;
                         lo.strategy = strategy;
                         lo.budget_bytes = budget;
+                        if (o->view_lod) {
+                            lo.camera = &cam;
+                            lo.width = s.width;
+                            lo.height = s.height;
+                        }
                         const LodSelection sel = select_lod(*fvb, tf, lo);
                         const BlockPool::Update up = pool->apply(sel);
                         img = render_reference(*pool, tf, cam, s, &stats);

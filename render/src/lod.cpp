@@ -131,6 +131,41 @@ class TfBins {
     std::vector<uint8_t> m_constant;
 };
 
+/// View-dependent factors for the upgrades of block b to levels 2, 4, 8 and 16: 0 outside
+/// the frustum, (voxel/pixel)² where an upgrade's voxels project below a pixel, else 1.
+std::array<double, 4> view_weights(const FvbReader& fvb, size_t b, const LodOptions& o) {
+    std::array<double, 4> w{1, 1, 1, 1};
+    if (!o.camera || o.width <= 0 || o.height <= 0) return w;
+    const Camera& cam = *o.camera;
+    const VolumeGeometry& g = fvb.geometry();
+    const Vec3i org = fvb.grid().origin(b), ext = fvb.grid().extent(b);
+    const Vec3d centre = g.index_to_patient(Vec3d(org.x, org.y, org.z) + Vec3d(ext.x - 1, ext.y - 1, ext.z - 1) * 0.5);
+    const double radius = 0.5 * length(Vec3d(ext.x, ext.y, ext.z) * g.spacing);
+    const Vec3d fwd = normalize(cam.target - cam.eye), right = normalize(cross(fwd, cam.up));
+    const Vec3d up = cross(right, fwd);
+    const Vec3d d = centre - cam.eye;
+    const double depth = dot(d, fwd);
+    const double aspect = double(o.width) / double(o.height);
+    double half_h, pixel_mm;
+    if (cam.perspective) {
+        const double t = std::tan(0.5 * cam.fov_deg * 3.14159265358979323846 / 180.0);
+        if (depth + radius <= 0) return {0, 0, 0, 0};  // behind the eye
+        half_h = std::max(depth, 1e-6) * t;
+        pixel_mm = 2.0 * half_h / o.height;
+    } else {
+        half_h = 0.5 * cam.view_height_mm;
+        pixel_mm = cam.view_height_mm / o.height;
+    }
+    if (std::abs(dot(d, up)) > half_h + radius || std::abs(dot(d, right)) > half_h * aspect + radius)
+        return {0, 0, 0, 0};  // outside the frustum
+    const double spacing = std::max({g.spacing.x, g.spacing.y, g.spacing.z});
+    for (int i = 0; i < 4; ++i) {
+        const double voxel_mm = spacing * 16.0 / kBlockLevels[i + 1];
+        if (voxel_mm < pixel_mm) w[size_t(i)] = (voxel_mm / pixel_mm) * (voxel_mm / pixel_mm);
+    }
+    return w;
+}
+
 struct Step {
     double key;
     uint32_t block;
@@ -211,9 +246,11 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
                 s[4] = 0;
                 for (int i = 1; i < 5; ++i) s[size_t(i)] = std::min(s[size_t(i)], s[size_t(i - 1)]);
             }
+            const std::array<double, 4> view = view_weights(fvb, b, o);
+            if (view[0] == 0) continue;  // outside the view frustum: no upgrades
             double effective = std::numeric_limits<double>::infinity();
             for (int i = 0; i < 4; ++i) {
-                effective = std::min(effective, (s[size_t(i)] - s[size_t(i + 1)]) /
+                effective = std::min(effective, view[size_t(i)] * (s[size_t(i)] - s[size_t(i + 1)]) /
                                                     double(bytes[i + 1] - bytes[i]));
                 steps.push_back({effective, uint32_t(b), uint8_t(i)});
             }

@@ -186,6 +186,7 @@ TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {
     // An independent, literal version of DESIGN.md's queue: a max-heap of upgrade steps keyed by
     // Δsignificance/Δbytes (ties to the lower block), popped until the next step does not fit.
     const FvbReader r(body().path);
+    int compared = 0;
     for (const char* preset : {"bone", "skin", "bodybag"}) {
         const TransferFunction tf = TransferFunction::preset(preset);
         for (double ratio : {8.0, 30.0, 100.0}) {
@@ -230,8 +231,39 @@ TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {
             }
             EXPECT_EQ(sel.level, level) << preset << " " << ratio << ":1";
             EXPECT_EQ(sel.resident_bytes, resident);
+            ++compared;
         }
     }
+    EXPECT_GE(compared, 6);
+}
+
+TEST(Lod, ViewTermSparesBlocksOutsideTheView) {
+    const FvbReader r(body().path);
+    const TransferFunction tf = TransferFunction::preset("skin");
+    const size_t budget = size_t(1) << 30;  // room for everything: only the weights matter
+    LodOptions o;
+    o.budget_bytes = budget;
+    const LodSelection plain = select_lod(r, tf, o);
+    // A camera zoomed 4× on the head: blocks outside the view stay at one voxel.
+    const Camera cam = Camera::orbit(r.geometry(), 0, 0, 4.0);
+    o.camera = &cam;
+    o.width = o.height = 64;
+    const LodSelection viewed = select_lod(r, tf, o);
+    EXPECT_LE(viewed.resident_bytes, plain.resident_bytes);
+    const Vec3d f = normalize(cam.target - cam.eye), rt = normalize(cross(f, cam.up)), up = cross(rt, f);
+    size_t outside = 0;
+    for (size_t b = 0; b < r.block_count(); ++b) {
+        const Vec3i org = r.grid().origin(b);
+        const Vec3d c = r.geometry().index_to_patient(Vec3d(org.x + 8, org.y + 8, org.z + 8));
+        const double margin = 0.5 * length(Vec3d(16, 16, 16) * r.geometry().spacing);
+        const bool out = std::abs(dot(c - cam.eye, up)) > cam.view_height_mm / 2 + margin ||
+                         std::abs(dot(c - cam.eye, rt)) > cam.view_height_mm / 2 + margin;
+        if (out && viewed.level[b]) {
+            EXPECT_EQ(viewed.level[b], 1) << "block " << b;
+            ++outside;
+        }
+    }
+    EXPECT_GT(outside, 0u);
 }
 
 TEST(Lod, TooSmallBudgetSaysWhatWouldWork) {

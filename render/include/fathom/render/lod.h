@@ -1,6 +1,7 @@
 #pragma once
 /// Per-frame, TF-driven level-of-detail selection under a memory budget (thesis §3.1.2).
 #include <fathom/codec/fvb.h>
+#include <fathom/core/camera.h>
 #include <fathom/core/transfer_function.h>
 
 #include <array>
@@ -42,6 +43,11 @@ size_t parse_budget(const std::string& text);
 struct LodOptions {
     LodStrategy strategy = LodStrategy::Tf;
     size_t budget_bytes = size_t(64) << 20;  ///< decoded voxel bytes the pool may hold
+    /// Optional view-dependent weighting (beyond the thesis): when set, an upgrade whose voxels
+    /// would project smaller than a pixel is down-weighted by (voxel/pixel)², and blocks
+    /// entirely outside the view frustum get no upgrades at all.
+    const Camera* camera = nullptr;
+    int width = 0, height = 0;  ///< image size for the view-dependent weighting
 };
 
 /// The chosen level of every block, and what it costs.
