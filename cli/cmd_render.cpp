@@ -8,6 +8,7 @@
 #include <fathom/core/volume_io.h>
 #include <fathom/codec/fvb.h>
 #include <fathom/render/block_pool.h>
+#include <fathom/render/interblock.h>
 #include <fathom/render/lod.h>
 #include <fathom/render/reference_renderer.h>
 
@@ -23,7 +24,7 @@ Command add_render(CLI::App& app) {
     struct Opts {
         std::string file, tf = "bone", out, size = "512x512", stats, step = "0.5vox";
         std::string eye, target, up = "0,0,1", background = "black";
-        std::string budget, lod = "tf", frames;
+        std::string budget, lod = "tf", frames, interp = "nearest";
         InputOptions input;
         int threads = 0;
         double azimuth = 0, elevation = 0, zoom = 1, perspective = 0, early = 0.99;
@@ -73,6 +74,10 @@ Command add_render(CLI::App& app) {
                     "(e.g. 64MiB), each block at the level the LOD selection picks");
     sub->add_option("--lod", o->lod, "LOD strategy with --budget: tf, rece or uni")
         ->capture_default_str();
+    sub->add_option("--interp", o->interp,
+                    "With --budget: interblock interpolation nearest, min, split or max (the "
+                    "default will become max with the fast renderer)")
+        ->capture_default_str();
     sub->add_flag("--view-lod", o->view_lod,
                   "With --budget: down-weight upgrades finer than a pixel and skip blocks outside "
                   "the view");
@@ -101,6 +106,7 @@ Command add_render(CLI::App& app) {
                 }
                 const bool pooled = !o->budget.empty();
                 const LodStrategy strategy = parse_lod_strategy(o->lod);
+                const InterblockMode interp = parse_interblock_mode(o->interp);
                 const size_t budget = pooled ? parse_budget(o->budget) : 0;
                 ThreadLimit limit(o->threads);
 
@@ -157,7 +163,7 @@ Command add_render(CLI::App& app) {
                         }
                         const LodSelection sel = select_lod(*fvb, tf, lo);
                         const BlockPool::Update up = pool->apply(sel);
-                        img = render_reference(*pool, tf, cam, s, &stats);
+                        img = render_reference(*pool, tf, cam, s, &stats, nullptr, interp);
                         fj = {{"select_ms", sel.select_ms},
                               {"decode_ms", up.decode_ms},
                               {"blocks_decoded", up.decoded_blocks},
@@ -170,7 +176,8 @@ Command add_render(CLI::App& app) {
                                 {"16", sel.blocks_per_level[4]}}},
                               {"empty_blocks", sel.empty_blocks},
                               {"flat_blocks", sel.flat_blocks},
-                              {"lod", lod_strategy_name(strategy)}};
+                              {"lod", lod_strategy_name(strategy)},
+                              {"interp", interblock_mode_name(interp)}};
                     } else {
                         img = render_reference(*vol, tf, cam, s, &stats);
                     }

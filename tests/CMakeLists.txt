@@ -15,6 +15,7 @@ add_executable(fathom_tests
   render/compare_test.cpp
   render/reference_renderer_test.cpp
   render/lod_test.cpp
+  render/interblock_test.cpp
   cli/cli_test.cpp
 )
 target_include_directories(fathom_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -2,7 +2,6 @@
 #include <fathom/core/parallel.h>
 
 #include <algorithm>
-#include <mutex>
 
 namespace fathom {
 

@@ -1,6 +1,7 @@
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
 #include <fathom/render/block_pool.h>
+#include <fathom/render/interblock.h>
 #include <fathom/render/reference_renderer.h>
 
 #include <atomic>
@@ -125,6 +126,13 @@ struct PoolSampler {
         const double c11 = lerp(s(c0[0], c1[1], c1[2]), s(c1[0], c1[1], c1[2]), w[0]);
         return lerp(lerp(c00, c10, w[1]), lerp(c01, c11, w[1]), w[2]);
     }
+};
+
+/// Interblock interpolation (min, split or max) over the pool (thesis §3.1.4).
+struct InterblockSampler {
+    const BlockPool& pool;
+    InterblockMode mode;
+    double operator()(const Vec3d& p) const { return sample_interblock(pool, p, mode); }
 };
 
 /// Ray/box overlap in index space; the box spans voxel faces [-0.5, n-0.5].
@@ -286,8 +294,12 @@ Image render_reference(const Volume& volume, const TransferFunction& tf, const C
 
 Image render_reference(const BlockPool& pool, const TransferFunction& tf, const Camera& camera,
                        const RenderSettings& settings, RenderStats* stats,
-                       std::vector<double>* depth) {
+                       std::vector<double>* depth, InterblockMode interp) {
     const VolumeGeometry& g = pool.fvb().geometry();
+    if (interp != InterblockMode::Nearest) {
+        const InterblockSampler sampler{pool, interp};
+        return render_with(sampler, g, Rescale{}, tf, camera, settings, stats, depth);
+    }
     const PoolSampler sampler{pool, g.dims.x, g.dims.y, g.dims.z};
     return render_with(sampler, g, Rescale{}, tf, camera, settings, stats, depth);
 }

@@ -91,7 +91,10 @@ TEST_P(NrrdRoundTrip, WriteThenReadIsExact) {
 
 INSTANTIATE_TEST_SUITE_P(AllTypes, NrrdRoundTrip,
                          testing::Values(VoxelType::UInt8, VoxelType::Int16, VoxelType::UInt16,
-                                         VoxelType::Float32));
+                                         VoxelType::Float32),
+                         [](const testing::TestParamInfo<VoxelType>& info) {
+                             return std::string(voxel_type_name(info.param));
+                         });
 
 TEST(NrrdWriter, LeavesNoFileUntilCommitted) {
     const std::string dir = scratch_dir("slab");

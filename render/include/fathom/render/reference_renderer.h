@@ -5,6 +5,7 @@
 #include <fathom/core/image.h>
 #include <fathom/core/transfer_function.h>
 #include <fathom/core/volume.h>
+#include <fathom/render/interblock.h>
 
 #include <cstdint>
 #include <string>
@@ -55,14 +56,16 @@ Image render_reference(const Volume& volume, const TransferFunction& tf, const C
                        const RenderSettings& settings, RenderStats* stats = nullptr,
                        std::vector<double>* depth = nullptr);
 
-class BlockPool;
 
-/// Renders the blocks a pool holds, each at its level, with nearest-block access: every voxel
-/// takes the value of the coarse sample that covers it in its own block (no interblock
-/// interpolation), then samples are trilinear between voxels as above. With every block at
-/// level 16 this is exactly render_reference on the full volume.
+/// Renders the blocks a pool holds, each at its level. With InterblockMode::Nearest (the
+/// default) access is nearest-block: the block holding the nearest voxel answers, a coarse
+/// block interpolating between its own samples and a full-resolution block between voxels
+/// (reading its neighbours' nearest coarse samples across its faces), so that with every block
+/// at level 16 this is exactly render_reference on the full volume. Min, Split and Max blend
+/// across faces with interblock interpolation (fathom/render/interblock.h).
 Image render_reference(const BlockPool& pool, const TransferFunction& tf, const Camera& camera,
                        const RenderSettings& settings, RenderStats* stats = nullptr,
-                       std::vector<double>* depth = nullptr);
+                       std::vector<double>* depth = nullptr,
+                       InterblockMode interp = InterblockMode::Nearest);
 
 }  // namespace fathom

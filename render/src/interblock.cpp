@@ -1,0 +1,139 @@
+#include <fathom/core/error.h>
+#include <fathom/render/interblock.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace fathom {
+
+InterblockMode parse_interblock_mode(const std::string& name) {
+    if (name == "nearest") return InterblockMode::Nearest;
+    if (name == "min") return InterblockMode::Min;
+    if (name == "split") return InterblockMode::Split;
+    if (name == "max") return InterblockMode::Max;
+    FATHOM_THROW(InvalidArgument, "--interp '%s': use nearest, min, split or max", name.c_str());
+}
+
+const char* interblock_mode_name(InterblockMode m) {
+    switch (m) {
+    case InterblockMode::Nearest: return "nearest";
+    case InterblockMode::Min: return "min";
+    case InterblockMode::Split: return "split";
+    case InterblockMode::Max: return "max";
+    }
+    return "?";
+}
+
+namespace {
+
+/// Samples per axis that cover real voxels, and the voxel spacing of those samples.
+struct BlockAxis {
+    int samples;  ///< ⌈extent / f⌉
+    int f;        ///< 16 / n
+};
+
+/// Value of block b at local voxel coordinates u (clamped to its sample box), physical.
+double sample_in_block(const BlockPool& pool, size_t b, const Vec3d& local) {
+    const int n = pool.level(b);
+    if (n == 0) return pool.mean(b);
+    const int f = 16 / n;
+    const Vec3i ext = pool.grid().extent(b);
+    int c0[3], c1[3];
+    double w[3];
+    for (int a = 0; a < 3; ++a) {
+        const int m = (ext[a] + f - 1) / f;
+        const double u = std::clamp(local[a] / f, 0.0, double(m - 1));
+        c0[a] = std::min(int(u), m - 1);
+        c1[a] = std::min(c0[a] + 1, m - 1);
+        w[a] = u - c0[a];
+    }
+    auto s = [&](int x, int y, int z) { return pool.sample(b, x, y, z); };
+    const double c00 = lerp(s(c0[0], c0[1], c0[2]), s(c1[0], c0[1], c0[2]), w[0]);
+    const double c10 = lerp(s(c0[0], c1[1], c0[2]), s(c1[0], c1[1], c0[2]), w[0]);
+    const double c01 = lerp(s(c0[0], c0[1], c1[2]), s(c1[0], c0[1], c1[2]), w[0]);
+    const double c11 = lerp(s(c0[0], c1[1], c1[2]), s(c1[0], c1[1], c1[2]), w[0]);
+    return lerp(lerp(c00, c10, w[1]), lerp(c01, c11, w[1]), w[2]);
+}
+
+/// Sample-box distances from a block's faces along an axis: δ_low = 0.5, δ_high = f − 0.5
+/// (samples on voxels s·f). A one-voxel block (level 1, or a non-resident block's mean) is
+/// constant, so its sample may as well sit at the block centre: δ = 8 on both sides, which
+/// keeps every interblock region within half a block of its face. At the far edge of the
+/// volume the last sample may sit further in; that face has no neighbour.
+double delta_low(int level) { return level <= 1 ? 8.0 : 0.5; }
+double delta_high(int level) { return level <= 1 ? 8.0 : 16.0 / level - 0.5; }
+
+/// Weight of the upper block B for x measured from the face, between −δa and +δb.
+double edge_weight(InterblockMode mode, double x, double da, double db) {
+    switch (mode) {
+    case InterblockMode::Max: return std::clamp((x + da) / (da + db), 0.0, 1.0);
+    case InterblockMode::Split:
+        return x < 0 ? std::clamp(0.5 * (x + da) / da, 0.0, 0.5) : std::clamp(0.5 + 0.5 * x / db, 0.5, 1.0);
+    case InterblockMode::Min: {
+        const double d = std::min(da, db);
+        return std::clamp((x + d) / (2 * d), 0.0, 1.0);
+    }
+    default: return x < 0 ? 0.0 : 1.0;
+    }
+}
+
+}  // namespace
+
+double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMode mode) {
+    const BlockGrid& g = pool.grid();
+    Vec3d p;
+    for (int a = 0; a < 3; ++a) p[a] = std::clamp(p_in[a], 0.0, double(g.dims[a] - 1));
+    // The block holding the nearest voxel, per axis.
+    int home[3];
+    for (int a = 0; a < 3; ++a) home[a] = std::min(g.blocks[a] - 1, int(std::floor((p[a] + 0.5) / 16.0)));
+    if (mode == InterblockMode::Nearest) {
+        const size_t b = g.index(home[0], home[1], home[2]);
+        return sample_in_block(pool, b, {p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16});
+    }
+    // The 2×2×2 blocks around p on the dual grid (block centres at 16k + 7.5): within one dual
+    // cell the set of blocks and their pairings stay fixed, so every weight below moves
+    // continuously with p; cells change only at block centres, deep inside a sample boundary,
+    // where the far blocks' weights are 0.
+    int lo[3];
+    bool two[3];
+    for (int a = 0; a < 3; ++a) {
+        const int c = int(std::floor((p[a] - 7.5) / 16.0));
+        two[a] = c >= 0 && c + 1 < g.blocks[a];
+        lo[a] = std::clamp(c, 0, g.blocks[a] - 1);
+        if (!two[a] && c + 1 >= g.blocks[a]) lo[a] = g.blocks[a] - 1;
+    }
+    double sum = 0, wsum = 0;
+    for (int corner = 0; corner < 8; ++corner) {
+        int c[3];
+        bool skip = false;
+        for (int a = 0; a < 3; ++a) {
+            const int bit = (corner >> a) & 1;
+            if (bit && !two[a]) skip = true;
+            c[a] = lo[a] + bit;
+        }
+        if (skip) continue;
+        double w = 1;
+        for (int a = 0; a < 3 && w > 0; ++a) {
+            if (!two[a]) continue;
+            // The pair of blocks along axis a at this corner's position on the other axes.
+            int ca[3] = {c[0], c[1], c[2]}, cb[3] = {c[0], c[1], c[2]};
+            ca[a] = lo[a];
+            cb[a] = lo[a] + 1;
+            const int la = pool.level(g.index(ca[0], ca[1], ca[2]));
+            const int lb = pool.level(g.index(cb[0], cb[1], cb[2]));
+            const double x = p[a] - ((lo[a] + 1) * 16.0 - 0.5);  // from the face between them
+            const double e = edge_weight(mode, x, delta_high(la), delta_low(lb));
+            w *= ((corner >> a) & 1) ? e : 1.0 - e;
+        }
+        if (w <= 0) continue;
+        sum += w * sample_in_block(pool, g.index(c[0], c[1], c[2]), {p.x - c[0] * 16, p.y - c[1] * 16, p.z - c[2] * 16});
+        wsum += w;
+    }
+    if (wsum > 0) return sum / wsum;
+    // Pairs along different axes can disagree about who owns p (each weight 0 somewhere);
+    // the block holding the nearest voxel then answers alone.
+    return sample_in_block(pool, g.index(home[0], home[1], home[2]),
+                           {p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16});
+}
+
+}  // namespace fathom
