@@ -84,6 +84,13 @@ inline int32_t dequantize(int32_t m, int q) {
     const int32_t r = std::abs(m) * q + q / 2;
     return m < 0 ? -r : r;
 }
+/// The same for untrusted input: false when the value would pass the coefficient limit.
+inline bool dequantize_checked(int32_t m, int q, int32_t& out) {
+    const int64_t r = q <= 1 || m == 0 ? int64_t(std::abs(m)) : int64_t(std::abs(m)) * q + q / 2;
+    if (r > kCoefficientLimit) return false;
+    out = m < 0 ? -int32_t(r) : int32_t(r);
+    return true;
+}
 
 /// Octant o (bits x,y,z) of the level-n step occupies [ox, ox+h) × … with h = n/2.
 inline void octant_origin(int o, int h, int& ox, int& oy, int& oz) {
@@ -197,7 +204,11 @@ bool decode_level(detail::BitReader& r, int h, int qstep, int32_t* c) {
                     }
                     zz.at(x, y, z) = u;
                     rice.update(cls, u);
-                    row[x] = kLossless ? unzigzag(u) : dequantize(unzigzag(u), qstep);
+                    if (kLossless) {
+                        row[x] = unzigzag(u);
+                    } else if (!dequantize_checked(unzigzag(u), qstep, row[x])) {
+                        return false;  // a hostile quantizer step or coefficient
+                    }
                 }
             }
     }
