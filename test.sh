@@ -22,5 +22,5 @@ export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 (cd build/sanitize && ctest --output-on-failure -j "$jobs")
 
 echo "== Fuzz smoke pass of the .fvb reader (libFuzzer) =="
-tests/fuzz/run_smoke.sh build/release/cli/fathom "${FATHOM_FUZZ_SECONDS:-30}"
+tests/fuzz/run_smoke.sh build/release/cli/fathom "${FATHOM_FUZZ_RUNS:-20000}"
 echo "all tests passed in both builds"

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Builds the .fvb reader fuzz target with clang's libFuzzer (when clang is installed) and runs
-# a short smoke pass seeded with real .fvb files. Usage: run_smoke.sh FATHOM_EXE [SECONDS]
+# a short, deterministic smoke pass (fixed seed, fixed number of runs) seeded with real .fvb
+# files. Usage: run_smoke.sh FATHOM_EXE [RUNS]. For open-ended fuzzing run the built target by
+# hand with -max_total_time.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 fathom=$1
-seconds=${2:-20}
+runs=${2:-20000}
 if ! command -v clang++ >/dev/null; then
   echo "fuzz smoke: clang++ not installed; skipped"
   exit 0
@@ -19,7 +21,7 @@ mkdir -p "$work/corpus"
 "$fathom" phantom --dims 20,18,40 --spacing 20,20,45 -o "$work/p.nrrd" >/dev/null
 "$fathom" pack "$work/p.nrrd" -o "$work/corpus/lossless.fvb" >/dev/null
 "$fathom" pack "$work/p.nrrd" -o "$work/corpus/lossy.fvb" --lossy --max-error 20 >/dev/null
-"$work/fuzz" -max_total_time="$seconds" -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
+"$work/fuzz" -seed=1 -runs="$runs" -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
   "$work/corpus" 2>"$work/log" || { tail -40 "$work/log"; exit 1; }
 grep -E "^#[0-9]+.*DONE|Done [0-9]+ runs" "$work/log" | tail -1
-echo "fuzz smoke: no crash in ${seconds}s"
+echo "fuzz smoke: no crash in $runs runs"
