@@ -107,9 +107,7 @@ int level_index(int n) {
     return -1;
 }
 
-void reconstructed_coefficients(const int32_t* voxels, int qstep, int32_t* c) {
-    std::copy(voxels, voxels + kBlockVoxels, c);
-    wavelet_forward_53(c);
+void quantize_details(int32_t* c, int qstep) {
     if (qstep <= 1) return;
     for (int i = 1; i < kBlockVoxels; ++i) c[i] = dequantize(quantize(c[i], qstep), qstep);
 }
@@ -118,6 +116,10 @@ LevelEnds encode_block(const int32_t* voxels, int qstep, std::vector<uint8_t>& o
     alignas(64) int32_t c[kBlockVoxels];
     std::copy(voxels, voxels + kBlockVoxels, c);
     wavelet_forward_53(c);
+    return encode_coefficients(c, qstep, out);
+}
+
+LevelEnds encode_coefficients(const int32_t* c, int qstep, std::vector<uint8_t>& out) {
     const size_t base = out.size();
     LevelEnds ends{};
     detail::BitWriter w(out);

@@ -142,10 +142,11 @@ void gather_block(const int32_t* slab, const Vec3i& dims, int nz, const Vec3i& o
 }
 
 /// Max |error| over the true extent of a full decode with quantizer step q (stored units),
-/// from the reconstructed coefficients (what the decoder computes, without entropy coding).
-double max_error_at(const int32_t* blk, const Vec3i& ext, int q) {
+/// from the block's forward coefficients as the decoder reconstructs them (no entropy coding).
+double max_error_at(const int32_t* blk, const int32_t* coeffs, const Vec3i& ext, int q) {
     alignas(64) int32_t dec[kBlockVoxels];
-    reconstructed_coefficients(blk, q, dec);
+    std::copy(coeffs, coeffs + kBlockVoxels, dec);
+    quantize_details(dec, q);
     wavelet_inverse_53(dec, kBlockSize);
     double e = 0;
     for (int z = 0; z < ext.z; ++z)
@@ -162,11 +163,12 @@ constexpr int kSteps[] = {1,   2,   3,   4,    6,    8,    11,   16,   23,   32,
                           128, 181, 256, 362, 512, 724, 1024, 1448, 2048, 2896, 4096, 5793, 8192};
 
 /// The largest step whose full-resolution error stays within `limit` (stored units).
-void choose_step(const int32_t* blk, const Vec3i& ext, double limit, CodedBlock& cb) {
+void choose_step(const int32_t* blk, const int32_t* coeffs, const Vec3i& ext, double limit,
+                 CodedBlock& cb) {
     int lo = 0, hi = int(std::size(kSteps)) - 1;  // kSteps[lo] is known to satisfy (lossless)
     while (lo < hi) {
         const int mid = (lo + hi + 1) / 2;
-        if (max_error_at(blk, ext, kSteps[mid]) <= limit) lo = mid;
+        if (max_error_at(blk, coeffs, ext, kSteps[mid]) <= limit) lo = mid;
         else hi = mid - 1;
     }
     cb.qstep = uint32_t(kSteps[lo]);
@@ -175,9 +177,13 @@ void choose_step(const int32_t* blk, const Vec3i& ext, double limit, CodedBlock&
 /// Codes one block and computes its metadata (physical units).
 void code_block(const int32_t* blk, const Vec3i& ext, const Rescale& rs, double limit_stored,
                 bool lossy, CodedBlock& cb) {
-    if (lossy) choose_step(blk, ext, limit_stored, cb);
+    // One forward transform serves the step search, the stream, and the metadata.
+    alignas(64) int32_t c[kBlockVoxels];
+    std::copy(blk, blk + kBlockVoxels, c);
+    wavelet_forward_53(c);
+    if (lossy) choose_step(blk, c, ext, limit_stored, cb);
     cb.bytes.clear();
-    cb.ends = encode_block(blk, int(cb.qstep), cb.bytes);
+    cb.ends = encode_coefficients(c, int(cb.qstep), cb.bytes);
 
     BlockMeta& m = cb.meta;
     const int nvox = ext.x * ext.y * ext.z;
@@ -204,9 +210,6 @@ void code_block(const int32_t* blk, const Vec3i& ext, const Rescale& rs, double 
             }
 
     // Detail RMS: the coefficients a level-n decode leaves out (all finer steps).
-    alignas(64) int32_t c[kBlockVoxels];
-    std::copy(blk, blk + kBlockVoxels, c);
-    wavelet_forward_53(c);
     const double slope = std::abs(rs.slope);
     for (int li = 0; li < 4; ++li) {
         const int n = kBlockLevels[li];
@@ -225,7 +228,8 @@ void code_block(const int32_t* blk, const Vec3i& ext, const Rescale& rs, double 
     // Reconstruction error of each coarse level against the input, over the true extent,
     // from the coefficients the decoder will see (no entropy decoding needed).
     alignas(64) int32_t rec[kBlockVoxels], dec[kBlockVoxels];
-    reconstructed_coefficients(blk, int(cb.qstep), rec);
+    std::copy(c, c + kBlockVoxels, rec);
+    quantize_details(rec, int(cb.qstep));
     for (int li = 0; li < 5; ++li) {
         const int n = kBlockLevels[li], f = S / n;
         std::copy(rec, rec + kBlockVoxels, dec);
@@ -400,16 +404,18 @@ double limit_for_ratio(SlabSource& src, double ratio) {
         const size_t first = curves.size();
         curves.resize(first + row_blocks);
         parallel_for(0, row_blocks, 1, [&](size_t r0, size_t r1) {
-            alignas(64) int32_t blk[kBlockVoxels];
+            alignas(64) int32_t blk[kBlockVoxels], c[kBlockVoxels];
             std::vector<uint8_t> bytes;
             for (size_t r = r0; r < r1; ++r) {
                 const size_t b = size_t(bz) * row_blocks + r;
                 gather_block(slab.data(), g.dims, k1 - k0, grid.origin(b), blk);
+                std::copy(blk, blk + kBlockVoxels, c);
+                wavelet_forward_53(c);
                 for (int i = 0; i < kCount; ++i) {
                     bytes.clear();
-                    encode_block(blk, kSteps[i], bytes);
+                    encode_coefficients(c, kSteps[i], bytes);
                     curves[first + r].bytes[i] = float(bytes.size());
-                    curves[first + r].error[i] = float(max_error_at(blk, grid.extent(b), kSteps[i]));
+                    curves[first + r].error[i] = float(max_error_at(blk, c, grid.extent(b), kSteps[i]));
                 }
             }
         });

@@ -188,44 +188,6 @@ std::string meta_string(const itk::MetaDataDictionary& dict, const std::string& 
     return v;
 }
 
-/// scl_slope / scl_inter / datatype straight from a NIfTI-1 header (gzip or plain).
-struct NiftiScale {
-    bool valid = false;
-    int datatype = 0;
-    double slope = 0, intercept = 0;
-};
-
-NiftiScale read_nifti_scale(const std::string& path) {
-    NiftiScale s;
-    gzFile f = gzopen(path.c_str(), "rb");
-    if (!f) return s;
-    unsigned char h[348];
-    const int got = gzread(f, h, sizeof h);
-    gzclose(f);
-    if (got != int(sizeof h)) return s;
-    int32_t sizeof_hdr;
-    std::memcpy(&sizeof_hdr, h, 4);
-    const bool swap = sizeof_hdr != 348;
-    auto rd16 = [&](int off) {
-        uint16_t v;
-        std::memcpy(&v, h + off, 2);
-        return swap ? uint16_t((v >> 8) | (v << 8)) : v;
-    };
-    auto rdf = [&](int off) {
-        uint32_t v;
-        std::memcpy(&v, h + off, 4);
-        if (swap) v = __builtin_bswap32(v);
-        float f32;
-        std::memcpy(&f32, &v, 4);
-        return double(f32);
-    };
-    s.datatype = int16_t(rd16(70));
-    s.slope = rdf(112);
-    s.intercept = rdf(116);
-    s.valid = true;
-    return s;
-}
-
 template <class Src>
 Volume copy_buffer(const std::string& source, const VolumeGeometry& g, const std::vector<char>& buf,
                    Rescale rescale) {
@@ -245,8 +207,10 @@ Volume copy_buffer(const std::string& source, const VolumeGeometry& g, const std
     }
 }
 
-/// Counts the bytes a gzip file inflates to, and fails on a damaged stream.
-size_t gzip_inflated_size(const std::string& path) {
+/// Streams the inflated bytes of a gzip file to `sink(data, n)`, which returns false to stop
+/// early. Throws CorruptData on a damaged or truncated stream, or past `limit` bytes.
+template <class Sink>
+void inflate(const std::string& path, size_t limit, const Sink& sink) {
     gzFile f = gzopen(path.c_str(), "rb");
     FATHOM_THROW_IF(!f, Io, "%s: cannot open", path.c_str());
     std::vector<char> buf(1 << 18);
@@ -261,14 +225,29 @@ size_t gzip_inflated_size(const std::string& path) {
         }
         if (n == 0) break;
         total += size_t(n);
+        if (total > limit) {
+            gzclose(f);
+            FATHOM_THROW(CorruptData, "%s: inflates beyond %zu bytes; refusing", path.c_str(), limit);
+        }
+        if (!sink(buf.data(), size_t(n))) {
+            gzclose(f);
+            return;
+        }
     }
+    // gzread returns 0 early on a truncated stream; gzclose reports that as an error.
     FATHOM_THROW_IF(gzclose(f) != Z_OK, CorruptData, "%s: the gzip stream is truncated",
                     path.c_str());
-    return total;
 }
 
-/// NIfTI-1 sanity before ITK sees the file: ITK accepts short files and bad magic.
-void check_nifti(const std::string& path) {
+/// What fathom needs from a NIfTI-1 header besides what ITK reads.
+struct NiftiHeader {
+    int datatype = 0;
+    double slope = 0, intercept = 0;
+};
+
+/// NIfTI-1 sanity before ITK sees the file (ITK accepts short files and bad magic), and the
+/// header fields needed to keep stored integers beside scl_slope/scl_inter.
+NiftiHeader check_nifti(const std::string& path) {
     gzFile f = gzopen(path.c_str(), "rb");
     FATHOM_THROW_IF(!f, Io, "%s: cannot open", path.c_str());
     unsigned char h[348];
@@ -311,13 +290,30 @@ void check_nifti(const std::string& path) {
     FATHOM_THROW_IF(image_bytes > double(physical_memory_bytes()), CorruptData,
                     "%s: the header declares %.0f bytes of voxels, more than this machine's memory",
                     path.c_str(), image_bytes);
-    const bool gz = ends_with(lower(path), ".gz");
-    std::error_code ec;
-    const size_t have = gz ? gzip_inflated_size(path) : size_t(fs::file_size(path, ec));
     const size_t need = size_t(vox_offset) + size_t(image_bytes);
+    size_t have = 0;
+    if (ends_with(lower(path), ".gz")) {
+        // Inflate only as far as the voxels reach: ITK reads no further.
+        inflate(path, std::numeric_limits<size_t>::max(), [&](const char*, size_t n) {
+            have += n;
+            return have < need;
+        });
+    } else {
+        std::error_code ec;
+        have = size_t(fs::file_size(path, ec));
+    }
     FATHOM_THROW_IF(have < need, CorruptData,
                     "%s: the file holds %zu bytes but its header needs %zu; it is truncated",
                     path.c_str(), have, need);
+    auto rdf = [&](int off) {
+        uint32_t v;
+        std::memcpy(&v, h + off, 4);
+        if (swap) v = __builtin_bswap32(v);
+        float f32;
+        std::memcpy(&f32, &v, 4);
+        return double(f32);
+    };
+    return {rd16(70), rdf(112), rdf(116)};
 }
 
 /// MetaImage with ElementDataFile = LOCAL: the data after the header must be complete.
@@ -347,7 +343,8 @@ void check_metaimage(const std::string& path, size_t image_bytes) {
 }
 
 Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool attached_data) {
-    if (dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) check_nifti(path);
+    std::optional<NiftiHeader> nifti;
+    if (dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) nifti = check_nifti(path);
     io->SetFileName(path);
     try {
         io->ReadImageInformation();
@@ -427,12 +424,10 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
         Rescale r = rescale;
         // ITK's NIfTI reader applies scl_slope/scl_inter and hands back floats; undo that to
         // keep the stored integers beside their rescale.
-        if (auto* nifti = dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) {
-            (void)nifti;
-            const NiftiScale s = read_nifti_scale(path);
-            const bool integer_on_disk = s.valid && s.datatype != 16 && s.datatype != 64;
-            if (integer_on_disk && s.slope != 0 && std::isfinite(s.slope))
-                r = Rescale{s.slope, std::isfinite(s.intercept) ? s.intercept : 0.0};
+        if (nifti) {
+            const bool integer_on_disk = nifti->datatype != 16 && nifti->datatype != 64;
+            if (integer_on_disk && nifti->slope != 0 && std::isfinite(nifti->slope))
+                r = Rescale{nifti->slope, std::isfinite(nifti->intercept) ? nifti->intercept : 0.0};
         }
         vol = from_physical_floats(path, g, f.data(), r);
         break;
@@ -518,32 +513,11 @@ struct TempDir {
 
 /// Unwraps one .dcm.gz into `out`; refuses files that inflate beyond 2 GiB.
 void gunzip_file(const fs::path& in, const fs::path& out) {
-    gzFile f = gzopen(in.c_str(), "rb");
-    FATHOM_THROW_IF(!f, Io, "%s: cannot open", in.c_str());
     std::ofstream o(out, std::ios::binary);
-    std::vector<char> buf(1 << 16);
-    size_t total = 0;
-    for (;;) {
-        const int n = gzread(f, buf.data(), unsigned(buf.size()));
-        if (n < 0) {
-            int err = 0;
-            std::string msg = gzerror(f, &err);
-            gzclose(f);
-            FATHOM_THROW(CorruptData, "%s: gzip data is corrupt (%s)", in.c_str(),
-                            msg.c_str());
-        }
-        if (n == 0) break;
-        total += size_t(n);
-        if (total > (size_t(1) << 31)) {
-            gzclose(f);
-            FATHOM_THROW(CorruptData, "%s: inflates beyond 2 GiB; refusing", in.c_str());
-        }
-        o.write(buf.data(), n);
-    }
-    // gzread returns 0 early on a truncated stream; gzclose reports that as an error.
-    const int rc = gzclose(f);
-    FATHOM_THROW_IF(rc != Z_OK, CorruptData, "%s: gzip stream is truncated or corrupt",
-                    in.c_str());
+    inflate(in.string(), size_t(1) << 31, [&](const char* data, size_t n) {
+        o.write(data, std::streamsize(n));
+        return true;
+    });
     FATHOM_THROW_IF(!o, Io, "%s: cannot write the unwrapped copy", in.c_str());
 }
 

@@ -24,36 +24,17 @@ const char* interblock_mode_name(InterblockMode m) {
     return "?";
 }
 
-namespace {
-
-/// Samples per axis that cover real voxels, and the voxel spacing of those samples.
-struct BlockAxis {
-    int samples;  ///< ⌈extent / f⌉
-    int f;        ///< 16 / n
-};
-
-/// Value of block b at local voxel coordinates u (clamped to its sample box), physical.
-double sample_in_block(const BlockPool& pool, size_t b, const Vec3d& local) {
+double sample_block(const BlockPool& pool, size_t b, const Vec3d& local) {
     const int n = pool.level(b);
     if (n == 0) return pool.mean(b);
     const int f = 16 / n;
     const Vec3i ext = pool.grid().extent(b);
-    int c0[3], c1[3];
-    double w[3];
-    for (int a = 0; a < 3; ++a) {
-        const int m = (ext[a] + f - 1) / f;
-        const double u = std::clamp(local[a] / f, 0.0, double(m - 1));
-        c0[a] = std::min(int(u), m - 1);
-        c1[a] = std::min(c0[a] + 1, m - 1);
-        w[a] = u - c0[a];
-    }
-    auto s = [&](int x, int y, int z) { return pool.sample(b, x, y, z); };
-    const double c00 = lerp(s(c0[0], c0[1], c0[2]), s(c1[0], c0[1], c0[2]), w[0]);
-    const double c10 = lerp(s(c0[0], c1[1], c0[2]), s(c1[0], c1[1], c0[2]), w[0]);
-    const double c01 = lerp(s(c0[0], c0[1], c1[2]), s(c1[0], c0[1], c1[2]), w[0]);
-    const double c11 = lerp(s(c0[0], c1[1], c1[2]), s(c1[0], c1[1], c1[2]), w[0]);
-    return lerp(lerp(c00, c10, w[1]), lerp(c01, c11, w[1]), w[2]);
+    // Coarse samples that cover real voxels: ⌈extent / f⌉ per axis.
+    const Vec3i m{(ext.x + f - 1) / f, (ext.y + f - 1) / f, (ext.z + f - 1) / f};
+    return trilinear([&](int x, int y, int z) { return pool.sample(b, x, y, z); }, local / double(f), m);
 }
+
+namespace {
 
 /// Sample-box distances from a block's faces along an axis: δ_low = 0.5, δ_high = f − 0.5
 /// (samples on voxels s·f). A one-voxel block (level 1, or a non-resident block's mean) is
@@ -88,7 +69,7 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
     for (int a = 0; a < 3; ++a) home[a] = std::min(g.blocks[a] - 1, int(std::floor((p[a] + 0.5) / 16.0)));
     if (mode == InterblockMode::Nearest) {
         const size_t b = g.index(home[0], home[1], home[2]);
-        return sample_in_block(pool, b, {p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16});
+        return sample_block(pool, b, {p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16});
     }
     // The 2×2×2 blocks around p on the dual grid (block centres at 16k + 7.5): within one dual
     // cell the set of blocks and their pairings stay fixed, so every weight below moves
@@ -126,13 +107,13 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
             w *= ((corner >> a) & 1) ? e : 1.0 - e;
         }
         if (w <= 0) continue;
-        sum += w * sample_in_block(pool, g.index(c[0], c[1], c[2]), {p.x - c[0] * 16, p.y - c[1] * 16, p.z - c[2] * 16});
+        sum += w * sample_block(pool, g.index(c[0], c[1], c[2]), {p.x - c[0] * 16, p.y - c[1] * 16, p.z - c[2] * 16});
         wsum += w;
     }
     if (wsum > 0) return sum / wsum;
     // Pairs along different axes can disagree about who owns p (each weight 0 somewhere);
     // the block holding the nearest voxel then answers alone.
-    return sample_in_block(pool, g.index(home[0], home[1], home[2]),
+    return sample_block(pool, g.index(home[0], home[1], home[2]),
                            {p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16});
 }
 

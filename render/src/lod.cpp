@@ -5,7 +5,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
-#include <queue>
+#include <optional>
+#include <algorithm>
 
 namespace fathom {
 
@@ -191,20 +192,26 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
     sel.budget_bytes = o.budget_bytes;
     sel.level.assign(nb, 0);
     sel.klass.assign(nb, BlockClass::Varying);
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (size_t b = 0; b < nb; ++b) {
-        lo = std::min(lo, double(fvb.meta(b).min));
-        hi = std::max(hi, double(fvb.meta(b).max));
+    // The TF only speaks through the "tf" strategy; the baselines ignore it entirely, so its
+    // tables are built only for that strategy.
+    const bool by_tf = o.strategy == LodStrategy::Tf;
+    std::optional<PerceptualTf> tstar;
+    std::optional<TfBins> bins;
+    if (by_tf) {
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (size_t b = 0; b < nb; ++b) {
+            lo = std::min(lo, double(fvb.meta(b).min));
+            hi = std::max(hi, double(fvb.meta(b).max));
+        }
+        tstar.emplace(tf, lo, hi, 1024);
+        bins.emplace(tf, lo, hi);
     }
-    const PerceptualTf tstar(tf, lo, hi, 1024);
-    // The TF only speaks through the "tf" strategy; the baselines ignore it entirely.
     size_t candidates = 0;
-    const TfBins bins(tf, lo, hi);
     for (size_t b = 0; b < nb; ++b) {
         const BlockMeta& m = fvb.meta(b);
-        if (o.strategy == LodStrategy::Tf) {
-            if (bins.transparent(m.min, m.max)) sel.klass[b] = BlockClass::Empty;
-            else if (bins.constant(m.min, m.max)) sel.klass[b] = BlockClass::Flat;
+        if (by_tf) {
+            if (bins->transparent(m.min, m.max)) sel.klass[b] = BlockClass::Empty;
+            else if (bins->constant(m.min, m.max)) sel.klass[b] = BlockClass::Flat;
         }
         if (sel.klass[b] == BlockClass::Empty) ++sel.empty_blocks;
         else ++candidates;
@@ -239,8 +246,8 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
             if (sel.klass[b] == BlockClass::Flat) continue;
             const BlockMeta& m = fvb.meta(b);
             std::array<double, 5> s;
-            if (o.strategy == LodStrategy::Tf) {
-                s = block_significance(m, tstar);
+            if (by_tf) {
+                s = block_significance(m, *tstar);
             } else {  // RecE: RMS reconstruction error in data units, made non-increasing
                 for (int i = 0; i < 4; ++i) s[size_t(i)] = m.error_rms[i];
                 s[4] = 0;

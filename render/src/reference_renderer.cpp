@@ -63,17 +63,7 @@ template <class T> struct TrilinearSampler {
     double fetch(int i, int j, int k) const { return double(data[size_t(k) * sxy + size_t(j) * sx + size_t(i)]); }
 
     double operator()(const Vec3d& p) const {
-        const double x = std::clamp(p.x, 0.0, double(nx - 1));
-        const double y = std::clamp(p.y, 0.0, double(ny - 1));
-        const double z = std::clamp(p.z, 0.0, double(nz - 1));
-        const int i0 = std::min(int(x), nx - 1), j0 = std::min(int(y), ny - 1), k0 = std::min(int(z), nz - 1);
-        const int i1 = std::min(i0 + 1, nx - 1), j1 = std::min(j0 + 1, ny - 1), k1 = std::min(k0 + 1, nz - 1);
-        const double fx = x - i0, fy = y - j0, fz = z - k0;
-        const double c00 = lerp(fetch(i0, j0, k0), fetch(i1, j0, k0), fx);
-        const double c10 = lerp(fetch(i0, j1, k0), fetch(i1, j1, k0), fx);
-        const double c01 = lerp(fetch(i0, j0, k1), fetch(i1, j0, k1), fx);
-        const double c11 = lerp(fetch(i0, j1, k1), fetch(i1, j1, k1), fx);
-        return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+        return trilinear([this](int i, int j, int k) { return fetch(i, j, k); }, p, {nx, ny, nz});
     }
 };
 
@@ -86,45 +76,16 @@ struct PoolSampler {
     const BlockPool& pool;
     int nx, ny, nz;
 
-    double voxel_trilinear(double x, double y, double z) const {
-        const int i0 = std::min(int(x), nx - 1), j0 = std::min(int(y), ny - 1), k0 = std::min(int(z), nz - 1);
-        const int i1 = std::min(i0 + 1, nx - 1), j1 = std::min(j0 + 1, ny - 1), k1 = std::min(k0 + 1, nz - 1);
-        const double fx = x - i0, fy = y - j0, fz = z - k0;
-        const double c00 = lerp(pool.voxel(i0, j0, k0), pool.voxel(i1, j0, k0), fx);
-        const double c10 = lerp(pool.voxel(i0, j1, k0), pool.voxel(i1, j1, k0), fx);
-        const double c01 = lerp(pool.voxel(i0, j0, k1), pool.voxel(i1, j0, k1), fx);
-        const double c11 = lerp(pool.voxel(i0, j1, k1), pool.voxel(i1, j1, k1), fx);
-        return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
-    }
-
     double operator()(const Vec3d& p) const {
         const double x = std::clamp(p.x, 0.0, double(nx - 1));
         const double y = std::clamp(p.y, 0.0, double(ny - 1));
         const double z = std::clamp(p.z, 0.0, double(nz - 1));
-        const int ri = int(x + 0.5), rj = int(y + 0.5), rk = int(z + 0.5);
-        const size_t b = pool.grid().index(ri >> 4, rj >> 4, rk >> 4);
-        const int n = pool.level(b);
-        if (n == 0) return pool.mean(b);
-        if (n == 16) return voxel_trilinear(x, y, z);
-        const int f = 16 / n;
-        const Vec3i o{(ri >> 4) * 16, (rj >> 4) * 16, (rk >> 4) * 16};
-        const Vec3i ext = pool.grid().extent(b);
-        double u[3] = {(x - o.x) / f, (y - o.y) / f, (z - o.z) / f};
-        int c0[3], c1[3];
-        double w[3];
-        for (int a = 0; a < 3; ++a) {
-            const int m = (ext[a] + f - 1) / f;  // coarse samples over real voxels
-            u[a] = std::clamp(u[a], 0.0, double(m - 1));
-            c0[a] = std::min(int(u[a]), m - 1);
-            c1[a] = std::min(c0[a] + 1, m - 1);
-            w[a] = u[a] - c0[a];
-        }
-        auto s = [&](int xi, int yi, int zi) { return pool.sample(b, xi, yi, zi); };
-        const double c00 = lerp(s(c0[0], c0[1], c0[2]), s(c1[0], c0[1], c0[2]), w[0]);
-        const double c10 = lerp(s(c0[0], c1[1], c0[2]), s(c1[0], c1[1], c0[2]), w[0]);
-        const double c01 = lerp(s(c0[0], c0[1], c1[2]), s(c1[0], c0[1], c1[2]), w[0]);
-        const double c11 = lerp(s(c0[0], c1[1], c1[2]), s(c1[0], c1[1], c1[2]), w[0]);
-        return lerp(lerp(c00, c10, w[1]), lerp(c01, c11, w[1]), w[2]);
+        const int bi = int(x + 0.5) >> 4, bj = int(y + 0.5) >> 4, bk = int(z + 0.5) >> 4;
+        const size_t b = pool.grid().index(bi, bj, bk);
+        if (pool.level(b) == 16)
+            return trilinear([this](int i, int j, int k) { return pool.voxel(i, j, k); }, {x, y, z},
+                             {nx, ny, nz});
+        return sample_block(pool, b, {x - bi * 16, y - bj * 16, z - bk * 16});
     }
 };
 

@@ -21,10 +21,13 @@ int level_index(int n);
 /// relative to the block's first byte.
 LevelEnds encode_block(const int32_t* voxels, int qstep, std::vector<uint8_t>& out);
 
-/// The wavelet coefficients a decoder reconstructs from encode_block(voxels, qstep): the
-/// forward transform with every detail quantized and dequantized (identity for qstep 1).
+/// The same from forward-transformed coefficients (wavelet_forward_53 of the voxels).
+LevelEnds encode_coefficients(const int32_t* coeffs, int qstep, std::vector<uint8_t>& out);
+
+/// Turns forward coefficients into those a decoder reconstructs at quantizer step `qstep`:
+/// every detail quantized and dequantized, in place (nothing changes for qstep 1).
 /// wavelet_inverse_53(coeffs, n) then gives exactly what decode_block(…, n, …) returns.
-void reconstructed_coefficients(const int32_t* voxels, int qstep, int32_t* coeffs);
+void quantize_details(int32_t* coeffs, int qstep);
 
 /// Decodes the first `n`³ approximation (n ∈ {1,2,4,8,16}) of a block stream of `size` bytes
 /// into `out` (stride 16 in Mallat layout: sample (x,y,z) at out[(z·16 + y)·16 + x]).

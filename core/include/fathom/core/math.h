@@ -97,4 +97,22 @@ struct Mat3 {
 inline double clamp01(double v) { return std::clamp(v, 0.0, 1.0); }
 inline double lerp(double a, double b, double t) { return a + (b - a) * t; }
 
+/// Trilinear interpolation of fetch(i, j, k) over a grid of n.x × n.y × n.z samples at the
+/// continuous position p (samples at integers), clamped to the grid: positions past the edge
+/// samples repeat them.
+template <class Fetch>
+double trilinear(const Fetch& fetch, const Vec3d& p, const Vec3i& n) {
+    const double x = std::clamp(p.x, 0.0, double(n.x - 1));
+    const double y = std::clamp(p.y, 0.0, double(n.y - 1));
+    const double z = std::clamp(p.z, 0.0, double(n.z - 1));
+    const int i0 = std::min(int(x), n.x - 1), j0 = std::min(int(y), n.y - 1), k0 = std::min(int(z), n.z - 1);
+    const int i1 = std::min(i0 + 1, n.x - 1), j1 = std::min(j0 + 1, n.y - 1), k1 = std::min(k0 + 1, n.z - 1);
+    const double fx = x - i0, fy = y - j0, fz = z - k0;
+    const double c00 = lerp(fetch(i0, j0, k0), fetch(i1, j0, k0), fx);
+    const double c10 = lerp(fetch(i0, j1, k0), fetch(i1, j1, k0), fx);
+    const double c01 = lerp(fetch(i0, j0, k1), fetch(i1, j0, k1), fx);
+    const double c11 = lerp(fetch(i0, j1, k1), fetch(i1, j1, k1), fx);
+    return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+}
+
 }  // namespace fathom

@@ -18,6 +18,11 @@ enum class InterblockMode {
 InterblockMode parse_interblock_mode(const std::string& name);
 const char* interblock_mode_name(InterblockMode m);
 
+/// The physical value of block b alone at `local` voxel coordinates within it: trilinear
+/// between its own samples (sample s on voxel s·16/n), clamped to its sample box; the block
+/// mean when it is not resident.
+double sample_block(const BlockPool& pool, size_t b, const Vec3d& local);
+
 /// The physical value at continuous voxel index p (voxel centres at integers).
 ///
 /// A block at level n has its n samples per axis on voxels s·16/n of the block (the 5/3
