@@ -36,6 +36,9 @@ pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 find_package(ITK REQUIRED COMPONENTS ITKIOImageBase ITKIOGDCM ITKIONIFTI ITKIONRRD ITKIOMeta
              ITKImageIntensity)
 find_package(CLI11 REQUIRED)
+# xsimd's config needs xtl found first (DESIGN.md, Debian facts).
+find_package(xtl REQUIRED)
+find_package(xsimd REQUIRED)
 
 add_subdirectory(core)
 add_subdirectory(codec)

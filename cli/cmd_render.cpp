@@ -1,6 +1,7 @@
 // fathom render FILE: a volume rendering of a CT/MR volume to PNG, EXR or TIFF.
 #include "commands.h"
 #include "options.h"
+#include "progress.h"
 
 #include <fathom/core/image.h>
 #include <fathom/core/parallel.h>
@@ -8,27 +9,56 @@
 #include <fathom/core/volume_io.h>
 #include <fathom/codec/fvb.h>
 #include <fathom/render/block_pool.h>
+#include <fathom/render/fast_renderer.h>
 #include <fathom/render/interblock.h>
 #include <fathom/render/lod.h>
 #include <fathom/render/reference_renderer.h>
 
 #include <nlohmann/json.hpp>
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 
 namespace fathom::cli {
+
+namespace {
+
+/// A lossless .fvb packed from a plain volume for the fast renderer, removed afterwards.
+struct TempPack {
+    std::string path;
+    TempPack(const std::string& in, const InputOptions& input) {
+        static int counter = 0;
+        path = (std::filesystem::temp_directory_path() /
+                ("fathom-render-" + std::to_string(::getpid()) + "-" + std::to_string(counter++) + ".fvb"))
+                   .string();
+        Progress progress("pack");
+        PackOptions p;
+        p.progress = [&](size_t done, size_t total) { progress.update(double(done), double(total)); };
+        pack_file(in, input.resolve(), path, p);
+    }
+    ~TempPack() {
+        std::error_code ec;
+        std::filesystem::remove(path, ec);
+    }
+    TempPack(const TempPack&) = delete;
+    TempPack& operator=(const TempPack&) = delete;
+};
+
+}  // namespace
 
 Command add_render(CLI::App& app) {
     struct Opts {
         std::string file, tf = "bone", out, size = "512x512", stats, step = "0.5vox";
         std::string eye, target, up = "0,0,1", background = "black";
-        std::string budget, lod = "tf", frames, interp = "nearest";
+        std::string budget, lod = "tf", frames, interp = "max";
         InputOptions input;
         int threads = 0;
         double azimuth = 0, elevation = 0, zoom = 1, perspective = 0, early = 0.99;
-        bool shade = false, mip = false, reference = false, view_lod = false;
+        bool shade = false, mip = false, reference = false, view_lod = false, fixed_step = false;
     };
     auto o = std::make_shared<Opts>();
     CLI::App* sub = app.add_subcommand("render", "Render a volume with a transfer function");
@@ -68,16 +98,20 @@ Command add_render(CLI::App& app) {
     sub->add_flag("--shade", o->shade, "Gradient Blinn-Phong shading with a headlight");
     sub->add_flag("--mip", o->mip, "Maximum intensity projection");
     sub->add_flag("--reference", o->reference,
-                  "Use the reference renderer (the only renderer in this version)");
+                  "Use the reference renderer (scalar, double precision: the oracle) instead of "
+                  "the fast packet renderer");
     sub->add_option("--budget", o->budget,
-                    ".fvb input: render from a block pool of at most this many voxel bytes "
-                    "(e.g. 64MiB), each block at the level the LOD selection picks");
+                    "Render from a block pool of at most this many voxel bytes (e.g. 64MiB), each "
+                    "block at the level the LOD selection picks (default: no limit)");
     sub->add_option("--lod", o->lod, "LOD strategy with --budget: tf, rece or uni")
         ->capture_default_str();
     sub->add_option("--interp", o->interp,
-                    "With --budget: interblock interpolation nearest, min, split or max (the "
-                    "default will become max with the fast renderer)")
+                    "Interblock interpolation between blocks at different levels: nearest, min, "
+                    "split or max")
         ->capture_default_str();
+    sub->add_flag("--fixed-step", o->fixed_step,
+                  "Fast renderer: keep the base step in every block instead of step x 16/n in a "
+                  "block at level n");
     sub->add_flag("--view-lod", o->view_lod,
                   "With --budget: down-weight upgrades finer than a pixel and skip blocks outside "
                   "the view");
@@ -104,20 +138,24 @@ Command add_render(CLI::App& app) {
                     FATHOM_THROW_IF(frames < 1 || frames > 100000, InvalidArgument,
                                     "--frames '%s': N must be in 1..100000", o->frames.c_str());
                 }
-                const bool pooled = !o->budget.empty();
+                // The fast renderer always reads a block pool: a .fvb as it is, any other
+                // volume packed losslessly into a temporary .fvb first. The reference renderer
+                // reads the pool only with --budget.
+                const bool fast = !o->reference;
+                const bool pooled = fast || !o->budget.empty();
                 const LodStrategy strategy = parse_lod_strategy(o->lod);
                 const InterblockMode interp = parse_interblock_mode(o->interp);
-                const size_t budget = pooled ? parse_budget(o->budget) : 0;
+                const size_t budget = o->budget.empty() ? size_t(1) << 50 : parse_budget(o->budget);
                 ThreadLimit limit(o->threads);
 
                 const auto t_load = std::chrono::steady_clock::now();
+                std::unique_ptr<TempPack> temp;
                 std::unique_ptr<FvbReader> fvb;
                 std::unique_ptr<Volume> vol;
+                const bool is_fvb = o->input.raw.empty() && is_fvb_file(o->file);
                 if (pooled) {
-                    FATHOM_THROW_IF(!o->input.raw.empty() || !is_fvb_file(o->file), InvalidArgument,
-                                    "--budget renders from packed blocks: give a .fvb file "
-                                    "(make one with fathom pack)");
-                    fvb = std::make_unique<FvbReader>(o->file);
+                    if (!is_fvb) temp = std::make_unique<TempPack>(o->file, o->input);
+                    fvb = std::make_unique<FvbReader>(temp ? temp->path : o->file);
                 } else {
                     vol = std::make_unique<Volume>(load_volume(o->file, o->input));
                 }
@@ -126,7 +164,13 @@ Command add_render(CLI::App& app) {
                                            std::chrono::steady_clock::now() - t_load)
                                            .count();
                 std::unique_ptr<BlockPool> pool;
+                std::unique_ptr<FastRenderer> renderer;
                 if (pooled) pool = std::make_unique<BlockPool>(*fvb);
+                if (fast) renderer = std::make_unique<FastRenderer>(*pool);
+                FastOptions fo;
+                fo.interp = interp;
+                fo.per_block_step = !o->fixed_step;
+                fo.profile = !o->stats.empty();
 
                 nlohmann::json frame_stats = nlohmann::json::array();
                 nlohmann::json j;
@@ -150,6 +194,7 @@ Command add_render(CLI::App& app) {
                                             double(s.width) / double(s.height));
                     }
                     RenderStats stats;
+                    FastStats fs;
                     nlohmann::json fj;
                     Image img;
                     if (pooled) {
@@ -163,12 +208,15 @@ Command add_render(CLI::App& app) {
                         }
                         const LodSelection sel = select_lod(*fvb, tf, lo);
                         const BlockPool::Update up = pool->apply(sel);
-                        img = render_reference(*pool, tf, cam, s, &stats, nullptr, interp);
+                        if (fast)
+                            img = renderer->render(tf, cam, s, fo, &stats, &fs);
+                        else
+                            img = render_reference(*pool, tf, cam, s, &stats, nullptr, interp);
                         fj = {{"select_ms", sel.select_ms},
                               {"decode_ms", up.decode_ms},
                               {"blocks_decoded", up.decoded_blocks},
                               {"voxels_decoded", up.voxels_decoded},
-                              {"budget_bytes", sel.budget_bytes},
+                              {"budget_bytes", o->budget.empty() ? 0 : sel.budget_bytes},
                               {"resident_bytes", pool->resident_bytes()},
                               {"blocks_per_level",
                                {{"1", sel.blocks_per_level[0]}, {"2", sel.blocks_per_level[1]},
@@ -178,6 +226,19 @@ Command add_render(CLI::App& app) {
                               {"flat_blocks", sel.flat_blocks},
                               {"lod", lod_strategy_name(strategy)},
                               {"interp", interblock_mode_name(interp)}};
+                        if (fast) {
+                            fj["isa"] = isa_name(fs.isa);
+                            fj["packet_width"] = fs.packet_width;
+                            fj["per_block_step"] = fo.per_block_step;
+                            fj["samples_per_second_per_core"] = fs.samples_per_second_per_core;
+                            fj["lane_utilization"] = fs.lane_utilization;
+                            fj["blocks_visited"] = fs.blocks_visited;
+                            fj["interblock_samples"] = fs.slow_samples;
+                            fj["skip_ms"] = fs.skip_ms;
+                            fj["sample_ms"] = fs.sample_ms;
+                            fj["shade_ms"] = fs.shade_ms;
+                            fj["prepare_ms"] = fs.prepare_ms;
+                        }
                     } else {
                         img = render_reference(*vol, tf, cam, s, &stats);
                     }
@@ -196,7 +257,7 @@ Command add_render(CLI::App& app) {
                     fj["azimuth"] = az;
                     if (f == 0) {
                         j = fj;
-                        j["renderer"] = pooled ? "reference-pool" : "reference";
+                        j["renderer"] = fast ? "fast" : (pooled ? "reference-pool" : "reference");
                         j["load_ms"] = load_ms;
                         j["width"] = stats.width;
                         j["height"] = stats.height;
@@ -208,6 +269,7 @@ Command add_render(CLI::App& app) {
                     std::printf("%s: %dx%d, %s, %.1f ms, %llu samples", out.c_str(), s.width,
                                 s.height, tf.name().c_str(), stats.wall_ms,
                                 (unsigned long long)stats.samples);
+                    if (fast) std::printf(", %s x%d", isa_name(fs.isa), fs.packet_width);
                     if (pooled)
                         std::printf(", select %.2f ms, decoded %zu blocks in %.1f ms, resident %.1f MiB",
                                     fj["select_ms"].get<double>(), fj["blocks_decoded"].get<size_t>(),

@@ -16,6 +16,8 @@ add_executable(fathom_tests
   render/reference_renderer_test.cpp
   render/lod_test.cpp
   render/interblock_test.cpp
+  render/fast_renderer_test.cpp
+  render/ray_kernel_test.cpp
   cli/cli_test.cpp
 )
 target_include_directories(fathom_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

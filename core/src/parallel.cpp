@@ -14,6 +14,11 @@ namespace fathom {
 
 int hardware_threads() { return std::max(1, int(tbb::info::default_concurrency())); }
 
+int active_threads() {
+    const size_t allowed = tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism);
+    return std::max(1, std::min(hardware_threads(), int(allowed)));
+}
+
 struct ThreadLimit::Impl {
     std::optional<tbb::global_control> control;
 };

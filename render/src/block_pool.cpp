@@ -151,6 +151,7 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
         voxels += local;
     });
     m_decode_calls += to_decode.size();
+    ++m_generation;  // slots may have moved even when no level changed
     if (!to_decode.empty()) m_fvb.release_stream_pages();
     up.decoded_blocks = to_decode.size();
     up.voxels_decoded = voxels;
@@ -168,6 +169,12 @@ double BlockPool::voxel(int i, int j, int k) const {
     const int x = std::min(n - 1, ((i & 15) + f / 2) / f), y = std::min(n - 1, ((j & 15) + f / 2) / f),
               z = std::min(n - 1, ((k & 15) + f / 2) / f);
     return sample(b, x, y, z);
+}
+
+const void* BlockPool::block_samples(size_t b) const {
+    const int n = m_level[b];
+    if (n == 0) return nullptr;
+    return m_slab[size_t(level_index(n))].data() + size_t(m_slot[b]) * size_t(n) * n * n * m_bpv;
 }
 
 double BlockPool::sample(size_t b, int x, int y, int z) const {

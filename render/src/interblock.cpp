@@ -37,12 +37,14 @@ double sample_block(const BlockPool& pool, size_t b, const Vec3d& local) {
 namespace {
 
 /// Sample-box distances from a block's faces along an axis: δ_low = 0.5, δ_high = f − 0.5
-/// (samples on voxels s·f). A one-voxel block (level 1, or a non-resident block's mean) is
-/// constant, so its sample may as well sit at the block centre: δ = 8 on both sides, which
-/// keeps every interblock region within half a block of its face. At the far edge of the
+/// (samples on voxels s·f). A one-voxel block (level 1) is constant, so its sample may as
+/// well sit at the block centre: δ = 8 on both sides, which keeps every interblock region
+/// within half a block of its face. A block that is not resident takes no weight; it bounds
+/// its neighbours' zones as tightly as a full-resolution block (δ = 0.5), so they keep their
+/// own samples up to about the shared face and stay continuous. At the far edge of the
 /// volume the last sample may sit further in; that face has no neighbour.
-double delta_low(int level) { return level <= 1 ? 8.0 : 0.5; }
-double delta_high(int level) { return level <= 1 ? 8.0 : 16.0 / level - 0.5; }
+double delta_low(int level) { return level == 1 ? 8.0 : 0.5; }
+double delta_high(int level) { return level == 1 ? 8.0 : (level == 0 ? 0.5 : 16.0 / level - 0.5); }
 
 /// Weight of the upper block B for x measured from the face, between −δa and +δb.
 double edge_weight(InterblockMode mode, double x, double da, double db) {
@@ -67,10 +69,19 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
     // The block holding the nearest voxel, per axis.
     int home[3];
     for (int a = 0; a < 3; ++a) home[a] = std::min(g.blocks[a] - 1, int(std::floor((p[a] + 0.5) / 16.0)));
+    const size_t hb = g.index(home[0], home[1], home[2]);
+    const Vec3d local{p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16};
     if (mode == InterblockMode::Nearest) {
-        const size_t b = g.index(home[0], home[1], home[2]);
-        return sample_block(pool, b, {p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16});
+        // A full-resolution block interpolates between voxels, reading its neighbours' nearest
+        // coarse samples across its faces; a coarse block clamps to its own samples.
+        if (pool.level(hb) == 16)
+            return trilinear([&](int i, int j, int k) { return pool.voxel(i, j, k); }, p, g.dims);
+        return sample_block(pool, hb, local);
     }
+    // A block that is not resident (empty under the TF) is never sampled: inside it the value
+    // is its mean, which the TF makes transparent. Nor does it take part in its neighbours'
+    // blends: a resident block keeps its own samples up to a face it shares with one.
+    if (pool.level(hb) == 0) return pool.mean(hb);
     // The 2×2×2 blocks around p on the dual grid (block centres at 16k + 7.5): within one dual
     // cell the set of blocks and their pairings stay fixed, so every weight below moves
     // continuously with p; cells change only at block centres, deep inside a sample boundary,
@@ -92,7 +103,7 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
             if (bit && !two[a]) skip = true;
             c[a] = lo[a] + bit;
         }
-        if (skip) continue;
+        if (skip || pool.level(g.index(c[0], c[1], c[2])) == 0) continue;
         double w = 1;
         for (int a = 0; a < 3 && w > 0; ++a) {
             if (!two[a]) continue;

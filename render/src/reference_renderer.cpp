@@ -67,29 +67,7 @@ template <class T> struct TrilinearSampler {
     }
 };
 
-/// Samples a block pool with nearest-block access (physical units). The block holding the
-/// nearest voxel answers alone: a coarse block interpolates trilinearly between its own
-/// samples (sample s sits on voxel s·16/n, and positions past its last sample clamp); a
-/// full-resolution block interpolates between voxels, reading neighbours' nearest coarse
-/// samples across its faces; a block that is not resident gives its mean.
-struct PoolSampler {
-    const BlockPool& pool;
-    int nx, ny, nz;
-
-    double operator()(const Vec3d& p) const {
-        const double x = std::clamp(p.x, 0.0, double(nx - 1));
-        const double y = std::clamp(p.y, 0.0, double(ny - 1));
-        const double z = std::clamp(p.z, 0.0, double(nz - 1));
-        const int bi = int(x + 0.5) >> 4, bj = int(y + 0.5) >> 4, bk = int(z + 0.5) >> 4;
-        const size_t b = pool.grid().index(bi, bj, bk);
-        if (pool.level(b) == 16)
-            return trilinear([this](int i, int j, int k) { return pool.voxel(i, j, k); }, {x, y, z},
-                             {nx, ny, nz});
-        return sample_block(pool, b, {x - bi * 16, y - bj * 16, z - bk * 16});
-    }
-};
-
-/// Interblock interpolation (min, split or max) over the pool (thesis §3.1.4).
+/// Nearest-block access or interblock interpolation over the pool (thesis §3.1.4).
 struct InterblockSampler {
     const BlockPool& pool;
     InterblockMode mode;
@@ -257,11 +235,7 @@ Image render_reference(const BlockPool& pool, const TransferFunction& tf, const 
                        const RenderSettings& settings, RenderStats* stats,
                        std::vector<double>* depth, InterblockMode interp) {
     const VolumeGeometry& g = pool.fvb().geometry();
-    if (interp != InterblockMode::Nearest) {
-        const InterblockSampler sampler{pool, interp};
-        return render_with(sampler, g, Rescale{}, tf, camera, settings, stats, depth);
-    }
-    const PoolSampler sampler{pool, g.dims.x, g.dims.y, g.dims.z};
+    const InterblockSampler sampler{pool, interp};
     return render_with(sampler, g, Rescale{}, tf, camera, settings, stats, depth);
 }
 

@@ -109,7 +109,9 @@ TEST(Lod, EmptyBlocksAreNeverDecoded) {
     pool.apply(sel);
     size_t resident = 0;
     for (size_t b = 0; b < r.block_count(); ++b) {
-        if (sel.klass[b] == BlockClass::Empty) EXPECT_EQ(pool.level(b), 0);
+        if (sel.klass[b] == BlockClass::Empty) {
+            EXPECT_EQ(pool.level(b), 0);
+        }
         resident += pool.level(b) != 0;
     }
     EXPECT_EQ(pool.decode_calls(), r.block_count() - sel.empty_blocks);

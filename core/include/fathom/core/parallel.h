@@ -8,6 +8,8 @@ namespace fathom {
 
 /// Number of hardware threads this process may use.
 int hardware_threads();
+/// Number of workers parallel loops may use now: hardware_threads(), or less under a ThreadLimit.
+int active_threads();
 
 /// While alive, limits every parallel loop to `threads` workers (0 = all cores).
 class ThreadLimit {

@@ -45,6 +45,14 @@ class BlockPool {
     /// Physical mean of block b (what a non-resident block stands for).
     double mean(size_t b) const { return m_mean[b]; }
     const BlockGrid& grid() const { return m_grid; }
+    /// Stored samples of resident block b (level³ values of the .fvb's stored type, x fastest);
+    /// null when b is not resident. Valid until the next apply().
+    const void* block_samples(size_t b) const;
+    /// Physical = slope · stored + intercept.
+    const Rescale& rescale() const { return m_rescale; }
+    /// Changes whenever apply() changes a level or moves a slot, so renderers know when to
+    /// rebuild what they derive from the pool.
+    uint64_t generation() const { return m_generation; }
 
   private:
     const FvbReader& m_fvb;
@@ -56,6 +64,7 @@ class BlockPool {
     std::vector<float> m_mean;  ///< physical block means, for non-resident blocks
     std::array<std::vector<uint8_t>, 5> m_slab;  ///< per level: slots of n³ stored values
     size_t m_decode_calls = 0;
+    uint64_t m_generation = 0;
 };
 
 }  // namespace fathom

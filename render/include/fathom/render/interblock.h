@@ -11,6 +11,7 @@ namespace fathom {
 /// How samples between two blocks' sample boundaries are weighted (DESIGN.md).
 enum class InterblockMode {
     Nearest,  ///< no interblock interpolation: the block holding the nearest voxel answers
+              ///< (a full-resolution block reads its neighbours' nearest samples across faces)
     Min,      ///< minimum distance: the coarser value extends toward the face
     Split,    ///< boundary split: each block owns the half up to the face
     Max,      ///< maximum distance: linear across the whole gap
@@ -28,11 +29,12 @@ double sample_block(const BlockPool& pool, size_t b, const Vec3d& local);
 /// A block at level n has its n samples per axis on voxels s·16/n of the block (the 5/3
 /// low-pass is centred on even samples), so its sample boundary lies 0.5 voxel inside its low
 /// face and 16/n − 0.5 inside its high face; a one-voxel block is constant and takes δ = 8 on
-/// both faces, as if its sample sat at the centre (DESIGN.md's δ = 8/n). Inside the boundary sampling is trilinear within
-/// the block. Between two facing boundaries, −δ_A and +δ_B about the face, each of up to 8
+/// both faces, as if its sample sat at the centre (DESIGN.md's δ = 8/n). Inside the home
+/// block's boundary sampling is plain trilinear within that block. Between two facing boundaries, −δ_A and +δ_B about the face, each of up to 8
 /// blocks contributes its value at the nearest point of its own sample box, weighted by the
-/// product over axes of the edge weights of `mode`. Non-resident blocks count as one voxel
-/// holding their mean. All modes but Nearest are C⁰ across every face at every pair of levels.
+/// product over axes of the edge weights of `mode`. A block that is not resident (empty under
+/// the TF) is never sampled: inside it the value is its mean, and it takes no part in its
+/// neighbours' blends (a resident block keeps its own samples up to the face). All modes but Nearest are C⁰ across every face at every pair of levels.
 double sample_interblock(const BlockPool& pool, const Vec3d& p, InterblockMode mode);
 
 }  // namespace fathom

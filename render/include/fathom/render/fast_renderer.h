@@ -1,0 +1,73 @@
+#pragma once
+/// The fast renderer: image tiles over oneTBB, struct-of-arrays ray packets traced with SIMD
+/// kernels chosen at run time, empty-space skipping over the block grid, per-block steps and
+/// interblock interpolation over the block pool (thesis §3.1.4, paper IV).
+#include <fathom/core/camera.h>
+#include <fathom/core/image.h>
+#include <fathom/core/transfer_function.h>
+#include <fathom/render/block_pool.h>
+#include <fathom/render/interblock.h>
+#include <fathom/render/isa.h>
+#include <fathom/render/reference_renderer.h>
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+namespace fathom {
+
+/// What the fast renderer does beyond the shared RenderSettings.
+struct FastOptions {
+    InterblockMode interp = InterblockMode::Max;
+    /// Inside a block at level n, step at step × 16/n with opacity corrected for that length;
+    /// false keeps the base step everywhere (as the reference renderer does).
+    bool per_block_step = true;
+    std::optional<Isa> isa;  ///< default: active_isa() (FATHOM_ISA or the best the CPU has)
+    int packet_width = 0;    ///< rays per packet: 1 (scalar only), 8 or 16; 0: the ISA's default
+    bool profile = false;    ///< time the skip, sample and shade phases (costs a few %)
+    double shade_alpha_threshold = 1e-3;  ///< samples with α below this are not shaded
+};
+
+/// What a fast frame cost, beyond RenderStats.
+struct FastStats {
+    Isa isa = Isa::Scalar;
+    int packet_width = 0;
+    uint64_t blocks_visited = 0;  ///< non-empty (or bordering) blocks entered by a ray
+    uint64_t slow_samples = 0;    ///< samples that took the interblock path near a face
+    double lane_utilization = 0;  ///< mean share of active lanes over packet steps
+    double samples_per_second_per_core = 0;
+    double skip_ms = 0, sample_ms = 0, shade_ms = 0;  ///< CPU ms summed over threads (profile)
+    double prepare_ms = 0;  ///< rebuilding block and TF tables this frame (0 when cached)
+};
+
+/// Renders a block pool. Tables derived from the pool (block table, skipping grid) are rebuilt
+/// only when the pool's generation or the interpolation mode changes, and the TF tables only
+/// when the TF or the step changes. Not thread-safe; one renderer per pool and thread.
+class FastRenderer {
+  public:
+    explicit FastRenderer(const BlockPool& pool);
+    ~FastRenderer();
+    FastRenderer(const FastRenderer&) = delete;
+    FastRenderer& operator=(const FastRenderer&) = delete;
+
+    /// Renders a frame. Each pixel depends only on its own ray, so the image is bit-identical
+    /// for any thread count. Throws InvalidArgument for bad settings or an unbuilt width, and
+    /// Unsupported for an ISA the CPU lacks.
+    Image render(const TransferFunction& tf, const Camera& camera, const RenderSettings& settings,
+                 const FastOptions& options = {}, RenderStats* stats = nullptr,
+                 FastStats* fast_stats = nullptr);
+
+    /// Traces explicit rays (patient space, unit directions) on the calling thread, in packets
+    /// of consecutive rays, so a count that is not a multiple of the width ends in a partial
+    /// packet. Returns RGBA per ray, composited over the background (as render's pixels).
+    std::vector<float> trace(const std::vector<Ray>& rays, const TransferFunction& tf,
+                             const RenderSettings& settings, const FastOptions& options = {},
+                             FastStats* fast_stats = nullptr);
+
+  private:
+    struct Impl;
+    std::unique_ptr<Impl> m;
+};
+
+}  // namespace fathom

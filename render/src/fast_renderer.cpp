@@ -1,0 +1,363 @@
+#include "kernel_tables_local.h"
+
+#include <fathom/core/error.h>
+#include <fathom/core/parallel.h>
+#include <fathom/render/fast_renderer.h>
+
+#include <x86intrin.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace fathom {
+
+using detail::KernelBlock;
+using detail::KernelCounters;
+using detail::KernelScene;
+
+namespace {
+
+detail::KernelTable kernels_for(Isa isa) {
+    switch (isa) {
+    case Isa::Sse42: return detail::kernels_sse42();
+    case Isa::Avx2: return detail::kernels_avx2();
+    case Isa::Avx512: return detail::kernels_avx512();
+    default: return detail::kernels_scalar();
+    }
+}
+
+int log2i(int v) {
+    int s = 0;
+    while ((1 << s) < v) ++s;
+    return s;
+}
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+}  // namespace
+
+/// One frame's start: its clocks, the rebuilt tables' cost and the kernel chosen.
+struct Frame {
+    std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+    uint64_t tsc0 = __rdtsc();
+    double prepare_ms = 0;
+    Isa isa = Isa::Scalar;
+    int width = 1;
+    detail::TraceFn fn = nullptr;
+    double elapsed_ms() const {
+        return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    }
+};
+
+struct FastRenderer::Impl {
+    const BlockPool& pool;
+    std::vector<KernelBlock> blocks;
+    std::vector<float> tf_table;
+    KernelScene scene;
+    // What the cached tables were built for.
+    uint64_t blocks_generation = UINT64_MAX;
+    int blocks_interp = -1;
+    bool needed_valid = false, needed_per_block_step = false, needed_mip = false;
+    std::vector<TfPoint> tf_points;
+    double tf_reference_step = 0, tf_step_mm = 0;
+
+    explicit Impl(const BlockPool& p) : pool(p) {}
+
+    void build_tf(const TransferFunction& tf, double step_mm);
+    /// Rebuilds what changed; returns the ms it took.
+    double prepare(const TransferFunction& tf, const RenderSettings& s, const FastOptions& o);
+    detail::TraceFn kernel(const FastOptions& o, Isa& isa, int& width) const;
+    Frame begin(const TransferFunction& tf, const RenderSettings& s, const FastOptions& o) {
+        Frame f;
+        f.prepare_ms = prepare(tf, s, o);
+        f.fn = kernel(o, f.isa, f.width);
+        return f;
+    }
+};
+
+namespace detail {
+
+namespace {
+
+// As in interblock.cpp: a block that is not resident bounds its neighbours' zones as tightly
+// as a full-resolution block would, and itself takes no weight.
+double delta_low(int level) { return level == 1 ? 8.0 : 0.5; }
+double delta_high(int level) { return level == 1 ? 8.0 : (level == 0 ? 0.5 : 16.0 / level - 0.5); }
+
+/// How deep (voxels from the face) interblock weights can reach into block c's slab across
+/// its face on `side` of axis a. Every pair of blocks across that face within c's
+/// 3×3 neighbourhood in the plane blends over a zone reaching δ into this side (min distance:
+/// the smaller δ of the pair), and a diagonal block's weight is non-zero only inside such a
+/// zone. Beyond the deepest one, on every axis, the interblock sum is exactly c's own value.
+double intrusion(const BlockPool& pool, InterblockMode mode, const Vec3i& c, int a, int side) {
+    const BlockGrid& g = pool.grid();
+    const int u = (a + 1) % 3, v = (a + 2) % 3;
+    double depth = 0;
+    for (int du = -1; du <= 1; ++du)
+        for (int dv = -1; dv <= 1; ++dv) {
+            Vec3i near = c, far = c;
+            near[u] += du;
+            near[v] += dv;
+            if (near[u] < 0 || near[v] < 0 || near[u] >= g.blocks[u] || near[v] >= g.blocks[v]) continue;
+            far = near;
+            far[a] += side;
+            const int ln = pool.level(g.index(near.x, near.y, near.z));
+            const int lf = pool.level(g.index(far.x, far.y, far.z));
+            double d = side > 0 ? delta_high(ln) : delta_low(ln);
+            if (mode == InterblockMode::Min) d = std::min(d, side > 0 ? delta_low(lf) : delta_high(lf));
+            depth = std::max(depth, d);
+        }
+    return depth;
+}
+
+}  // namespace
+
+std::vector<KernelBlock> build_kernel_blocks(const BlockPool& pool, InterblockMode interp) {
+    const BlockGrid& g = pool.grid();
+    const size_t nb = g.count();
+    std::vector<KernelBlock> blocks(nb);
+    const Rescale& rs = pool.rescale();
+    const bool nearest = interp == InterblockMode::Nearest;
+    for (size_t b = 0; b < nb; ++b) {
+        KernelBlock& e = blocks[b];
+        const int n = pool.level(b);
+        e.level = uint8_t(n);
+        e.samples = pool.block_samples(b);
+        e.mean_stored = float(rs.to_stored(pool.mean(b)));
+        const int f = n ? 16 / n : 16;
+        e.inv_f = 1.0f / float(f);
+        e.shift = uint8_t(log2i(f));
+        const Vec3i ext = g.extent(b), c = g.coord(b);
+        for (int a = 0; a < 3; ++a) {
+            e.last[a] = uint8_t(n ? (ext[a] + f - 1) / f - 1 : 0);
+            if (nearest) {
+                // Coarse blocks clamp to their own samples; full-resolution blocks read their
+                // neighbours' voxels across a face (the pooled reference's nearest-block access).
+                e.fast_lo[a] = n == 16 && c[a] > 0 ? 0.0f : -kInf;
+                e.fast_hi[a] = n == 16 && c[a] + 1 < g.blocks[a] ? 15.0f : kInf;
+            } else if (n == 0) {
+                e.fast_lo[a] = -kInf;  // not resident: its mean everywhere, no blending
+                e.fast_hi[a] = kInf;
+            } else {
+                e.fast_lo[a] = c[a] > 0 ? -0.5f + float(intrusion(pool, interp, c, a, -1)) : -kInf;
+                e.fast_hi[a] = c[a] + 1 < g.blocks[a] ? 15.5f - float(intrusion(pool, interp, c, a, +1)) : kInf;
+            }
+        }
+    }
+    return blocks;
+}
+
+void mark_needed_blocks(std::vector<KernelBlock>& blocks, const BlockPool& pool,
+                        const TransferFunction& tf, bool mip, bool per_block_step) {
+    // Rays sample the resident blocks only: a block that is not resident stands for its mean
+    // and takes no part in its neighbours' blends, so it is transparent unless its mean is
+    // visible (possible only for a pool filled by hand, not by select_lod). MIP needs them all.
+    for (size_t b = 0; b < blocks.size(); ++b) {
+        KernelBlock& e = blocks[b];
+        const bool visible_mean = e.level == 0 && !tf.transparent_over(pool.mean(b), pool.mean(b));
+        e.needed = uint8_t(mip || e.level != 0 || visible_mean);
+        e.step_table = uint8_t(per_block_step ? log2i(16 / std::max(1, int(e.level))) : 0);
+    }
+}
+
+}  // namespace detail
+
+void FastRenderer::Impl::build_tf(const TransferFunction& tf, double step_mm) {
+    const auto& pts = tf.points();
+    double lo = pts.empty() ? 0.0 : pts.front().value, hi = pts.empty() ? 1.0 : pts.back().value;
+    if (!(hi > lo)) hi = lo + 1;
+    // One entry per stored unit (at most 8192), on a grid through 0 so that TF points at whole
+    // data values fall on entries. Each entry holds the TF at x_i and its left limit at
+    // x_{i+1}: linear interpolation between them then follows the piecewise-linear TF, and an
+    // opacity step at a grid point stays a step instead of a one-unit ramp.
+    double dx = std::abs(pool.rescale().slope);
+    if ((hi - lo) / dx + 2 > 8192) dx = (hi - lo) / 8190;
+    lo = std::floor(lo / dx) * dx;
+    const int entries = int(std::ceil((hi - lo) / dx)) + 2;
+    const auto corrected = [&](const Rgba& c, int t) {
+        if (t == 5) return std::clamp(c.a, 0.0, 1.0);  // MIP: uncorrected
+        const double exponent = step_mm * double(1 << t) / tf.reference_step_mm();
+        return c.a >= 1 ? 1.0 : (c.a <= 0 ? 0.0 : 1.0 - std::pow(1.0 - c.a, exponent));
+    };
+    tf_table.assign(size_t(6) * size_t(entries) * 8, 0.0f);
+    for (int i = 0; i < entries; ++i) {
+        const double x0 = lo + dx * i, x1 = lo + dx * (i + 1);
+        const Rgba right = tf.evaluate(x0);
+        const Rgba left = tf.evaluate(x1 - 1e-9 * std::max(1.0, std::abs(x1)));
+        for (int t = 0; t < 6; ++t) {
+            float* e = &tf_table[(size_t(t) * size_t(entries) + size_t(i)) * 8];
+            const Rgba* c[2] = {&right, &left};
+            for (int k = 0; k < 2; ++k) {
+                e[4 * k + 0] = float(c[k]->r);
+                e[4 * k + 1] = float(c[k]->g);
+                e[4 * k + 2] = float(c[k]->b);
+                e[4 * k + 3] = float(corrected(*c[k], t));
+            }
+        }
+    }
+    scene.tf.table = tf_table.data();
+    scene.tf.entries = entries;
+    scene.tf.lo = float(lo);
+    scene.tf.inv_dx = float(1.0 / dx);
+    tf_points = pts;
+    tf_reference_step = tf.reference_step_mm();
+    tf_step_mm = step_mm;
+}
+
+double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSettings& s,
+                                   const FastOptions& o) {
+    s.validate();
+    FATHOM_THROW_IF(!(o.shade_alpha_threshold >= 0 && o.shade_alpha_threshold < 1), InvalidArgument,
+                    "the shading threshold must be in [0, 1), got %g", o.shade_alpha_threshold);
+    const auto t0 = std::chrono::steady_clock::now();
+    const VolumeGeometry& g = pool.fvb().geometry();
+    const double step_mm = s.step.resolve_mm(g);
+    const bool mip = s.mode == RenderMode::Mip;
+    bool rebuilt = false;
+    if (blocks_generation != pool.generation() || blocks_interp != int(o.interp)) {
+        blocks = detail::build_kernel_blocks(pool, o.interp);
+        blocks_generation = pool.generation();
+        blocks_interp = int(o.interp);
+        rebuilt = true;
+    }
+    const auto& pts = tf.points();
+    const bool same_tf = tf_points.size() == pts.size() && tf_reference_step == tf.reference_step_mm() &&
+                         tf_step_mm == step_mm &&
+                         std::equal(pts.begin(), pts.end(), tf_points.begin(), [](const TfPoint& a, const TfPoint& b) {
+                             return a.value == b.value && a.rgb.x == b.rgb.x && a.rgb.y == b.rgb.y &&
+                                    a.rgb.z == b.rgb.z && a.alpha == b.alpha;
+                         });
+    if (!same_tf) build_tf(tf, step_mm);
+    if (rebuilt || !same_tf || !needed_valid || needed_per_block_step != o.per_block_step ||
+        needed_mip != mip) {
+        detail::mark_needed_blocks(blocks, pool, tf, mip, o.per_block_step);
+        needed_valid = true;
+        needed_per_block_step = o.per_block_step;
+        needed_mip = mip;
+    }
+
+    KernelScene& sc = scene;
+    sc.blocks = blocks.data();
+    for (int a = 0; a < 3; ++a) {
+        sc.blocks_dim[a] = pool.grid().blocks[a];
+        sc.dims[a] = g.dims[a];
+    }
+    const VoxelType vt = pool.fvb().stored_type();
+    sc.stored_type = vt == VoxelType::UInt8 ? 0 : (vt == VoxelType::Int16 ? 1 : 2);
+    sc.slope = float(pool.rescale().slope);
+    sc.intercept = float(pool.rescale().intercept);
+    sc.interp = int(o.interp);
+    sc.step_mm = step_mm;
+    const Vec3d inv_s{1.0 / g.spacing.x, 1.0 / g.spacing.y, 1.0 / g.spacing.z};
+    const Mat3 dir_inv = g.direction.inverse();
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) {
+            sc.to_index[r * 3 + c] = dir_inv(r, c) * inv_s[r];
+            sc.grad_to_patient[r * 3 + c] = g.direction(r, c) * inv_s[c];
+        }
+    for (int a = 0; a < 3; ++a) {
+        sc.origin[a] = g.origin[a];
+        sc.background[a] = float(s.background[a]);
+    }
+    sc.mip = mip;
+    sc.shade = s.shade && !mip;
+    sc.early_termination = float(s.early_termination);
+    sc.shade_alpha_threshold = float(o.shade_alpha_threshold);
+    sc.ambient = float(s.ambient);
+    sc.diffuse = float(s.diffuse);
+    sc.specular = float(s.specular);
+    sc.shininess = float(s.shininess);
+    sc.profile = o.profile;
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+detail::TraceFn FastRenderer::Impl::kernel(const FastOptions& o, Isa& isa, int& width) const {
+    isa = o.isa ? *o.isa : active_isa();
+    FATHOM_THROW_IF(!isa_supported(isa), Unsupported, "this CPU cannot run the %s kernels",
+                    isa_name(isa));
+    width = o.packet_width ? o.packet_width : default_packet_width(isa);
+    const int slot = width == 1 ? 0 : (width == 8 ? 1 : (width == 16 ? 2 : -1));
+    FATHOM_THROW_IF(slot < 0, InvalidArgument, "packet width %d: use 1, 8 or 16", width);
+    const detail::TraceFn fn = kernels_for(isa).trace[slot];
+    FATHOM_THROW_IF(!fn, InvalidArgument, "packet width %d is built only for the scalar kernels",
+                    width);
+    return fn;
+}
+
+namespace {
+
+void fill_stats(const KernelCounters& n, const Frame& fr, double wall_ms, int threads, FastStats* fs) {
+    if (!fs) return;
+    const double cycles_per_ms = wall_ms > 0 ? double(__rdtsc() - fr.tsc0) / wall_ms : 0.0;
+    fs->isa = fr.isa;
+    fs->packet_width = fr.width;
+    fs->blocks_visited = n.blocks_visited;
+    fs->slow_samples = n.slow_samples;
+    fs->lane_utilization = n.packet_steps ? double(n.lane_steps) / double(n.packet_steps) : 0.0;
+    fs->samples_per_second_per_core =
+        wall_ms > 0 ? double(n.samples) / (wall_ms * 1e-3 * std::max(1, threads)) : 0.0;
+    fs->skip_ms = cycles_per_ms > 0 ? double(n.skip_cycles) / cycles_per_ms : 0.0;
+    fs->sample_ms = cycles_per_ms > 0 ? double(n.sample_cycles) / cycles_per_ms : 0.0;
+    fs->shade_ms = cycles_per_ms > 0 ? double(n.shade_cycles) / cycles_per_ms : 0.0;
+    fs->prepare_ms = fr.prepare_ms;
+}
+
+}  // namespace
+
+FastRenderer::FastRenderer(const BlockPool& pool) : m(std::make_unique<Impl>(pool)) {}
+FastRenderer::~FastRenderer() = default;
+
+Image FastRenderer::render(const TransferFunction& tf, const Camera& camera,
+                           const RenderSettings& settings, const FastOptions& options,
+                           RenderStats* stats, FastStats* fast_stats) {
+    const Frame fr = m->begin(tf, settings, options);
+    const int w = settings.width, h = settings.height;
+    constexpr int kTile = 16;
+    const int tiles_x = (w + kTile - 1) / kTile, tiles_y = (h + kTile - 1) / kTile;
+    std::vector<KernelCounters> per_tile(size_t(tiles_x) * size_t(tiles_y));
+    Image img(w, h);
+    const KernelScene& scene = m->scene;
+    parallel_for_2d(w, h, kTile, [&](int x0, int x1, int y0, int y1) {
+        Ray rays[kTile * kTile];
+        float rgba[kTile * kTile * 4];
+        int count = 0;
+        for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) rays[count++] = camera.ray(x, y, w, h);
+        KernelCounters& n = per_tile[size_t(y0 / kTile) * size_t(tiles_x) + size_t(x0 / kTile)];
+        // Packets run along tile rows: rows of 16 hold one 16-wide or two 8-wide packets.
+        const int row = x1 - x0;
+        for (int y = y0; y < y1; ++y) fr.fn(scene, rays + (y - y0) * row, row, rgba + (y - y0) * row * 4, n);
+        for (int y = y0; y < y1; ++y)
+            std::copy_n(rgba + size_t(y - y0) * size_t(row) * 4, size_t(row) * 4, img.pixel(x0, y));
+    });
+    KernelCounters total;
+    for (const KernelCounters& n : per_tile) total.add(n);
+    const double wall_ms = fr.elapsed_ms();
+    const int threads = active_threads();
+    if (stats) {
+        stats->wall_ms = wall_ms;
+        stats->samples = total.samples;
+        stats->rays = total.rays;
+        stats->width = w;
+        stats->height = h;
+        stats->threads = threads;
+    }
+    fill_stats(total, fr, wall_ms, threads, fast_stats);
+    return img;
+}
+
+std::vector<float> FastRenderer::trace(const std::vector<Ray>& rays, const TransferFunction& tf,
+                                       const RenderSettings& settings, const FastOptions& options,
+                                       FastStats* fast_stats) {
+    const Frame fr = m->begin(tf, settings, options);
+    std::vector<float> rgba(rays.size() * 4);
+    KernelCounters n;
+    FATHOM_THROW_IF(rays.size() > size_t(INT32_MAX), InvalidArgument, "too many rays");
+    fr.fn(m->scene, rays.data(), int(rays.size()), rgba.data(), n);
+    fill_stats(n, fr, fr.elapsed_ms(), 1, fast_stats);
+    return rgba;
+}
+
+}  // namespace fathom

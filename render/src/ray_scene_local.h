@@ -1,0 +1,88 @@
+#pragma once
+// What the per-ISA ray-casting kernels read: plain data only, so the header means the same
+// in every translation unit whatever its ISA flags.
+#include <fathom/core/camera.h>
+
+#include <cstdint>
+
+namespace fathom::detail {
+
+/// One block as the kernels see it (index-space voxel units).
+struct KernelBlock {
+    const void* samples = nullptr;  ///< first stored sample of its slot; null when not resident
+    float mean_stored = 0;          ///< what a non-resident block stands for, in stored units
+    /// Per axis, the local-coordinate range (voxels from the block's first voxel) where the
+    /// value is the block's own clamped trilinear sample and no neighbour takes part.
+    float fast_lo[3] = {0, 0, 0}, fast_hi[3] = {0, 0, 0};
+    float inv_f = 1;          ///< n / 16: local voxel coordinate to sample coordinate
+    uint8_t level = 0;        ///< 0 (not resident), 1, 2, 4, 8, 16
+    uint8_t shift = 0;        ///< log2(16 / level)
+    uint8_t last[3] = {0, 0, 0};  ///< last sample index covering real voxels, per axis
+    uint8_t step_table = 0;   ///< which opacity-corrected TF table: step × 2^step_table
+    uint8_t needed = 0;       ///< 1 when rays must sample it (non-empty, or next to one)
+};
+
+/// TF tables: per step factor 2^k (k = 0..4) and one uncorrected (k = 5, for MIP), each
+/// `entries` records of 8 floats: linear rgb and α (per step) at x_i = lo + i/inv_dx, then the
+/// same just below x_{i+1}.
+struct KernelTf {
+    const float* table = nullptr;
+    int entries = 0;
+    float lo = 0, inv_dx = 1;
+};
+
+struct KernelScene {
+    const KernelBlock* blocks = nullptr;
+    int blocks_dim[3] = {0, 0, 0};
+    int dims[3] = {0, 0, 0};
+    int stored_type = 0;  ///< 0 uint8, 1 int16, 2 uint16
+    float slope = 1, intercept = 0;
+    int interp = 0;  ///< 0 nearest, 1 min, 2 split, 3 max
+    KernelTf tf;
+    double step_mm = 0.5;  ///< the base step; a block steps at step_mm × 2^step_table
+    // Patient space to index space.
+    double to_index[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    double origin[3] = {0, 0, 0};
+    // Index-space gradient (physical units per voxel) to patient-space gradient per mm.
+    double grad_to_patient[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    bool mip = false, shade = false;
+    float early_termination = 0.99f;
+    float shade_alpha_threshold = 1e-3f;  ///< α below which a sample is not shaded
+    float ambient = 0.3f, diffuse = 0.7f, specular = 0.25f, shininess = 32;
+    float background[3] = {0, 0, 0};
+    bool profile = false;  ///< time the skip, sample and shade phases (TSC cycles)
+};
+
+/// What a batch of packets cost; summed over tiles.
+struct KernelCounters {
+    uint64_t samples = 0;        ///< lane samples: interpolation + TF + compositing
+    uint64_t rays = 0;           ///< rays that met at least one needed block
+    uint64_t lane_steps = 0;     ///< active lanes summed over packet steps
+    uint64_t packet_steps = 0;   ///< packet steps × packet width
+    uint64_t blocks_visited = 0; ///< needed blocks entered by a lane
+    uint64_t slow_samples = 0;   ///< samples that took the interblock (face) path
+    uint64_t skip_cycles = 0, sample_cycles = 0, shade_cycles = 0;
+    void add(const KernelCounters& o) {
+        samples += o.samples; rays += o.rays; lane_steps += o.lane_steps;
+        packet_steps += o.packet_steps; blocks_visited += o.blocks_visited;
+        slow_samples += o.slow_samples; skip_cycles += o.skip_cycles;
+        sample_cycles += o.sample_cycles; shade_cycles += o.shade_cycles;
+    }
+};
+
+/// Traces `count` rays (patient space, unit directions) in packets of `width` lanes and writes
+/// premultiplied linear RGBA composited over the background, 4 floats per ray.
+using TraceFn = void (*)(const KernelScene& scene, const Ray* rays, int count, float* rgba,
+                         KernelCounters& counters);
+
+/// Per-ISA entry points: width 1, 8 or 16 (the scalar build has all three; the SIMD builds 8
+/// and 16). Null when a width is not built for that ISA.
+struct KernelTable {
+    TraceFn trace[3] = {nullptr, nullptr, nullptr};  // widths 1, 8, 16
+};
+KernelTable kernels_scalar();
+KernelTable kernels_sse42();
+KernelTable kernels_avx2();
+KernelTable kernels_avx512();
+
+}  // namespace fathom::detail

@@ -1,0 +1,383 @@
+// The fast packet renderer: agreement with the oracle, ISA and packet-width consistency,
+// partial packets, thread determinism, seams, and the hard cases.
+#include "test_util.h"
+
+#include <fathom/codec/fvb.h>
+#include <fathom/core/error.h>
+#include <fathom/core/parallel.h>
+#include <fathom/core/phantom.h>
+#include <fathom/core/volume_io.h>
+#include <fathom/render/block_pool.h>
+#include <fathom/render/compare.h>
+#include <fathom/render/fast_renderer.h>
+#include <fathom/render/lod.h>
+#include <fathom/render/reference_renderer.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <memory>
+
+namespace fathom {
+
+namespace {
+
+struct Packed {
+    Volume volume;
+    std::string path;
+};
+
+Packed pack(Volume v, const std::string& name) {
+    Packed p{std::move(v), test::scratch_dir("fast") + "/" + name + ".fvb"};
+    pack_volume(p.volume, p.path);
+    return p;
+}
+
+const Packed& body() {
+    static const Packed p = [] {
+        PhantomSpec spec;
+        spec.dims = {64, 56, 150};  // not multiples of 16 along y and z
+        spec.spacing = {7.5, 7.5, 12};
+        return pack(make_body_phantom(spec), "body");
+    }();
+    return p;
+}
+
+RenderSettings settings(int w, int h, double step_vox = 0.5) {
+    RenderSettings s;
+    s.width = w;
+    s.height = h;
+    s.step = {step_vox, true};
+    return s;
+}
+
+LodSelection select(const FvbReader& r, const TransferFunction& tf, LodStrategy s, size_t budget) {
+    LodOptions o;
+    o.strategy = s;
+    o.budget_bytes = budget;
+    return select_lod(r, tf, o);
+}
+
+/// Every block at 16, empty ones included (RecE keeps them): the same voxels as the volume.
+std::unique_ptr<BlockPool> full_pool(const FvbReader& r) {
+    auto pool = std::make_unique<BlockPool>(r);
+    pool->apply(select(r, TransferFunction::preset("bone"), LodStrategy::RecE, size_t(1) << 40));
+    return pool;
+}
+
+/// Blocks at a repeating pattern of levels, for seams and interblock paths.
+LodSelection mixed_levels(const FvbReader& r, const std::vector<int>& lv) {
+    LodSelection sel;
+    sel.level.assign(r.block_count(), 16);
+    sel.klass.assign(r.block_count(), BlockClass::Varying);
+    sel.budget_bytes = size_t(1) << 40;
+    const size_t bpv = voxel_bytes(r.stored_type());
+    for (size_t b = 0; b < r.block_count(); ++b) {
+        sel.level[b] = uint8_t(lv[(b * 7 + b / 5) % lv.size()]);
+        sel.resident_bytes += size_t(sel.level[b]) * sel.level[b] * sel.level[b] * bpv;
+    }
+    return sel;
+}
+
+FastOptions fast(InterblockMode mode, bool per_block_step = false) {
+    FastOptions o;
+    o.interp = mode;
+    o.per_block_step = per_block_step;
+    return o;
+}
+
+bool all_finite(const Image& img) {
+    for (float v : img.rgba)
+        if (!std::isfinite(v)) return false;
+    return true;
+}
+
+}  // namespace
+
+TEST(FastRenderer, AgreesWithTheOracleAtFullResolution) {
+    const FvbReader r(body().path);
+    const auto pool = full_pool(r);
+    FastRenderer fr(*pool);
+    for (const std::string& preset : TransferFunction::preset_names())
+        for (bool shade : {false, true}) {
+            const TransferFunction tf = TransferFunction::preset(preset);
+            const Camera cam = Camera::orbit(r.geometry(), 30, 15);
+            RenderSettings s = settings(48, 96);
+            s.shade = shade;
+            const Image ref = render_reference(body().volume, tf, cam, s);
+            for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Max}) {
+                // At level 16 everywhere every interblock variant is plain trilinear.
+                const ImageDiff d = compare_images(fr.render(tf, cam, s, fast(mode, true)), ref);
+                EXPECT_LT(d.delta_e_rms, 0.5) << preset << " shade " << shade;
+                EXPECT_EQ(d.delta_e6, 0.0) << preset << " shade " << shade;
+            }
+        }
+}
+
+TEST(FastRenderer, AgreesWithThePooledReferenceAtEveryInterpolation) {
+    // Mixed levels and culled empty blocks: the kernel's float interblock path must be the same
+    // function as the reference's (interblock.cpp), and skipping must not drop visible samples.
+    const FvbReader r(body().path);
+    const Camera cam = Camera::orbit(r.geometry(), 60, 20);
+    for (const char* preset : {"skin", "bone"}) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        BlockPool culled(r), mixed(r);
+        culled.apply(select(r, tf, LodStrategy::Tf, size_t(1) << 40));
+        mixed.apply(mixed_levels(r, {1, 2, 4, 8, 16, 16}));
+        for (BlockPool* pool : {&culled, &mixed}) {
+            FastRenderer fr(*pool);
+            for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Min,
+                                        InterblockMode::Split, InterblockMode::Max}) {
+                const RenderSettings s = settings(40, 80);
+                const Image ref = render_reference(*pool, tf, cam, s, nullptr, nullptr, mode);
+                const ImageDiff d = compare_images(fr.render(tf, cam, s, fast(mode)), ref);
+                EXPECT_LT(d.delta_e_rms, 0.3) << preset << " " << interblock_mode_name(mode) << (pool == &culled ? " culled" : " mixed");
+                EXPECT_EQ(d.delta_e6, 0.0) << preset << " " << interblock_mode_name(mode);
+            }
+        }
+    }
+}
+
+TEST(FastRenderer, AgreesWithTheOracleOnRealCt) {
+    FATHOM_REQUIRE_DATA(path, "lidc_chest_ct_dicom");
+    const Packed ct = pack(read_volume(path), "lidc");
+    const FvbReader r(ct.path);
+    const auto pool = full_pool(r);
+    FastRenderer fr(*pool);
+    const Camera cam = Camera::orbit(r.geometry(), 20, 10);
+    for (const std::string& preset : TransferFunction::preset_names()) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        const RenderSettings s = settings(64, 64, 1.0);
+        const ImageDiff d = compare_images(fr.render(tf, cam, s, fast(InterblockMode::Max, true)),
+                                           render_reference(ct.volume, tf, cam, s));
+        EXPECT_LT(d.delta_e_rms, 0.5) << preset;
+        EXPECT_EQ(d.delta_e6, 0.0) << preset;
+    }
+}
+
+TEST(FastRenderer, EveryIsaAndWidthGivesTheScalarImage) {
+    const FvbReader r(body().path);
+    BlockPool pool(r);
+    pool.apply(mixed_levels(r, {2, 4, 8, 16}));
+    FastRenderer fr(pool);
+    const TransferFunction tf = TransferFunction::preset("skin");
+    const Camera cam = Camera::orbit(r.geometry(), 45, 10);
+    RenderSettings s = settings(36, 70);  // rows of 16, 16 and 4: full and partial packets
+    s.shade = true;
+    FastOptions o = fast(InterblockMode::Max, true);
+    o.isa = Isa::Scalar;
+    o.packet_width = 1;
+    const Image scalar = fr.render(tf, cam, s, o);
+    int checked = 0;
+    for (Isa isa : supported_isas())
+        for (int w : {1, 8, 16}) {
+            if (w == 1 && isa != Isa::Scalar) continue;
+            o.isa = isa;
+            o.packet_width = w;
+            const ImageDiff d = compare_images(fr.render(tf, cam, s, o), scalar);
+            EXPECT_LT(d.delta_e_max, 0.5) << isa_name(isa) << " W=" << w;
+            ++checked;
+        }
+    EXPECT_GE(checked, 3);
+}
+
+TEST(FastRenderer, PartialPacketsMatchTheScalarPath) {
+    const FvbReader r(body().path);
+    BlockPool pool(r);
+    pool.apply(mixed_levels(r, {1, 4, 16}));
+    FastRenderer fr(pool);
+    const TransferFunction tf = TransferFunction::preset("bone");
+    const Camera cam = Camera::orbit(r.geometry(), 10, 5);
+    RenderSettings s = settings(16, 16);
+    s.shade = true;
+    std::vector<Ray> all;
+    for (int y = 0; y < 16; ++y)
+        for (int x = 0; x < 16; ++x) all.push_back(cam.ray(x * 3 % 16, y, 16, 16));
+    FastOptions o = fast(InterblockMode::Max, true);
+    for (Isa isa : supported_isas())
+        for (int w : {8, 16}) {
+            for (int count = 1; count < w; ++count) {
+                // The first `count` rays of a packet (the lanes after them are inactive), and
+                // the same rays traced one by one on the scalar path.
+                const std::vector<Ray> rays(all.begin() + count * 7 % 100, all.begin() + count * 7 % 100 + count);
+                o.isa = Isa::Scalar;
+                o.packet_width = 1;
+                const std::vector<float> want = fr.trace(rays, tf, s, o);
+                o.isa = isa;
+                o.packet_width = w;
+                const std::vector<float> got = fr.trace(rays, tf, s, o);
+                ASSERT_EQ(got.size(), want.size());
+                Image a(count, 1), b(count, 1);
+                a.rgba = got;
+                b.rgba = want;
+                EXPECT_LT(compare_images(a, b).delta_e_max, 0.5) << isa_name(isa) << " W=" << w << " lanes " << count;
+                for (size_t i = 3; i < got.size(); i += 4) EXPECT_NEAR(got[i], want[i], 2e-3);
+            }
+        }
+}
+
+TEST(FastRenderer, ImageIsBitIdenticalForAnyThreadCount) {
+    const FvbReader r(body().path);
+    BlockPool pool(r);
+    pool.apply(mixed_levels(r, {2, 8, 16}));
+    FastRenderer fr(pool);
+    const TransferFunction tf = TransferFunction::preset("skin");
+    const Camera cam = Camera::orbit(r.geometry(), 200, -20);
+    RenderSettings s = settings(70, 90);
+    s.shade = true;
+    std::vector<float> first;
+    for (int threads : {1, 2, 7}) {
+        ThreadLimit limit(threads);
+        const Image img = fr.render(tf, cam, s, fast(InterblockMode::Max, true));
+        if (first.empty()) first = img.rgba;
+        ASSERT_EQ(img.rgba.size(), first.size());
+        EXPECT_EQ(std::memcmp(img.rgba.data(), first.data(), first.size() * sizeof(float)), 0)
+            << threads << " threads";
+    }
+}
+
+TEST(FastRenderer, MaxInterpolationRemovesSeams) {
+    const FvbReader r(body().path);
+    const TransferFunction tf = TransferFunction::preset("skin");
+    const Camera cam = Camera::orbit(r.geometry(), 0, 0);
+    const RenderSettings s = settings(64, 128);
+    const auto full = full_pool(r);
+    const Image ref = FastRenderer(*full).render(tf, cam, s, fast(InterblockMode::Max));
+    BlockPool pool(r);
+    pool.apply(mixed_levels(r, {2, 4, 8, 16}));
+    FastRenderer fr(pool);
+    const double nearest = compare_images(fr.render(tf, cam, s, fast(InterblockMode::Nearest, true)), ref).delta_e_rms;
+    const double max = compare_images(fr.render(tf, cam, s, fast(InterblockMode::Max, true)), ref).delta_e_rms;
+    EXPECT_LT(max, nearest);
+}
+
+TEST(FastRenderer, ReportsWhatAFrameCost) {
+    const FvbReader r(body().path);
+    BlockPool pool(r);
+    const TransferFunction tf = TransferFunction::preset("bone");
+    pool.apply(select(r, tf, LodStrategy::Tf, r.geometry().voxel_count() * 2 / 10));
+    FastRenderer fr(pool);
+    FastOptions o = fast(InterblockMode::Max, true);
+    o.profile = true;
+    RenderStats st;
+    FastStats fs;
+    RenderSettings s = settings(64, 64);
+    s.shade = true;
+    fr.render(tf, Camera::orbit(r.geometry(), 0, 0), s, o, &st, &fs);
+    EXPECT_GT(st.samples, 0u);
+    EXPECT_GT(fs.blocks_visited, 0u);
+    EXPECT_GT(fs.lane_utilization, 0.0);
+    EXPECT_LE(fs.lane_utilization, 1.0);
+    EXPECT_GT(fs.samples_per_second_per_core, 0.0);
+    EXPECT_GT(fs.sample_ms, 0.0);
+    EXPECT_GT(fs.shade_ms, 0.0);
+    // Skipping: fewer blocks visited than a ray count times the blocks along a ray.
+    EXPECT_LT(fs.blocks_visited, st.rays * uint64_t(r.grid().blocks.y + r.grid().blocks.x + r.grid().blocks.z));
+    // The tables are cached between frames with the same TF and pool.
+    fr.render(tf, Camera::orbit(r.geometry(), 90, 0), s, o, &st, &fs);
+    EXPECT_LT(fs.prepare_ms, 1.0);
+}
+
+TEST(FastRenderer, RefusesUnknownIsasAndWidths) {
+    const FvbReader r(body().path);
+    BlockPool pool(r);
+    FastRenderer fr(pool);
+    FastOptions o;
+    o.isa = Isa::Avx2;
+    o.packet_width = 1;
+    const TransferFunction tf = TransferFunction::preset("bone");
+    const Camera cam = Camera::orbit(r.geometry(), 0, 0);
+    if (isa_supported(Isa::Avx2)) {
+        EXPECT_THROW(fr.render(tf, cam, settings(8, 8), o), Error);
+    }
+    o.packet_width = 5;
+    o.isa = Isa::Scalar;
+    EXPECT_THROW(fr.render(tf, cam, settings(8, 8), o), Error);
+    EXPECT_THROW(parse_isa("neon"), Error);
+    EXPECT_EQ(parse_isa("avx512"), Isa::Avx512);
+}
+
+// ---------------------------------------------------------------------------------------
+// Hard cases: no NaN or Inf, and agreement with the reference on the same pool.
+
+namespace {
+
+void expect_agrees(const BlockPool& pool, const Volume& vol, const TransferFunction& tf,
+                   const Camera& cam, const RenderSettings& s, const char* what) {
+    FastRenderer fr(pool);
+    const Image fast_img = fr.render(tf, cam, s, fast(InterblockMode::Max, true));
+    EXPECT_TRUE(all_finite(fast_img)) << what;
+    const ImageDiff d = compare_images(fast_img, render_reference(vol, tf, cam, s));
+    EXPECT_LT(d.delta_e_rms, 0.5) << what;
+    EXPECT_EQ(d.delta_e6, 0.0) << what;
+}
+
+}  // namespace
+
+TEST(FastRendererHardCases, RaysAlongBlockFacesAndAxes) {
+    const FvbReader r(body().path);
+    const auto pool = full_pool(r);
+    const VolumeGeometry& g = r.geometry();
+    const TransferFunction tf = TransferFunction::preset("bone");
+    // Orthographic views along each axis, pixel spacing = voxel spacing and the central ray
+    // through index (15.5, 15.5, 15.5): every ray runs between voxel centres, many exactly
+    // along block faces and edges.
+    for (int axis = 0; axis < 3; ++axis) {
+        Camera cam;
+        const Vec3d target = g.index_to_patient({15.5, 15.5, 15.5});
+        Vec3d dir{0, 0, 0};
+        dir[axis] = 1;
+        cam.target = target;
+        cam.eye = target - dir * 1000.0;
+        cam.up = axis == 2 ? Vec3d{0, 1, 0} : Vec3d{0, 0, 1};
+        const int n = 33;
+        cam.view_height_mm = n * (axis == 2 ? g.spacing.y : g.spacing.z);
+        RenderSettings s = settings(n, n);
+        s.shade = true;
+        expect_agrees(*pool, body().volume, tf, cam, s, axis == 0 ? "x rays" : axis == 1 ? "y rays" : "z rays");
+    }
+}
+
+TEST(FastRendererHardCases, CameraInsideAndGrazingRays) {
+    const FvbReader r(body().path);
+    const auto pool = full_pool(r);
+    const VolumeGeometry& g = r.geometry();
+    const TransferFunction tf = TransferFunction::preset("skin");
+    Camera inside;
+    inside.eye = g.index_to_patient({32, 28, 75});
+    inside.target = g.index_to_patient({32, 60, 80});
+    inside.perspective = true;
+    inside.fov_deg = 90;
+    expect_agrees(*pool, body().volume, tf, inside, settings(48, 48), "camera inside");
+    // Grazing: an orthographic view whose rays meet the top face at about 1°.
+    Camera graze;
+    graze.target = g.index_to_patient({32, 28, 149.4});
+    graze.eye = graze.target + Vec3d{0, -1000, 1000 * std::tan(1.0 * 3.14159265 / 180)};
+    graze.view_height_mm = 100;
+    expect_agrees(*pool, body().volume, tf, graze, settings(48, 48), "grazing");
+}
+
+TEST(FastRendererHardCases, ThinAnisotropicAndOddVolumes) {
+    const TransferFunction tf({{0, {1, 0.8, 0.6}, 0}, {400, {1, 0.8, 0.6}, 0}, {400, {1, 1, 1}, 1}, {2000, {1, 1, 1}, 1}});
+    struct Case {
+        Vec3i dims;
+        Vec3d spacing;
+        const char* what;
+    } cases[] = {{{40, 37, 1}, {1, 1, 1}, "one voxel thick"},
+                 {{33, 17, 19}, {0.3, 0.3, 5}, "0.3x0.3x5 mm"},
+                 {{17, 1, 21}, {1, 1, 1}, "one voxel in y"}};
+    for (const Case& c : cases) {
+        const Packed p = pack(make_sphere_phantom(c.dims, c.spacing, 0.35 * c.dims.x * c.spacing.x), c.what);
+        const FvbReader r(p.path);
+        const auto pool = full_pool(r);
+        for (double az : {0.0, 90.0})
+            for (double el : {0.0, 60.0}) {
+                const Camera cam = Camera::orbit(r.geometry(), az, el);
+                // Opacity steps to 1: the TF jumps from 0 to fully opaque at 400.
+                expect_agrees(*pool, p.volume, tf, cam, settings(40, 40), c.what);
+            }
+    }
+}
+
+}  // namespace fathom
