@@ -39,6 +39,7 @@ find_package(CLI11 REQUIRED)
 # xsimd's config needs xtl found first (DESIGN.md, Debian facts).
 find_package(xtl REQUIRED)
 find_package(xsimd REQUIRED)
+find_package(embree 3 REQUIRED)
 
 add_subdirectory(core)
 add_subdirectory(codec)

@@ -1,5 +1,5 @@
 # Google Benchmark programs: built with the project, never run by the tests.
-foreach(name phantom_bench render_bench lod_bench lossy_bench)
+foreach(name phantom_bench render_bench lod_bench lossy_bench fast_render_bench)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE fathom_render fathom_codec fathom_core fathom_warnings
                                         benchmark::benchmark)

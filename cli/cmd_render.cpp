@@ -54,7 +54,7 @@ Command add_render(CLI::App& app) {
     struct Opts {
         std::string file, tf = "bone", out, size = "512x512", stats, step = "0.5vox";
         std::string eye, target, up = "0,0,1", background = "black";
-        std::string budget, lod = "tf", frames, interp = "max";
+        std::string budget, lod = "tf", frames, interp = "max", skip = "dda";
         InputOptions input;
         int threads = 0;
         double azimuth = 0, elevation = 0, zoom = 1, perspective = 0, early = 0.99;
@@ -108,6 +108,10 @@ Command add_render(CLI::App& app) {
     sub->add_option("--interp", o->interp,
                     "Interblock interpolation between blocks at different levels: nearest, min, "
                     "split or max")
+        ->capture_default_str();
+    sub->add_option("--skip", o->skip,
+                    "Fast renderer: empty-space skipping with the block DDA (dda) or an Embree "
+                    "BVH (embree)")
         ->capture_default_str();
     sub->add_flag("--fixed-step", o->fixed_step,
                   "Fast renderer: keep the base step in every block instead of step x 16/n in a "
@@ -170,6 +174,7 @@ Command add_render(CLI::App& app) {
                 FastOptions fo;
                 fo.interp = interp;
                 fo.per_block_step = !o->fixed_step;
+                fo.skip = parse_skip_method(o->skip);
                 fo.profile = !o->stats.empty();
 
                 nlohmann::json frame_stats = nlohmann::json::array();
@@ -230,6 +235,7 @@ Command add_render(CLI::App& app) {
                             fj["isa"] = isa_name(fs.isa);
                             fj["packet_width"] = fs.packet_width;
                             fj["per_block_step"] = fo.per_block_step;
+                            fj["skip"] = skip_method_name(fo.skip);
                             fj["samples_per_second_per_core"] = fs.samples_per_second_per_core;
                             fj["lane_utilization"] = fs.lane_utilization;
                             fj["blocks_visited"] = fs.blocks_visited;

@@ -6,6 +6,7 @@ add_library(fathom_render
   src/interblock.cpp
   src/isa.cpp
   src/fast_renderer.cpp
+  src/embree_skip.cpp
   src/ray_kernel_scalar.cpp
   src/ray_kernel_sse42.cpp
   src/ray_kernel_avx2.cpp
@@ -19,4 +20,4 @@ set_source_files_properties(src/ray_kernel_avx512.cpp PROPERTIES COMPILE_OPTIONS
   "-mavx512f;-mavx512bw;-mavx512dq;-mavx512vl;-mavx2;-mfma;-Wno-uninitialized;-Wno-maybe-uninitialized")
 # (GCC 12 warns inside its own avx512fintrin.h about _mm512_undefined_*; not our code.)
 target_include_directories(fathom_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(fathom_render PUBLIC fathom_codec fathom_core PRIVATE fathom_warnings xsimd)
+target_link_libraries(fathom_render PUBLIC fathom_codec fathom_core PRIVATE fathom_warnings xsimd embree)

@@ -1,3 +1,4 @@
+#include "embree_skip_local.h"
 #include "kernel_tables_local.h"
 
 #include <fathom/core/error.h>
@@ -51,8 +52,18 @@ struct Frame {
     }
 };
 
+SkipMethod parse_skip_method(const std::string& name) {
+    if (name == "dda") return SkipMethod::Dda;
+    if (name == "embree") return SkipMethod::Embree;
+    FATHOM_THROW(InvalidArgument, "--skip '%s': use dda or embree", name.c_str());
+}
+
+const char* skip_method_name(SkipMethod m) { return m == SkipMethod::Embree ? "embree" : "dda"; }
+
 struct FastRenderer::Impl {
     const BlockPool& pool;
+    std::unique_ptr<detail::EmbreeSkip> embree;
+    bool embree_valid = false;
     std::vector<KernelBlock> blocks;
     std::vector<float> tf_table;
     KernelScene scene;
@@ -146,6 +157,20 @@ std::vector<KernelBlock> build_kernel_blocks(const BlockPool& pool, InterblockMo
             }
         }
     }
+    for (size_t b = 0; b < nb; ++b) {
+        if (blocks[b].level != 16) continue;
+        const Vec3i c = g.coord(b);
+        bool full = true;
+        for (int dk = -1; dk <= 1 && full; ++dk)
+            for (int dj = -1; dj <= 1 && full; ++dj)
+                for (int di = -1; di <= 1 && full; ++di) {
+                    const int x = c.x + di, y = c.y + dj, z = c.z + dk;
+                    if (x < 0 || y < 0 || z < 0 || x >= g.blocks.x || y >= g.blocks.y || z >= g.blocks.z) continue;
+                    const int level = blocks[g.index(x, y, z)].level;
+                    full = level == 16 || level == 0;
+                }
+        blocks[b].full_neighbourhood = uint8_t(full);
+    }
     return blocks;
 }
 
@@ -233,6 +258,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     if (rebuilt || !same_tf || !needed_valid || needed_per_block_step != o.per_block_step ||
         needed_mip != mip) {
         detail::mark_needed_blocks(blocks, pool, tf, mip, o.per_block_step);
+        embree_valid = false;
         needed_valid = true;
         needed_per_block_step = o.per_block_step;
         needed_mip = mip;
@@ -270,6 +296,15 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     sc.specular = float(s.specular);
     sc.shininess = float(s.shininess);
     sc.profile = o.profile;
+    sc.embree = o.skip == SkipMethod::Embree;
+    if (sc.embree && !embree_valid) {
+        // The BVH follows the needed blocks: rebuilt when the TF or the LOD changes only.
+        if (!embree) embree = std::make_unique<detail::EmbreeSkip>();
+        embree->build(blocks, sc.blocks_dim, sc.dims);
+        embree_valid = true;
+    }
+    sc.embree_scene = sc.embree ? embree->scene() : nullptr;
+    sc.prim_block = sc.embree ? embree->prim_block() : nullptr;
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 

@@ -8,6 +8,8 @@
 // functions, xsimd (templated on the architecture) and out-of-line fathom functions.
 #include "ray_scene_local.h"
 
+#include <embree3/rtcore.h>
+
 #include <cstdint>
 #include <x86intrin.h>
 
@@ -148,7 +150,8 @@ inline float edge_weight(int mode, float x, float da, float db) {
 }
 
 /// Interblock interpolation at clamped index position p (thesis §3.1.4): the dual-grid
-/// blend of up to 8 blocks, each at the nearest point of its own sample box.
+/// blend of up to 8 blocks, each at the nearest point of its own sample box. The 8 blocks and
+/// the 12 edge weights (4 pairs per axis) are looked up once.
 template <class T> float interblock_value(const KernelScene& s, const float p[3], const int home[3]) {
     int lo[3];
     bool two[3];
@@ -158,15 +161,17 @@ template <class T> float interblock_value(const KernelScene& s, const float p[3]
         lo[a] = imax(0, imin(c, s.blocks_dim[a] - 1));
         if (!two[a] && c + 1 >= s.blocks_dim[a]) lo[a] = s.blocks_dim[a] - 1;
     }
+    const KernelBlock* blk[8];
+    bool full = true;
+    for (int corner = 0; corner < 8; ++corner) {
+        const int c[3] = {lo[0] + (two[0] ? corner & 1 : 0), lo[1] + (two[1] ? (corner >> 1) & 1 : 0),
+                          lo[2] + (two[2] ? (corner >> 2) & 1 : 0)};
+        blk[corner] = &block_at(s, c[0], c[1], c[2]);
+        full = full && (blk[corner]->level == 16 || blk[corner]->level == 0);
+    }
     // Where every block of the dual cell is at full resolution or not resident, all δ are 0.5
     // and the blend is exactly trilinear over the voxel grid, renormalized over the voxels of
-    // resident blocks: the common case at a face, done directly.
-    bool full = true;
-    for (int corner = 0; corner < 8 && full; ++corner) {
-        if ((corner & 1 && !two[0]) || (corner & 2 && !two[1]) || (corner & 4 && !two[2])) continue;
-        const int level = block_at(s, lo[0] + (corner & 1), lo[1] + ((corner >> 1) & 1), lo[2] + ((corner >> 2) & 1)).level;
-        full = level == 16 || level == 0;
-    }
+    // resident blocks.
     if (full) {
         int i0[3], i1[3];
         float f[3];
@@ -186,36 +191,79 @@ template <class T> float interblock_value(const KernelScene& s, const float p[3]
         }
         if (wsum > 0) return sum / wsum;
     }
+    // Edge weights of the upper block of each pair along each axis; the pair index is the
+    // corner's bits on the other two axes.
+    float edge[3][4];
+    for (int a = 0; a < 3; ++a) {
+        if (!two[a]) continue;
+        const float x = p[a] - (float(lo[a] + 1) * 16.0f - 0.5f);
+        for (int pair = 0; pair < 4; ++pair) {
+            // Corner index of the pair's lower block: bit a clear, the other bits from `pair`.
+            const int u = (a + 1) % 3, v = (a + 2) % 3;
+            const int corner = ((pair & 1) << u) | (((pair >> 1) & 1) << v);
+            const int la = blk[corner]->level, lb = blk[corner | (1 << a)]->level;
+            edge[a][pair] = edge_weight(s.interp, x, delta_high(la), delta_low(lb));
+        }
+    }
     float sum = 0, wsum = 0;
     for (int corner = 0; corner < 8; ++corner) {
-        int c[3];
-        bool skip = false;
-        for (int a = 0; a < 3; ++a) {
-            const int bit = (corner >> a) & 1;
-            if (bit && !two[a]) skip = true;
-            c[a] = lo[a] + bit;
-        }
-        if (skip || block_at(s, c[0], c[1], c[2]).level == 0) continue;
+        if ((corner & 1 && !two[0]) || (corner & 2 && !two[1]) || (corner & 4 && !two[2])) continue;
+        const KernelBlock& e = *blk[corner];
+        if (e.level == 0) continue;
         float w = 1;
         for (int a = 0; a < 3 && w > 0; ++a) {
             if (!two[a]) continue;
-            int ca[3] = {c[0], c[1], c[2]}, cb[3] = {c[0], c[1], c[2]};
-            ca[a] = lo[a];
-            cb[a] = lo[a] + 1;
-            const int la = block_at(s, ca[0], ca[1], ca[2]).level;
-            const int lb = block_at(s, cb[0], cb[1], cb[2]).level;
-            const float x = p[a] - (float(lo[a] + 1) * 16.0f - 0.5f);
-            const float e = edge_weight(s.interp, x, delta_high(la), delta_low(lb));
-            w *= ((corner >> a) & 1) ? e : 1.0f - e;
+            const int u = (a + 1) % 3, v = (a + 2) % 3;
+            const float ea = edge[a][((corner >> u) & 1) | (((corner >> v) & 1) << 1)];
+            w *= ((corner >> a) & 1) ? ea : 1.0f - ea;
         }
         if (w <= 0) continue;
-        sum += w * block_value<T>(block_at(s, c[0], c[1], c[2]), p[0] - float(c[0] * 16),
-                                  p[1] - float(c[1] * 16), p[2] - float(c[2] * 16));
+        const int c[3] = {lo[0] + (corner & 1), lo[1] + ((corner >> 1) & 1), lo[2] + ((corner >> 2) & 1)};
+        const float v = e.level == 1 ? float(*static_cast<const T*>(e.samples))
+                                     : block_value<T>(e, p[0] - float(c[0] * 16), p[1] - float(c[1] * 16),
+                                                      p[2] - float(c[2] * 16));
+        sum += w * v;
         wsum += w;
     }
     if (wsum > 0) return sum / wsum;
     return block_value<T>(block_at(s, home[0], home[1], home[2]), p[0] - float(home[0] * 16),
                           p[1] - float(home[1] * 16), p[2] - float(home[2] * 16));
+}
+
+/// Trilinear over the voxel grid at clamped p, where every block the cell touches is at level
+/// 16 or not resident: the latter count as their mean for nearest-block access and are left
+/// out (renormalized) for interblock interpolation, as the general paths would do there.
+template <class T> float full_resolution_value(const KernelScene& s, const float p[3]) {
+    int i0[3], b0[3], b1[3], o0[3], o1[3];
+    float f[3];
+    for (int a = 0; a < 3; ++a) {
+        i0[a] = int(p[a]);
+        const int i1 = imin(i0[a] + 1, s.dims[a] - 1);
+        f[a] = p[a] - float(i0[a]);
+        b0[a] = i0[a] >> 4;
+        b1[a] = i1 >> 4;
+        o0[a] = i0[a] & 15;
+        o1[a] = i1 & 15;
+    }
+    const size_t sy = size_t(s.blocks_dim[0]), sz = sy * size_t(s.blocks_dim[1]);
+    float sum = 0, wsum = 0;
+    for (int corner = 0; corner < 8; ++corner) {
+        const bool hx = corner & 1, hy = corner & 2, hz = corner & 4;
+        const KernelBlock& e = s.blocks[size_t(hz ? b1[2] : b0[2]) * sz + size_t(hy ? b1[1] : b0[1]) * sy +
+                                        size_t(hx ? b1[0] : b0[0])];
+        const float w = (hx ? f[0] : 1 - f[0]) * (hy ? f[1] : 1 - f[1]) * (hz ? f[2] : 1 - f[2]);
+        if (e.level == 0) {
+            if (s.interp == 0) {
+                sum += w * e.mean_stored;
+                wsum += w;
+            }
+            continue;
+        }
+        const int x = hx ? o1[0] : o0[0], y = hy ? o1[1] : o0[1], z = hz ? o1[2] : o0[2];
+        sum += w * float(static_cast<const T*>(e.samples)[(z * 16 + y) * 16 + x]);
+        wsum += w;
+    }
+    return wsum > 0 ? sum / wsum : 0.0f;
 }
 
 /// Corner values and fractions of every masked lane; lanes near a face that needs neighbours
@@ -245,7 +293,10 @@ void fetch_lane(const KernelScene& s, float x, float y, float z, Corners<T, W>& 
             v = e.mean_stored;
         } else {
             ++slow;
-            v = s.interp == 0 ? voxel_trilinear<T>(s, p[0], p[1], p[2]) : interblock_value<T>(s, p, home);
+            if (e.full_neighbourhood)
+                v = full_resolution_value<T>(s, p);
+            else
+                v = s.interp == 0 ? voxel_trilinear<T>(s, p[0], p[1], p[2]) : interblock_value<T>(s, p, home);
         }
         for (int c = 0; c < 8; ++c) k.c[c][l] = v;
         k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
@@ -345,6 +396,8 @@ template <int W> struct RayPacket {
     double tmax[W][3], tdelta[W][3];
     double o[W][3], d[W][3];
     double t_in[W], t_exit[W], t_end[W];
+    double t_query[W];  ///< Embree: where the next query starts (just past t_in)
+    alignas(64) float t_exit_f[W];  ///< t_exit a little low, for the vector test
 };
 
 /// Ray/box overlap in index space; the volume spans voxel faces [−0.5, n − 0.5].
@@ -369,6 +422,9 @@ inline bool clip_ray(const double o[3], const double d[3], const int dims[3], do
     return t0 <= t1;
 }
 
+template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
+                                  double t_exit, KernelCounters& n);
+
 /// Moves lane l to the next needed block whose interval holds a sample; false when the ray
 /// leaves the volume (3-D DDA, Amanatides & Woo, over 16³ blocks).
 template <int W> bool next_block(const KernelScene& s, RayPacket<W>& P, int l, bool first,
@@ -388,10 +444,20 @@ template <int W> bool next_block(const KernelScene& s, RayPacket<W>& P, int l, b
         const KernelBlock& e = block_at(s, P.cell[l][0], P.cell[l][1], P.cell[l][2]);
         if (!e.needed) continue;
         const double t_exit = dmin(dmin(P.tmax[l][0], P.tmax[l][1]), dmin(P.tmax[l][2], P.t_end[l]));
+        if (enter_block(s, P, l, e, t_exit, n)) return true;
+    }
+}
+
+/// Puts lane l at the first sample of block e (its cell already set) in [t_in, t_exit); false
+/// when no sample of the block's step falls there.
+template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
+                                  double t_exit, KernelCounters& n) {
+    {
         const double ks = double(1 << e.step_table);
         const double k = __builtin_ceil(P.t_in[l] / (s.step_mm * ks)) * ks;
-        if (k * s.step_mm >= t_exit) continue;
+        if (k * s.step_mm >= t_exit) return false;
         P.t_exit[l] = t_exit;
+        P.t_exit_f[l] = float(t_exit * (1 - 1e-6) - 1e-6);
         P.k[l] = float(k);
         P.kstep[l] = float(ks);
         P.table[l] = float(e.step_table);
@@ -408,6 +474,110 @@ template <int W> bool next_block(const KernelScene& s, RayPacket<W>& P, int l, b
         P.blk_n[l] = e.level;
         ++n.blocks_visited;
         return true;
+    }
+}
+
+/// Finds, for every lane in `want`, the next needed block from its t_in with one Embree
+/// packet query (rtcIntersect1/8/16), entering it; lanes whose block holds no sample of its
+/// step ask again from its exit. Lanes that find none are deactivated.
+template <int W> void embree_next(const KernelScene& s, RayPacket<W>& P, bool* want, KernelCounters& n) {
+    RTCScene scene = static_cast<RTCScene>(s.embree_scene);
+    for (;;) {
+        bool any = false;
+        for (int l = 0; l < W; ++l) any = any || want[l];
+        if (!any) return;
+        RTCIntersectContext ctx;
+        rtcInitIntersectContext(&ctx);
+        unsigned prim[W];
+        bool hit[W];
+        if constexpr (W == 1) {
+            RTCRayHit rh;
+            rh.ray.org_x = P.org_x[0];
+            rh.ray.org_y = P.org_y[0];
+            rh.ray.org_z = P.org_z[0];
+            rh.ray.dir_x = P.dir_x[0];
+            rh.ray.dir_y = P.dir_y[0];
+            rh.ray.dir_z = P.dir_z[0];
+            rh.ray.tnear = float(P.t_query[0]);
+            rh.ray.tfar = float(P.t_end[0]);
+            rh.ray.time = 0;
+            rh.ray.mask = ~0u;
+            rh.ray.flags = 0;
+            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+            rtcIntersect1(scene, &ctx, &rh);
+            hit[0] = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+            prim[0] = rh.hit.primID;
+        } else {
+            using RayHit = std::conditional_t<W == 8, RTCRayHit8, RTCRayHit16>;
+            alignas(64) RayHit rh;
+            alignas(64) int valid[W];
+            for (int l = 0; l < W; ++l) {
+                valid[l] = want[l] ? -1 : 0;
+                rh.ray.org_x[l] = P.org_x[l];
+                rh.ray.org_y[l] = P.org_y[l];
+                rh.ray.org_z[l] = P.org_z[l];
+                rh.ray.dir_x[l] = P.dir_x[l];
+                rh.ray.dir_y[l] = P.dir_y[l];
+                rh.ray.dir_z[l] = P.dir_z[l];
+                rh.ray.tnear[l] = want[l] ? float(P.t_query[l]) : 0.0f;
+                rh.ray.tfar[l] = want[l] ? float(P.t_end[l]) : -1.0f;
+                rh.ray.time[l] = 0;
+                rh.ray.mask[l] = ~0u;
+                rh.ray.flags[l] = 0;
+                rh.hit.geomID[l] = RTC_INVALID_GEOMETRY_ID;
+            }
+            if constexpr (W == 8)
+                rtcIntersect8(valid, scene, &ctx, &rh);
+            else
+                rtcIntersect16(valid, scene, &ctx, &rh);
+            for (int l = 0; l < W; ++l) {
+                hit[l] = rh.hit.geomID[l] != RTC_INVALID_GEOMETRY_ID;
+                prim[l] = rh.hit.primID[l];
+            }
+        }
+        for (int l = 0; l < W; ++l) {
+            if (!want[l]) continue;
+            want[l] = false;
+            if (!hit[l]) {
+                P.active[l] = 0;
+                continue;
+            }
+            const uint32_t b = s.prim_block[prim[l]];
+            const int bx = int(b % uint32_t(s.blocks_dim[0]));
+            const int by = int((b / uint32_t(s.blocks_dim[0])) % uint32_t(s.blocks_dim[1]));
+            const int bz = int(b / (uint32_t(s.blocks_dim[0]) * uint32_t(s.blocks_dim[1])));
+            P.cell[l][0] = bx;
+            P.cell[l][1] = by;
+            P.cell[l][2] = bz;
+            // The block's interval in double precision: its box is [16c − 0.5, 16c + 15.5].
+            double t0 = P.t_in[l], t1 = P.t_end[l];
+            for (int a = 0; a < 3; ++a) {
+                const double d = P.d[l][a];
+                const double lo = P.cell[l][a] * 16.0 - 0.5, hi = P.cell[l][a] * 16.0 + 15.5;
+                if (__builtin_fabs(d) < 1e-300) continue;
+                double ta = (lo - P.o[l][a]) / d, tb = (hi - P.o[l][a]) / d;
+                if (ta > tb) {
+                    const double t = ta;
+                    ta = tb;
+                    tb = t;
+                }
+                t0 = dmax(t0, ta);
+                t1 = dmin(t1, tb);
+            }
+            P.t_in[l] = t0;
+            if (t1 > t0 && enter_block(s, P, l, block_at(s, bx, by, bz), t1, n)) {
+                P.active[l] = 1;
+                continue;
+            }
+            // No sample here: ask again from just past this block.
+            // Strictly forward in float, so Embree cannot return the same block.
+            P.t_in[l] = dmax(t1, t0);
+            P.t_query[l] = dmax(P.t_in[l], P.t_query[l]) * (1 + 1e-6) + 1e-6;
+            if (P.t_query[l] < P.t_end[l])
+                want[l] = true;
+            else
+                P.active[l] = 0;
+        }
     }
 }
 
@@ -436,6 +606,7 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
     if (t1 < t0) return false;
     P.t_in[l] = t0;
     P.t_end[l] = t1;
+    if (s.embree) return true;  // the packet's first Embree query finds its block
     for (int a = 0; a < 3; ++a) {
         const double p = P.o[l][a] + P.d[l][a] * t0;
         const int c = imax(0, imin(int(__builtin_floor((p + 0.5) / 16.0)), s.blocks_dim[a] - 1));
@@ -511,15 +682,18 @@ void sample_march(const KernelScene& s, const RayPacket<W>& P, const float* px, 
 template <class L, int W>
 void classify(const KernelScene& s, const float* v, const float* table, const float* mask,
               float* r, float* g, float* b, float* a) {
-    alignas(64) float e0[4][W], e1[4][W], fr[W];
+    alignas(64) float e0[4][W], e1[4][W], fr[W], entry[W];
     const KernelTf& tf = s.tf;
-    const float last = float(tf.entries - 1);
+    const auto lo = L::set(tf.lo), inv_dx = L::set(tf.inv_dx), last = L::set(float(tf.entries - 1));
+    const auto zero = L::set(0.0f), entries = L::set(float(tf.entries));
+    for (int i = 0; i < W; i += L::size) {
+        const auto u = L::min(L::max((L::load(v + i) - lo) * inv_dx, zero), last);
+        const auto i0 = L::floor(u);
+        L::store(fr + i, L::sel(L::load(mask + i) != zero, u - i0, zero));
+        L::store(entry + i, L::load(table + i) * entries + i0);  // exact: < 2^24
+    }
     for (int l = 0; l < W; ++l) {
-        const float u = fclamp((v[l] - tf.lo) * tf.inv_dx, 0.0f, last);
-        int i = int(u);
-        if (i > tf.entries - 1) i = tf.entries - 1;
-        fr[l] = mask[l] != 0 ? u - float(i) : 0.0f;
-        const float* t = tf.table + (size_t(table[l]) * size_t(tf.entries) + size_t(i)) * 8;
+        const float* t = tf.table + size_t(entry[l]) * 8;
         for (int c = 0; c < 4; ++c) {
             e0[c][l] = t[c];
             e1[c][l] = t[4 + c];
@@ -586,14 +760,21 @@ void trace_packet(const KernelScene& s, const Ray* rays, int count, float* rgba,
         P.r[l] = P.g[l] = P.b[l] = P.a[l] = 0;
         P.vmax[l] = -3.0e38f;
         P.k[l] = P.kstep[l] = P.table[l] = 0;
+        P.t_exit_f[l] = 0;
         P.active[l] = 0;
         P.org_x[l] = P.org_y[l] = P.org_z[l] = P.dir_x[l] = P.dir_y[l] = P.dir_z[l] = 0;
         P.view_x[l] = P.view_y[l] = P.view_z[l] = 0;
-        if (l < count && start_lane(s, P, l, rays[l], n)) {
-            P.active[l] = 1;
-            ++n.rays;
-        }
+        if (l < count && start_lane(s, P, l, rays[l], n)) P.active[l] = 1;
     }
+    if (s.embree) {
+        bool want[W];
+        for (int l = 0; l < W; ++l) {
+            want[l] = P.active[l] != 0;
+            P.t_query[l] = P.t_in[l];
+        }
+        embree_next(s, P, want, n);
+    }
+    for (int l = 0; l < W; ++l) n.rays += P.active[l] != 0;
     if (prof) n.skip_cycles += cycles() - t_start;
     alignas(64) float px[W], py[W], pz[W], v[W], r[W], g[W], b[W], a[W], shade_mask[W];
     const float step = float(s.step_mm);
@@ -653,15 +834,41 @@ void trace_packet(const KernelScene& s, const Ray* rays, int count, float* rgba,
             n.sample_cycles += t1 - t_start;
             t_start = t1;
         }
-        for (int l = 0; l < W; ++l) {
-            if (P.active[l] == 0) continue;
-            if (!s.mip && P.a[l] >= et) {
-                P.active[l] = 0;
-                continue;
+        // Advance, and find the lanes that finished (opacity) or left their block: a float
+        // test with a margin picks candidates, the exact test is in double.
+        alignas(64) float check[W];
+        bool any_check = false;
+        for (int i = 0; i < W; i += L::size) {
+            const auto act = L::load(P.active + i) != L::set(0.0f);
+            const auto k = L::load(P.k + i) + L::load(P.kstep + i);
+            L::store(P.k + i, L::sel(act, k, L::load(P.k + i)));
+            auto flag = k * L::set(step) >= L::load(P.t_exit_f + i);
+            if (!s.mip) flag = flag | (L::load(P.a + i) >= L::set(et));
+            flag = flag & act;
+            L::store(check + i, L::sel(flag, L::set(1.0f), L::set(0.0f)));
+            any_check = any_check || L::any(flag);
+        }
+        if (any_check) {
+            bool want[W] = {};
+            bool any_want = false;
+            for (int l = 0; l < W; ++l) {
+                if (check[l] == 0) continue;
+                if (!s.mip && P.a[l] >= et) {
+                    P.active[l] = 0;
+                } else if (double(P.k[l]) * s.step_mm >= P.t_exit[l]) {
+                    if (s.embree) {
+                        // Ask from just past the block: Embree's float tnear must not find it again.
+                        P.t_in[l] = P.t_exit[l];
+                        P.t_query[l] = P.t_exit[l] * (1 + 1e-6) + 1e-6;
+                        want[l] = P.t_query[l] < P.t_end[l];
+                        if (!want[l]) P.active[l] = 0;
+                        any_want = any_want || want[l];
+                    } else if (!next_block(s, P, l, false, n)) {
+                        P.active[l] = 0;
+                    }
+                }
             }
-            P.k[l] += P.kstep[l];
-            if (double(P.k[l]) * s.step_mm >= P.t_exit[l] && !next_block(s, P, l, false, n))
-                P.active[l] = 0;
+            if (any_want) embree_next(s, P, want, n);
         }
         if (prof) n.skip_cycles += cycles() - t_start;
     }

@@ -19,7 +19,11 @@ struct KernelBlock {
     uint8_t shift = 0;        ///< log2(16 / level)
     uint8_t last[3] = {0, 0, 0};  ///< last sample index covering real voxels, per axis
     uint8_t step_table = 0;   ///< which opacity-corrected TF table: step × 2^step_table
-    uint8_t needed = 0;       ///< 1 when rays must sample it (non-empty, or next to one)
+    uint8_t needed = 0;       ///< 1 when rays must sample it
+    /// 1 when it and all 26 neighbours are at level 16 or not resident: near its faces every
+    /// interpolation mode is then trilinear over the voxel grid (renormalized over resident
+    /// voxels, or with the means for nearest-block access).
+    uint8_t full_neighbourhood = 0;
 };
 
 /// TF tables: per step factor 2^k (k = 0..4) and one uncorrected (k = 5, for MIP), each
@@ -51,6 +55,10 @@ struct KernelScene {
     float ambient = 0.3f, diffuse = 0.7f, specular = 0.25f, shininess = 32;
     float background[3] = {0, 0, 0};
     bool profile = false;  ///< time the skip, sample and shade phases (TSC cycles)
+    // Empty-space skipping: the block DDA, or an Embree BVH over the needed blocks.
+    bool embree = false;
+    void* embree_scene = nullptr;         ///< RTCScene
+    const uint32_t* prim_block = nullptr;  ///< Embree primitive → block index
 };
 
 /// What a batch of packets cost; summed over tiles.

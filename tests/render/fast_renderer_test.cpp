@@ -182,6 +182,34 @@ TEST(FastRenderer, EveryIsaAndWidthGivesTheScalarImage) {
     EXPECT_GE(checked, 3);
 }
 
+TEST(FastRenderer, EmbreeSkippingGivesTheDdaImage) {
+    const FvbReader r(body().path);
+    for (const char* preset : {"bone", "skin", "bodybag"}) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        BlockPool pool(r);
+        pool.apply(select(r, tf, LodStrategy::Tf, r.geometry().voxel_count() * 2 / 10));
+        FastRenderer fr(pool);
+        for (double az : {0.0, 75.0}) {
+            const Camera cam = Camera::orbit(r.geometry(), az, 20);
+            RenderSettings s = settings(48, 96);
+            s.shade = true;
+            for (Isa isa : supported_isas())
+                for (int w : {1, 8, 16}) {
+                    if (w == 1 && isa != Isa::Scalar) continue;
+                    FastOptions o = fast(InterblockMode::Max, true);
+                    o.isa = isa;
+                    o.packet_width = w;
+                    const Image dda = fr.render(tf, cam, s, o);
+                    o.skip = SkipMethod::Embree;
+                    const ImageDiff d = compare_images(fr.render(tf, cam, s, o), dda);
+                    EXPECT_LT(d.delta_e_max, 0.5) << preset << " " << isa_name(isa) << " W=" << w;
+                }
+        }
+    }
+    EXPECT_EQ(parse_skip_method("embree"), SkipMethod::Embree);
+    EXPECT_THROW(parse_skip_method("octree"), Error);
+}
+
 TEST(FastRenderer, PartialPacketsMatchTheScalarPath) {
     const FvbReader r(body().path);
     BlockPool pool(r);
@@ -195,8 +223,10 @@ TEST(FastRenderer, PartialPacketsMatchTheScalarPath) {
     for (int y = 0; y < 16; ++y)
         for (int x = 0; x < 16; ++x) all.push_back(cam.ray(x * 3 % 16, y, 16, 16));
     FastOptions o = fast(InterblockMode::Max, true);
+    for (SkipMethod skip : {SkipMethod::Dda, SkipMethod::Embree})
     for (Isa isa : supported_isas())
         for (int w : {8, 16}) {
+            o.skip = skip;
             for (int count = 1; count < w; ++count) {
                 // The first `count` rays of a packet (the lanes after them are inactive), and
                 // the same rays traced one by one on the scalar path.
@@ -306,11 +336,16 @@ namespace {
 void expect_agrees(const BlockPool& pool, const Volume& vol, const TransferFunction& tf,
                    const Camera& cam, const RenderSettings& s, const char* what) {
     FastRenderer fr(pool);
-    const Image fast_img = fr.render(tf, cam, s, fast(InterblockMode::Max, true));
-    EXPECT_TRUE(all_finite(fast_img)) << what;
-    const ImageDiff d = compare_images(fast_img, render_reference(vol, tf, cam, s));
-    EXPECT_LT(d.delta_e_rms, 0.5) << what;
-    EXPECT_EQ(d.delta_e6, 0.0) << what;
+    const Image ref = render_reference(vol, tf, cam, s);
+    for (SkipMethod skip : {SkipMethod::Dda, SkipMethod::Embree}) {
+        FastOptions o = fast(InterblockMode::Max, true);
+        o.skip = skip;
+        const Image fast_img = fr.render(tf, cam, s, o);
+        EXPECT_TRUE(all_finite(fast_img)) << what << " " << skip_method_name(skip);
+        const ImageDiff d = compare_images(fast_img, ref);
+        EXPECT_LT(d.delta_e_rms, 0.5) << what << " " << skip_method_name(skip);
+        EXPECT_EQ(d.delta_e6, 0.0) << what << " " << skip_method_name(skip);
+    }
 }
 
 }  // namespace

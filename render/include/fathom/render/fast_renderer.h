@@ -13,12 +13,23 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <string>
 #include <vector>
 
 namespace fathom {
 
+/// How rays skip the blocks they need not sample.
+enum class SkipMethod {
+    Dda,     ///< a 3-D DDA over the block grid, per lane
+    Embree,  ///< an Embree 3 BVH over the needed blocks, queried with ray packets
+};
+/// "dda" or "embree"; InvalidArgument otherwise.
+SkipMethod parse_skip_method(const std::string& name);
+const char* skip_method_name(SkipMethod m);
+
 /// What the fast renderer does beyond the shared RenderSettings.
 struct FastOptions {
+    SkipMethod skip = SkipMethod::Dda;
     InterblockMode interp = InterblockMode::Max;
     /// Inside a block at level n, step at step × 16/n with opacity corrected for that length;
     /// false keeps the base step everywhere (as the reference renderer does).

@@ -1,0 +1,214 @@
+// The fast packet renderer beside its baselines, in one binary (STYLE.md item 13).
+//
+// Throughput: samples per second on one core, sampling + TF + compositing only (no shading,
+// nearest-block access, fixed step), on a full-resolution pool of a 256×256×640 phantom, for
+// every ISA the CPU has and the scalar path, with the reference renderer on the same pool.
+//
+// Frame: the full-body phantom (set FATHOM_BENCH_FVB to its .fvb; by default a 512×512×848
+// quarter body is packed to /tmp) at 1024², bone preset, 30:1 data reduction, on all cores:
+// max interpolation, nearest-block access, and the reference renderer on the same pool.
+#include <fathom/codec/fvb.h>
+#include <fathom/core/parallel.h>
+#include <fathom/core/phantom.h>
+#include <fathom/render/block_pool.h>
+#include <fathom/render/compare.h>
+#include <fathom/render/fast_renderer.h>
+#include <fathom/render/lod.h>
+#include <fathom/render/reference_renderer.h>
+
+#include <benchmark/benchmark.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <memory>
+
+namespace {
+
+using namespace fathom;
+
+std::string packed_phantom(const char* name, Vec3i dims, Vec3d spacing) {
+    const std::string path = (std::filesystem::temp_directory_path() / name).string();
+    if (!std::filesystem::exists(path)) {
+        PhantomSpec spec;
+        spec.dims = dims;
+        spec.spacing = spacing;
+        const std::string nrrd = path + ".nrrd";
+        write_body_phantom(nrrd, spec);
+        pack_file(nrrd, {}, path);
+        std::filesystem::remove(nrrd);
+    }
+    return path;
+}
+
+/// A reader and a pool at one LOD selection.
+struct Scene {
+    std::unique_ptr<FvbReader> fvb;
+    std::unique_ptr<BlockPool> pool;
+    TransferFunction tf;
+    Scene(const std::string& path, const char* preset, double ratio)
+        : fvb(std::make_unique<FvbReader>(path)), pool(std::make_unique<BlockPool>(*fvb)),
+          tf(TransferFunction::preset(preset)) {
+        LodOptions o;
+        o.budget_bytes = ratio > 0 ? size_t(double(fvb->geometry().voxel_count() * 2) / ratio) : size_t(1) << 50;
+        pool->apply(select_lod(*fvb, tf, o));
+    }
+};
+
+// ---------------------------------------------------------------------------------------
+// Throughput.
+
+const Scene& throughput_scene() {
+    // A soft-tissue TF at low opacity keeps rays going through the body.
+    static Scene s(packed_phantom("fathom-fast-bench-256.fvb", {256, 256, 640}, {1.8, 1.8, 3.0}), "soft", 0);
+    return s;
+}
+
+RenderSettings throughput_settings() {
+    RenderSettings r;
+    r.width = 256;
+    r.height = 512;
+    r.step = {0.5, true};
+    return r;
+}
+
+void report(benchmark::State& state, const RenderStats& st, double ms_sum) {
+    state.SetItemsProcessed(int64_t(st.samples) * int64_t(state.iterations()));
+    state.counters["samples"] = double(st.samples);
+    state.counters["ms"] = ms_sum / double(state.iterations());
+}
+
+void BM_Throughput(benchmark::State& state, Isa isa, int width) {
+    if (!isa_supported(isa)) {
+        state.SkipWithError("this CPU lacks the ISA");
+        return;
+    }
+    const Scene& s = throughput_scene();
+    ThreadLimit one(1);
+    FastRenderer fr(*s.pool);
+    FastOptions o;
+    o.isa = isa;
+    o.packet_width = width;
+    o.interp = InterblockMode::Nearest;
+    o.per_block_step = false;
+    const Camera cam = Camera::orbit(s.fvb->geometry(), 30, 10, 1.0, false, 30, 0.5);
+    RenderStats st;
+    FastStats fs;
+    double ms = 0;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(fr.render(s.tf, cam, throughput_settings(), o, &st, &fs));
+        ms += st.wall_ms;
+    }
+    report(state, st, ms);
+    state.counters["lane_utilization"] = fs.lane_utilization;
+    state.counters["interblock_share"] = double(fs.slow_samples) / double(std::max<uint64_t>(1, st.samples));
+}
+BENCHMARK_CAPTURE(BM_Throughput, scalar_w1, Isa::Scalar, 1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Throughput, scalar_w8, Isa::Scalar, 8)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Throughput, sse42_w8, Isa::Sse42, 8)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Throughput, avx2_w8, Isa::Avx2, 8)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Throughput, avx2_w16, Isa::Avx2, 16)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Throughput, avx512_w16, Isa::Avx512, 16)->Unit(benchmark::kMillisecond);
+
+void BM_ThroughputReference(benchmark::State& state) {
+    const Scene& s = throughput_scene();
+    ThreadLimit one(1);
+    const Camera cam = Camera::orbit(s.fvb->geometry(), 30, 10, 1.0, false, 30, 0.5);
+    RenderStats st;
+    double ms = 0;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(render_reference(*s.pool, s.tf, cam, throughput_settings(), &st));
+        ms += st.wall_ms;
+    }
+    report(state, st, ms);
+}
+BENCHMARK(BM_ThroughputReference)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+// ---------------------------------------------------------------------------------------
+// Full-body frames.
+
+const std::string& full_body_path() {
+    static const std::string path = [] {
+        if (const char* env = std::getenv("FATHOM_BENCH_FVB")) return std::string(env);
+        return packed_phantom("fathom-lod-bench.fvb", {512, 512, 848}, {0.98, 0.98, 2.4});
+    }();
+    return path;
+}
+
+const Scene& frame_scene(const char* preset) {
+    static std::map<std::string, std::unique_ptr<Scene>> scenes;
+    auto& s = scenes[preset];
+    if (!s) s = std::make_unique<Scene>(full_body_path(), preset, 30.0);
+    return *s;
+}
+
+RenderSettings frame_settings() {
+    RenderSettings r;
+    r.width = 1024;
+    r.height = 1024;
+    r.step = {0.5, true};
+    return r;
+}
+
+/// The image the reference renderer makes of the same pool, for ΔE.
+const Image& reference_image(const char* preset, InterblockMode mode) {
+    static std::map<std::pair<std::string, int>, Image> images;
+    Image& img = images[{preset, int(mode)}];
+    if (img.rgba.empty()) {
+        const Scene& s = frame_scene(preset);
+        const Camera cam = Camera::orbit(s.fvb->geometry(), 0, 0);
+        img = render_reference(*s.pool, s.tf, cam, frame_settings(), nullptr, nullptr, mode);
+    }
+    return img;
+}
+
+void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMode mode, bool per_block_step) {
+    const Scene& s = frame_scene(preset);
+    FastRenderer fr(*s.pool);
+    FastOptions o;
+    o.interp = mode;
+    o.per_block_step = per_block_step;
+    const Camera cam = Camera::orbit(s.fvb->geometry(), 0, 0);
+    RenderStats st;
+    FastStats fs;
+    Image img = fr.render(s.tf, cam, frame_settings(), o);  // warm: tables built
+    double ms = 0;
+    for (auto _ : state) {
+        img = fr.render(s.tf, cam, frame_settings(), o, &st, &fs);
+        ms += st.wall_ms;
+    }
+    report(state, st, ms);
+    state.counters["threads"] = st.threads;
+    state.counters["lane_utilization"] = fs.lane_utilization;
+    if (std::getenv("FATHOM_BENCH_REFERENCE")) {
+        const ImageDiff d = compare_images(img, reference_image(preset, per_block_step ? InterblockMode::Max : mode));
+        state.counters["dE_rms_vs_ref"] = d.delta_e_rms;
+        state.counters["dE6_vs_ref"] = d.delta_e6;
+    }
+}
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max, "bone", InterblockMode::Max, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_nearest, "bone", InterblockMode::Nearest, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_fixed_step, "bone", InterblockMode::Max, false)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max, "skin", InterblockMode::Max, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_nearest, "skin", InterblockMode::Nearest, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max, "bodybag", InterblockMode::Max, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_nearest, "bodybag", InterblockMode::Nearest, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+
+/// The reference renderer on the same pool and settings (fixed step, max interpolation).
+void BM_FullBodyFrameReference(benchmark::State& state, const char* preset) {
+    const Scene& s = frame_scene(preset);
+    const Camera cam = Camera::orbit(s.fvb->geometry(), 0, 0);
+    RenderStats st;
+    double ms = 0;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(render_reference(*s.pool, s.tf, cam, frame_settings(), &st, nullptr, InterblockMode::Max));
+        ms += st.wall_ms;
+    }
+    report(state, st, ms);
+    state.counters["threads"] = active_threads();
+}
+BENCHMARK_CAPTURE(BM_FullBodyFrameReference, bone, "bone")->Unit(benchmark::kMillisecond)->Iterations(1);
+
+}  // namespace
+
+BENCHMARK_MAIN();
