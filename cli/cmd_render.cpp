@@ -10,6 +10,7 @@
 #include <fathom/codec/fvb.h>
 #include <fathom/render/block_pool.h>
 #include <fathom/render/fast_renderer.h>
+#include <fathom/render/isa.h>
 #include <fathom/render/interblock.h>
 #include <fathom/render/lod.h>
 #include <fathom/render/reference_renderer.h>
@@ -146,6 +147,7 @@ Command add_render(CLI::App& app) {
                 // volume packed losslessly into a temporary .fvb first. The reference renderer
                 // reads the pool only with --budget.
                 const bool fast = !o->reference;
+                if (fast) (void)active_isa();  // a bad FATHOM_ISA is refused before any work
                 const bool pooled = fast || !o->budget.empty();
                 const LodStrategy strategy = parse_lod_strategy(o->lod);
                 const InterblockMode interp = parse_interblock_mode(o->interp);

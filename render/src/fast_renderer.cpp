@@ -1,6 +1,7 @@
 #include "embree_skip_local.h"
 #include "kernel_tables_local.h"
 
+#include <fathom/codec/block_codec.h>
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
 #include <fathom/render/fast_renderer.h>
@@ -10,6 +11,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 
 namespace fathom {
@@ -136,6 +138,13 @@ std::vector<KernelBlock> build_kernel_blocks(const BlockPool& pool, InterblockMo
         const int n = pool.level(b);
         e.level = uint8_t(n);
         e.samples = pool.block_samples(b);
+        if (n) {
+            const size_t bpv = voxel_bytes(pool.fvb().stored_type());
+            const uint8_t* base = pool.slab_data(level_index(n));
+            const size_t off = size_t(static_cast<const uint8_t*>(e.samples) - base) / bpv;
+            FATHOM_CHECK(off < (size_t(1) << 31));
+            e.offset = uint32_t(off);
+        }
         e.mean_stored = float(rs.to_stored(pool.mean(b)));
         const int f = n ? 16 / n : 16;
         e.inv_f = 1.0f / float(f);
@@ -272,6 +281,11 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     }
     const VoxelType vt = pool.fvb().stored_type();
     sc.stored_type = vt == VoxelType::UInt8 ? 0 : (vt == VoxelType::Int16 ? 1 : 2);
+    for (int li = 0; li < 5; ++li) {
+        const size_t bpv = voxel_bytes(vt);
+        sc.slab[li] = pool.slab_data(li);
+        sc.slab_samples[li] = uint32_t(std::min<size_t>(pool.slab_bytes(li) / bpv, size_t(1) << 31));
+    }
     sc.slope = float(pool.rescale().slope);
     sc.intercept = float(pool.rescale().intercept);
     sc.interp = int(o.interp);
@@ -312,7 +326,12 @@ detail::TraceFn FastRenderer::Impl::kernel(const FastOptions& o, Isa& isa, int& 
     isa = o.isa ? *o.isa : active_isa();
     FATHOM_THROW_IF(!isa_supported(isa), Unsupported, "this CPU cannot run the %s kernels",
                     isa_name(isa));
-    width = o.packet_width ? o.packet_width : default_packet_width(isa);
+    width = o.packet_width;
+    if (width == 0) {
+        // FATHOM_PACKET_WIDTH overrides the ISA's default, as FATHOM_ISA does the ISA.
+        const char* env = std::getenv("FATHOM_PACKET_WIDTH");
+        width = env && *env ? std::atoi(env) : default_packet_width(isa);
+    }
     const int slot = width == 1 ? 0 : (width == 8 ? 1 : (width == 16 ? 2 : -1));
     FATHOM_THROW_IF(slot < 0, InvalidArgument, "packet width %d: use 1, 8 or 16", width);
     const detail::TraceFn fn = kernels_for(isa).trace[slot];

@@ -87,6 +87,51 @@ TEST(Cli, RenderWritesImageAndStats) {
     EXPECT_LE(j["rays"].get<double>(), 40 * 30);
 }
 
+TEST(Cli, FastRendererIsTheDefaultAndAgreesWithTheReference) {
+    const std::string dir = scratch_dir("fast");
+    // A plain volume is packed into a temporary .fvb under TMPDIR, removed afterwards.
+    ::setenv("TMPDIR", dir.c_str(), 1);
+    const auto r = run_fathom("render '" + small_phantom() + "' --tf skin --size 40x60 --shade -o '" + dir +
+                              "/fast.png' --stats '" + dir + "/fast.json'");
+    ::unsetenv("TMPDIR");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    for (const auto& e : fs::directory_iterator(dir)) EXPECT_NE(e.path().extension(), ".fvb") << e.path();
+    const auto j = nlohmann::json::parse(test::read_file(dir + "/fast.json"));
+    EXPECT_EQ(j["renderer"], "fast");
+    EXPECT_EQ(j["interp"], "max");
+    for (const char* key : {"samples_per_second_per_core", "lane_utilization", "blocks_visited", "skip_ms",
+                            "sample_ms", "shade_ms", "isa", "packet_width", "skip"})
+        EXPECT_TRUE(j.contains(key)) << key;
+    EXPECT_GT(j["lane_utilization"].get<double>(), 0);
+    EXPECT_LE(j["lane_utilization"].get<double>(), 1);
+    ASSERT_EQ(run_fathom("render '" + small_phantom() + "' --tf skin --size 40x60 --shade --reference -o '" + dir +
+                         "/ref.png' --stats '" + dir + "/ref.json'")
+                  .exit_code,
+              0);
+    EXPECT_EQ(nlohmann::json::parse(test::read_file(dir + "/ref.json"))["renderer"], "reference");
+    const auto c = nlohmann::json::parse(
+        run_fathom("compare '" + dir + "/fast.png' '" + dir + "/ref.png' --json").out);
+    EXPECT_LT(c["delta_e_rms"].get<double>(), 0.5);
+    // The Embree skipping gives the same image.
+    ASSERT_EQ(run_fathom("render '" + small_phantom() + "' --tf skin --size 40x60 --shade --skip embree -o '" + dir +
+                         "/embree.png'")
+                  .exit_code,
+              0);
+    const auto e = nlohmann::json::parse(
+        run_fathom("compare '" + dir + "/fast.png' '" + dir + "/embree.png' --json").out);
+    EXPECT_LT(e["delta_e_max"].get<double>(), 0.5);
+    // Bad choices are usage errors.
+    const std::string base = "render '" + small_phantom() + "' -o '" + dir + "/x.png' ";
+    EXPECT_EQ(run_fathom(base + "--skip octree").exit_code, 2);
+    EXPECT_EQ(run_fathom(base + "--interp cubic").exit_code, 2);
+    ::setenv("FATHOM_ISA", "neon", 1);
+    const auto bad_isa = run_fathom(base);
+    ::unsetenv("FATHOM_ISA");
+    EXPECT_EQ(bad_isa.exit_code, 2);
+    EXPECT_NE(bad_isa.out.find("FATHOM_ISA"), std::string::npos) << bad_isa.out;
+    EXPECT_FALSE(fs::exists(dir + "/x.png"));
+}
+
 TEST(Cli, CompareReportsZeroForIdenticalImagesAndJsonKeys) {
     const std::string dir = scratch_dir("cmp");
     ASSERT_EQ(run_fathom("render '" + small_phantom() + "' --tf skin --size 32x32 -o '" + dir +
