@@ -1,7 +1,6 @@
 #include "embree_skip_local.h"
 #include "kernel_tables_local.h"
 
-#include <fathom/codec/block_codec.h>
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
 #include <fathom/render/fast_renderer.h>
@@ -99,30 +98,45 @@ namespace {
 double delta_low(int level) { return level == 1 ? 8.0 : 0.5; }
 double delta_high(int level) { return level == 1 ? 8.0 : (level == 0 ? 0.5 : 16.0 / level - 0.5); }
 
-/// How deep (voxels from the face) interblock weights can reach into block c's slab across
-/// its face on `side` of axis a. Every pair of blocks across that face within c's
-/// 3×3 neighbourhood in the plane blends over a zone reaching δ into this side (min distance:
-/// the smaller δ of the pair), and a diagonal block's weight is non-zero only inside such a
-/// zone. Beyond the deepest one, on every axis, the interblock sum is exactly c's own value.
-double intrusion(const BlockPool& pool, InterblockMode mode, const Vec3i& c, int a, int side) {
+/// Per axis and side, how far from block c's faces its fast range must stay so that there the
+/// interblock sum is exactly c's own value. A neighbour b = c + s (s ∈ {−1,0,1}³, not resident
+/// blocks never count) has non-zero weight only where, along every axis a it differs on, p lies
+/// within the blend zone of the pair (b − s_a·e_a, b): closer to the face than that pair's δ on
+/// c's side (min distance: the pair's smaller δ). Keeping p out of that zone on any one of its
+/// axes excludes b, so each neighbour that is not yet excluded shrinks the axis where its zone is
+/// shallowest: face neighbours first (they fix c's own zones), then edges, then corners.
+void fast_depths(const BlockPool& pool, InterblockMode mode, const Vec3i& c, double depth[3][2]) {
     const BlockGrid& g = pool.grid();
-    const int u = (a + 1) % 3, v = (a + 2) % 3;
-    double depth = 0;
-    for (int du = -1; du <= 1; ++du)
-        for (int dv = -1; dv <= 1; ++dv) {
-            Vec3i near = c, far = c;
-            near[u] += du;
-            near[v] += dv;
-            if (near[u] < 0 || near[v] < 0 || near[u] >= g.blocks[u] || near[v] >= g.blocks[v]) continue;
-            far = near;
-            far[a] += side;
-            const int ln = pool.level(g.index(near.x, near.y, near.z));
-            const int lf = pool.level(g.index(far.x, far.y, far.z));
-            double d = side > 0 ? delta_high(ln) : delta_low(ln);
-            if (mode == InterblockMode::Min) d = std::min(d, side > 0 ? delta_low(lf) : delta_high(lf));
-            depth = std::max(depth, d);
+    for (int a = 0; a < 3; ++a) depth[a][0] = depth[a][1] = 0;
+    const auto level_at = [&](const Vec3i& q) { return pool.level(g.index(q.x, q.y, q.z)); };
+    for (int order = 1; order <= 3; ++order)
+        for (int code = 0; code < 27; ++code) {
+            const Vec3i s{code % 3 - 1, (code / 3) % 3 - 1, code / 9 - 1};
+            if (std::abs(s.x) + std::abs(s.y) + std::abs(s.z) != order) continue;
+            const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
+            if (b.x < 0 || b.y < 0 || b.z < 0 || b.x >= g.blocks.x || b.y >= g.blocks.y || b.z >= g.blocks.z) continue;
+            const int lb = level_at(b);
+            if (lb == 0) continue;  // not resident: no weight anywhere
+            bool excluded = false;
+            int best_axis = -1;
+            double best = 1e300;
+            for (int a = 0; a < 3 && !excluded; ++a) {
+                if (s[a] == 0) continue;
+                Vec3i near = b;
+                near[a] = c[a];
+                const int ln = level_at(near);
+                // The near block of the pair faces b across its high (s = +1) or low face.
+                double d = s[a] > 0 ? delta_high(ln) : delta_low(ln);
+                if (mode == InterblockMode::Min) d = std::min(d, s[a] > 0 ? delta_low(lb) : delta_high(lb));
+                const int side = s[a] > 0 ? 1 : 0;
+                if (d <= depth[a][side]) excluded = true;
+                else if (d < best) {
+                    best = d;
+                    best_axis = a;
+                }
+            }
+            if (!excluded && best_axis >= 0) depth[best_axis][s[best_axis] > 0 ? 1 : 0] = best;
         }
-    return depth;
 }
 
 }  // namespace
@@ -138,13 +152,6 @@ std::vector<KernelBlock> build_kernel_blocks(const BlockPool& pool, InterblockMo
         const int n = pool.level(b);
         e.level = uint8_t(n);
         e.samples = pool.block_samples(b);
-        if (n) {
-            const size_t bpv = voxel_bytes(pool.fvb().stored_type());
-            const uint8_t* base = pool.slab_data(level_index(n));
-            const size_t off = size_t(static_cast<const uint8_t*>(e.samples) - base) / bpv;
-            FATHOM_CHECK(off < (size_t(1) << 31));
-            e.offset = uint32_t(off);
-        }
         e.mean_stored = float(rs.to_stored(pool.mean(b)));
         const int f = n ? 16 / n : 16;
         e.inv_f = 1.0f / float(f);
@@ -160,9 +167,14 @@ std::vector<KernelBlock> build_kernel_blocks(const BlockPool& pool, InterblockMo
             } else if (n == 0) {
                 e.fast_lo[a] = -kInf;  // not resident: its mean everywhere, no blending
                 e.fast_hi[a] = kInf;
-            } else {
-                e.fast_lo[a] = c[a] > 0 ? -0.5f + float(intrusion(pool, interp, c, a, -1)) : -kInf;
-                e.fast_hi[a] = c[a] + 1 < g.blocks[a] ? 15.5f - float(intrusion(pool, interp, c, a, +1)) : kInf;
+            }
+        }
+        if (!nearest && n != 0) {
+            double depth[3][2];
+            fast_depths(pool, interp, c, depth);
+            for (int a = 0; a < 3; ++a) {
+                e.fast_lo[a] = c[a] > 0 ? -0.5f + float(depth[a][0]) : -kInf;
+                e.fast_hi[a] = c[a] + 1 < g.blocks[a] ? 15.5f - float(depth[a][1]) : kInf;
             }
         }
     }
@@ -281,11 +293,6 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     }
     const VoxelType vt = pool.fvb().stored_type();
     sc.stored_type = vt == VoxelType::UInt8 ? 0 : (vt == VoxelType::Int16 ? 1 : 2);
-    for (int li = 0; li < 5; ++li) {
-        const size_t bpv = voxel_bytes(vt);
-        sc.slab[li] = pool.slab_data(li);
-        sc.slab_samples[li] = uint32_t(std::min<size_t>(pool.slab_bytes(li) / bpv, size_t(1) << 31));
-    }
     sc.slope = float(pool.rescale().slope);
     sc.intercept = float(pool.rescale().intercept);
     sc.interp = int(o.interp);

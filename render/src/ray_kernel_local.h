@@ -11,7 +11,6 @@
 #include <embree3/rtcore.h>
 
 #include <cstdint>
-#include <type_traits>
 #include <x86intrin.h>
 
 #ifdef FATHOM_KERNEL_ARCH
@@ -66,41 +65,6 @@ template <class A> struct XsimdLanes {
     static F sqrt(F a) { return xsimd::sqrt(a); }
     static F pow(F a, F b) { return xsimd::pow(a, b); }
     static bool any(M m) { return xsimd::any(m); }
-};
-#endif
-
-/// Hardware gathers of stored samples relative to one slab base, where the ISA has them:
-/// 32-bit loads at the samples' positions, narrowed to the stored type.
-template <class L, class T> struct Gather {
-    static constexpr bool native = false;
-};
-#if defined(FATHOM_KERNEL_ARCH) && defined(__AVX2__)
-template <class T> struct Gather<XsimdLanes<xsimd::fma3<xsimd::avx2>>, T> {
-    static constexpr bool native = true;
-    using F = xsimd::batch<float, xsimd::fma3<xsimd::avx2>>;
-    static F load(const void* base, const int32_t* idx) {
-        __m256i v = _mm256_i32gather_epi32(static_cast<const int*>(base),
-                                           _mm256_load_si256(reinterpret_cast<const __m256i*>(idx)), int(sizeof(T)));
-        if constexpr (std::is_same_v<T, int16_t>)
-            v = _mm256_srai_epi32(_mm256_slli_epi32(v, 16), 16);
-        else
-            v = _mm256_and_si256(v, _mm256_set1_epi32(sizeof(T) == 1 ? 0xFF : 0xFFFF));
-        return F(_mm256_cvtepi32_ps(v));
-    }
-};
-#endif
-#if defined(FATHOM_KERNEL_ARCH) && defined(__AVX512F__)
-template <class T> struct Gather<XsimdLanes<xsimd::avx512bw>, T> {
-    static constexpr bool native = true;
-    using F = xsimd::batch<float, xsimd::avx512bw>;
-    static F load(const void* base, const int32_t* idx) {
-        __m512i v = _mm512_i32gather_epi32(_mm512_load_si512(idx), base, int(sizeof(T)));
-        if constexpr (std::is_same_v<T, int16_t>)
-            v = _mm512_srai_epi32(_mm512_slli_epi32(v, 16), 16);
-        else
-            v = _mm512_and_si512(v, _mm512_set1_epi32(sizeof(T) == 1 ? 0xFF : 0xFFFF));
-        return F(_mm512_cvtepi32_ps(v));
-    }
 };
 #endif
 
@@ -425,11 +389,8 @@ template <int W> struct RayPacket {
     alignas(64) float blk_lo[3][W], blk_hi[3][W];  ///< fast range, local voxel coordinates
     alignas(64) float blk_last[3][W];  ///< last sample index per axis
     alignas(64) float blk_inv_f[W];
-    alignas(64) float blk_nf[W];        ///< level n
-    alignas(64) int32_t blk_off[W];     ///< first sample in its level's slab
     const void* blk_samples[W];
     int blk_n[W];
-    int blk_class[W];  ///< size class 0..4 (levels 1..16); −1 when not resident
     // Per-lane DDA over the block grid (index space, double precision).
     int cell[W][3], step[W][3];
     double tmax[W][3], tdelta[W][3];
@@ -511,9 +472,6 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
         P.blk_inv_f[l] = e.inv_f;
         P.blk_samples[l] = e.samples;
         P.blk_n[l] = e.level;
-        P.blk_nf[l] = float(e.level);
-        P.blk_off[l] = int32_t(e.offset);
-        P.blk_class[l] = e.level ? 4 - int(e.shift) : -1;
         ++n.blocks_visited;
         return true;
     }
@@ -673,7 +631,8 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
 
 /// Physical values at the lanes' sample positions, from the block each lane is marching
 /// through: local coordinates, the fast-range test and the trilinear indices in SIMD, the
-/// eight loads per lane, then the SIMD blend. Lanes outside their block's fast range (near a
+/// eight loads per lane, then the SIMD blend. (AVX2/AVX-512 gathers relative to a slab base
+/// were tried here and measured no faster on this machine's Zen 4 cores; BENCHMARKS.md.) Lanes outside their block's fast range (near a
 /// face that blends) take the position-based path.
 template <class L, class T, int W>
 void sample_march(const KernelScene& s, const RayPacket<W>& P, const float* px, const float* py,
@@ -695,68 +654,6 @@ void sample_march(const KernelScene& s, const RayPacket<W>& P, const float* px, 
             L::store(&next[a][i], L::sel(c0 < last, one, zero));
         }
         L::store(fast + i, L::sel(ok, one, zero));
-    }
-    if constexpr (Gather<L, T>::native) {
-        // Coherent packets: when every fast lane's block is in the same size class, gather the
-        // eight corners of all lanes relative to that slab's base.
-        int cls = -1;
-        bool uniform = true;
-        for (int l = 0; l < W && uniform; ++l) {
-            if (fast[l] == 0) continue;
-            if (cls < 0) cls = P.blk_class[l];
-            uniform = P.blk_class[l] == cls;
-        }
-        if (uniform && cls >= 0) {
-            alignas(64) int32_t base[W], step[3][W];
-            bool inside = true;
-            const int64_t limit = int64_t(s.slab_samples[cls]) - int64_t(4 / sizeof(T));
-            for (int l = 0; l < W; ++l) {
-                if (fast[l] == 0) {
-                    base[l] = step[0][l] = step[1][l] = step[2][l] = 0;
-                    continue;
-                }
-                const int n = P.blk_n[l];
-                base[l] = P.blk_off[l] + (int(idx[2][l]) * n + int(idx[1][l])) * n + int(idx[0][l]);
-                step[0][l] = int(next[0][l]);
-                step[1][l] = int(next[1][l]) * n;
-                step[2][l] = int(next[2][l]) * n * n;
-                // 32-bit loads read up to 3 bytes past a sample: stay inside the slab.
-                inside = inside && int64_t(base[l]) + step[0][l] + step[1][l] + step[2][l] < limit;
-            }
-            if (inside) {
-                for (int l = 0; l < W; ++l) {
-                    if (fast[l] != 0) {
-                        for (int c = 0; c < 8; ++c) k.c[c][l] = 0;  // keep its fractions
-                    } else if (P.active[l] != 0) {
-                        fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow);
-                    } else {
-                        clear_lane(k, l);
-                    }
-                }
-                alignas(64) float slow_out[W];
-                blend_corners<L, T, W>(s, k, slow_out);
-                const void* slab = s.slab[cls];
-                const auto slope = L::set(s.slope), icpt = L::set(s.intercept);
-                for (int i = 0; i < W; i += L::size) {
-                    alignas(64) int32_t at[8][L::size];
-                    for (int c = 0; c < 8; ++c)
-                        for (int j = 0; j < L::size; ++j)
-                            at[c][j] = base[i + j] + ((c & 1) ? step[0][i + j] : 0) + ((c & 2) ? step[1][i + j] : 0) +
-                                       ((c & 4) ? step[2][i + j] : 0);
-                    const auto fx = L::load(&k.f[0][i]), fy = L::load(&k.f[1][i]), fz = L::load(&k.f[2][i]);
-                    const auto g0 = Gather<L, T>::load(slab, at[0]), g1 = Gather<L, T>::load(slab, at[1]);
-                    const auto g2 = Gather<L, T>::load(slab, at[2]), g3 = Gather<L, T>::load(slab, at[3]);
-                    const auto g4 = Gather<L, T>::load(slab, at[4]), g5 = Gather<L, T>::load(slab, at[5]);
-                    const auto g6 = Gather<L, T>::load(slab, at[6]), g7 = Gather<L, T>::load(slab, at[7]);
-                    const auto c00 = g0 + (g1 - g0) * fx, c10 = g2 + (g3 - g2) * fx;
-                    const auto c01 = g4 + (g5 - g4) * fx, c11 = g6 + (g7 - g6) * fx;
-                    const auto y0 = c00 + (c10 - c00) * fy, y1 = c01 + (c11 - c01) * fy;
-                    const auto v = (y0 + (y1 - y0) * fz) * slope + icpt;
-                    L::store(out + i, L::sel(L::load(fast + i) != zero, v, L::load(slow_out + i)));
-                }
-                return;
-            }
-        }
     }
     for (int l = 0; l < W; ++l) {
         if (fast[l] == 0) {

@@ -15,7 +15,6 @@ struct KernelBlock {
     /// value is the block's own clamped trilinear sample and no neighbour takes part.
     float fast_lo[3] = {0, 0, 0}, fast_hi[3] = {0, 0, 0};
     float inv_f = 1;          ///< n / 16: local voxel coordinate to sample coordinate
-    uint32_t offset = 0;      ///< index of its first sample in its level's slab
     uint8_t level = 0;        ///< 0 (not resident), 1, 2, 4, 8, 16
     uint8_t shift = 0;        ///< log2(16 / level)
     uint8_t last[3] = {0, 0, 0};  ///< last sample index covering real voxels, per axis
@@ -42,10 +41,6 @@ struct KernelScene {
     int dims[3] = {0, 0, 0};
     int stored_type = 0;  ///< 0 uint8, 1 int16, 2 uint16
     float slope = 1, intercept = 0;
-    /// Per size class (levels 1, 2, 4, 8, 16): the slab's first stored sample and how many
-    /// samples the slab holds, for gathers relative to one base.
-    const void* slab[5] = {nullptr, nullptr, nullptr, nullptr, nullptr};
-    uint32_t slab_samples[5] = {0, 0, 0, 0, 0};
     int interp = 0;  ///< 0 nearest, 1 min, 2 split, 3 max
     KernelTf tf;
     double step_mm = 0.5;  ///< the base step; a block steps at step_mm × 2^step_table

@@ -48,10 +48,6 @@ class BlockPool {
     /// Stored samples of resident block b (level³ values of the .fvb's stored type, x fastest);
     /// null when b is not resident. Valid until the next apply().
     const void* block_samples(size_t b) const;
-    /// The slab of size class `level_index` (0..4 for levels 1..16): stored samples of every
-    /// resident block at that level, one level³ slot after another. Valid until apply().
-    const uint8_t* slab_data(int level_index) const { return m_slab[size_t(level_index)].data(); }
-    size_t slab_bytes(int level_index) const { return m_slab[size_t(level_index)].size(); }
     /// Physical = slope · stored + intercept.
     const Rescale& rescale() const { return m_rescale; }
     /// Changes whenever apply() changes a level or moves a slot, so renderers know when to
