@@ -17,7 +17,11 @@ stamp="$dims $spacing"
 if [[ ! -f $phantom || "$(cat out/.body-spec 2>/dev/null)" != "$stamp" ]]; then
   "$fathom" phantom --dims "$dims" --spacing "$spacing" --seed 1 -o "$phantom"
   echo "$stamp" > out/.body-spec
+  rm -f out/body.fvb
 fi
+# Packed once; the renderer reads blocks from the .fvb (a plain volume would be packed into a
+# temporary .fvb on every render).
+[[ -f out/body.fvb ]] || "$fathom" pack "$phantom" -o out/body.fvb
 
 size=${FATHOM_DEMO_SIZE:-1024x1024}
 written=()
@@ -25,11 +29,18 @@ for tf in bodybag skin bone; do
   for view in front:0 side:90; do
     name=${view%%:*}; az=${view##*:}
     img="out/phantom-$tf-$name.png"
-    "$fathom" render "$phantom" --tf "$tf" --azimuth "$az" --size "$size" --shade \
+    "$fathom" render out/body.fvb --tf "$tf" --azimuth "$az" --size "$size" --shade \
       --stats "out/phantom-$tf-$name.json" -o "$img"
     written+=("$img")
   done
 done
+
+# The same view from a pool of 1/30 of the voxel bytes, blocks at TF-chosen levels.
+budget=$(( $(echo "$dims" | tr ',' '*') * 2 / 30 ))
+img=out/phantom-bone-front-30to1.png
+"$fathom" render out/body.fvb --tf bone --size "$size" --shade --budget "$budget" \
+  --stats out/phantom-bone-front-30to1.json -o "$img"
+written+=("$img")
 
 data=../shared/data/lidc_chest_ct_dicom
 if [[ -d $data ]]; then

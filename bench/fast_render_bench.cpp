@@ -108,6 +108,7 @@ BENCHMARK_CAPTURE(BM_Throughput, scalar_w8, Isa::Scalar, 8)->Unit(benchmark::kMi
 BENCHMARK_CAPTURE(BM_Throughput, sse42_w8, Isa::Sse42, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx2_w8, Isa::Avx2, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx2_w16, Isa::Avx2, 16)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Throughput, avx512_w8, Isa::Avx512, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w16, Isa::Avx512, 16)->Unit(benchmark::kMillisecond);
 
 void BM_ThroughputReference(benchmark::State& state) {
@@ -162,12 +163,17 @@ const Image& reference_image(const char* preset, InterblockMode mode) {
     return img;
 }
 
-void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMode mode, bool per_block_step) {
+/// width 0: the ISA's default; threads 0: all cores.
+void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMode mode, bool per_block_step,
+                      SkipMethod skip = SkipMethod::Dda, int width = 0, int threads = 0) {
     const Scene& s = frame_scene(preset);
+    ThreadLimit limit(threads);
     FastRenderer fr(*s.pool);
     FastOptions o;
     o.interp = mode;
     o.per_block_step = per_block_step;
+    o.skip = skip;
+    o.packet_width = width;
     const Camera cam = Camera::orbit(s.fvb->geometry(), 0, 0);
     RenderStats st;
     FastStats fs;
@@ -179,6 +185,7 @@ void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMod
     }
     report(state, st, ms);
     state.counters["threads"] = st.threads;
+    state.counters["width"] = fs.packet_width;
     state.counters["lane_utilization"] = fs.lane_utilization;
     if (std::getenv("FATHOM_BENCH_REFERENCE")) {
         const ImageDiff d = compare_images(img, reference_image(preset, per_block_step ? InterblockMode::Max : mode));
@@ -188,11 +195,17 @@ void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMod
 }
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max, "bone", InterblockMode::Max, true)->Unit(benchmark::kMillisecond)->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_nearest, "bone", InterblockMode::Nearest, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_embree, "bone", InterblockMode::Max, true, SkipMethod::Embree)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_w8, "bone", InterblockMode::Max, true, SkipMethod::Dda, 8)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_w16, "bone", InterblockMode::Max, true, SkipMethod::Dda, 16)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_1thread, "bone", InterblockMode::Max, true, SkipMethod::Dda, 0, 1)->Unit(benchmark::kMillisecond)->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_fixed_step, "bone", InterblockMode::Max, false)->Unit(benchmark::kMillisecond)->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max, "skin", InterblockMode::Max, true)->Unit(benchmark::kMillisecond)->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_nearest, "skin", InterblockMode::Nearest, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max_embree, "skin", InterblockMode::Max, true, SkipMethod::Embree)->Unit(benchmark::kMillisecond)->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max, "bodybag", InterblockMode::Max, true)->Unit(benchmark::kMillisecond)->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_nearest, "bodybag", InterblockMode::Nearest, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max_embree, "bodybag", InterblockMode::Max, true, SkipMethod::Embree)->Unit(benchmark::kMillisecond)->MinTime(2);
 
 /// The reference renderer on the same pool and settings (fixed step, max interpolation).
 void BM_FullBodyFrameReference(benchmark::State& state, const char* preset) {
