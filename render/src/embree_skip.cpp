@@ -37,8 +37,7 @@ void box_intersect(const RTCIntersectFunctionNArguments* args) {
                               RTCRayN_org_z(ray, args->N, i)};
         const float dir[3] = {RTCRayN_dir_x(ray, args->N, i), RTCRayN_dir_y(ray, args->N, i),
                               RTCRayN_dir_z(ray, args->N, i)};
-        float t0 = RTCRayN_tnear(ray, args->N, i), t1 = RTCRayN_tfar(ray, args->N, i);
-        const float tfar = t1;
+        const float t0 = RTCRayN_tnear(ray, args->N, i), tfar = RTCRayN_tfar(ray, args->N, i);
         float enter = -3e38f, leave = 3e38f;
         for (int a = 0; a < 3; ++a) {
             if (dir[a] == 0) {
@@ -57,7 +56,6 @@ void box_intersect(const RTCIntersectFunctionNArguments* args) {
         if (!(leave > t0) || enter > leave) continue;
         const float t = std::max(enter, t0);
         if (!(t < tfar)) continue;
-        (void)t1;
         RTCRayN_tfar(ray, args->N, i) = t;
         RTCHitN_primID(hit, args->N, i) = args->primID;
         RTCHitN_geomID(hit, args->N, i) = args->geomID;

@@ -6,369 +6,18 @@
 // Everything here lives in that namespace, so inline code compiled under one ISA's flags is
 // never merged by the linker with another's. The kernel calls only builtins, its own
 // functions, xsimd (templated on the architecture) and out-of-line fathom functions.
+#include "ray_sampler_local.h"
 #include "ray_scene_local.h"
 
 #include <embree3/rtcore.h>
 
 #include <cstdint>
-#include <x86intrin.h>
-
-#ifdef FATHOM_KERNEL_ARCH
-#include <xsimd/xsimd.hpp>
-#endif
 
 #ifndef FATHOM_KERNEL_NS
 #error "define FATHOM_KERNEL_NS before including ray_kernel_local.h"
 #endif
 
 namespace fathom::detail::FATHOM_KERNEL_NS {
-
-inline int imin(int a, int b) { return a < b ? a : b; }
-inline int imax(int a, int b) { return a > b ? a : b; }
-inline float fclamp(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
-inline double dmin(double a, double b) { return a < b ? a : b; }
-inline double dmax(double a, double b) { return a > b ? a : b; }
-inline float flerp(float a, float b, float t) { return a + (b - a) * t; }
-
-/// One lane: the scalar build's "batch".
-struct ScalarLanes {
-    using F = float;
-    using M = bool;
-    static constexpr int size = 1;
-    static F load(const float* p) { return *p; }
-    static void store(float* p, F v) { *p = v; }
-    static F set(float v) { return v; }
-    static F sel(M m, F a, F b) { return m ? a : b; }
-    static F min(F a, F b) { return a < b ? a : b; }
-    static F max(F a, F b) { return a > b ? a : b; }
-    static F abs(F a) { return __builtin_fabsf(a); }
-    static F floor(F a) { return __builtin_floorf(a); }
-    static F sqrt(F a) { return __builtin_sqrtf(a); }
-    static F pow(F a, F b) { return __builtin_powf(a, b); }
-    static bool any(M m) { return m; }
-};
-
-#ifdef FATHOM_KERNEL_ARCH
-/// xsimd batches of architecture A.
-template <class A> struct XsimdLanes {
-    using F = xsimd::batch<float, A>;
-    using M = xsimd::batch_bool<float, A>;
-    static constexpr int size = int(F::size);
-    static F load(const float* p) { return F::load_aligned(p); }
-    static void store(float* p, F v) { v.store_aligned(p); }
-    static F set(float v) { return F(v); }
-    static F sel(M m, F a, F b) { return xsimd::select(m, a, b); }
-    static F min(F a, F b) { return xsimd::min(a, b); }
-    static F max(F a, F b) { return xsimd::max(a, b); }
-    static F abs(F a) { return xsimd::abs(a); }
-    static F floor(F a) { return xsimd::floor(a); }
-    static F sqrt(F a) { return xsimd::sqrt(a); }
-    static F pow(F a, F b) { return xsimd::pow(a, b); }
-    static bool any(M m) { return xsimd::any(m); }
-};
-#endif
-
-inline uint64_t cycles() { return __rdtsc(); }
-
-// ---------------------------------------------------------------------------------------
-// Sampling (stored units). Mirrors render/src/interblock.cpp and the pooled reference sampler
-// in float, over the kernel's block table.
-
-/// Block b's own clamped trilinear value at local voxel coordinates (sample s on voxel s·f).
-template <class T> float block_value(const KernelBlock& e, float lx, float ly, float lz) {
-    if (e.level == 0) return e.mean_stored;
-    const int n = e.level;
-    const float s[3] = {lx * e.inv_f, ly * e.inv_f, lz * e.inv_f};
-    int i0[3], o[3];
-    float f[3];
-    const int stride[3] = {1, n, n * n};
-    for (int a = 0; a < 3; ++a) {
-        const float c = fclamp(s[a], 0.0f, float(e.last[a]));
-        i0[a] = int(c);
-        if (i0[a] >= e.last[a]) {
-            i0[a] = e.last[a];
-            o[a] = 0;
-            f[a] = 0;
-        } else {
-            o[a] = stride[a];
-            f[a] = c - float(i0[a]);
-        }
-    }
-    const T* p = static_cast<const T*>(e.samples) + (i0[2] * n + i0[1]) * n + i0[0];
-    const float c00 = flerp(float(p[0]), float(p[o[0]]), f[0]);
-    const float c10 = flerp(float(p[o[1]]), float(p[o[1] + o[0]]), f[0]);
-    const float c01 = flerp(float(p[o[2]]), float(p[o[2] + o[0]]), f[0]);
-    const float c11 = flerp(float(p[o[2] + o[1]]), float(p[o[2] + o[1] + o[0]]), f[0]);
-    return flerp(flerp(c00, c10, f[1]), flerp(c01, c11, f[1]), f[2]);
-}
-
-inline const KernelBlock& block_at(const KernelScene& s, int bx, int by, int bz) {
-    return s.blocks[(size_t(bz) * size_t(s.blocks_dim[1]) + size_t(by)) * size_t(s.blocks_dim[0]) +
-                    size_t(bx)];
-}
-
-/// Nearest-block voxel (i, j, k): the nearest coarse sample of the block holding it.
-template <class T> float pool_voxel(const KernelScene& s, int i, int j, int k) {
-    const KernelBlock& e = block_at(s, i >> 4, j >> 4, k >> 4);
-    if (e.level == 0) return e.mean_stored;
-    const int n = e.level, half = (16 / n) / 2;
-    const int x = imin(n - 1, ((i & 15) + half) >> e.shift);
-    const int y = imin(n - 1, ((j & 15) + half) >> e.shift);
-    const int z = imin(n - 1, ((k & 15) + half) >> e.shift);
-    return float(static_cast<const T*>(e.samples)[(z * n + y) * n + x]);
-}
-
-/// Full-resolution trilinear over nearest-block voxels (the pooled reference's level-16 path).
-template <class T> float voxel_trilinear(const KernelScene& s, float x, float y, float z) {
-    const int i0 = int(x), j0 = int(y), k0 = int(z);
-    const int i1 = imin(i0 + 1, s.dims[0] - 1), j1 = imin(j0 + 1, s.dims[1] - 1),
-              k1 = imin(k0 + 1, s.dims[2] - 1);
-    const float fx = x - float(i0), fy = y - float(j0), fz = z - float(k0);
-    const float c00 = flerp(pool_voxel<T>(s, i0, j0, k0), pool_voxel<T>(s, i1, j0, k0), fx);
-    const float c10 = flerp(pool_voxel<T>(s, i0, j1, k0), pool_voxel<T>(s, i1, j1, k0), fx);
-    const float c01 = flerp(pool_voxel<T>(s, i0, j0, k1), pool_voxel<T>(s, i1, j0, k1), fx);
-    const float c11 = flerp(pool_voxel<T>(s, i0, j1, k1), pool_voxel<T>(s, i1, j1, k1), fx);
-    return flerp(flerp(c00, c10, fy), flerp(c01, c11, fy), fz);
-}
-
-inline float delta_low(int level) { return level == 1 ? 8.0f : 0.5f; }
-inline float delta_high(int level) {
-    return level == 1 ? 8.0f : (level == 0 ? 0.5f : 16.0f / float(level) - 0.5f);
-}
-
-/// Weight of the upper block for x from the face between −δa and +δb (DESIGN.md).
-inline float edge_weight(int mode, float x, float da, float db) {
-    switch (mode) {
-    case 3: return fclamp((x + da) / (da + db), 0.0f, 1.0f);
-    case 2: return x < 0 ? fclamp(0.5f * (x + da) / da, 0.0f, 0.5f) : fclamp(0.5f + 0.5f * x / db, 0.5f, 1.0f);
-    case 1: {
-        const float d = da < db ? da : db;
-        return fclamp((x + d) / (2 * d), 0.0f, 1.0f);
-    }
-    default: return x < 0 ? 0.0f : 1.0f;
-    }
-}
-
-/// Interblock interpolation at clamped index position p (thesis §3.1.4): the dual-grid
-/// blend of up to 8 blocks, each at the nearest point of its own sample box. The 8 blocks and
-/// the 12 edge weights (4 pairs per axis) are looked up once.
-template <class T> float interblock_value(const KernelScene& s, const float p[3], const int home[3]) {
-    int lo[3];
-    bool two[3];
-    for (int a = 0; a < 3; ++a) {
-        const int c = int(__builtin_floorf((p[a] - 7.5f) * 0.0625f));
-        two[a] = c >= 0 && c + 1 < s.blocks_dim[a];
-        lo[a] = imax(0, imin(c, s.blocks_dim[a] - 1));
-        if (!two[a] && c + 1 >= s.blocks_dim[a]) lo[a] = s.blocks_dim[a] - 1;
-    }
-    const KernelBlock* blk[8];
-    bool full = true;
-    for (int corner = 0; corner < 8; ++corner) {
-        const int c[3] = {lo[0] + (two[0] ? corner & 1 : 0), lo[1] + (two[1] ? (corner >> 1) & 1 : 0),
-                          lo[2] + (two[2] ? (corner >> 2) & 1 : 0)};
-        blk[corner] = &block_at(s, c[0], c[1], c[2]);
-        full = full && (blk[corner]->level == 16 || blk[corner]->level == 0);
-    }
-    // Where every block of the dual cell is at full resolution or not resident, all δ are 0.5
-    // and the blend is exactly trilinear over the voxel grid, renormalized over the voxels of
-    // resident blocks.
-    if (full) {
-        int i0[3], i1[3];
-        float f[3];
-        for (int a = 0; a < 3; ++a) {
-            i0[a] = int(p[a]);
-            i1[a] = imin(i0[a] + 1, s.dims[a] - 1);
-            f[a] = p[a] - float(i0[a]);
-        }
-        float sum = 0, wsum = 0;
-        for (int corner = 0; corner < 8; ++corner) {
-            const int i = corner & 1 ? i1[0] : i0[0], j = corner & 2 ? i1[1] : i0[1], k = corner & 4 ? i1[2] : i0[2];
-            const KernelBlock& e = block_at(s, i >> 4, j >> 4, k >> 4);
-            if (e.level == 0) continue;
-            const float w = (corner & 1 ? f[0] : 1 - f[0]) * (corner & 2 ? f[1] : 1 - f[1]) * (corner & 4 ? f[2] : 1 - f[2]);
-            sum += w * float(static_cast<const T*>(e.samples)[((k & 15) * 16 + (j & 15)) * 16 + (i & 15)]);
-            wsum += w;
-        }
-        if (wsum > 0) return sum / wsum;
-    }
-    // Edge weights of the upper block of each pair along each axis; the pair index is the
-    // corner's bits on the other two axes.
-    float edge[3][4];
-    for (int a = 0; a < 3; ++a) {
-        if (!two[a]) continue;
-        const float x = p[a] - (float(lo[a] + 1) * 16.0f - 0.5f);
-        for (int pair = 0; pair < 4; ++pair) {
-            // Corner index of the pair's lower block: bit a clear, the other bits from `pair`.
-            const int u = (a + 1) % 3, v = (a + 2) % 3;
-            const int corner = ((pair & 1) << u) | (((pair >> 1) & 1) << v);
-            const int la = blk[corner]->level, lb = blk[corner | (1 << a)]->level;
-            edge[a][pair] = edge_weight(s.interp, x, delta_high(la), delta_low(lb));
-        }
-    }
-    float sum = 0, wsum = 0;
-    for (int corner = 0; corner < 8; ++corner) {
-        if ((corner & 1 && !two[0]) || (corner & 2 && !two[1]) || (corner & 4 && !two[2])) continue;
-        const KernelBlock& e = *blk[corner];
-        if (e.level == 0) continue;
-        float w = 1;
-        for (int a = 0; a < 3 && w > 0; ++a) {
-            if (!two[a]) continue;
-            const int u = (a + 1) % 3, v = (a + 2) % 3;
-            const float ea = edge[a][((corner >> u) & 1) | (((corner >> v) & 1) << 1)];
-            w *= ((corner >> a) & 1) ? ea : 1.0f - ea;
-        }
-        if (w <= 0) continue;
-        const int c[3] = {lo[0] + (corner & 1), lo[1] + ((corner >> 1) & 1), lo[2] + ((corner >> 2) & 1)};
-        const float v = e.level == 1 ? float(*static_cast<const T*>(e.samples))
-                                     : block_value<T>(e, p[0] - float(c[0] * 16), p[1] - float(c[1] * 16),
-                                                      p[2] - float(c[2] * 16));
-        sum += w * v;
-        wsum += w;
-    }
-    if (wsum > 0) return sum / wsum;
-    return block_value<T>(block_at(s, home[0], home[1], home[2]), p[0] - float(home[0] * 16),
-                          p[1] - float(home[1] * 16), p[2] - float(home[2] * 16));
-}
-
-/// Trilinear over the voxel grid at clamped p, where every block the cell touches is at level
-/// 16 or not resident: the latter count as their mean for nearest-block access and are left
-/// out (renormalized) for interblock interpolation, as the general paths would do there.
-template <class T> float full_resolution_value(const KernelScene& s, const float p[3]) {
-    int i0[3], b0[3], b1[3], o0[3], o1[3];
-    float f[3];
-    for (int a = 0; a < 3; ++a) {
-        i0[a] = int(p[a]);
-        const int i1 = imin(i0[a] + 1, s.dims[a] - 1);
-        f[a] = p[a] - float(i0[a]);
-        b0[a] = i0[a] >> 4;
-        b1[a] = i1 >> 4;
-        o0[a] = i0[a] & 15;
-        o1[a] = i1 & 15;
-    }
-    const size_t sy = size_t(s.blocks_dim[0]), sz = sy * size_t(s.blocks_dim[1]);
-    float sum = 0, wsum = 0;
-    for (int corner = 0; corner < 8; ++corner) {
-        const bool hx = corner & 1, hy = corner & 2, hz = corner & 4;
-        const KernelBlock& e = s.blocks[size_t(hz ? b1[2] : b0[2]) * sz + size_t(hy ? b1[1] : b0[1]) * sy +
-                                        size_t(hx ? b1[0] : b0[0])];
-        const float w = (hx ? f[0] : 1 - f[0]) * (hy ? f[1] : 1 - f[1]) * (hz ? f[2] : 1 - f[2]);
-        if (e.level == 0) {
-            if (s.interp == 0) {
-                sum += w * e.mean_stored;
-                wsum += w;
-            }
-            continue;
-        }
-        const int x = hx ? o1[0] : o0[0], y = hy ? o1[1] : o0[1], z = hz ? o1[2] : o0[2];
-        sum += w * float(static_cast<const T*>(e.samples)[(z * 16 + y) * 16 + x]);
-        wsum += w;
-    }
-    return wsum > 0 ? sum / wsum : 0.0f;
-}
-
-/// Corner values and fractions of every masked lane; lanes near a face that needs neighbours
-/// get their final value in all eight corners with zero fractions.
-template <class T, int W> struct Corners {
-    alignas(64) float c[8][W];
-    alignas(64) float f[3][W];
-};
-
-template <class T, int W>
-void fetch_lane(const KernelScene& s, float x, float y, float z, Corners<T, W>& k, int l,
-                uint64_t& slow) {
-    const float p[3] = {fclamp(x, 0.0f, float(s.dims[0] - 1)), fclamp(y, 0.0f, float(s.dims[1] - 1)),
-                        fclamp(z, 0.0f, float(s.dims[2] - 1))};
-    int home[3];
-    float local[3];
-    for (int a = 0; a < 3; ++a) {
-        home[a] = imin(int((p[a] + 0.5f) * 0.0625f), s.blocks_dim[a] - 1);
-        local[a] = p[a] - float(home[a] * 16);
-    }
-    const KernelBlock& e = block_at(s, home[0], home[1], home[2]);
-    bool fast = true;
-    for (int a = 0; a < 3; ++a) fast = fast && local[a] >= e.fast_lo[a] && local[a] <= e.fast_hi[a];
-    if (!fast || e.level == 0) {
-        float v;
-        if (fast) {
-            v = e.mean_stored;
-        } else {
-            ++slow;
-            if (e.full_neighbourhood)
-                v = full_resolution_value<T>(s, p);
-            else
-                v = s.interp == 0 ? voxel_trilinear<T>(s, p[0], p[1], p[2]) : interblock_value<T>(s, p, home);
-        }
-        for (int c = 0; c < 8; ++c) k.c[c][l] = v;
-        k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
-        return;
-    }
-    const int n = e.level;
-    const int stride[3] = {1, n, n * n};
-    int i0[3], o[3];
-    for (int a = 0; a < 3; ++a) {
-        const float c = fclamp(local[a] * e.inv_f, 0.0f, float(e.last[a]));
-        i0[a] = int(c);
-        if (i0[a] >= e.last[a]) {
-            i0[a] = e.last[a];
-            o[a] = 0;
-            k.f[a][l] = 0;
-        } else {
-            o[a] = stride[a];
-            k.f[a][l] = c - float(i0[a]);
-        }
-    }
-    const T* q = static_cast<const T*>(e.samples) + (i0[2] * n + i0[1]) * n + i0[0];
-    k.c[0][l] = float(q[0]);
-    k.c[1][l] = float(q[o[0]]);
-    k.c[2][l] = float(q[o[1]]);
-    k.c[3][l] = float(q[o[1] + o[0]]);
-    k.c[4][l] = float(q[o[2]]);
-    k.c[5][l] = float(q[o[2] + o[0]]);
-    k.c[6][l] = float(q[o[2] + o[1]]);
-    k.c[7][l] = float(q[o[2] + o[1] + o[0]]);
-}
-
-/// Trilinear blend of gathered corners, then the rescale to physical units.
-template <class L, class T, int W>
-void blend_corners(const KernelScene& s, const Corners<T, W>& k, float* out) {
-    const auto slope = L::set(s.slope), icpt = L::set(s.intercept);
-    for (int i = 0; i < W; i += L::size) {
-        const auto fx = L::load(&k.f[0][i]), fy = L::load(&k.f[1][i]), fz = L::load(&k.f[2][i]);
-        auto c0 = L::load(&k.c[0][i]), c1 = L::load(&k.c[1][i]);
-        const auto c00 = c0 + (c1 - c0) * fx;
-        c0 = L::load(&k.c[2][i]);
-        c1 = L::load(&k.c[3][i]);
-        const auto c10 = c0 + (c1 - c0) * fx;
-        c0 = L::load(&k.c[4][i]);
-        c1 = L::load(&k.c[5][i]);
-        const auto c01 = c0 + (c1 - c0) * fx;
-        c0 = L::load(&k.c[6][i]);
-        c1 = L::load(&k.c[7][i]);
-        const auto c11 = c0 + (c1 - c0) * fx;
-        const auto y0 = c00 + (c10 - c00) * fy, y1 = c01 + (c11 - c01) * fy;
-        L::store(out + i, (y0 + (y1 - y0) * fz) * slope + icpt);
-    }
-}
-
-template <class T, int W> void clear_lane(Corners<T, W>& k, int l) {
-    for (int c = 0; c < 8; ++c) k.c[c][l] = 0;
-    k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
-}
-
-/// Physical values at W index-space positions for the masked lanes (others get 0), each lane
-/// finding its block from its position (used for gradients and by tests).
-template <class L, class T, int W>
-void sample_packet(const KernelScene& s, const float* px, const float* py, const float* pz,
-                   const float* mask, float* out, uint64_t& slow) {
-    Corners<T, W> k;
-    for (int l = 0; l < W; ++l) {
-        if (mask[l] != 0)
-            fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow);
-        else
-            clear_lane(k, l);
-    }
-    blend_corners<L, T, W>(s, k, out);
-}
 
 // ---------------------------------------------------------------------------------------
 // Packets and traversal.
@@ -391,6 +40,7 @@ template <int W> struct RayPacket {
     alignas(64) float blk_inv_f[W];
     const void* blk_samples[W];
     int blk_n[W];
+    DualCell dual[W];  ///< the dual cell each lane last blended in
     // Per-lane DDA over the block grid (index space, double precision).
     int cell[W][3], step[W][3];
     double tmax[W][3], tdelta[W][3];
@@ -635,7 +285,7 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
 /// were tried here and measured no faster on this machine's Zen 4 cores; BENCHMARKS.md.) Lanes outside their block's fast range (near a
 /// face that blends) take the position-based path.
 template <class L, class T, int W>
-void sample_march(const KernelScene& s, const RayPacket<W>& P, const float* px, const float* py,
+void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
                   const float* pz, float* out, uint64_t& slow) {
     alignas(64) float fast[W], idx[3][W], next[3][W];
     Corners<T, W> k;
@@ -658,7 +308,7 @@ void sample_march(const KernelScene& s, const RayPacket<W>& P, const float* px, 
     for (int l = 0; l < W; ++l) {
         if (fast[l] == 0) {
             if (P.active[l] != 0)
-                fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow);
+                fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l]);
             else
                 clear_lane(k, l);
             continue;

@@ -125,7 +125,9 @@ TEST(Fvb, LossyMeetsMaxError) {
         o.max_error = e;
         const PackStats s = pack_volume(v, dir + "/q.fvb", o);
         EXPECT_LE(s.packed_bytes, lossless.packed_bytes) << e;
-        if (e >= 10) EXPECT_LT(s.packed_bytes, lossless.packed_bytes) << e;
+        if (e >= 10) {
+            EXPECT_LT(s.packed_bytes, lossless.packed_bytes) << e;
+        }
         const Volume back = FvbReader(dir + "/q.fvb").decode_volume(16);
         double worst = 0;
         for (size_t i = 0; i < v.voxel_count(); ++i)

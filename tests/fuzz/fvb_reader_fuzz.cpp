@@ -5,12 +5,28 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <string>
 #include <unistd.h>
 
+namespace {
+/// The reader maps files, so each input goes through one scratch file, removed at exit. A
+/// plain array: no destructor runs before the atexit handler.
+const char* scratch_path() {
+    static char path[1024] = {};
+    if (!path[0]) {
+        std::snprintf(path, sizeof path, "%s/fathom-fuzz-%d.fvb",
+                      std::filesystem::temp_directory_path().string().c_str(), int(::getpid()));
+        std::atexit([] { std::remove(path); });
+    }
+    return path;
+}
+}  // namespace
+
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-    static const std::string path = "/tmp/fathom-fuzz-" + std::to_string(::getpid()) + ".fvb";
-    FILE* f = std::fopen(path.c_str(), "wb");
+    const char* path = scratch_path();
+    FILE* f = std::fopen(path, "wb");
     if (!f) return 0;
     std::fwrite(data, 1, size, f);
     std::fclose(f);

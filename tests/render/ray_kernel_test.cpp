@@ -1,7 +1,7 @@
 // White-box: the kernels' float sampler is the same function as the double-precision one the
 // reference renderer uses (interblock.cpp), at every interpolation mode and mix of levels.
 #define FATHOM_KERNEL_NS kernel_test
-#include "../../render/src/ray_kernel_local.h"
+#include "../../render/src/ray_sampler_local.h"
 #include "../../render/src/kernel_tables_local.h"
 
 #include "test_util.h"
@@ -16,6 +16,81 @@
 #include <random>
 
 namespace fathom {
+
+namespace {
+
+/// A kernel scene over a pool, as the fast renderer builds it.
+struct KernelView {
+    std::vector<detail::KernelBlock> blocks;
+    detail::KernelScene scene;
+    KernelView(const FvbReader& r, const BlockPool& pool, InterblockMode mode)
+        : blocks(detail::build_kernel_blocks(pool, mode)) {
+        scene.blocks = blocks.data();
+        for (int a = 0; a < 3; ++a) {
+            scene.blocks_dim[a] = r.grid().blocks[a];
+            scene.dims[a] = r.geometry().dims[a];
+        }
+        scene.stored_type = 1;
+        scene.slope = float(pool.rescale().slope);
+        scene.intercept = float(pool.rescale().intercept);
+        scene.interp = int(mode);
+    }
+    float operator()(float x, float y, float z) const {
+        const float mask = 1;
+        float out = 0;
+        uint64_t slow = 0;
+        detail::kernel_test::sample_packet<detail::kernel_test::ScalarLanes, int16_t, 1>(scene, &x, &y, &z, &mask,
+                                                                                       &out, slow);
+        return out;
+    }
+};
+
+}  // namespace
+
+TEST(RayKernel, SamplerIsContinuousAcrossFacesAtEveryPairOfLevels) {
+    // The kernel's float sampler, C⁰ as the reference's: sampled ε apart along lines that cross
+    // block faces, it moves by at most (value range / smallest blend gap) · ε, plus float noise.
+    VolumeGeometry g;
+    g.dims = {32, 32, 32};
+    Volume v(g, VoxelType::Int16);
+    for (int k = 0; k < 32; ++k)
+        for (int j = 0; j < 32; ++j)
+            for (int i = 0; i < 32; ++i)
+                v.data<int16_t>()[v.index(i, j, k)] =
+                    int16_t(500 + 300 * std::sin(i / 3.0) * std::cos(j / 4.0) + 8 * k + 50 * std::sin((i + k) / 5.0));
+    const std::string path = test::scratch_dir("kernel") + "/smooth.fvb";
+    pack_volume(v, path);
+    const FvbReader r(path);
+    const float eps = 2e-3f;
+    for (int la : {1, 2, 4, 8, 16})
+        for (int lb : {1, 2, 4, 8, 16}) {
+            const int lv[8] = {la, lb, lb, la, lb, la, la, lb};
+            LodSelection sel;
+            sel.level.resize(r.block_count());
+            sel.klass.assign(r.block_count(), BlockClass::Varying);
+            sel.budget_bytes = size_t(1) << 40;
+            for (size_t b = 0; b < r.block_count(); ++b) sel.level[b] = uint8_t(lv[b % 8]);
+            BlockPool pool(r);
+            pool.apply(sel);
+            for (InterblockMode mode : {InterblockMode::Min, InterblockMode::Split, InterblockMode::Max}) {
+                const KernelView sample(r, pool, mode);
+                for (int axis = 0; axis < 3; ++axis)
+                    for (const Vec3d& p0 : {Vec3d(5.3, 7.1, 9.7), Vec3d(15.6, 15.4, 15.7), Vec3d(3.2, 15.5, 22.9)}) {
+                        float p[3] = {float(p0.x), float(p0.y), float(p0.z)};
+                        p[axis] = 0;
+                        float prev = sample(p[0], p[1], p[2]), worst = 0;
+                        for (float t = eps; t <= 31.0f; t += eps) {
+                            p[axis] = t;
+                            const float cur = sample(p[0], p[1], p[2]);
+                            worst = std::max(worst, std::abs(cur - prev));
+                            prev = cur;
+                        }
+                        ASSERT_LT(worst, 2000.0f * eps / 0.5f + 0.05f)
+                            << interblock_mode_name(mode) << " levels " << la << "/" << lb << " axis " << axis;
+                    }
+            }
+        }
+}
 
 TEST(RayKernel, SamplerIsTheInterblockFunction) {
     PhantomSpec spec;
@@ -36,25 +111,12 @@ TEST(RayKernel, SamplerIsTheInterblockFunction) {
     std::uniform_real_distribution<double> ux(-1, 40), uy(-1, 36), uz(-1, 50);
     for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Min, InterblockMode::Split,
                                 InterblockMode::Max}) {
-        const std::vector<detail::KernelBlock> blocks = detail::build_kernel_blocks(pool, mode);
-        detail::KernelScene s;
-        s.blocks = blocks.data();
-        for (int a = 0; a < 3; ++a) {
-            s.blocks_dim[a] = r.grid().blocks[a];
-            s.dims[a] = r.geometry().dims[a];
-        }
-        s.stored_type = 1;
-        s.slope = float(pool.rescale().slope);
-        s.intercept = float(pool.rescale().intercept);
-        s.interp = int(mode);
+        const KernelView sample(r, pool, mode);
         double worst = 0;
         for (int i = 0; i < 20000; ++i) {
             const Vec3d p{ux(rng), uy(rng), uz(rng)};
-            const float px = float(p.x), py = float(p.y), pz = float(p.z), mask = 1;
-            float got = 0;
-            uint64_t slow = 0;
-            detail::kernel_test::sample_packet<detail::kernel_test::ScalarLanes, int16_t, 1>(
-                s, &px, &py, &pz, &mask, &got, slow);
+            const float px = float(p.x), py = float(p.y), pz = float(p.z);
+            const float got = sample(px, py, pz);
             const double want = sample_interblock(pool, Vec3d{px, py, pz}, mode);
             worst = std::max(worst, std::abs(got - want));
         }
