@@ -180,7 +180,7 @@ void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMod
     Image img = fr.render(s.tf, cam, frame_settings(), o);  // warm: tables built
     double ms = 0;
     for (auto _ : state) {
-        img = fr.render(s.tf, cam, frame_settings(), o, &st, &fs);
+        fr.render_into(img, s.tf, cam, frame_settings(), o, &st, &fs);
         ms += st.wall_ms;
     }
     report(state, st, ms);

@@ -180,6 +180,7 @@ Command add_render(CLI::App& app) {
                 fo.profile = !o->stats.empty();
 
                 nlohmann::json frame_stats = nlohmann::json::array();
+                Image img;  // reused between the frames of an orbit
                 nlohmann::json j;
                 for (int f = 0; f < frames; ++f) {
                     const double az = o->azimuth + 360.0 * f / frames;
@@ -203,7 +204,6 @@ Command add_render(CLI::App& app) {
                     RenderStats stats;
                     FastStats fs;
                     nlohmann::json fj;
-                    Image img;
                     if (pooled) {
                         LodOptions lo;
                         lo.strategy = strategy;
@@ -216,7 +216,7 @@ Command add_render(CLI::App& app) {
                         const LodSelection sel = select_lod(*fvb, tf, lo);
                         const BlockPool::Update up = pool->apply(sel);
                         if (fast)
-                            img = renderer->render(tf, cam, s, fo, &stats, &fs);
+                            renderer->render_into(img, tf, cam, s, fo, &stats, &fs);
                         else
                             img = render_reference(*pool, tf, cam, s, &stats, nullptr, interp);
                         fj = {{"select_ms", sel.select_ms},

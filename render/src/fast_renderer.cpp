@@ -206,6 +206,33 @@ void mark_needed_blocks(std::vector<KernelBlock>& blocks, const BlockPool& pool,
         e.needed = uint8_t(mip || e.level != 0 || visible_mean);
         e.step_table = uint8_t(per_block_step ? log2i(16 / std::max(1, int(e.level))) : 0);
     }
+    // Chebyshev distance to the nearest needed block: a two-pass chamfer over the 26
+    // neighbours with unit weights is exact for L∞.
+    const BlockGrid& g = pool.grid();
+    const int nx = g.blocks.x, ny = g.blocks.y, nz = g.blocks.z;
+    for (KernelBlock& e : blocks) e.empty_run = e.needed ? 0 : 255;
+    for (int pass = 0; pass < 2; ++pass) {
+        const int dir = pass == 0 ? 1 : -1;
+        for (int kk = 0; kk < nz; ++kk)
+            for (int jj = 0; jj < ny; ++jj)
+                for (int ii = 0; ii < nx; ++ii) {
+                    const int i = dir > 0 ? ii : nx - 1 - ii, j = dir > 0 ? jj : ny - 1 - jj,
+                              k = dir > 0 ? kk : nz - 1 - kk;
+                    KernelBlock& e = blocks[g.index(i, j, k)];
+                    if (e.empty_run == 0) continue;
+                    int best = e.empty_run;
+                    // The 13 neighbours already visited in this pass's order.
+                    for (int dk = -1; dk <= 0; ++dk)
+                        for (int dj = -1; dj <= 1; ++dj)
+                            for (int di = -1; di <= 1; ++di) {
+                                if (dk == 0 && (dj > 0 || (dj == 0 && di >= 0))) continue;
+                                const int x = i + dir * di, y = j + dir * dj, z = k + dir * dk;
+                                if (x < 0 || y < 0 || z < 0 || x >= nx || y >= ny || z >= nz) continue;
+                                best = std::min(best, blocks[g.index(x, y, z)].empty_run + 1);
+                            }
+                    e.empty_run = uint8_t(std::min(best, 255));
+                }
+    }
 }
 
 }  // namespace detail
@@ -373,12 +400,20 @@ FastRenderer::~FastRenderer() = default;
 Image FastRenderer::render(const TransferFunction& tf, const Camera& camera,
                            const RenderSettings& settings, const FastOptions& options,
                            RenderStats* stats, FastStats* fast_stats) {
+    Image img;
+    render_into(img, tf, camera, settings, options, stats, fast_stats);
+    return img;
+}
+
+void FastRenderer::render_into(Image& img, const TransferFunction& tf, const Camera& camera,
+                               const RenderSettings& settings, const FastOptions& options,
+                               RenderStats* stats, FastStats* fast_stats) {
     const Frame fr = m->begin(tf, settings, options);
     const int w = settings.width, h = settings.height;
     constexpr int kTile = 16;
     const int tiles_x = (w + kTile - 1) / kTile, tiles_y = (h + kTile - 1) / kTile;
     std::vector<KernelCounters> per_tile(size_t(tiles_x) * size_t(tiles_y));
-    Image img(w, h);
+    if (img.width != w || img.height != h || img.rgba.size() != size_t(w) * size_t(h) * 4) img = Image(w, h);
     const KernelScene& scene = m->scene;
     parallel_for_2d(w, h, kTile, [&](int x0, int x1, int y0, int y1) {
         Ray rays[kTile * kTile];
@@ -406,7 +441,6 @@ Image FastRenderer::render(const TransferFunction& tf, const Camera& camera,
         stats->threads = threads;
     }
     fill_stats(total, fr, wall_ms, threads, fast_stats);
-    return img;
 }
 
 std::vector<float> FastRenderer::trace(const std::vector<Ray>& rays, const TransferFunction& tf,

@@ -75,6 +75,50 @@ inline bool clip_ray(const double o[3], const double d[3], const int dims[3], do
 template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
                                   double t_exit, KernelCounters& n);
 
+/// The DDA state of lane l for the cell containing the ray at t (cell already chosen).
+template <int W> void set_cell_bounds(RayPacket<W>& P, int l) {
+    for (int a = 0; a < 3; ++a) {
+        const int c = P.cell[l][a];
+        const double d = P.d[l][a];
+        if (d > 1e-300)
+            P.tmax[l][a] = ((c + 1) * 16.0 - 0.5 - P.o[l][a]) / d;
+        else if (d < -1e-300)
+            P.tmax[l][a] = (c * 16.0 - 0.5 - P.o[l][a]) / d;
+        else
+            P.tmax[l][a] = 1e300;
+    }
+}
+
+/// Jumps lane l out of the cube of half-width h blocks around its cell (all of them known not
+/// needed) into the cell it enters next; false when that is past the ray's end or the grid.
+template <int W> bool leap(const KernelScene& s, RayPacket<W>& P, int l, int h) {
+    double t = 1e300;
+    int axis = -1;
+    for (int a = 0; a < 3; ++a) {
+        const double d = P.d[l][a];
+        if (P.step[l][a] == 0) continue;
+        const double face = P.step[l][a] > 0 ? (P.cell[l][a] + h + 1) * 16.0 - 0.5 : (P.cell[l][a] - h) * 16.0 - 0.5;
+        const double ta = (face - P.o[l][a]) / d;
+        if (ta < t) {
+            t = ta;
+            axis = a;
+        }
+    }
+    if (axis < 0 || t >= P.t_end[l]) return false;
+    const int exit_cell = P.cell[l][axis] + P.step[l][axis] * (h + 1);
+    if (exit_cell < 0 || exit_cell >= s.blocks_dim[axis]) return false;
+    for (int a = 0; a < 3; ++a) {
+        if (a == axis) continue;
+        // Inside the cube on the other axes, up to rounding.
+        const int c = int(__builtin_floor((P.o[l][a] + P.d[l][a] * t + 0.5) / 16.0));
+        P.cell[l][a] = imax(imax(0, P.cell[l][a] - h), imin(c, imin(s.blocks_dim[a] - 1, P.cell[l][a] + h)));
+    }
+    P.cell[l][axis] = exit_cell;
+    P.t_in[l] = dmax(P.t_in[l], t);
+    set_cell_bounds(P, l);
+    return true;
+}
+
 /// Moves lane l to the next needed block whose interval holds a sample; false when the ray
 /// leaves the volume (3-D DDA, Amanatides & Woo, over 16³ blocks).
 template <int W> bool next_block(const KernelScene& s, RayPacket<W>& P, int l, bool first,
@@ -92,7 +136,14 @@ template <int W> bool next_block(const KernelScene& s, RayPacket<W>& P, int l, b
         }
         first = false;
         const KernelBlock& e = block_at(s, P.cell[l][0], P.cell[l][1], P.cell[l][2]);
-        if (!e.needed) continue;
+        if (!e.needed) {
+            if (e.empty_run >= 2) {
+                // Every block within empty_run − 1 of this one is skipped: leave that cube.
+                if (!leap(s, P, l, e.empty_run - 1)) return false;
+                first = true;
+            }
+            continue;
+        }
         const double t_exit = dmin(dmin(P.tmax[l][0], P.tmax[l][1]), dmin(P.tmax[l][2], P.t_end[l]));
         if (enter_block(s, P, l, e, t_exit, n)) return true;
     }

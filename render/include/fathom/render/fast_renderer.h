@@ -68,6 +68,11 @@ class FastRenderer {
     Image render(const TransferFunction& tf, const Camera& camera, const RenderSettings& settings,
                  const FastOptions& options = {}, RenderStats* stats = nullptr,
                  FastStats* fast_stats = nullptr);
+    /// The same into `image`, whose pixels are reused when its size already matches (no
+    /// allocation or clearing between frames of an orbit).
+    void render_into(Image& image, const TransferFunction& tf, const Camera& camera,
+                     const RenderSettings& settings, const FastOptions& options = {},
+                     RenderStats* stats = nullptr, FastStats* fast_stats = nullptr);
 
     /// Traces explicit rays (patient space, unit directions) on the calling thread, in packets
     /// of consecutive rays, so a count that is not a multiple of the width ends in a partial
