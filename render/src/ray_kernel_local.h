@@ -333,20 +333,22 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
 /// Physical values at the lanes' sample positions, from the block each lane is marching
 /// through: local coordinates, the fast-range test and the trilinear indices in SIMD, the
 /// eight loads per lane, then the SIMD blend. (AVX2/AVX-512 gathers relative to a slab base
-/// were tried here and measured no faster on this machine's Zen 4 cores; BENCHMARKS.md.) Lanes outside their block's fast range (near a
-/// face that blends) take the position-based path.
+/// were tried here and measured no faster on this machine's Zen 4 cores; BENCHMARKS.md.)
+/// Lanes outside their block, or outside its fast range (near a face that blends), take the
+/// position-based path. Positions need not be the march's own: gradients use it too.
 template <class L, class T, int W>
 void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
-                  const float* pz, float* out, uint64_t& slow) {
+                  const float* pz, const float* mask, float* out, uint64_t& slow) {
     alignas(64) float fast[W], idx[3][W], next[3][W];
     Corners<T, W> k;
     const float* pos[3] = {px, py, pz};
     const auto zero = L::set(0.0f), one = L::set(1.0f);
     for (int i = 0; i < W; i += L::size) {
-        auto ok = L::load(P.active + i) != zero;
+        auto ok = L::load(mask + i) != zero;
         for (int a = 0; a < 3; ++a) {
             const auto local = L::load(pos[a] + i) - L::load(&P.blk_org[a][i]);
-            ok = ok & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i]));
+            ok = ok & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i])) &
+                 (local >= L::set(-0.5f)) & (local < L::set(15.5f));
             const auto last = L::load(&P.blk_last[a][i]);
             const auto c = L::min(L::max(local * L::load(P.blk_inv_f + i), zero), last);
             const auto c0 = L::floor(c);
@@ -358,7 +360,7 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
     }
     for (int l = 0; l < W; ++l) {
         if (fast[l] == 0) {
-            if (P.active[l] != 0)
+            if (mask[l] != 0)
                 fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l]);
             else
                 clear_lane(k, l);
@@ -414,7 +416,7 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
 /// Blinn–Phong with a headlight (L = V = −ray, H = L), from central-difference gradients one
 /// voxel apart through the same sampler, for the lanes with α above the threshold.
 template <class L, class T, int W>
-void shade(const KernelScene& s, const RayPacket<W>& P, const float* px, const float* py,
+void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
            const float* pz, const float* mask, float* r, float* g, float* b, uint64_t& slow) {
     alignas(64) float q[3][W], vp[W], vm[W], grad[3][W];
     const float* pos[3] = {px, py, pz};
@@ -422,7 +424,7 @@ void shade(const KernelScene& s, const RayPacket<W>& P, const float* px, const f
         for (int side = 0; side < 2; ++side) {
             for (int l = 0; l < W; ++l)
                 for (int c = 0; c < 3; ++c) q[c][l] = pos[c][l] + (c == axis ? (side ? -1.0f : 1.0f) : 0.0f);
-            sample_packet<L, T, W>(s, q[0], q[1], q[2], mask, side ? vm : vp, slow);
+            sample_march<L, T, W>(s, P, q[0], q[1], q[2], mask, side ? vm : vp, slow);
         }
         for (int i = 0; i < W; i += L::size)
             L::store(&grad[axis][i], (L::load(vp + i) - L::load(vm + i)) * L::set(0.5f));
@@ -495,7 +497,7 @@ void trace_packet(const KernelScene& s, const Ray* rays, int count, float* rgba,
             L::store(py + i, L::load(P.org_y + i) + L::load(P.dir_y + i) * t);
             L::store(pz + i, L::load(P.org_z + i) + L::load(P.dir_z + i) * t);
         }
-        sample_march<L, T, W>(s, P, px, py, pz, v, n.slow_samples);
+        sample_march<L, T, W>(s, P, px, py, pz, P.active, v, n.slow_samples);
         if (s.mip) {
             for (int i = 0; i < W; i += L::size) {
                 const auto act = L::load(P.active + i) != L::set(0.0f);

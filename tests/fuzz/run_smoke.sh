@@ -21,7 +21,7 @@ mkdir -p "$work/corpus"
 "$fathom" phantom --dims 20,18,40 --spacing 20,20,45 -o "$work/p.nrrd" >/dev/null
 "$fathom" pack "$work/p.nrrd" -o "$work/corpus/lossless.fvb" >/dev/null
 "$fathom" pack "$work/p.nrrd" -o "$work/corpus/lossy.fvb" --lossy --max-error 20 >/dev/null
-"$work/fuzz" -seed=1 -runs="$runs" -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
+TMPDIR="$work" "$work/fuzz" -seed=1 -runs="$runs" -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
   "$work/corpus" 2>"$work/log" || { tail -40 "$work/log"; exit 1; }
 grep -E "^#[0-9]+.*DONE|Done [0-9]+ runs" "$work/log" | tail -1
 echo "fuzz smoke: no crash in $runs runs"
