@@ -333,7 +333,7 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
 /// Physical values at the lanes' sample positions, from the block each lane is marching
 /// through: local coordinates, the fast-range test and the trilinear indices in SIMD, the
 /// eight loads per lane, then the SIMD blend. (AVX2/AVX-512 gathers relative to a slab base
-/// were tried here and measured no faster on this machine's Zen 4 cores; BENCHMARKS.md.)
+/// were tried here and measured no faster on the project's machine; BENCHMARKS.md.)
 /// Lanes outside their block, or outside its fast range (near a face that blends), take the
 /// position-based path. Positions need not be the march's own: gradients use it too.
 template <class L, class T, int W>
