@@ -151,7 +151,11 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
         voxels += local;
     });
     m_decode_calls += to_decode.size();
-    ++m_generation;  // slots may have moved even when no level changed
+    // Slots and slabs move only when some block changes level; otherwise renderers may keep what
+    // they derived from the pool.
+    bool changed = false;
+    for (int li = 0; li < 5; ++li) changed = changed || !freed[size_t(li)].empty() || !entering[size_t(li)].empty();
+    if (changed) ++m_generation;
     if (!to_decode.empty()) m_fvb.release_stream_pages();
     up.decoded_blocks = to_decode.size();
     up.voxels_decoded = voxels;

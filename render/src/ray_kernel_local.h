@@ -465,6 +465,7 @@ void trace_packet(const KernelScene& s, const Ray* rays, int count, float* rgba,
         P.vmax[l] = -3.0e38f;
         P.k[l] = P.kstep[l] = P.table[l] = 0;
         P.t_exit_f[l] = 0;
+        P.dual[l].invalidate();
         P.active[l] = 0;
         P.org_x[l] = P.org_y[l] = P.org_z[l] = P.dir_x[l] = P.dir_y[l] = P.dir_z[l] = 0;
         P.view_x[l] = P.view_y[l] = P.view_z[l] = 0;

@@ -147,12 +147,15 @@ inline float edge_weight(int mode, float x, float da, float db) {
 /// One dual cell (the 2×2×2 blocks around a position, block centres at 16k + 7.5): its
 /// blocks and the δ of each of its 12 pairs. Consecutive samples of a ray mostly stay in one
 /// cell, so a lane keeps the last one it used.
+/// Left uninitialised but for lo[0] (set to −1, no cell, by invalidate()), so that a packet's
+/// cells cost nothing to set up.
 struct DualCell {
-    int lo[3] = {-1, -1, -1};
-    bool two[3] = {false, false, false};
-    bool full = false;  ///< every block at level 16 or not resident
-    const KernelBlock* blk[8] = {};
-    float da[3][4] = {}, db[3][4] = {};  ///< per axis and pair: δ_high of the lower, δ_low of the upper
+    int lo[3];
+    bool two[3];
+    bool full;  ///< every block at level 16 or not resident
+    const KernelBlock* blk[8];
+    float da[3][4], db[3][4];  ///< per axis and pair: δ_high of the lower, δ_low of the upper
+    void invalidate() { lo[0] = -1; }
 };
 
 /// Interblock interpolation at clamped index position p (thesis §3.1.4): the dual-grid
@@ -169,6 +172,7 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
         if (!two[a] && c + 1 >= s.blocks_dim[a]) lo[a] = s.blocks_dim[a] - 1;
     }
     DualCell local_cell;
+    local_cell.invalidate();
     DualCell& dc = cell ? *cell : local_cell;
     if (dc.lo[0] != lo[0] || dc.lo[1] != lo[1] || dc.lo[2] != lo[2] || dc.two[0] != two[0] ||
         dc.two[1] != two[1] || dc.two[2] != two[2]) {
