@@ -147,12 +147,19 @@ Command add_render(CLI::App& app) {
                 // volume packed losslessly into a temporary .fvb first. The reference renderer
                 // reads the pool only with --budget.
                 const bool fast = !o->reference;
-                if (fast) (void)active_isa();  // a bad FATHOM_ISA is refused before any work
+
                 const bool pooled = fast || !o->budget.empty();
                 const LodStrategy strategy = parse_lod_strategy(o->lod);
                 const InterblockMode interp = parse_interblock_mode(o->interp);
                 const size_t budget = o->budget.empty() ? size_t(1) << 50 : parse_budget(o->budget);
                 ThreadLimit limit(o->threads);
+                FastOptions fo;
+                fo.interp = interp;
+                fo.per_block_step = !o->fixed_step;
+                fo.skip = parse_skip_method(o->skip);
+                fo.profile = !o->stats.empty();
+                // A bad FATHOM_ISA or FATHOM_PACKET_WIDTH is refused before any work.
+                if (fast) FastRenderer::check_options(fo);
 
                 const auto t_load = std::chrono::steady_clock::now();
                 std::unique_ptr<TempPack> temp;
@@ -173,11 +180,6 @@ Command add_render(CLI::App& app) {
                 std::unique_ptr<FastRenderer> renderer;
                 if (pooled) pool = std::make_unique<BlockPool>(*fvb);
                 if (fast) renderer = std::make_unique<FastRenderer>(*pool);
-                FastOptions fo;
-                fo.interp = interp;
-                fo.per_block_step = !o->fixed_step;
-                fo.skip = parse_skip_method(o->skip);
-                fo.profile = !o->stats.empty();
 
                 nlohmann::json frame_stats = nlohmann::json::array();
                 Image img;  // reused between the frames of an orbit

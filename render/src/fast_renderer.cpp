@@ -40,6 +40,36 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 
 }  // namespace
 
+namespace {
+
+/// The kernel for the options' ISA and packet width (FATHOM_ISA, FATHOM_PACKET_WIDTH).
+detail::TraceFn choose_kernel(const FastOptions& o, Isa& isa, int& width) {
+    isa = o.isa ? *o.isa : active_isa();
+    FATHOM_THROW_IF(!isa_supported(isa), Unsupported, "this CPU cannot run the %s kernels",
+                    isa_name(isa));
+    width = o.packet_width;
+    const char* env = o.packet_width ? nullptr : std::getenv("FATHOM_PACKET_WIDTH");
+    if (env && *env) {
+        // FATHOM_PACKET_WIDTH overrides the ISA's default, as FATHOM_ISA does the ISA.
+        const std::string text = env;
+        width = text == "1" ? 1 : (text == "8" ? 8 : (text == "16" ? 16 : -1));
+        FATHOM_THROW_IF(width < 0, InvalidArgument, "FATHOM_PACKET_WIDTH='%s': use 1, 8 or 16", env);
+    } else if (width == 0) {
+        width = default_packet_width(isa);
+    }
+    const int slot = width == 1 ? 0 : (width == 8 ? 1 : (width == 16 ? 2 : -1));
+    FATHOM_THROW_IF(slot < 0, InvalidArgument, "packet width %d: use 1, 8 or 16", width);
+    const detail::TraceFn fn = kernels_for(isa).trace[slot];
+    FATHOM_THROW_IF(!fn, InvalidArgument,
+                    "packet width %d is built only for the scalar kernels; use 8 or 16 with %s", width,
+                    isa_name(isa));
+    return fn;
+}
+
+}  // namespace
+
+namespace detail {
+
 /// One frame's start: its clocks, the rebuilt tables' cost and the kernel chosen.
 struct Frame {
     std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
@@ -52,6 +82,10 @@ struct Frame {
         return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     }
 };
+
+}  // namespace detail
+
+using detail::Frame;
 
 SkipMethod parse_skip_method(const std::string& name) {
     if (name == "dda") return SkipMethod::Dda;
@@ -80,11 +114,10 @@ struct FastRenderer::Impl {
     void build_tf(const TransferFunction& tf, double step_mm);
     /// Rebuilds what changed; returns the ms it took.
     double prepare(const TransferFunction& tf, const RenderSettings& s, const FastOptions& o);
-    detail::TraceFn kernel(const FastOptions& o, Isa& isa, int& width) const;
     Frame begin(const TransferFunction& tf, const RenderSettings& s, const FastOptions& o) {
         Frame f;
         f.prepare_ms = prepare(tf, s, o);
-        f.fn = kernel(o, f.isa, f.width);
+        f.fn = choose_kernel(o, f.isa, f.width);
         return f;
     }
 };
@@ -93,10 +126,6 @@ namespace detail {
 
 namespace {
 
-// As in interblock.cpp: a block that is not resident bounds its neighbours' zones as tightly
-// as a full-resolution block would, and itself takes no weight.
-double delta_low(int level) { return level == 1 ? 8.0 : 0.5; }
-double delta_high(int level) { return level == 1 ? 8.0 : (level == 0 ? 0.5 : 16.0 / level - 0.5); }
 
 /// Per axis and side, how far from block c's faces its fast range must stay so that there the
 /// interblock sum is exactly c's own value. A neighbour b = c + s (s ∈ {−1,0,1}³, not resident
@@ -126,8 +155,9 @@ void fast_depths(const BlockPool& pool, InterblockMode mode, const Vec3i& c, dou
                 near[a] = c[a];
                 const int ln = level_at(near);
                 // The near block of the pair faces b across its high (s = +1) or low face.
-                double d = s[a] > 0 ? delta_high(ln) : delta_low(ln);
-                if (mode == InterblockMode::Min) d = std::min(d, s[a] > 0 ? delta_low(lb) : delta_high(lb));
+                double d = s[a] > 0 ? interblock_delta_high(ln) : interblock_delta_low(ln);
+                if (mode == InterblockMode::Min)
+                    d = std::min(d, s[a] > 0 ? interblock_delta_low(lb) : interblock_delta_high(lb));
                 const int side = s[a] > 0 ? 1 : 0;
                 if (d <= depth[a][side]) excluded = true;
                 else if (d < best) {
@@ -356,22 +386,11 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-detail::TraceFn FastRenderer::Impl::kernel(const FastOptions& o, Isa& isa, int& width) const {
-    isa = o.isa ? *o.isa : active_isa();
-    FATHOM_THROW_IF(!isa_supported(isa), Unsupported, "this CPU cannot run the %s kernels",
-                    isa_name(isa));
-    width = o.packet_width;
-    if (width == 0) {
-        // FATHOM_PACKET_WIDTH overrides the ISA's default, as FATHOM_ISA does the ISA.
-        const char* env = std::getenv("FATHOM_PACKET_WIDTH");
-        width = env && *env ? std::atoi(env) : default_packet_width(isa);
-    }
-    const int slot = width == 1 ? 0 : (width == 8 ? 1 : (width == 16 ? 2 : -1));
-    FATHOM_THROW_IF(slot < 0, InvalidArgument, "packet width %d: use 1, 8 or 16", width);
-    const detail::TraceFn fn = kernels_for(isa).trace[slot];
-    FATHOM_THROW_IF(!fn, InvalidArgument, "packet width %d is built only for the scalar kernels",
-                    width);
-    return fn;
+
+void FastRenderer::check_options(const FastOptions& options) {
+    Isa isa;
+    int width;
+    (void)choose_kernel(options, isa, width);
 }
 
 namespace {

@@ -24,6 +24,14 @@ const char* interblock_mode_name(InterblockMode m) {
     return "?";
 }
 
+// A one-voxel block (level 1) is constant, so its sample may as well sit at the block centre:
+// δ = 8 on both sides keeps every interblock region within half a block of its face. At the far
+// edge of the volume the last sample may sit further in; that face has no neighbour.
+double interblock_delta_low(int level) { return level == 1 ? 8.0 : 0.5; }
+double interblock_delta_high(int level) {
+    return level == 1 ? 8.0 : (level == 0 ? 0.5 : 16.0 / level - 0.5);
+}
+
 double sample_block(const BlockPool& pool, size_t b, const Vec3d& local) {
     const int n = pool.level(b);
     if (n == 0) return pool.mean(b);
@@ -35,16 +43,6 @@ double sample_block(const BlockPool& pool, size_t b, const Vec3d& local) {
 }
 
 namespace {
-
-/// Sample-box distances from a block's faces along an axis: δ_low = 0.5, δ_high = f − 0.5
-/// (samples on voxels s·f). A one-voxel block (level 1) is constant, so its sample may as
-/// well sit at the block centre: δ = 8 on both sides, which keeps every interblock region
-/// within half a block of its face. A block that is not resident takes no weight; it bounds
-/// its neighbours' zones as tightly as a full-resolution block (δ = 0.5), so they keep their
-/// own samples up to about the shared face and stay continuous. At the far edge of the
-/// volume the last sample may sit further in; that face has no neighbour.
-double delta_low(int level) { return level == 1 ? 8.0 : 0.5; }
-double delta_high(int level) { return level == 1 ? 8.0 : (level == 0 ? 0.5 : 16.0 / level - 0.5); }
 
 /// Weight of the upper block B for x measured from the face, between −δa and +δb.
 double edge_weight(InterblockMode mode, double x, double da, double db) {
@@ -114,7 +112,7 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
             const int la = pool.level(g.index(ca[0], ca[1], ca[2]));
             const int lb = pool.level(g.index(cb[0], cb[1], cb[2]));
             const double x = p[a] - ((lo[a] + 1) * 16.0 - 0.5);  // from the face between them
-            const double e = edge_weight(mode, x, delta_high(la), delta_low(lb));
+            const double e = edge_weight(mode, x, interblock_delta_high(la), interblock_delta_low(lb));
             w *= ((corner >> a) & 1) ? e : 1.0 - e;
         }
         if (w <= 0) continue;

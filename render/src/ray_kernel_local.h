@@ -50,17 +50,18 @@ template <int W> struct RayPacket {
     alignas(64) float t_exit_f[W];  ///< t_exit a little low, for the vector test
 };
 
-/// Ray/box overlap in index space; the volume spans voxel faces [−0.5, n − 0.5].
-inline bool clip_ray(const double o[3], const double d[3], const int dims[3], double& t0, double& t1) {
+/// Ray/box overlap in index space: the interval [t0, t1] where o + d·t lies in [lo, hi] on
+/// every axis; false when there is none.
+inline bool clip_box(const double o[3], const double d[3], const double lo[3], const double hi[3],
+                     double& t0, double& t1) {
     t0 = -1e300;
     t1 = 1e300;
     for (int a = 0; a < 3; ++a) {
-        const double lo = -0.5, hi = double(dims[a]) - 0.5;
         if (__builtin_fabs(d[a]) < 1e-300) {
-            if (o[a] < lo || o[a] > hi) return false;
+            if (o[a] < lo[a] || o[a] > hi[a]) return false;
             continue;
         }
-        double ta = (lo - o[a]) / d[a], tb = (hi - o[a]) / d[a];
+        double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
         if (ta > tb) {
             const double t = ta;
             ta = tb;
@@ -70,6 +71,13 @@ inline bool clip_ray(const double o[3], const double d[3], const int dims[3], do
         t1 = dmin(t1, tb);
     }
     return t0 <= t1;
+}
+
+/// The volume spans voxel faces [−0.5, n − 0.5].
+inline bool clip_ray(const double o[3], const double d[3], const int dims[3], double& t0, double& t1) {
+    const double lo[3] = {-0.5, -0.5, -0.5};
+    const double hi[3] = {dims[0] - 0.5, dims[1] - 0.5, dims[2] - 0.5};
+    return clip_box(o, d, lo, hi, t0, t1);
 }
 
 template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
@@ -251,20 +259,16 @@ template <int W> void embree_next(const KernelScene& s, RayPacket<W>& P, bool* w
             P.cell[l][1] = by;
             P.cell[l][2] = bz;
             // The block's interval in double precision: its box is [16c − 0.5, 16c + 15.5].
-            double t0 = P.t_in[l], t1 = P.t_end[l];
+            double lo[3], hi[3], t0, t1;
+            // Embree found the block's box; along an axis the ray does not move it is inside.
             for (int a = 0; a < 3; ++a) {
-                const double d = P.d[l][a];
-                const double lo = P.cell[l][a] * 16.0 - 0.5, hi = P.cell[l][a] * 16.0 + 15.5;
-                if (__builtin_fabs(d) < 1e-300) continue;
-                double ta = (lo - P.o[l][a]) / d, tb = (hi - P.o[l][a]) / d;
-                if (ta > tb) {
-                    const double t = ta;
-                    ta = tb;
-                    tb = t;
-                }
-                t0 = dmax(t0, ta);
-                t1 = dmin(t1, tb);
+                const bool flat = __builtin_fabs(P.d[l][a]) < 1e-300;
+                lo[a] = flat ? -1e300 : P.cell[l][a] * 16.0 - 0.5;
+                hi[a] = flat ? 1e300 : P.cell[l][a] * 16.0 + 15.5;
             }
+            if (!clip_box(P.o[l], P.d[l], lo, hi, t0, t1)) t0 = t1 = P.t_in[l];
+            t0 = dmax(t0, P.t_in[l]);
+            t1 = dmin(t1, P.t_end[l]);
             P.t_in[l] = t0;
             if (t1 > t0 && enter_block(s, P, l, block_at(s, bx, by, bz), t1, n)) {
                 P.active[l] = 1;
@@ -313,20 +317,10 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
         const int c = imax(0, imin(int(__builtin_floor((p + 0.5) / 16.0)), s.blocks_dim[a] - 1));
         P.cell[l][a] = c;
         const double d = P.d[l][a];
-        if (d > 1e-300) {
-            P.step[l][a] = 1;
-            P.tmax[l][a] = ((c + 1) * 16.0 - 0.5 - P.o[l][a]) / d;
-            P.tdelta[l][a] = 16.0 / d;
-        } else if (d < -1e-300) {
-            P.step[l][a] = -1;
-            P.tmax[l][a] = (c * 16.0 - 0.5 - P.o[l][a]) / d;
-            P.tdelta[l][a] = -16.0 / d;
-        } else {
-            P.step[l][a] = 0;
-            P.tmax[l][a] = 1e300;
-            P.tdelta[l][a] = 1e300;
-        }
+        P.step[l][a] = d > 1e-300 ? 1 : (d < -1e-300 ? -1 : 0);
+        P.tdelta[l][a] = P.step[l][a] ? 16.0 / __builtin_fabs(d) : 1e300;
     }
+    set_cell_bounds(P, l);
     return next_block(s, P, l, true, n);
 }
 

@@ -70,30 +70,43 @@ inline uint64_t cycles() { return __rdtsc(); }
 // in float, over the kernel's block table.
 
 /// Block b's own clamped trilinear value at local voxel coordinates (sample s on voxel s·f).
-template <class T> float block_value(const KernelBlock& e, float lx, float ly, float lz) {
-    if (e.level == 0) return e.mean_stored;
+/// The eight corners and three fractions of block e's own clamped trilinear sample at local
+/// voxel coordinates (resident blocks only).
+template <class T> void block_corners(const KernelBlock& e, const float local[3], float c[8], float f[3]) {
     const int n = e.level;
-    const float s[3] = {lx * e.inv_f, ly * e.inv_f, lz * e.inv_f};
-    int i0[3], o[3];
-    float f[3];
     const int stride[3] = {1, n, n * n};
+    int i0[3], o[3];
     for (int a = 0; a < 3; ++a) {
-        const float c = fclamp(s[a], 0.0f, float(e.last[a]));
-        i0[a] = int(c);
+        const float x = fclamp(local[a] * e.inv_f, 0.0f, float(e.last[a]));
+        i0[a] = int(x);
         if (i0[a] >= e.last[a]) {
             i0[a] = e.last[a];
             o[a] = 0;
             f[a] = 0;
         } else {
             o[a] = stride[a];
-            f[a] = c - float(i0[a]);
+            f[a] = x - float(i0[a]);
         }
     }
-    const T* p = static_cast<const T*>(e.samples) + (i0[2] * n + i0[1]) * n + i0[0];
-    const float c00 = flerp(float(p[0]), float(p[o[0]]), f[0]);
-    const float c10 = flerp(float(p[o[1]]), float(p[o[1] + o[0]]), f[0]);
-    const float c01 = flerp(float(p[o[2]]), float(p[o[2] + o[0]]), f[0]);
-    const float c11 = flerp(float(p[o[2] + o[1]]), float(p[o[2] + o[1] + o[0]]), f[0]);
+    const T* q = static_cast<const T*>(e.samples) + (i0[2] * n + i0[1]) * n + i0[0];
+    c[0] = float(q[0]);
+    c[1] = float(q[o[0]]);
+    c[2] = float(q[o[1]]);
+    c[3] = float(q[o[1] + o[0]]);
+    c[4] = float(q[o[2]]);
+    c[5] = float(q[o[2] + o[0]]);
+    c[6] = float(q[o[2] + o[1]]);
+    c[7] = float(q[o[2] + o[1] + o[0]]);
+}
+
+/// Block b's own clamped trilinear value at local voxel coordinates (sample s on voxel s·f).
+template <class T> float block_value(const KernelBlock& e, float lx, float ly, float lz) {
+    if (e.level == 0) return e.mean_stored;
+    const float local[3] = {lx, ly, lz};
+    float c[8], f[3];
+    block_corners<T>(e, local, c, f);
+    const float c00 = flerp(c[0], c[1], f[0]), c10 = flerp(c[2], c[3], f[0]);
+    const float c01 = flerp(c[4], c[5], f[0]), c11 = flerp(c[6], c[7], f[0]);
     return flerp(flerp(c00, c10, f[1]), flerp(c01, c11, f[1]), f[2]);
 }
 
@@ -126,6 +139,7 @@ template <class T> float voxel_trilinear(const KernelScene& s, float x, float y,
     return flerp(flerp(c00, c10, fy), flerp(c01, c11, fy), fz);
 }
 
+// Float copies of interblock_delta_low/high (fathom/render/interblock.h), inline for the kernels.
 inline float delta_low(int level) { return level == 1 ? 8.0f : 0.5f; }
 inline float delta_high(int level) {
     return level == 1 ? 8.0f : (level == 0 ? 0.5f : 16.0f / float(level) - 0.5f);
@@ -325,30 +339,10 @@ void fetch_lane(const KernelScene& s, float x, float y, float z, Corners<T, W>& 
         k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
         return;
     }
-    const int n = e.level;
-    const int stride[3] = {1, n, n * n};
-    int i0[3], o[3];
-    for (int a = 0; a < 3; ++a) {
-        const float c = fclamp(local[a] * e.inv_f, 0.0f, float(e.last[a]));
-        i0[a] = int(c);
-        if (i0[a] >= e.last[a]) {
-            i0[a] = e.last[a];
-            o[a] = 0;
-            k.f[a][l] = 0;
-        } else {
-            o[a] = stride[a];
-            k.f[a][l] = c - float(i0[a]);
-        }
-    }
-    const T* q = static_cast<const T*>(e.samples) + (i0[2] * n + i0[1]) * n + i0[0];
-    k.c[0][l] = float(q[0]);
-    k.c[1][l] = float(q[o[0]]);
-    k.c[2][l] = float(q[o[1]]);
-    k.c[3][l] = float(q[o[1] + o[0]]);
-    k.c[4][l] = float(q[o[2]]);
-    k.c[5][l] = float(q[o[2] + o[0]]);
-    k.c[6][l] = float(q[o[2] + o[1]]);
-    k.c[7][l] = float(q[o[2] + o[1] + o[0]]);
+    float c[8], f[3];
+    block_corners<T>(e, local, c, f);
+    for (int i = 0; i < 8; ++i) k.c[i][l] = c[i];
+    for (int a = 0; a < 3; ++a) k.f[a][l] = f[a];
 }
 
 /// Trilinear blend of gathered corners, then the rescale to physical units.

@@ -129,6 +129,11 @@ TEST(Cli, FastRendererIsTheDefaultAndAgreesWithTheReference) {
     ::unsetenv("FATHOM_ISA");
     EXPECT_EQ(bad_isa.exit_code, 2);
     EXPECT_NE(bad_isa.out.find("FATHOM_ISA"), std::string::npos) << bad_isa.out;
+    ::setenv("FATHOM_PACKET_WIDTH", "4", 1);
+    const auto bad_width = run_fathom(base);
+    ::unsetenv("FATHOM_PACKET_WIDTH");
+    EXPECT_EQ(bad_width.exit_code, 2);
+    EXPECT_NE(bad_width.out.find("FATHOM_PACKET_WIDTH"), std::string::npos) << bad_width.out;
     EXPECT_FALSE(fs::exists(dir + "/x.png"));
 }
 

@@ -1,6 +1,6 @@
 // The fast packet renderer: agreement with the oracle, ISA and packet-width consistency,
 // partial packets, thread determinism, seams, and the hard cases.
-#include "test_util.h"
+#include "render_test_util.h"
 
 #include <fathom/codec/fvb.h>
 #include <fathom/core/error.h>
@@ -44,20 +44,8 @@ const Packed& body() {
     return p;
 }
 
-RenderSettings settings(int w, int h, double step_vox = 0.5) {
-    RenderSettings s;
-    s.width = w;
-    s.height = h;
-    s.step = {step_vox, true};
-    return s;
-}
-
-LodSelection select(const FvbReader& r, const TransferFunction& tf, LodStrategy s, size_t budget) {
-    LodOptions o;
-    o.strategy = s;
-    o.budget_bytes = budget;
-    return select_lod(r, tf, o);
-}
+using test::select;
+using test::settings;
 
 /// Every block at 16, empty ones included (RecE keeps them): the same voxels as the volume.
 std::unique_ptr<BlockPool> full_pool(const FvbReader& r) {
@@ -68,16 +56,7 @@ std::unique_ptr<BlockPool> full_pool(const FvbReader& r) {
 
 /// Blocks at a repeating pattern of levels, for seams and interblock paths.
 LodSelection mixed_levels(const FvbReader& r, const std::vector<int>& lv) {
-    LodSelection sel;
-    sel.level.assign(r.block_count(), 16);
-    sel.klass.assign(r.block_count(), BlockClass::Varying);
-    sel.budget_bytes = size_t(1) << 40;
-    const size_t bpv = voxel_bytes(r.stored_type());
-    for (size_t b = 0; b < r.block_count(); ++b) {
-        sel.level[b] = uint8_t(lv[(b * 7 + b / 5) % lv.size()]);
-        sel.resident_bytes += size_t(sel.level[b]) * sel.level[b] * sel.level[b] * bpv;
-    }
-    return sel;
+    return test::fixed_levels(r, [&](size_t b) { return lv[(b * 7 + b / 5) % lv.size()]; });
 }
 
 FastOptions fast(InterblockMode mode, bool per_block_step = false) {

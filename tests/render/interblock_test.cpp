@@ -1,6 +1,6 @@
 // Interblock interpolation: C⁰ continuity across faces at every pair of levels, agreement
 // with trilinear at full resolution, and fewer seams than nearest-block access.
-#include "test_util.h"
+#include "render_test_util.h"
 
 #include <fathom/codec/fvb.h>
 #include <fathom/core/error.h>
@@ -22,29 +22,15 @@ namespace {
 /// A smooth field over 2×2×2 blocks, packed once.
 const std::string& smooth_fvb() {
     static const std::string path = [] {
-        VolumeGeometry g;
-        g.dims = {32, 32, 32};
-        Volume v(g, VoxelType::Int16);
-        for (int k = 0; k < 32; ++k)
-            for (int j = 0; j < 32; ++j)
-                for (int i = 0; i < 32; ++i)
-                    v.data<int16_t>()[v.index(i, j, k)] = int16_t(
-                        500 + 300 * std::sin(i / 3.0) * std::cos(j / 4.0) + 8 * k + 50 * std::sin((i + k) / 5.0));
         const std::string p = test::scratch_dir("ib") + "/smooth.fvb";
-        pack_volume(v, p);
+        pack_volume(test::smooth_volume(), p);
         return p;
     }();
     return path;
 }
 
 LodSelection levels(const FvbReader& r, const std::vector<int>& lv) {
-    LodSelection sel;
-    sel.level.assign(r.block_count(), 16);
-    sel.klass.assign(r.block_count(), BlockClass::Varying);
-    for (size_t b = 0; b < r.block_count(); ++b) sel.level[b] = uint8_t(lv[b % lv.size()]);
-    sel.budget_bytes = size_t(1) << 30;
-    for (size_t b = 0; b < r.block_count(); ++b) sel.resident_bytes += size_t(sel.level[b]) * sel.level[b] * sel.level[b] * 2;
-    return sel;
+    return test::fixed_levels(r, [&](size_t b) { return lv[b % lv.size()]; });
 }
 
 /// Largest jump between samples ε apart along a line through p0 in direction axis.

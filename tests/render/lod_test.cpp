@@ -1,5 +1,5 @@
 // TF-driven LOD selection and the block pool: budget, culling, determinism, and image error.
-#include "test_util.h"
+#include "render_test_util.h"
 
 #include <fathom/codec/fvb.h>
 #include <fathom/core/error.h>
@@ -37,20 +37,8 @@ const Packed& body() {
     return p;
 }
 
-LodSelection select(const FvbReader& r, const TransferFunction& tf, LodStrategy s, size_t budget) {
-    LodOptions o;
-    o.strategy = s;
-    o.budget_bytes = budget;
-    return select_lod(r, tf, o);
-}
-
-RenderSettings settings(int w, int h) {
-    RenderSettings s;
-    s.width = w;
-    s.height = h;
-    s.step = {0.5, true};
-    return s;
-}
+using test::select;
+using test::settings;
 
 }  // namespace
 

@@ -4,7 +4,7 @@
 #include "../../render/src/ray_sampler_local.h"
 #include "../../render/src/kernel_tables_local.h"
 
-#include "test_util.h"
+#include "render_test_util.h"
 
 #include <fathom/codec/fvb.h>
 #include <fathom/core/phantom.h>
@@ -50,28 +50,15 @@ struct KernelView {
 TEST(RayKernel, SamplerIsContinuousAcrossFacesAtEveryPairOfLevels) {
     // The kernel's float sampler, C⁰ as the reference's: sampled ε apart along lines that cross
     // block faces, it moves by at most (value range / smallest blend gap) · ε, plus float noise.
-    VolumeGeometry g;
-    g.dims = {32, 32, 32};
-    Volume v(g, VoxelType::Int16);
-    for (int k = 0; k < 32; ++k)
-        for (int j = 0; j < 32; ++j)
-            for (int i = 0; i < 32; ++i)
-                v.data<int16_t>()[v.index(i, j, k)] =
-                    int16_t(500 + 300 * std::sin(i / 3.0) * std::cos(j / 4.0) + 8 * k + 50 * std::sin((i + k) / 5.0));
     const std::string path = test::scratch_dir("kernel") + "/smooth.fvb";
-    pack_volume(v, path);
+    pack_volume(test::smooth_volume(), path);
     const FvbReader r(path);
     const float eps = 2e-3f;
     for (int la : {1, 2, 4, 8, 16})
         for (int lb : {1, 2, 4, 8, 16}) {
             const int lv[8] = {la, lb, lb, la, lb, la, la, lb};
-            LodSelection sel;
-            sel.level.resize(r.block_count());
-            sel.klass.assign(r.block_count(), BlockClass::Varying);
-            sel.budget_bytes = size_t(1) << 40;
-            for (size_t b = 0; b < r.block_count(); ++b) sel.level[b] = uint8_t(lv[b % 8]);
             BlockPool pool(r);
-            pool.apply(sel);
+            pool.apply(test::fixed_levels(r, [&](size_t b) { return lv[b % 8]; }));
             for (InterblockMode mode : {InterblockMode::Min, InterblockMode::Split, InterblockMode::Max}) {
                 const KernelView sample(r, pool, mode);
                 for (int axis = 0; axis < 3; ++axis)
@@ -100,13 +87,8 @@ TEST(RayKernel, SamplerIsTheInterblockFunction) {
     pack_volume(make_body_phantom(spec), path);
     const FvbReader r(path);
     const int lv[] = {0, 1, 2, 4, 8, 16, 16};
-    LodSelection sel;
-    sel.level.resize(r.block_count());
-    sel.klass.assign(r.block_count(), BlockClass::Varying);
-    sel.budget_bytes = size_t(1) << 40;
-    for (size_t b = 0; b < r.block_count(); ++b) sel.level[b] = uint8_t(lv[(b * 5 + b / 3) % 7]);
     BlockPool pool(r);
-    pool.apply(sel);
+    pool.apply(test::fixed_levels(r, [&](size_t b) { return lv[(b * 5 + b / 3) % 7]; }));
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> ux(-1, 40), uy(-1, 36), uz(-1, 50);
     for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Min, InterblockMode::Split,

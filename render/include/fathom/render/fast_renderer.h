@@ -81,6 +81,10 @@ class FastRenderer {
                              const RenderSettings& settings, const FastOptions& options = {},
                              FastStats* fast_stats = nullptr);
 
+    /// Throws what render would for the ISA and packet width of `options` (FATHOM_ISA and
+    /// FATHOM_PACKET_WIDTH included), so a caller can refuse them before any work.
+    static void check_options(const FastOptions& options);
+
   private:
     struct Impl;
     std::unique_ptr<Impl> m;

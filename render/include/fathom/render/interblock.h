@@ -19,6 +19,13 @@ enum class InterblockMode {
 InterblockMode parse_interblock_mode(const std::string& name);
 const char* interblock_mode_name(InterblockMode m);
 
+/// How far (voxels) the sample boundary of a block at `level` lies inside its low and high
+/// faces: 0.5 and 16/level − 0.5 (samples on voxels s·16/level); 8 for a one-voxel block; 0.5
+/// for a block that is not resident (level 0), which takes no weight but bounds its
+/// neighbours' blend zones like a full-resolution block.
+double interblock_delta_low(int level);
+double interblock_delta_high(int level);
+
 /// The physical value of block b alone at `local` voxel coordinates within it: trilinear
 /// between its own samples (sample s on voxel s·16/n), clamped to its sample box; the block
 /// mean when it is not resident.
