@@ -104,6 +104,8 @@ struct FastRenderer::Impl {
     KernelScene scene;
     // What the cached tables were built for.
     uint64_t blocks_generation = UINT64_MAX;
+    std::vector<std::array<float, 2>> ranges;  ///< per block, for mark_needed_blocks
+    uint64_t ranges_generation = UINT64_MAX;
     int blocks_interp = -1;
     bool needed_valid = false, needed_per_block_step = false, needed_mip = false;
     std::vector<TfPoint> tf_points;
@@ -225,17 +227,75 @@ std::vector<KernelBlock> build_kernel_blocks(const BlockPool& pool, InterblockMo
     return blocks;
 }
 
+std::vector<std::array<float, 2>> block_sample_ranges(const BlockPool& pool) {
+    const size_t nb = pool.grid().count();
+    std::vector<std::array<float, 2>> ranges(nb, {INFINITY, -INFINITY});
+    const VoxelType vt = pool.fvb().stored_type();
+    const Rescale rs = pool.rescale();
+    parallel_for(0, nb, 256, [&](size_t b0, size_t b1) {
+        for (size_t b = b0; b < b1; ++b) {
+            const int n = pool.level(b);
+            if (n == 0) continue;
+            const size_t count = size_t(n) * size_t(n) * size_t(n);
+            const auto scan = [&](const auto* v) {
+                auto lo = v[0], hi = v[0];
+                for (size_t i = 1; i < count; ++i) {
+                    lo = std::min(lo, v[i]);
+                    hi = std::max(hi, v[i]);
+                }
+                const double a = rs.to_physical(double(lo)), c = rs.to_physical(double(hi));
+                ranges[b] = {float(std::min(a, c)), float(std::max(a, c))};
+            };
+            const void* p = pool.block_samples(b);
+            if (vt == VoxelType::UInt8)
+                scan(static_cast<const uint8_t*>(p));
+            else if (vt == VoxelType::Int16)
+                scan(static_cast<const int16_t*>(p));
+            else
+                scan(static_cast<const uint16_t*>(p));
+        }
+    });
+    return ranges;
+}
+
 void mark_needed_blocks(std::vector<KernelBlock>& blocks, const BlockPool& pool,
+                        const std::vector<std::array<float, 2>>& ranges,
                         const TransferFunction& tf, bool mip, bool per_block_step) {
     // Rays sample the resident blocks only: a block that is not resident stands for its mean
     // and takes no part in its neighbours' blends, so it is transparent unless its mean is
     // visible (possible only for a pool filled by hand, not by select_lod). MIP needs them all.
-    for (size_t b = 0; b < blocks.size(); ++b) {
-        KernelBlock& e = blocks[b];
-        const bool visible_mean = e.level == 0 && !tf.transparent_over(pool.mean(b), pool.mean(b));
-        e.needed = uint8_t(mip || e.level != 0 || visible_mean);
-        e.step_table = uint8_t(per_block_step ? log2i(16 / std::max(1, int(e.level))) : 0);
-    }
+    // A resident block can be skipped too when every value a sample in it can take is
+    // transparent: samples there blend (convexly) its own samples and its resident
+    // neighbours', so their joint range bounds them. RecE and Uni pools hold many such blocks.
+    const BlockGrid& grid = pool.grid();
+    for (int k = 0; k < grid.blocks.z; ++k)
+        for (int j = 0; j < grid.blocks.y; ++j)
+            for (int i = 0; i < grid.blocks.x; ++i) {
+                const size_t b = grid.index(i, j, k);
+                KernelBlock& e = blocks[b];
+                e.step_table = uint8_t(per_block_step ? log2i(16 / std::max(1, int(e.level))) : 0);
+                if (mip) {
+                    e.needed = 1;
+                    continue;
+                }
+                if (e.level == 0) {
+                    e.needed = uint8_t(!tf.transparent_over(pool.mean(b), pool.mean(b)));
+                    continue;
+                }
+                float lo = ranges[b][0], hi = ranges[b][1];
+                for (int dk = -1; dk <= 1; ++dk)
+                    for (int dj = -1; dj <= 1; ++dj)
+                        for (int di = -1; di <= 1; ++di) {
+                            const int x = i + di, y = j + dj, z = k + dk;
+                            if (x < 0 || y < 0 || z < 0 || x >= grid.blocks.x ||
+                                y >= grid.blocks.y || z >= grid.blocks.z)
+                                continue;
+                            const auto& r = ranges[grid.index(x, y, z)];
+                            lo = std::min(lo, r[0]);
+                            hi = std::max(hi, r[1]);
+                        }
+                e.needed = uint8_t(!tf.transparent_over(lo, hi));
+            }
     // Chebyshev distance to the nearest needed block: a two-pass chamfer over the 26
     // neighbours with unit weights is exact for L∞.
     const BlockGrid& g = pool.grid();
@@ -319,6 +379,10 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     const double step_mm = s.step.resolve_mm(g);
     const bool mip = s.mode == RenderMode::Mip;
     bool rebuilt = false;
+    if (ranges_generation != pool.generation()) {
+        ranges = detail::block_sample_ranges(pool);
+        ranges_generation = pool.generation();
+    }
     if (blocks_generation != pool.generation() || blocks_interp != int(o.interp)) {
         blocks = detail::build_kernel_blocks(pool, o.interp);
         blocks_generation = pool.generation();
@@ -335,7 +399,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     if (!same_tf) build_tf(tf, step_mm);
     if (rebuilt || !same_tf || !needed_valid || needed_per_block_step != o.per_block_step ||
         needed_mip != mip) {
-        detail::mark_needed_blocks(blocks, pool, tf, mip, o.per_block_step);
+        detail::mark_needed_blocks(blocks, pool, ranges, tf, mip, o.per_block_step);
         embree_valid = false;
         needed_valid = true;
         needed_per_block_step = o.per_block_step;
