@@ -44,6 +44,7 @@ find_package(embree 3 REQUIRED)
 add_subdirectory(core)
 add_subdirectory(codec)
 add_subdirectory(render)
+add_subdirectory(bench/report)
 add_subdirectory(cli)
 
 if(FATHOM_BUILD_TESTS)

@@ -11,6 +11,7 @@ packages=(
   libembree-dev libxsimd-dev xtl-dev    # ray packets and SIMD (fast renderer)
   libcli11-dev nlohmann-json3-dev zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  gnuplot-nox                           # the plots of `fathom bench report` (pngcairo)
 )
 if [[ "${FATHOM_WITH_CLANG:-1}" == 1 ]]; then
   packages+=(clang libclang-rt-14-dev)  # libFuzzer smoke runs of the file parsers

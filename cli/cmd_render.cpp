@@ -2,6 +2,7 @@
 #include "commands.h"
 #include "options.h"
 #include "progress.h"
+#include "temp_pack.h"
 
 #include <fathom/core/image.h>
 #include <fathom/core/parallel.h>
@@ -17,39 +18,12 @@
 
 #include <nlohmann/json.hpp>
 
-#include <unistd.h>
-
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 
 namespace fathom::cli {
-
-namespace {
-
-/// A lossless .fvb packed from a plain volume for the fast renderer, removed afterwards.
-struct TempPack {
-    std::string path;
-    TempPack(const std::string& in, const InputOptions& input) {
-        static int counter = 0;
-        path = (std::filesystem::temp_directory_path() /
-                ("fathom-render-" + std::to_string(::getpid()) + "-" + std::to_string(counter++) + ".fvb"))
-                   .string();
-        Progress progress("pack");
-        PackOptions p;
-        p.progress = [&](size_t done, size_t total) { progress.update(double(done), double(total)); };
-        pack_file(in, input.resolve(), path, p);
-    }
-    ~TempPack() {
-        std::error_code ec;
-        std::filesystem::remove(path, ec);
-    }
-    TempPack(const TempPack&) = delete;
-    TempPack& operator=(const TempPack&) = delete;
-};
-
-}  // namespace
 
 Command add_render(CLI::App& app) {
     struct Opts {

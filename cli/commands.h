@@ -17,5 +17,6 @@ Command add_render(CLI::App& app);
 Command add_compare(CLI::App& app);
 Command add_pack(CLI::App& app);
 Command add_unpack(CLI::App& app);
+Command add_bench(CLI::App& app);
 
 }  // namespace fathom::cli

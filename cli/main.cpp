@@ -10,11 +10,13 @@
 
 int main(int argc, char** argv) {
     using namespace fathom::cli;
+    set_command_line(argc, argv);
     CLI::App app{"fathom: a CPU direct volume renderer for medical CT and MR"};
     app.require_subcommand(1, 1);
     app.set_version_flag("--version", "fathom 0.1.0");
     std::vector<Command> commands = {add_info(app), add_phantom(app), add_render(app),
-                                     add_compare(app), add_pack(app),    add_unpack(app)};
+                                     add_compare(app), add_pack(app),    add_unpack(app),
+                                     add_bench(app)};
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

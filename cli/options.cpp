@@ -34,6 +34,8 @@ std::vector<std::string> split_commas(const std::string& text) {
     return parts;
 }
 
+}  // namespace
+
 double to_double(const std::string& s, const std::string& flag) {
     size_t used = 0;
     double v = 0;
@@ -46,7 +48,27 @@ double to_double(const std::string& s, const std::string& flag) {
                     "%s: '%s' is not a finite number", flag.c_str(), s.c_str());
     return v;
 }
-}  // namespace
+
+std::vector<std::string> split_list(const std::string& text) {
+    return split_commas(text);
+}
+
+namespace {
+std::string g_command_line;
+}
+
+void set_command_line(int argc, char** argv) {
+    g_command_line.clear();
+    for (int i = 0; i < argc; ++i) {
+        std::string a = i == 0 ? std::string("fathom") : std::string(argv[i]);
+        const bool plain = !a.empty() && a.find_first_of(" \t'\"$`\\") == std::string::npos;
+        g_command_line += (i ? " " : "") + (plain ? a : "'" + a + "'");
+    }
+}
+
+const std::string& command_line() {
+    return g_command_line;
+}
 
 Vec3d parse_vec3(const std::string& text, const std::string& flag) {
     const auto parts = split_commas(text);

@@ -4,6 +4,7 @@
 #include <fathom/core/math.h>
 
 #include <string>
+#include <vector>
 
 namespace fathom::cli {
 
@@ -21,6 +22,16 @@ Vec3i parse_dims(const std::string& text, const std::string& flag);
 void parse_size(const std::string& text, int& width, int& height);
 /// "r,g,b" in sRGB 0..1, or "#rrggbb", or "black"/"white" → linear RGB.
 Vec3d parse_srgb_color(const std::string& text, const std::string& flag);
+
+/// A finite number, the whole of `text`; InvalidArgument naming `flag` otherwise.
+double to_double(const std::string& text, const std::string& flag);
+
+/// "a,b,c" → {"a", "b", "c"} (empty parts kept, so callers can refuse them by name).
+std::vector<std::string> split_list(const std::string& text);
+
+/// The command line as typed (set once by main), for reports that say how they were made.
+void set_command_line(int argc, char** argv);
+const std::string& command_line();
 
 /// Writes `text` to `path` through a temporary file and a rename.
 void write_text_file(const std::string& path, const std::string& text);

@@ -19,9 +19,10 @@ add_executable(fathom_tests
   render/fast_renderer_test.cpp
   render/ray_kernel_test.cpp
   cli/cli_test.cpp
+  bench/report_test.cpp
 )
 target_include_directories(fathom_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(fathom_tests PRIVATE fathom_render fathom_codec fathom_core fathom_warnings GTest::gtest PkgConfig::OIIO
+target_link_libraries(fathom_tests PRIVATE fathom_report fathom_render fathom_codec fathom_core fathom_warnings GTest::gtest PkgConfig::OIIO
                                            nlohmann_json::nlohmann_json)
 target_compile_definitions(fathom_tests PRIVATE
   FATHOM_EXE="$<TARGET_FILE:fathom>"

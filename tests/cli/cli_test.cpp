@@ -29,7 +29,8 @@ const std::string& small_phantom() {
 }  // namespace
 
 TEST(Cli, HelpForEverySubcommand) {
-    for (const char* sub : {"", "info", "phantom", "render", "compare", "pack", "unpack"}) {
+    for (const char* sub : {"", "info", "phantom", "render", "compare", "pack", "unpack", "bench",
+                            "bench report"}) {
         const auto r = run_fathom(std::string(sub) + " --help");
         EXPECT_EQ(r.exit_code, 0) << sub << r.out;
         EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub << r.out;
@@ -48,6 +49,40 @@ TEST(Cli, UsageErrorsExitTwo) {
     EXPECT_EQ(run_fathom("render '" + p + "' -o '" + out + "' --tf nosuchpreset").exit_code, 2);
     EXPECT_EQ(run_fathom("phantom --dims 0,4,4 -o '" + out + ".nrrd'").exit_code, 2);
     EXPECT_FALSE(fs::exists(out));
+}
+
+TEST(Cli, BenchReportRefusesBadArgumentsWithExitTwo) {
+    const std::string& p = small_phantom();
+    const std::string out = scratch_dir("rep") + "/report";
+    const std::string base = "bench report '" + p + "' -o '" + out + "' ";
+    for (const char* bad : {"--ratios 0.5", "--ratios 1,x", "--ratios ''", "--sizes 0",
+                            "--sizes 12.5", "--strategies best", "--interps cubic",
+                            "--tfs nosuchtf", "--views 0", "--views 1000", "--repeats -1",
+                            "--no-such-flag", "--dataset 'a b'", "--step -1"}) {
+        const auto r = run_fathom(base + bad);
+        EXPECT_EQ(r.exit_code, 2) << bad << "\n" << r.out;
+        EXPECT_FALSE(fs::exists(out)) << bad;
+    }
+    EXPECT_EQ(run_fathom("bench").exit_code, 2);
+    EXPECT_EQ(run_fathom("bench report '" + p + "'").exit_code, 2);  // no -o
+    const auto missing = run_fathom("bench report '" + out + ".nrrd' -o '" + out + "'");
+    EXPECT_EQ(missing.exit_code, 3) << missing.out;
+    EXPECT_FALSE(fs::exists(out));
+}
+
+TEST(Cli, BenchReportFromAPlainVolume) {
+    const std::string out = scratch_dir("rep") + "/report";
+    const auto r = run_fathom("bench report '" + small_phantom() + "' -o '" + out +
+                              "' --sizes 24 --ratios 1,30 --interps max --tfs bone --repeats 1");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    for (const char* f : {"results.csv", "summary.md", "delta_e_vs_ratio.png", "ms_vs_delta_e.png",
+                          "contact_sheet.png"})
+        EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
+    const std::string csv = test::read_file(out + "/results.csv");
+    // 8 reference views; per view tf/rece/uni at 2 ratios, plus the fixed-step baseline twice.
+    EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 8 + 8 * (3 * 2 + 2));
+    const std::string md = test::read_file(out + "/summary.md");
+    EXPECT_NE(md.find("fathom bench report"), std::string::npos) << "summary names its command";
 }
 
 TEST(Cli, BadInputExitsThreeWithOneMessageAndNoOutput) {

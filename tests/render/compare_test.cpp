@@ -147,5 +147,43 @@ TEST(DeltaEHeatmap, RampsBlackRedYellowWhite) {
     EXPECT_THROW(delta_e_heatmap(d, 0.0), Error);
 }
 
+
+// SSIM on display luma: constant images have zero variance, so SSIM reduces to the luminance
+// term (2·μa·μb + C1) / (μa² + μb² + C1) with μ the sRGB-encoded grey level.
+TEST(Ssim, ConstantImagesGiveTheLuminanceTerm) {
+    const Image a = filled(20, 12, srgb_to_linear(Vec3d{0.5, 0.5, 0.5}));
+    const Image b = filled(20, 12, srgb_to_linear(Vec3d{0.25, 0.25, 0.25}));
+    const double c1 = 1e-4;
+    const double expected = (2 * 0.5 * 0.25 + c1) / (0.25 + 0.0625 + c1);
+    EXPECT_NEAR(ssim(a, b), expected, 1e-5);
+    EXPECT_NEAR(ssim(b, a), expected, 1e-5);
+    EXPECT_NEAR(ssim(a, a), 1.0, 1e-12);
+}
+
+TEST(Ssim, InvertedStructureScoresBelowNoiseAndNoiseBelowIdentity) {
+    Image checker(32, 32), inverse(32, 32), noisy(32, 32);
+    uint32_t state = 12345;
+    for (int y = 0; y < 32; ++y)
+        for (int x = 0; x < 32; ++x) {
+            const float v = ((x / 2 + y / 2) % 2) ? 0.8f : 0.1f;
+            state = state * 1664525u + 1013904223u;
+            const float noise = 0.05f * (float(state >> 8) / float(1 << 24) - 0.5f);
+            for (int c = 0; c < 3; ++c) {
+                checker.pixel(x, y)[c] = v;
+                inverse.pixel(x, y)[c] = 0.9f - v;
+                noisy.pixel(x, y)[c] = v + noise;
+            }
+            checker.pixel(x, y)[3] = inverse.pixel(x, y)[3] = noisy.pixel(x, y)[3] = 1;
+        }
+    const double s_noisy = ssim(noisy, checker), s_inverse = ssim(inverse, checker);
+    EXPECT_LT(s_noisy, 1.0 - 1e-4);
+    EXPECT_GT(s_noisy, 0.9);
+    EXPECT_LT(s_inverse, 0.0);  // anticorrelated structure
+}
+
+TEST(Ssim, SizeMismatchThrows) {
+    EXPECT_THROW(ssim(Image(4, 4), Image(4, 5)), Error);
+}
+
 }  // namespace
 }  // namespace fathom
