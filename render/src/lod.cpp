@@ -2,11 +2,11 @@
 #include <fathom/core/error.h>
 #include <fathom/render/lod.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <optional>
-#include <algorithm>
 
 namespace fathom {
 
@@ -19,15 +19,20 @@ LodStrategy parse_lod_strategy(const std::string& name) {
 
 const char* lod_strategy_name(LodStrategy s) {
     switch (s) {
-    case LodStrategy::Tf: return "tf";
-    case LodStrategy::RecE: return "rece";
-    case LodStrategy::Uni: return "uni";
+        case LodStrategy::Tf:
+            return "tf";
+        case LodStrategy::RecE:
+            return "rece";
+        case LodStrategy::Uni:
+            return "uni";
     }
     return "?";
 }
 
 PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int entries)
-    : m_lo(lo), m_scale(hi > lo ? (entries - 1) / (hi - lo) : 0.0), m_table(size_t(std::max(2, entries))) {
+    : m_lo(lo),
+      m_scale(hi > lo ? (entries - 1) / (hi - lo) : 0.0),
+      m_table(size_t(std::max(2, entries))) {
     for (size_t i = 0; i < m_table.size(); ++i) {
         const double v = m_scale > 0 ? lo + double(i) / m_scale : lo;
         const Rgba c = tf.evaluate(v);
@@ -52,15 +57,26 @@ size_t parse_budget(const std::string& text) {
     }
     const std::string unit = used ? text.substr(used) : "";
     double mul = 0;
-    if (unit.empty() || unit == "B") mul = 1;
-    else if (unit == "KiB" || unit == "K" || unit == "KB") mul = 1024.0;
-    else if (unit == "MiB" || unit == "M" || unit == "MB") mul = 1024.0 * 1024;
-    else if (unit == "GiB" || unit == "G" || unit == "GB") mul = 1024.0 * 1024 * 1024;
+    if (unit.empty() || unit == "B")
+        mul = 1;
+    else if (unit == "KiB" || unit == "K" || unit == "KB")
+        mul = 1024.0;
+    else if (unit == "MiB" || unit == "M" || unit == "MB")
+        mul = 1024.0 * 1024;
+    else if (unit == "GiB" || unit == "G" || unit == "GB")
+        mul = 1024.0 * 1024 * 1024;
     FATHOM_THROW_IF(used == 0 || mul == 0 || !(v > 0) || !std::isfinite(v) || v * mul > 1e15,
                     InvalidArgument,
                     "--budget '%s': give bytes with an optional KiB, MiB or GiB suffix, e.g. 64MiB",
                     text.c_str());
     return size_t(v * mul);
+}
+
+std::pair<double, double> tf_span(const TransferFunction& tf) {
+    const auto& p = tf.points();
+    const double lo = p.empty() ? 0.0 : p.front().value;
+    const double hi = p.empty() ? 1.0 : p.back().value;
+    return {lo, hi > lo ? hi : lo + 1.0};
 }
 
 std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf& tstar) {
@@ -71,8 +87,9 @@ std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf&
     double sum = 0;
     for (int i = 0; i < 8; ++i) {
         if (m.histogram[i] == 0) continue;
-        const double de = delta_e(tstar(double(m.min) + (i + 0.5) * w), mean);
-        sum += de * de * m.histogram[i];
+        // ΔE² directly: ΔE is the Euclidean distance in L*u*v*, and only its square sums.
+        const Vec3d d = tstar(double(m.min) + (i + 0.5) * w) - mean;
+        sum += dot(d, d) * m.histogram[i];
     }
     std::array<double, 5> s{};
     s[0] = std::sqrt(sum / double(kBlockVoxels));
@@ -96,8 +113,12 @@ namespace {
 class TfBins {
   public:
     TfBins(const TransferFunction& tf, double lo, double hi, int bins = 4096)
-        : m_lo(lo), m_scale(hi > lo ? bins / (hi - lo) : 0.0), m_bins(bins),
-          m_visible(size_t(bins) + 1, 0), m_run(size_t(bins), 0), m_constant(size_t(bins), 0) {
+        : m_lo(lo),
+          m_scale(hi > lo ? bins / (hi - lo) : 0.0),
+          m_bins(bins),
+          m_visible(size_t(bins) + 1, 0),
+          m_run(size_t(bins), 0),
+          m_constant(size_t(bins), 0) {
         const double w = hi > lo ? (hi - lo) / bins : 0.0;
         uint32_t run = 0;
         for (int i = 0; i < bins; ++i) {
@@ -105,7 +126,8 @@ class TfBins {
             m_visible[size_t(i) + 1] = m_visible[size_t(i)] + (tf.transparent_over(a, b) ? 0 : 1);
             m_constant[size_t(i)] = tf.constant_over(a, b);
             // A run continues while consecutive bins are constant and equal to each other.
-            if (i > 0 && !(m_constant[size_t(i)] && m_constant[size_t(i - 1)] && tf.constant_over(a - w, b)))
+            if (i > 0 &&
+                !(m_constant[size_t(i)] && m_constant[size_t(i - 1)] && tf.constant_over(a - w, b)))
                 ++run;
             m_run[size_t(i)] = run;
         }
@@ -116,7 +138,8 @@ class TfBins {
     }
     bool constant(double a, double b) const {
         const auto [i, j] = range(a, b);
-        return m_constant[size_t(i)] && m_constant[size_t(j)] && m_run[size_t(i)] == m_run[size_t(j)];
+        return m_constant[size_t(i)] && m_constant[size_t(j)] &&
+               m_run[size_t(i)] == m_run[size_t(j)];
     }
 
   private:
@@ -140,7 +163,8 @@ std::array<double, 4> view_weights(const FvbReader& fvb, size_t b, const LodOpti
     const Camera& cam = *o.camera;
     const VolumeGeometry& g = fvb.geometry();
     const Vec3i org = fvb.grid().origin(b), ext = fvb.grid().extent(b);
-    const Vec3d centre = g.index_to_patient(Vec3d(org.x, org.y, org.z) + Vec3d(ext.x - 1, ext.y - 1, ext.z - 1) * 0.5);
+    const Vec3d centre = g.index_to_patient(Vec3d(org.x, org.y, org.z) +
+                                            Vec3d(ext.x - 1, ext.y - 1, ext.z - 1) * 0.5);
     const double radius = 0.5 * length(Vec3d(ext.x, ext.y, ext.z) * g.spacing);
     const Vec3d fwd = normalize(cam.target - cam.eye), right = normalize(cross(fwd, cam.up));
     const Vec3d up = cross(right, fwd);
@@ -157,7 +181,8 @@ std::array<double, 4> view_weights(const FvbReader& fvb, size_t b, const LodOpti
         half_h = 0.5 * cam.view_height_mm;
         pixel_mm = cam.view_height_mm / o.height;
     }
-    if (std::abs(dot(d, up)) > half_h + radius || std::abs(dot(d, right)) > half_h * aspect + radius)
+    if (std::abs(dot(d, up)) > half_h + radius ||
+        std::abs(dot(d, right)) > half_h * aspect + radius)
         return {0, 0, 0, 0};  // outside the frustum
     const double spacing = std::max({g.spacing.x, g.spacing.y, g.spacing.z});
     for (int i = 0; i < 4; ++i) {
@@ -186,7 +211,8 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
     const size_t nb = fvb.block_count();
     const size_t bpv = voxel_bytes(fvb.stored_type());
     size_t bytes[5];
-    for (int i = 0; i < 5; ++i) bytes[i] = size_t(kBlockLevels[i]) * kBlockLevels[i] * kBlockLevels[i] * bpv;
+    for (int i = 0; i < 5; ++i)
+        bytes[i] = size_t(kBlockLevels[i]) * kBlockLevels[i] * kBlockLevels[i] * bpv;
 
     LodSelection sel;
     sel.budget_bytes = o.budget_bytes;
@@ -198,24 +224,56 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
     std::optional<PerceptualTf> tstar;
     std::optional<TfBins> bins;
     if (by_tf) {
-        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-        for (size_t b = 0; b < nb; ++b) {
-            lo = std::min(lo, double(fvb.meta(b).min));
-            hi = std::max(hi, double(fvb.meta(b).max));
-        }
+        // Over the TF's own span: it is constant beyond its first and last points, so clamped
+        // lookups stay exact, and no pass over the blocks is needed to find the data range.
+        const auto [lo, hi] = tf_span(tf);
         tstar.emplace(tf, lo, hi, 1024);
-        bins.emplace(tf, lo, hi);
+        // The bins reach past the span, so a block wholly beyond it lands in a bin where the TF
+        // is constant (flat or empty), never in the edge bin of a ramp.
+        const double margin = (hi - lo) / 16;
+        bins.emplace(tf, lo - margin, hi + margin);
     }
+    // One pass over the metadata: classify each block and, for tf and rece, list its upgrade
+    // steps (see below).
+    // Kept between calls: a fresh 14 MB vector per frame (full body) costs ~1 ms of page faults.
+    static thread_local std::vector<Step> steps;
+    steps.clear();
     size_t candidates = 0;
     for (size_t b = 0; b < nb; ++b) {
         const BlockMeta& m = fvb.meta(b);
         if (by_tf) {
-            if (bins->transparent(m.min, m.max)) sel.klass[b] = BlockClass::Empty;
-            else if (bins->constant(m.min, m.max)) sel.klass[b] = BlockClass::Flat;
+            if (bins->transparent(m.min, m.max))
+                sel.klass[b] = BlockClass::Empty;
+            else if (bins->constant(m.min, m.max))
+                sel.klass[b] = BlockClass::Flat;
         }
-        if (sel.klass[b] == BlockClass::Empty) ++sel.empty_blocks;
-        else ++candidates;
-        if (sel.klass[b] == BlockClass::Flat) ++sel.flat_blocks;
+        if (sel.klass[b] == BlockClass::Empty) {
+            ++sel.empty_blocks;
+            continue;
+        }
+        ++candidates;
+        sel.level[b] = 1;
+        if (sel.klass[b] == BlockClass::Flat) {
+            ++sel.flat_blocks;
+            continue;
+        }
+        if (o.strategy == LodStrategy::Uni) continue;
+        std::array<double, 5> s;
+        if (by_tf) {
+            s = block_significance(m, *tstar);
+        } else {  // RecE: RMS reconstruction error in data units, made non-increasing
+            for (int i = 0; i < 4; ++i) s[size_t(i)] = m.error_rms[i];
+            s[4] = 0;
+            for (int i = 1; i < 5; ++i) s[size_t(i)] = std::min(s[size_t(i)], s[size_t(i - 1)]);
+        }
+        const std::array<double, 4> view = view_weights(fvb, b, o);
+        if (view[0] == 0) continue;  // outside the view frustum: no upgrades
+        double effective = std::numeric_limits<double>::infinity();
+        for (int i = 0; i < 4; ++i) {
+            effective = std::min(effective, view[size_t(i)] * (s[size_t(i)] - s[size_t(i + 1)]) /
+                                                double(bytes[i + 1] - bytes[i]));
+            steps.push_back({effective, uint32_t(b), uint8_t(i)});
+        }
     }
     const size_t minimum = candidates * bytes[0];
     FATHOM_THROW_IF(minimum > o.budget_bytes, OutOfBudget,
@@ -227,7 +285,7 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
         int li = 0;
         while (li < 4 && candidates * bytes[li + 1] <= o.budget_bytes) ++li;
         for (size_t b = 0; b < nb; ++b)
-            if (sel.klass[b] != BlockClass::Empty) sel.level[b] = uint8_t(kBlockLevels[li]);
+            if (sel.level[b]) sel.level[b] = uint8_t(kBlockLevels[li]);
         sel.resident_bytes = candidates * bytes[li];
     } else {
         // The greedy queue of thesis §3.1.2, computed without a heap. A block's next step only
@@ -236,32 +294,13 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
         // effective key until a step does not fit is then the prefix of all steps sorted by
         // (effective key ↓, block ↑, step ↑) whose byte sum stays within the budget. That
         // prefix is found by a weighted quickselect in expected linear time.
-        std::vector<Step> steps;
-        steps.reserve(candidates * 4);
-        size_t resident = 0;
-        for (size_t b = 0; b < nb; ++b) {
-            if (sel.klass[b] == BlockClass::Empty) continue;
-            sel.level[b] = 1;
-            resident += bytes[0];
-            if (sel.klass[b] == BlockClass::Flat) continue;
-            const BlockMeta& m = fvb.meta(b);
-            std::array<double, 5> s;
-            if (by_tf) {
-                s = block_significance(m, *tstar);
-            } else {  // RecE: RMS reconstruction error in data units, made non-increasing
-                for (int i = 0; i < 4; ++i) s[size_t(i)] = m.error_rms[i];
-                s[4] = 0;
-                for (int i = 1; i < 5; ++i) s[size_t(i)] = std::min(s[size_t(i)], s[size_t(i - 1)]);
-            }
-            const std::array<double, 4> view = view_weights(fvb, b, o);
-            if (view[0] == 0) continue;  // outside the view frustum: no upgrades
-            double effective = std::numeric_limits<double>::infinity();
-            for (int i = 0; i < 4; ++i) {
-                effective = std::min(effective, view[size_t(i)] * (s[size_t(i)] - s[size_t(i + 1)]) /
-                                                    double(bytes[i + 1] - bytes[i]));
-                steps.push_back({effective, uint32_t(b), uint8_t(i)});
-            }
-        }
+        // The greedy queue of thesis §3.1.2, computed without a heap. A block's next step only
+        // enters the queue once its previous step is applied, so a step is popped at the
+        // smallest key along its chain so far (its "effective" key); popping in order of
+        // effective key until a step does not fit is then the prefix of all steps sorted by
+        // (effective key ↓, block ↑, step ↑) whose byte sum stays within the budget. That
+        // prefix is found by a weighted quickselect in expected linear time.
+        size_t resident = minimum;
         auto before = [](const Step& a, const Step& b) {  // pop order
             if (a.key != b.key) return a.key > b.key;
             if (a.block != b.block) return a.block < b.block;
@@ -286,9 +325,9 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
             left -= head;
             lo = size_t(split - steps.begin());
             // The pivot is next in pop order.
-            const auto pit = std::find_if(steps.begin() + long(lo), steps.begin() + long(hi), [&](const Step& x) {
-                return x.block == pivot.block && x.from == pivot.from;
-            });
+            const auto pit = std::find_if(
+                steps.begin() + long(lo), steps.begin() + long(hi),
+                [&](const Step& x) { return x.block == pivot.block && x.from == pivot.from; });
             std::iter_swap(steps.begin() + long(lo), pit);
             if (cost(steps[lo]) > left) break;
             left -= cost(steps[lo]);
@@ -296,14 +335,16 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
         }
         for (size_t i = 0; i < lo; ++i) {
             const Step& st = steps[i];
-            sel.level[st.block] = std::max<uint8_t>(sel.level[st.block], uint8_t(kBlockLevels[st.from + 1]));
+            sel.level[st.block] =
+                std::max<uint8_t>(sel.level[st.block], uint8_t(kBlockLevels[st.from + 1]));
             resident += cost(st);
         }
         sel.resident_bytes = resident;
     }
     for (size_t b = 0; b < nb; ++b)
         if (sel.level[b]) ++sel.blocks_per_level[size_t(level_index(sel.level[b]))];
-    sel.select_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    sel.select_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return sel;
 }
 

@@ -187,11 +187,7 @@ TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {
             } catch (const Error&) {
                 continue;
             }
-            double lo = 1e300, hi = -1e300;
-            for (size_t b = 0; b < r.block_count(); ++b) {
-                lo = std::min(lo, double(r.meta(b).min));
-                hi = std::max(hi, double(r.meta(b).max));
-            }
+            const auto [lo, hi] = tf_span(tf);
             const PerceptualTf tstar(tf, lo, hi, 1024);
             const size_t bytes[5] = {2, 16, 128, 1024, 8192};
             std::vector<uint8_t> level(r.block_count(), 0);

@@ -7,6 +7,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace fathom {
@@ -60,6 +61,10 @@ struct LodSelection {
     size_t empty_blocks = 0, flat_blocks = 0;
     double select_ms = 0;
 };
+
+/// The value range [first point, last point] of a TF (widened to 1 unit when it is a single
+/// value): beyond it the TF is constant, so tables over it answer for every value.
+std::pair<double, double> tf_span(const TransferFunction& tf);
 
 /// Significance s(λ) of one block for λ = 1, 2, 4, 8, 16 (thesis eq. 3.2; s(16) = 0). The
 /// intermediate levels take a share of s(1) in proportion to the square root of the detail
