@@ -12,13 +12,11 @@ add_executable(fathom
 )
 target_link_libraries(fathom PRIVATE fathom_report fathom_render fathom_codec fathom_core fathom_warnings
                                      CLI11::CLI11 nlohmann_json::nlohmann_json)
-# The source commit at configure time, for the report's summary ("unknown" outside git).
-execute_process(COMMAND git rev-parse --short=12 HEAD
-                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE FATHOM_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE
-                ERROR_QUIET RESULT_VARIABLE _fathom_git_rc)
-if(NOT _fathom_git_rc EQUAL 0 OR FATHOM_GIT_COMMIT STREQUAL "")
-  set(FATHOM_GIT_COMMIT "unknown")
-endif()
-set_source_files_properties(cmd_bench.cpp PROPERTIES COMPILE_DEFINITIONS
-                            "FATHOM_GIT_COMMIT=\"${FATHOM_GIT_COMMIT}\"")
+# The source commit, refreshed at every build (cli/git_commit.cmake), for the report's summary.
+add_custom_target(fathom_git_commit
+  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/git_commit.h
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/git_commit.cmake
+  BYPRODUCTS ${CMAKE_CURRENT_BINARY_DIR}/git_commit.h
+  COMMENT "")
+add_dependencies(fathom fathom_git_commit)
+target_include_directories(fathom PRIVATE ${CMAKE_CURRENT_BINARY_DIR})

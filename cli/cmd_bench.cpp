@@ -12,9 +12,7 @@
 #include <filesystem>
 #include <memory>
 
-#ifndef FATHOM_GIT_COMMIT
-#define FATHOM_GIT_COMMIT "unknown"
-#endif
+#include "git_commit.h"  // generated at build time: FATHOM_GIT_COMMIT
 
 namespace fathom::cli {
 

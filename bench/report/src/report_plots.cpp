@@ -173,8 +173,16 @@ std::string ms_vs_delta_e(const std::map<AggregateKey, Aggregate>& agg, const Re
     return "ms_vs_delta_e.gp";
 }
 
-/// Box-filters `img` down by an integer factor.
-Image shrink(const Image& img, int f) {
+/// Box-filters `img` down by the integer factor `f`, or, for small frames, enlarges it `up`
+/// times by pixel replication so that the sheet's labels have room.
+Image shrink(const Image& img, int f, int up = 1) {
+    if (up > 1) {
+        Image out(img.width * up, img.height * up);
+        for (int y = 0; y < out.height; ++y)
+            for (int x = 0; x < out.width; ++x)
+                std::copy_n(img.pixel(x / up, y / up), 4, out.pixel(x, y));
+        return out;
+    }
     if (f <= 1) return img;
     Image out(img.width / f, img.height / f);
     for (int y = 0; y < out.height; ++y)
@@ -208,7 +216,8 @@ int compose_sheet(const ReportResult& r, Image& sheet, size_t& columns) {
     }
     if (cell == 0 || columns == 1) return 0;
     const int f = std::max(1, cell / 256);
-    cell /= f;
+    const int up = cell < 128 ? (128 + cell - 1) / cell : 1;
+    cell = up > 1 ? cell * up : cell / f;
     sheet = Image(int(columns) * (cell + kGutter) + kGutter,
                   int(r.sheet.size()) * (cell + kGutter) + kGutter);
     for (size_t i = 0; i < sheet.rgba.size(); i += 4) {
@@ -218,11 +227,11 @@ int compose_sheet(const ReportResult& r, Image& sheet, size_t& columns) {
     for (size_t row = 0; row < r.sheet.size(); ++row) {
         const SheetEntry& e = r.sheet[row];
         const int y = kGutter + int(row) * (cell + kGutter);
-        paste(sheet, shrink(e.reference, f), kGutter, y);
+        paste(sheet, shrink(e.reference, f, up), kGutter, y);
         const size_t n = e.images.size();
         for (size_t i = 0; i < n; ++i) {
-            paste(sheet, shrink(e.images[i], f), kGutter + int(1 + i) * (cell + kGutter), y);
-            paste(sheet, shrink(delta_e_heatmap(e.diffs[i], kHeatMax), f),
+            paste(sheet, shrink(e.images[i], f, up), kGutter + int(1 + i) * (cell + kGutter), y);
+            paste(sheet, shrink(delta_e_heatmap(e.diffs[i], kHeatMax), f, up),
                   kGutter + int(1 + n + i) * (cell + kGutter), y);
         }
     }
@@ -240,11 +249,12 @@ std::string sheet_script(const ReportResult& r, const fs::path& raw, const fs::p
     gp += "set bmargin at screen " + fmt("%.6f", double(bottom) / h) + "\n";
     gp += "unset border\nunset tics\nunset key\n";
     gp += fmt("set xrange [0:%g]\n", sheet.width) + fmt("set yrange [0:%g]\n", sheet.height);
-    gp += "set title " +
+    // The title sits well above the column labels (a plot title would touch them).
+    gp += "set label 999 " +
           gp_quote(fmt("Contact sheet at %g:1, view 0, ", r.sheet_ratio) +
                    "max interpolation; heat maps: Delta E from 0 (black) to " +
                    fmt("%g", kHeatMax) + " (white)") +
-          "\n";
+          " at screen 0.5," + fmt("%.6f", 1.0 - 25.0 / h) + " center\n";
     std::vector<std::string> columns = {"reference"};
     const SheetEntry& first = r.sheet.front();
     for (const std::string& s : first.strategies) columns.push_back(s);

@@ -122,12 +122,15 @@ std::string summary_markdown(const ReportResult& res, const ReportOptions& o,
         if (!t) continue;
         md += "- **" + tf + "**: tf ΔE_RMS " + fmt("%.3f", t->delta_e_rms);
         if (rece)
-            md += ", rece " + fmt("%.3f", rece->delta_e_rms) + " (tf " +
-                  (rece->delta_e_rms > 0
-                       ? fmt("%.0f %% below", 100 * (1 - t->delta_e_rms / rece->delta_e_rms))
-                       : std::string("–")) +
-                  (t->delta_e_rms <= 0.7 * rece->delta_e_rms ? ", meets" : ", misses") +
-                  " the 30 % target)";
+            md +=
+                ", rece " + fmt("%.3f", rece->delta_e_rms) + " (tf " +
+                (rece->delta_e_rms > 0
+                     ? (t->delta_e_rms <= rece->delta_e_rms
+                            ? fmt("%.0f %% below", 100 * (1 - t->delta_e_rms / rece->delta_e_rms))
+                            : fmt("%.0f %% above", 100 * (t->delta_e_rms / rece->delta_e_rms - 1)))
+                     : std::string("–")) +
+                (t->delta_e_rms <= 0.7 * rece->delta_e_rms ? ", meets" : ", misses") +
+                " the 30 % target)";
         if (uni)
             md += ", uni " + fmt("%.3f", uni->delta_e_rms) + " (" +
                   (t->delta_e_rms > 0 ? fmt("%.2f×", uni->delta_e_rms / t->delta_e_rms)
