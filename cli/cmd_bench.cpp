@@ -86,22 +86,13 @@ Command add_bench(CLI::App& app) {
                 if (sub->count("--ratios")) r.ratios = parse_numbers(o->ratios, "--ratios");
                 if (sub->count("--strategies")) {
                     r.strategies.clear();
-                    for (const std::string& s : split_list(o->strategies)) {
-                        FATHOM_THROW_IF(s != "tf" && s != "rece" && s != "uni", InvalidArgument,
-                                        "--strategies '%s': '%s' is not tf, rece or uni",
-                                        o->strategies.c_str(), s.c_str());
-                        r.strategies.push_back(parse_lod_strategy(s));
-                    }
+                    for (const std::string& s : split_list(o->strategies))
+                        r.strategies.push_back(parse_lod_strategy(s, "--strategies"));
                 }
                 if (sub->count("--interps")) {
                     r.interps.clear();
-                    for (const std::string& s : split_list(o->interps)) {
-                        FATHOM_THROW_IF(s != "nearest" && s != "min" && s != "split" && s != "max",
-                                        InvalidArgument,
-                                        "--interps '%s': '%s' is not nearest, min, split or max",
-                                        o->interps.c_str(), s.c_str());
-                        r.interps.push_back(parse_interblock_mode(s));
-                    }
+                    for (const std::string& s : split_list(o->interps))
+                        r.interps.push_back(parse_interblock_mode(s, "--interps"));
                 }
                 if (sub->count("--sizes")) {
                     r.sizes.clear();

@@ -1,5 +1,6 @@
 #include <fathom/core/color.h>
 #include <fathom/core/error.h>
+#include <fathom/core/parallel.h>
 #include <fathom/render/compare.h>
 
 #include <algorithm>
@@ -47,24 +48,30 @@ std::vector<double> gaussian_blur(const std::vector<double>& in, int w, int h) {
     double k[2 * r + 1];
     for (int i = -r; i <= r; ++i) k[i + r] = std::exp(-0.5 * i * i / (1.5 * 1.5));
     std::vector<double> tmp(in.size()), out(in.size());
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-            double s = 0, ws = 0;
-            for (int i = std::max(-r, -x); i <= std::min(r, w - 1 - x); ++i) {
-                s += k[i + r] * in[size_t(y) * size_t(w) + size_t(x + i)];
-                ws += k[i + r];
+    // Rows (then columns) are independent: each output pixel is its own sum, so the result
+    // does not depend on the split.
+    parallel_for(0, size_t(h), 16, [&](size_t y0, size_t y1) {
+        for (int y = int(y0); y < int(y1); ++y)
+            for (int x = 0; x < w; ++x) {
+                double s = 0, ws = 0;
+                for (int i = std::max(-r, -x); i <= std::min(r, w - 1 - x); ++i) {
+                    s += k[i + r] * in[size_t(y) * size_t(w) + size_t(x + i)];
+                    ws += k[i + r];
+                }
+                tmp[size_t(y) * size_t(w) + size_t(x)] = s / ws;
             }
-            tmp[size_t(y) * size_t(w) + size_t(x)] = s / ws;
-        }
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-            double s = 0, ws = 0;
-            for (int i = std::max(-r, -y); i <= std::min(r, h - 1 - y); ++i) {
-                s += k[i + r] * tmp[size_t(y + i) * size_t(w) + size_t(x)];
-                ws += k[i + r];
+    });
+    parallel_for(0, size_t(h), 16, [&](size_t y0, size_t y1) {
+        for (int y = int(y0); y < int(y1); ++y)
+            for (int x = 0; x < w; ++x) {
+                double s = 0, ws = 0;
+                for (int i = std::max(-r, -y); i <= std::min(r, h - 1 - y); ++i) {
+                    s += k[i + r] * tmp[size_t(y + i) * size_t(w) + size_t(x)];
+                    ws += k[i + r];
+                }
+                out[size_t(y) * size_t(w) + size_t(x)] = s / ws;
             }
-            out[size_t(y) * size_t(w) + size_t(x)] = s / ws;
-        }
+    });
     return out;
 }
 

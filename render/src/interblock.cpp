@@ -6,20 +6,25 @@
 
 namespace fathom {
 
-InterblockMode parse_interblock_mode(const std::string& name) {
+InterblockMode parse_interblock_mode(const std::string& name, const std::string& flag) {
     if (name == "nearest") return InterblockMode::Nearest;
     if (name == "min") return InterblockMode::Min;
     if (name == "split") return InterblockMode::Split;
     if (name == "max") return InterblockMode::Max;
-    FATHOM_THROW(InvalidArgument, "--interp '%s': use nearest, min, split or max", name.c_str());
+    FATHOM_THROW(InvalidArgument, "%s '%s': use nearest, min, split or max", flag.c_str(),
+                 name.c_str());
 }
 
 const char* interblock_mode_name(InterblockMode m) {
     switch (m) {
-    case InterblockMode::Nearest: return "nearest";
-    case InterblockMode::Min: return "min";
-    case InterblockMode::Split: return "split";
-    case InterblockMode::Max: return "max";
+        case InterblockMode::Nearest:
+            return "nearest";
+        case InterblockMode::Min:
+            return "min";
+        case InterblockMode::Split:
+            return "split";
+        case InterblockMode::Max:
+            return "max";
     }
     return "?";
 }
@@ -27,7 +32,9 @@ const char* interblock_mode_name(InterblockMode m) {
 // A one-voxel block (level 1) is constant, so its sample may as well sit at the block centre:
 // δ = 8 on both sides keeps every interblock region within half a block of its face. At the far
 // edge of the volume the last sample may sit further in; that face has no neighbour.
-double interblock_delta_low(int level) { return level == 1 ? 8.0 : 0.5; }
+double interblock_delta_low(int level) {
+    return level == 1 ? 8.0 : 0.5;
+}
 double interblock_delta_high(int level) {
     return level == 1 ? 8.0 : (level == 0 ? 0.5 : 16.0 / level - 0.5);
 }
@@ -39,7 +46,8 @@ double sample_block(const BlockPool& pool, size_t b, const Vec3d& local) {
     const Vec3i ext = pool.grid().extent(b);
     // Coarse samples that cover real voxels: ⌈extent / f⌉ per axis.
     const Vec3i m{(ext.x + f - 1) / f, (ext.y + f - 1) / f, (ext.z + f - 1) / f};
-    return trilinear([&](int x, int y, int z) { return pool.sample(b, x, y, z); }, local / double(f), m);
+    return trilinear([&](int x, int y, int z) { return pool.sample(b, x, y, z); },
+                     local / double(f), m);
 }
 
 namespace {
@@ -47,14 +55,17 @@ namespace {
 /// Weight of the upper block B for x measured from the face, between −δa and +δb.
 double edge_weight(InterblockMode mode, double x, double da, double db) {
     switch (mode) {
-    case InterblockMode::Max: return std::clamp((x + da) / (da + db), 0.0, 1.0);
-    case InterblockMode::Split:
-        return x < 0 ? std::clamp(0.5 * (x + da) / da, 0.0, 0.5) : std::clamp(0.5 + 0.5 * x / db, 0.5, 1.0);
-    case InterblockMode::Min: {
-        const double d = std::min(da, db);
-        return std::clamp((x + d) / (2 * d), 0.0, 1.0);
-    }
-    default: return x < 0 ? 0.0 : 1.0;
+        case InterblockMode::Max:
+            return std::clamp((x + da) / (da + db), 0.0, 1.0);
+        case InterblockMode::Split:
+            return x < 0 ? std::clamp(0.5 * (x + da) / da, 0.0, 0.5)
+                         : std::clamp(0.5 + 0.5 * x / db, 0.5, 1.0);
+        case InterblockMode::Min: {
+            const double d = std::min(da, db);
+            return std::clamp((x + d) / (2 * d), 0.0, 1.0);
+        }
+        default:
+            return x < 0 ? 0.0 : 1.0;
     }
 }
 
@@ -66,7 +77,8 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
     for (int a = 0; a < 3; ++a) p[a] = std::clamp(p_in[a], 0.0, double(g.dims[a] - 1));
     // The block holding the nearest voxel, per axis.
     int home[3];
-    for (int a = 0; a < 3; ++a) home[a] = std::min(g.blocks[a] - 1, int(std::floor((p[a] + 0.5) / 16.0)));
+    for (int a = 0; a < 3; ++a)
+        home[a] = std::min(g.blocks[a] - 1, int(std::floor((p[a] + 0.5) / 16.0)));
     const size_t hb = g.index(home[0], home[1], home[2]);
     const Vec3d local{p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16};
     if (mode == InterblockMode::Nearest) {
@@ -112,18 +124,20 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
             const int la = pool.level(g.index(ca[0], ca[1], ca[2]));
             const int lb = pool.level(g.index(cb[0], cb[1], cb[2]));
             const double x = p[a] - ((lo[a] + 1) * 16.0 - 0.5);  // from the face between them
-            const double e = edge_weight(mode, x, interblock_delta_high(la), interblock_delta_low(lb));
+            const double e =
+                edge_weight(mode, x, interblock_delta_high(la), interblock_delta_low(lb));
             w *= ((corner >> a) & 1) ? e : 1.0 - e;
         }
         if (w <= 0) continue;
-        sum += w * sample_block(pool, g.index(c[0], c[1], c[2]), {p.x - c[0] * 16, p.y - c[1] * 16, p.z - c[2] * 16});
+        sum += w * sample_block(pool, g.index(c[0], c[1], c[2]),
+                                {p.x - c[0] * 16, p.y - c[1] * 16, p.z - c[2] * 16});
         wsum += w;
     }
     if (wsum > 0) return sum / wsum;
     // Pairs along different axes can disagree about who owns p (each weight 0 somewhere);
     // the block holding the nearest voxel then answers alone.
     return sample_block(pool, g.index(home[0], home[1], home[2]),
-                           {p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16});
+                        {p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16});
 }
 
 }  // namespace fathom

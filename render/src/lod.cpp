@@ -10,11 +10,11 @@
 
 namespace fathom {
 
-LodStrategy parse_lod_strategy(const std::string& name) {
+LodStrategy parse_lod_strategy(const std::string& name, const std::string& flag) {
     if (name == "tf") return LodStrategy::Tf;
     if (name == "rece") return LodStrategy::RecE;
     if (name == "uni") return LodStrategy::Uni;
-    FATHOM_THROW(InvalidArgument, "--lod '%s': use tf, rece or uni", name.c_str());
+    FATHOM_THROW(InvalidArgument, "%s '%s': use tf, rece or uni", flag.c_str(), name.c_str());
 }
 
 const char* lod_strategy_name(LodStrategy s) {

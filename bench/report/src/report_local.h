@@ -46,6 +46,11 @@ std::string summary_markdown(const ReportResult& result, const ReportOptions& op
                              const ReportContext& context,
                              const std::vector<std::string>& problems);
 
+/// The distinct ratios, ascending.
+std::vector<double> sorted_ratios(const ReportOptions& options);
+/// The rendered ratio nearest `want` (in log scale).
+double nearest_ratio(const ReportOptions& options, double want);
+
 /// The interpolation and size the plots and summary read: `max` when rendered (else the
 /// first mode), and the largest size.
 std::string headline_interp(const ReportOptions& options);

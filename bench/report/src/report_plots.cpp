@@ -65,13 +65,6 @@ std::string ratio_tics(const std::vector<double>& ratios) {
     return t + ")\n";
 }
 
-std::vector<double> sorted_ratios(const ReportOptions& o) {
-    std::vector<double> r = o.ratios;
-    std::sort(r.begin(), r.end());
-    r.erase(std::unique(r.begin(), r.end()), r.end());
-    return r;
-}
-
 std::pair<int, int> panel_layout(size_t n) {
     const int cols = n <= 1 ? 1 : (n <= 4 ? 2 : 3);
     return {int((n + size_t(cols) - 1) / size_t(cols)), cols};

@@ -8,6 +8,8 @@
 #include <fathom/render/isa.h>
 #include <fathom/report/report.h>
 
+#include "report_local.h"
+
 #include <algorithm>
 #include <cctype>
 #include <chrono>
@@ -110,18 +112,19 @@ void time_frames(int repeats, ReportRow& row, RenderStats& stats, F&& render) {
     row.samples = stats.samples;
 }
 
-void score(ReportRow& row, const Image& img, const Image& ref) {
-    const ImageDiff d = compare_images(img, ref);
+/// Fills the row's distortion figures; returns the per-pixel ΔE for the contact sheet.
+ImageDiff score(ReportRow& row, const Image& img, const Image& ref) {
+    ImageDiff d = compare_images(img, ref);
     row.delta_e_rms = d.delta_e_rms;
     row.delta_e6 = d.delta_e6;
     row.delta_e_max = d.delta_e_max;
     row.ssim = ssim(img, ref);
+    return d;
 }
 
 /// Ratios in the order the i-th TF visits them: alternately ascending and descending.
-std::vector<double> snake(std::vector<double> ratios, size_t index) {
-    std::sort(ratios.begin(), ratios.end());
-    ratios.erase(std::unique(ratios.begin(), ratios.end()), ratios.end());
+std::vector<double> snake(const ReportOptions& o, size_t index) {
+    std::vector<double> ratios = detail::sorted_ratios(o);
     if (index % 2) std::reverse(ratios.begin(), ratios.end());
     return ratios;
 }
@@ -139,10 +142,8 @@ ReportResult run_report(const FvbReader& fvb, const ReportOptions& o) {
     res.geometry = fvb.geometry();
     const size_t full_bytes = fvb.geometry().voxel_count() * voxel_bytes(fvb.stored_type());
     const int sheet_size = *std::min_element(o.sizes.begin(), o.sizes.end());
-    std::vector<double> ratios = snake(o.ratios, 0);
-    res.sheet_ratio = *std::min_element(ratios.begin(), ratios.end(), [&](double a, double b) {
-        return std::abs(std::log(a / o.sheet_ratio)) < std::abs(std::log(b / o.sheet_ratio));
-    });
+    const std::vector<double> ratios = detail::sorted_ratios(o);
+    res.sheet_ratio = detail::nearest_ratio(o, o.sheet_ratio);
     const bool has_max =
         std::find(o.interps.begin(), o.interps.end(), InterblockMode::Max) != o.interps.end();
     const bool sheet_ready = has_max || o.interps.size() == 1;
@@ -229,7 +230,7 @@ ReportResult run_report(const FvbReader& fvb, const ReportOptions& o) {
         sheet.tf = tf_name;
         sheet.reference = refs[{tf_name, sheet_size, 0}];
 
-        for (double ratio : snake(o.ratios, ti)) {
+        for (double ratio : snake(o, ti)) {
             // At full resolution rece and uni hold every block, as the references' pool does:
             // a TF that starts there renders them before tf drops its empty blocks.
             std::vector<LodStrategy> order = o.strategies;
@@ -281,14 +282,14 @@ ReportResult run_report(const FvbReader& fvb, const ReportOptions& o) {
                                 time_frames(o.repeats, row, stats, [&] {
                                     renderer.render_into(img, tf, cam, s, fo, &stats);
                                 });
-                                score(row, img, ref);
+                                ImageDiff diff = score(row, img, ref);
                                 res.rows.push_back(row);
                                 if (sheet_ready && v == 0 && size == sheet_size &&
                                     ratio == res.sheet_ratio && var.per_block_step &&
                                     var.interp == sheet_interp) {
                                     sheet.strategies.push_back(row.strategy);
                                     sheet.images.push_back(img);
-                                    sheet.diffs.push_back(compare_images(img, ref));
+                                    sheet.diffs.push_back(std::move(diff));
                                 }
                                 tick();
                             }

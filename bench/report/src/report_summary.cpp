@@ -12,13 +12,6 @@ std::string pct(double fraction) {
     return fmt("%.2f %%", 100 * fraction);
 }
 
-std::vector<double> ratios_sorted(const ReportOptions& o) {
-    std::vector<double> r = o.ratios;
-    std::sort(r.begin(), r.end());
-    r.erase(std::unique(r.begin(), r.end()), r.end());
-    return r;
-}
-
 /// Median over views of the reference renderer's frame time.
 double reference_ms(const ReportResult& res, const std::string& tf, int size) {
     std::vector<double> ms;
@@ -27,14 +20,6 @@ double reference_ms(const ReportResult& res, const std::string& tf, int size) {
     if (ms.empty()) return NAN;
     std::sort(ms.begin(), ms.end());
     return ms[ms.size() / 2];
-}
-
-/// The ratio nearest 30:1 that was rendered.
-double nearest_ratio(const ReportOptions& o, double want) {
-    const std::vector<double> r = ratios_sorted(o);
-    return *std::min_element(r.begin(), r.end(), [&](double a, double b) {
-        return std::abs(std::log(a / want)) < std::abs(std::log(b / want));
-    });
 }
 
 }  // namespace
@@ -83,7 +68,7 @@ std::string summary_markdown(const ReportResult& res, const ReportOptions& o,
     }
 
     // Fig. 3.3 as a table.
-    const std::vector<double> ratios = ratios_sorted(o);
+    const std::vector<double> ratios = sorted_ratios(o);
     md += "## Distortion against data reduction\n\n";
     md += std::to_string(size) + "², `" + interp +
           "` interpolation, per-block step; ΔE_RMS is the mean over the views, ΔE6 the mean "

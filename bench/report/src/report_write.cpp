@@ -4,6 +4,7 @@
 #include <fathom/core/error.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -69,6 +70,20 @@ std::string fmt(const char* format, double v) {
     char buf[64];
     std::snprintf(buf, sizeof buf, format, v);
     return buf;
+}
+
+std::vector<double> sorted_ratios(const ReportOptions& o) {
+    std::vector<double> r = o.ratios;
+    std::sort(r.begin(), r.end());
+    r.erase(std::unique(r.begin(), r.end()), r.end());
+    return r;
+}
+
+double nearest_ratio(const ReportOptions& o, double want) {
+    const std::vector<double> r = sorted_ratios(o);
+    return *std::min_element(r.begin(), r.end(), [&](double a, double b) {
+        return std::abs(std::log(a / want)) < std::abs(std::log(b / want));
+    });
 }
 
 std::string headline_interp(const ReportOptions& o) {

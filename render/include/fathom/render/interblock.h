@@ -16,7 +16,7 @@ enum class InterblockMode {
     Split,    ///< boundary split: each block owns the half up to the face
     Max,      ///< maximum distance: linear across the whole gap
 };
-InterblockMode parse_interblock_mode(const std::string& name);
+InterblockMode parse_interblock_mode(const std::string& name, const std::string& flag = "--interp");
 const char* interblock_mode_name(InterblockMode m);
 
 /// How far (voxels) the sample boundary of a block at `level` lies inside its low and high

@@ -16,7 +16,7 @@ namespace fathom {
 /// units ignoring the TF (RecE), or one level everywhere (Uni).
 enum class LodStrategy { Tf, RecE, Uni };
 /// "tf", "rece" or "uni"; InvalidArgument otherwise.
-LodStrategy parse_lod_strategy(const std::string& name);
+LodStrategy parse_lod_strategy(const std::string& name, const std::string& flag = "--lod");
 const char* lod_strategy_name(LodStrategy s);
 
 /// What a TF makes of a block, judged from its value range alone.
