@@ -499,17 +499,25 @@ void FastRenderer::render_into(Image& img, const TransferFunction& tf, const Cam
     if (img.width != w || img.height != h || img.rgba.size() != size_t(w) * size_t(h) * 4) img = Image(w, h);
     const KernelScene& scene = m->scene;
     parallel_for_2d(w, h, kTile, [&](int x0, int x1, int y0, int y1) {
+        // Rays in 4×4 squares, so that the rays side by side in a packet are neighbours on
+        // both image axes (the kernel refills lanes from this order).
         Ray rays[kTile * kTile];
+        int pixel[kTile * kTile];
         float rgba[kTile * kTile * 4];
         int count = 0;
-        for (int y = y0; y < y1; ++y)
-            for (int x = x0; x < x1; ++x) rays[count++] = camera.ray(x, y, w, h);
+        for (int sy = y0; sy < y1; sy += 4)
+            for (int sx = x0; sx < x1; sx += 4)
+                for (int y = sy; y < std::min(sy + 4, y1); ++y)
+                    for (int x = sx; x < std::min(sx + 4, x1); ++x) {
+                        pixel[count] = (y - y0) * kTile + (x - x0);
+                        rays[count++] = camera.ray(x, y, w, h);
+                    }
         KernelCounters& n = per_tile[size_t(y0 / kTile) * size_t(tiles_x) + size_t(x0 / kTile)];
-        // Packets run along tile rows: rows of 16 hold one 16-wide or two 8-wide packets.
-        const int row = x1 - x0;
-        for (int y = y0; y < y1; ++y) fr.fn(scene, rays + (y - y0) * row, row, rgba + (y - y0) * row * 4, n);
-        for (int y = y0; y < y1; ++y)
-            std::copy_n(rgba + size_t(y - y0) * size_t(row) * 4, size_t(row) * 4, img.pixel(x0, y));
+        fr.fn(scene, rays, count, rgba, n);
+        for (int i = 0; i < count; ++i) {
+            const int x = x0 + pixel[i] % kTile, y = y0 + pixel[i] / kTile;
+            std::copy_n(rgba + size_t(i) * 4, 4, img.pixel(x, y));
+        }
     });
     KernelCounters total;
     for (const KernelCounters& n : per_tile) total.add(n);

@@ -324,74 +324,106 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
     return next_block(s, P, l, true, n);
 }
 
+/// Bit l set where lane l's flag is non-zero.
+template <int W> inline uint32_t lane_bits(const float* flag) {
+    uint32_t bits = 0;
+    for (int l = 0; l < W; ++l) bits |= uint32_t(flag[l] != 0) << l;
+    return bits;
+}
+
 /// Physical values at the lanes' sample positions, from the block each lane is marching
-/// through: local coordinates, the fast-range test and the trilinear indices in SIMD, the
-/// eight loads per lane, then the SIMD blend. (AVX2/AVX-512 gathers relative to a slab base
-/// were tried here and measured no faster on the project's machine; BENCHMARKS.md.)
+/// through: local coordinates, the fast-range test, the trilinear fractions and the corners'
+/// sample offsets in SIMD, then only the eight loads per fast lane, then the SIMD conversion
+/// and blend. (AVX2/AVX-512 gathers relative to a slab base were tried for the corners and
+/// measured no faster on the project's machine; BENCHMARKS.md.)
 /// Lanes outside their block, or outside its fast range (near a face that blends), take the
 /// position-based path. Positions need not be the march's own: gradients use it too.
 template <class L, class T, int W>
 void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
                   const float* pz, const float* mask, float* out, uint64_t& slow) {
-    alignas(64) float fast[W], idx[3][W], next[3][W];
+    alignas(64) float fast[W];
+    alignas(64) int32_t base[W], dx[W], dy[W], dz[W], corner[8][W];
     Corners<T, W> k;
     const float* pos[3] = {px, py, pz};
     const auto zero = L::set(0.0f), one = L::set(1.0f);
     for (int i = 0; i < W; i += L::size) {
         auto ok = L::load(mask + i) != zero;
+        // Samples per row: n = 16 · (n / 16), exact.
+        const auto n = L::load(P.blk_inv_f + i) * L::set(16.0f);
+        decltype(L::set(0.0f)) c0[3], next[3];
         for (int a = 0; a < 3; ++a) {
             const auto local = L::load(pos[a] + i) - L::load(&P.blk_org[a][i]);
             ok = ok & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i])) &
                  (local >= L::set(-0.5f)) & (local < L::set(15.5f));
             const auto last = L::load(&P.blk_last[a][i]);
             const auto c = L::min(L::max(local * L::load(P.blk_inv_f + i), zero), last);
-            const auto c0 = L::floor(c);
-            L::store(&idx[a][i], c0);
-            L::store(&k.f[a][i], c - c0);
-            L::store(&next[a][i], L::sel(c0 < last, one, zero));
+            c0[a] = L::floor(c);
+            L::store(&k.f[a][i], c - c0[a]);
+            next[a] = L::sel(c0[a] < last, one, zero);
         }
+        // Offsets below n³ ≤ 4096: exact in float.
+        L::store_int(base + i, (c0[2] * n + c0[1]) * n + c0[0]);
+        L::store_int(dx + i, next[0]);
+        L::store_int(dy + i, next[1] * n);
+        L::store_int(dz + i, next[2] * n * n);
         L::store(fast + i, L::sel(ok, one, zero));
     }
-    for (int l = 0; l < W; ++l) {
-        if (fast[l] == 0) {
-            if (mask[l] != 0)
-                fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l]);
-            else
-                clear_lane(k, l);
-            continue;
-        }
-        const int n = P.blk_n[l];
-        const T* q = static_cast<const T*>(P.blk_samples[l]) +
-                     (int(idx[2][l]) * n + int(idx[1][l])) * n + int(idx[0][l]);
-        const int dx = int(next[0][l]), dy = int(next[1][l]) * n, dz = int(next[2][l]) * n * n;
-        k.c[0][l] = float(q[0]);
-        k.c[1][l] = float(q[dx]);
-        k.c[2][l] = float(q[dy]);
-        k.c[3][l] = float(q[dy + dx]);
-        k.c[4][l] = float(q[dz]);
-        k.c[5][l] = float(q[dz + dx]);
-        k.c[6][l] = float(q[dz + dy]);
-        k.c[7][l] = float(q[dz + dy + dx]);
+    const uint32_t fast_bits = lane_bits<W>(fast);
+    const uint32_t slow_bits = lane_bits<W>(mask) & ~fast_bits;
+    if (fast_bits != (1u << W) - 1u)
+        for (int c = 0; c < 8; ++c)
+            for (int i = 0; i < W; i += L::size) L::zero_int(&corner[c][i]);
+    for (uint32_t bits = fast_bits; bits; bits &= bits - 1) {
+        const int l = __builtin_ctz(bits);
+        const T* q = static_cast<const T*>(P.blk_samples[l]) + base[l];
+        const int ox = dx[l], oy = dy[l], oz = dz[l];
+        corner[0][l] = q[0];
+        corner[1][l] = q[ox];
+        corner[2][l] = q[oy];
+        corner[3][l] = q[oy + ox];
+        corner[4][l] = q[oz];
+        corner[5][l] = q[oz + ox];
+        corner[6][l] = q[oz + oy];
+        corner[7][l] = q[oz + oy + ox];
+    }
+    for (int c = 0; c < 8; ++c)
+        for (int i = 0; i < W; i += L::size) L::store(&k.c[c][i], L::load_int(&corner[c][i]));
+    for (uint32_t bits = slow_bits; bits; bits &= bits - 1) {
+        const int l = __builtin_ctz(bits);
+        fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l]);
     }
     blend_corners<L, T, W>(s, k, out);
 }
 
 /// TF colour and α (per the lane's step) at physical values v: linear between table entries.
+/// Masked-off lanes get 0. (Gathers for the entries were tried and
+/// measured slower than these loads on the project's machine.)
 template <class L, int W>
 void classify(const KernelScene& s, const float* v, const float* table, const float* mask,
               float* r, float* g, float* b, float* a) {
-    alignas(64) float e0[4][W], e1[4][W], fr[W], entry[W];
+    alignas(64) float e0[4][W], e1[4][W], fr[W];
+    alignas(64) int32_t entry[W];
     const KernelTf& tf = s.tf;
     const auto lo = L::set(tf.lo), inv_dx = L::set(tf.inv_dx), last = L::set(float(tf.entries - 1));
     const auto zero = L::set(0.0f), entries = L::set(float(tf.entries));
     for (int i = 0; i < W; i += L::size) {
         const auto u = L::min(L::max((L::load(v + i) - lo) * inv_dx, zero), last);
         const auto i0 = L::floor(u);
-        L::store(fr + i, L::sel(L::load(mask + i) != zero, u - i0, zero));
-        L::store(entry + i, L::load(table + i) * entries + i0);  // exact: < 2^24
+        const auto on = L::load(mask + i) != zero;
+        L::store(fr + i, L::sel(on, u - i0, zero));
+        // Record of 8 floats per entry; exact (< 2^24).
+        L::store_int(entry + i, L::sel(on, (L::load(table + i) * entries + i0) * L::set(8.0f), zero));
     }
-    for (int l = 0; l < W; ++l) {
-        const float* t = tf.table + size_t(entry[l]) * 8;
+    const uint32_t on_bits = lane_bits<W>(mask);
+    if (on_bits != (1u << W) - 1u)
+        for (int c = 0; c < 4; ++c)
+            for (int i = 0; i < W; i += L::size) {
+                L::store(&e0[c][i], zero);
+                L::store(&e1[c][i], zero);
+            }
+    for (uint32_t bits = on_bits; bits; bits &= bits - 1) {
+        const int l = __builtin_ctz(bits);
+        const float* t = tf.table + entry[l];
         for (int c = 0; c < 4; ++c) {
             e0[c][l] = t[c];
             e1[c][l] = t[4 + c];
@@ -448,43 +480,114 @@ void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* 
     }
 }
 
-/// Marches one packet of `count` ≤ W rays front to back (thesis eq. 1.2) and writes RGBA.
+/// Clears lane l for a new ray.
+template <int W> void reset_lane(RayPacket<W>& P, int l) {
+    P.r[l] = P.g[l] = P.b[l] = P.a[l] = 0;
+    P.vmax[l] = -3.0e38f;
+    P.k[l] = P.kstep[l] = P.table[l] = 0;
+    P.t_exit_f[l] = 0;
+    P.dual[l].invalidate();
+    P.active[l] = 0;
+    P.org_x[l] = P.org_y[l] = P.org_z[l] = P.dir_x[l] = P.dir_y[l] = P.dir_z[l] = 0;
+    P.view_x[l] = P.view_y[l] = P.view_z[l] = 0;
+}
+
+/// Writes the RGBA of the lanes in `bits` (finished) over the background: for MIP, the TF at
+/// the largest value, uncorrected (table 5), as the reference does.
+template <class L, int W>
+void finish_lanes(const KernelScene& s, RayPacket<W>& P, uint32_t bits, const int* ray_of, float* rgba) {
+    if (s.mip) {
+        alignas(64) float table[W], mask[W], r[W], g[W], b[W], a[W];
+        for (int l = 0; l < W; ++l) {
+            table[l] = 5;
+            mask[l] = ((bits >> l) & 1) && P.vmax[l] > -1.0e38f ? 1.0f : 0.0f;
+        }
+        classify<L, W>(s, P.vmax, table, mask, r, g, b, a);
+        for (int l = 0; l < W; ++l) {
+            if (mask[l] == 0) continue;
+            const float al = fclamp(a[l], 0.0f, 1.0f);
+            P.r[l] = r[l] * al;
+            P.g[l] = g[l] * al;
+            P.b[l] = b[l] * al;
+            P.a[l] = al;
+        }
+    }
+    for (; bits; bits &= bits - 1) {
+        const int l = __builtin_ctz(bits);
+        float* out = rgba + 4 * size_t(ray_of[l]);
+        const float rest = 1.0f - P.a[l];
+        out[0] = P.r[l] + s.background[0] * rest;
+        out[1] = P.g[l] + s.background[1] * rest;
+        out[2] = P.b[l] + s.background[2] * rest;
+        out[3] = P.a[l];
+    }
+}
+
+/// Marches `count` rays front to back (thesis eq. 1.2) through one packet of W lanes and
+/// writes RGBA per ray. A lane that finishes takes the next ray at once, so the packet stays
+/// full until the rays run out (the rays come in the caller's order: neighbours in a packet).
+/// Each ray's result depends on that ray alone, whichever lane carries it.
 template <class L, class T, int W>
-void trace_packet(const KernelScene& s, const Ray* rays, int count, float* rgba, KernelCounters& n) {
+void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba, KernelCounters& n) {
     RayPacket<W> P;
+    int ray_of[W];
+    int next_ray = 0;
     const bool prof = s.profile;
     uint64_t t_start = prof ? cycles() : 0;
-    for (int l = 0; l < W; ++l) {
-        P.r[l] = P.g[l] = P.b[l] = P.a[l] = 0;
-        P.vmax[l] = -3.0e38f;
-        P.k[l] = P.kstep[l] = P.table[l] = 0;
-        P.t_exit_f[l] = 0;
-        P.dual[l].invalidate();
-        P.active[l] = 0;
-        P.org_x[l] = P.org_y[l] = P.org_z[l] = P.dir_x[l] = P.dir_y[l] = P.dir_z[l] = 0;
-        P.view_x[l] = P.view_y[l] = P.view_z[l] = 0;
-        if (l < count && start_lane(s, P, l, rays[l], n)) P.active[l] = 1;
-    }
-    if (s.embree) {
-        bool want[W];
-        for (int l = 0; l < W; ++l) {
-            want[l] = P.active[l] != 0;
-            P.t_query[l] = P.t_in[l];
+    // Puts new rays into the inactive lanes of `free_bits`; rays that meet nothing are
+    // written at once. Returns the lanes it started.
+    auto refill = [&](uint32_t free_bits) {
+        uint32_t started = 0;
+        while (free_bits && next_ray < count) {
+            uint32_t want_bits = 0;
+            for (uint32_t bits = free_bits; bits && next_ray < count; bits &= bits - 1) {
+                const int l = __builtin_ctz(bits);
+                const int r = next_ray++;
+                reset_lane(P, l);
+                ray_of[l] = r;
+                free_bits &= ~(1u << l);
+                if (start_lane(s, P, l, rays[r], n)) {
+                    P.active[l] = 1;
+                    want_bits |= 1u << l;
+                } else {
+                    finish_lanes<L, W>(s, P, 1u << l, ray_of, rgba);
+                    free_bits |= 1u << l;
+                }
+            }
+            if (s.embree && want_bits) {
+                // The lanes' first Embree query finds their first block.
+                bool want[W];
+                for (int l = 0; l < W; ++l) {
+                    want[l] = (want_bits >> l) & 1;
+                    if (want[l]) P.t_query[l] = P.t_in[l];
+                }
+                embree_next(s, P, want, n);
+                for (uint32_t bits = want_bits; bits; bits &= bits - 1) {
+                    const int l = __builtin_ctz(bits);
+                    if (P.active[l] != 0) continue;
+                    finish_lanes<L, W>(s, P, 1u << l, ray_of, rgba);
+                    want_bits &= ~(1u << l);
+                    free_bits |= 1u << l;
+                }
+            }
+            started |= want_bits;
         }
-        embree_next(s, P, want, n);
-    }
-    for (int l = 0; l < W; ++l) n.rays += P.active[l] != 0;
+        for (uint32_t bits = started; bits; bits &= bits - 1) ++n.rays;
+        return started;
+    };
+    for (int l = 0; l < W; ++l) reset_lane(P, l);
+    refill(W >= 32 ? ~0u : (1u << W) - 1u);
     if (prof) n.skip_cycles += cycles() - t_start;
     alignas(64) float px[W], py[W], pz[W], v[W], r[W], g[W], b[W], a[W], shade_mask[W];
     const float step = float(s.step_mm);
     const float et = s.early_termination;
     for (;;) {
-        int live = 0;
-        for (int l = 0; l < W; ++l) live += P.active[l] != 0;
-        if (live == 0) break;
-        n.lane_steps += uint64_t(live);
+        const uint32_t live_bits = lane_bits<W>(P.active);
+        if (live_bits == 0) break;
+        const uint64_t live = uint64_t(__builtin_popcount(live_bits));
+        n.lane_steps += live;
         n.packet_steps += uint64_t(W);
-        n.samples += uint64_t(live);
+        n.samples += live;
         if (prof) t_start = cycles();
         for (int i = 0; i < W; i += L::size) {
             const auto t = L::load(P.k + i) * L::set(step);
@@ -550,8 +653,8 @@ void trace_packet(const KernelScene& s, const Ray* rays, int count, float* rgba,
         if (any_check) {
             bool want[W] = {};
             bool any_want = false;
-            for (int l = 0; l < W; ++l) {
-                if (check[l] == 0) continue;
+            for (uint32_t bits = lane_bits<W>(check); bits; bits &= bits - 1) {
+                const int l = __builtin_ctz(bits);
                 if (!s.mip && P.a[l] >= et) {
                     P.active[l] = 0;
                 } else if (double(P.k[l]) * s.step_mm >= P.t_exit[l]) {
@@ -568,45 +671,23 @@ void trace_packet(const KernelScene& s, const Ray* rays, int count, float* rgba,
                 }
             }
             if (any_want) embree_next(s, P, want, n);
+            const uint32_t done = live_bits & ~lane_bits<W>(P.active);
+            if (done) {
+                finish_lanes<L, W>(s, P, done, ray_of, rgba);
+                refill(done);
+            }
         }
         if (prof) n.skip_cycles += cycles() - t_start;
     }
-    if (s.mip) {
-        // The TF at the largest value, uncorrected (table 5), as the reference does.
-        alignas(64) float table[W], mask[W];
-        for (int l = 0; l < W; ++l) {
-            table[l] = 5;
-            mask[l] = P.vmax[l] > -1.0e38f ? 1.0f : 0.0f;
-        }
-        classify<L, W>(s, P.vmax, table, mask, r, g, b, a);
-        for (int l = 0; l < W; ++l) {
-            if (mask[l] == 0) continue;
-            const float al = fclamp(a[l], 0.0f, 1.0f);
-            P.r[l] = r[l] * al;
-            P.g[l] = g[l] * al;
-            P.b[l] = b[l] * al;
-            P.a[l] = al;
-        }
-    }
-    for (int l = 0; l < count; ++l) {
-        const float rest = 1.0f - P.a[l];
-        rgba[4 * l + 0] = P.r[l] + s.background[0] * rest;
-        rgba[4 * l + 1] = P.g[l] + s.background[1] * rest;
-        rgba[4 * l + 2] = P.b[l] + s.background[2] * rest;
-        rgba[4 * l + 3] = P.a[l];
-    }
 }
 
-/// Traces `count` rays in packets of W.
+/// Traces `count` rays through one refilling packet of W lanes.
 template <class L, int W>
 void trace(const KernelScene& s, const Ray* rays, int count, float* rgba, KernelCounters& n) {
-    for (int i = 0; i < count; i += W) {
-        const int m = imin(W, count - i);
-        switch (s.stored_type) {
-        case 0: trace_packet<L, uint8_t, W>(s, rays + i, m, rgba + 4 * i, n); break;
-        case 1: trace_packet<L, int16_t, W>(s, rays + i, m, rgba + 4 * i, n); break;
-        default: trace_packet<L, uint16_t, W>(s, rays + i, m, rgba + 4 * i, n); break;
-        }
+    switch (s.stored_type) {
+    case 0: trace_stream<L, uint8_t, W>(s, rays, count, rgba, n); break;
+    case 1: trace_stream<L, int16_t, W>(s, rays, count, rgba, n); break;
+    default: trace_stream<L, uint16_t, W>(s, rays, count, rgba, n); break;
     }
 }
 

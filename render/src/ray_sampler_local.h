@@ -41,6 +41,11 @@ struct ScalarLanes {
     static F sqrt(F a) { return __builtin_sqrtf(a); }
     static F pow(F a, F b) { return __builtin_powf(a, b); }
     static bool any(M m) { return m; }
+    /// base[idx] for each lane; idx holds exact non-negative integers.
+    static F gather(const float* base, F idx) { return base[int(idx)]; }
+    static void store_int(int32_t* p, F v) { *p = int32_t(v); }
+    static F load_int(const int32_t* p) { return float(*p); }
+    static void zero_int(int32_t* p) { *p = 0; }
 };
 
 #ifdef FATHOM_KERNEL_ARCH
@@ -60,6 +65,14 @@ template <class A> struct XsimdLanes {
     static F sqrt(F a) { return xsimd::sqrt(a); }
     static F pow(F a, F b) { return xsimd::pow(a, b); }
     static bool any(M m) { return xsimd::any(m); }
+    /// base[idx] for each lane (a hardware gather on AVX2 and AVX-512); idx holds exact
+    /// non-negative integers.
+    static F gather(const float* base, F idx) { return F::gather(base, xsimd::to_int(idx)); }
+    static void store_int(int32_t* p, F v) { xsimd::to_int(v).store_aligned(p); }
+    static F load_int(const int32_t* p) {
+        return xsimd::to_float(xsimd::batch<int32_t, A>::load_aligned(p));
+    }
+    static void zero_int(int32_t* p) { xsimd::batch<int32_t, A>(0).store_aligned(p); }
 };
 #endif
 
