@@ -111,7 +111,31 @@ struct FastRenderer::Impl {
     std::vector<TfPoint> tf_points;
     double tf_reference_step = 0, tf_step_mm = 0;
 
+    double box_lo[3] = {0, 0, 0}, box_hi[3] = {-1, -1, -1};  ///< the needed blocks' box
+
     explicit Impl(const BlockPool& p) : pool(p) {}
+
+    /// The index-space box of the needed blocks (empty when none is).
+    void needed_box() {
+        const BlockGrid& grid = pool.grid();
+        int lo[3] = {INT32_MAX, INT32_MAX, INT32_MAX}, hi[3] = {-1, -1, -1};
+        for (int k = 0; k < grid.blocks.z; ++k)
+            for (int j = 0; j < grid.blocks.y; ++j) {
+                const KernelBlock* row = blocks.data() + grid.index(0, j, k);
+                for (int i = 0; i < grid.blocks.x; ++i) {
+                    if (!row[i].needed) continue;
+                    const int c[3] = {i, j, k};
+                    for (int a = 0; a < 3; ++a) {
+                        lo[a] = std::min(lo[a], c[a]);
+                        hi[a] = std::max(hi[a], c[a]);
+                    }
+                }
+            }
+        for (int a = 0; a < 3; ++a) {
+            box_lo[a] = hi[a] < 0 ? 1.0 : lo[a] * 16.0 - 0.5;
+            box_hi[a] = hi[a] < 0 ? 0.0 : hi[a] * 16.0 + 15.5;
+        }
+    }
 
     void build_tf(const TransferFunction& tf, double step_mm);
     /// Rebuilds what changed; returns the ms it took.
@@ -400,6 +424,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     if (rebuilt || !same_tf || !needed_valid || needed_per_block_step != o.per_block_step ||
         needed_mip != mip) {
         detail::mark_needed_blocks(blocks, pool, ranges, tf, mip, o.per_block_step);
+        needed_box();
         embree_valid = false;
         needed_valid = true;
         needed_per_block_step = o.per_block_step;
@@ -408,6 +433,10 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
 
     KernelScene& sc = scene;
     sc.blocks = blocks.data();
+    for (int a = 0; a < 3; ++a) {
+        sc.needed_lo[a] = box_lo[a];
+        sc.needed_hi[a] = box_hi[a];
+    }
     for (int a = 0; a < 3; ++a) {
         sc.blocks_dim[a] = pool.grid().blocks[a];
         sc.dims[a] = g.dims[a];

@@ -307,6 +307,10 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
     P.view_z[l] = float(ray.dir.z);
     double t0, t1;
     if (!clip_ray(P.o[l], P.d[l], s.dims, t0, t1)) return false;
+    double n0, n1;
+    if (!clip_box(P.o[l], P.d[l], s.needed_lo, s.needed_hi, n0, n1)) return false;
+    t0 = dmax(t0, n0);
+    t1 = dmin(t1, n1);
     t0 = dmax(t0, 0.0);
     if (t1 < t0) return false;
     P.t_in[l] = t0;

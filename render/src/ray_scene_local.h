@@ -58,6 +58,10 @@ struct KernelScene {
     float ambient = 0.3f, diffuse = 0.7f, specular = 0.25f, shininess = 32;
     float background[3] = {0, 0, 0};
     bool profile = false;  ///< time the skip, sample and shade phases (TSC cycles)
+    /// The index-space box of the needed blocks (each spans [16c − 0.5, 16c + 15.5]); rays
+    /// are clipped to it, so rays that pass beside everything visible cost one box test.
+    /// Empty (lo > hi) when no block is needed.
+    double needed_lo[3] = {-0.5, -0.5, -0.5}, needed_hi[3] = {1e300, 1e300, 1e300};
     // Empty-space skipping: the block DDA, or an Embree BVH over the needed blocks.
     bool embree = false;
     void* embree_scene = nullptr;         ///< RTCScene
