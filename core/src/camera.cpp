@@ -7,20 +7,27 @@
 namespace fathom {
 
 Ray Camera::ray(double px, double py, int width, int height) const {
-    const Vec3d forward = normalize(target - eye);
-    const Vec3d right = normalize(cross(forward, up));
-    const Vec3d true_up = cross(right, forward);
+    return CameraRays(*this, width, height).ray(px, py);
+}
+
+CameraRays::CameraRays(const Camera& c, int width, int height)
+    : m_eye(c.eye), m_forward(normalize(c.target - c.eye)), m_right(normalize(cross(m_forward, c.up))),
+      m_up(cross(m_right, m_forward)), m_width(width), m_height(height), m_perspective(c.perspective),
+      m_aspect(double(width) / double(height)),
+      m_h(c.perspective ? 2.0 * std::tan(0.5 * c.fov_deg * std::numbers::pi / 180.0) : 0.0),
+      m_view_height_mm(c.view_height_mm) {}
+
+Ray CameraRays::ray(double px, double py) const {
     // Pixel centres; screen x grows to the right, screen y grows downward (row 0 on top).
-    const double sx = ((px + 0.5) / width - 0.5);
-    const double sy = (0.5 - (py + 0.5) / height);
-    const double aspect = double(width) / double(height);
-    if (perspective) {
-        const double h = 2.0 * std::tan(0.5 * fov_deg * std::numbers::pi / 180.0);
-        const Vec3d dir = normalize(forward + right * (sx * h * aspect) + true_up * (sy * h));
-        return {eye, dir};
+    const double sx = ((px + 0.5) / m_width - 0.5);
+    const double sy = (0.5 - (py + 0.5) / m_height);
+    if (m_perspective) {
+        const Vec3d dir = normalize(m_forward + m_right * (sx * m_h * m_aspect) + m_up * (sy * m_h));
+        return {m_eye, dir};
     }
-    const Vec3d origin = eye + right * (sx * view_height_mm * aspect) + true_up * (sy * view_height_mm);
-    return {origin, forward};
+    const Vec3d origin =
+        m_eye + m_right * (sx * m_view_height_mm * m_aspect) + m_up * (sy * m_view_height_mm);
+    return {origin, m_forward};
 }
 
 Camera Camera::orbit(const VolumeGeometry& g, double azimuth_deg, double elevation_deg,

@@ -527,6 +527,7 @@ void FastRenderer::render_into(Image& img, const TransferFunction& tf, const Cam
     std::vector<KernelCounters> per_tile(size_t(tiles_x) * size_t(tiles_y));
     if (img.width != w || img.height != h || img.rgba.size() != size_t(w) * size_t(h) * 4) img = Image(w, h);
     const KernelScene& scene = m->scene;
+    const CameraRays camera_rays(camera, w, h);
     parallel_for_2d(w, h, kTile, [&](int x0, int x1, int y0, int y1) {
         // Rays in 4×4 squares, so that the rays side by side in a packet are neighbours on
         // both image axes (the kernel refills lanes from this order).
@@ -539,7 +540,7 @@ void FastRenderer::render_into(Image& img, const TransferFunction& tf, const Cam
                 for (int y = sy; y < std::min(sy + 4, y1); ++y)
                     for (int x = sx; x < std::min(sx + 4, x1); ++x) {
                         pixel[count] = (y - y0) * kTile + (x - x0);
-                        rays[count++] = camera.ray(x, y, w, h);
+                        rays[count++] = camera_rays.ray(x, y);
                     }
         KernelCounters& n = per_tile[size_t(y0 / kTile) * size_t(tiles_x) + size_t(x0 / kTile)];
         fr.fn(scene, rays, count, rgba, n);

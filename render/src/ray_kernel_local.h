@@ -40,6 +40,7 @@ template <int W> struct RayPacket {
     alignas(64) float blk_inv_f[W];
     const void* blk_samples[W];
     int blk_n[W];
+    bool blk_full[W];  ///< level 16 with every neighbour at 16 or not resident
     DualCell dual[W];  ///< the dual cell each lane last blended in
     // Per-lane DDA over the block grid (index space, double precision).
     int cell[W][3], step[W][3];
@@ -181,6 +182,7 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
         P.blk_inv_f[l] = e.inv_f;
         P.blk_samples[l] = e.samples;
         P.blk_n[l] = e.level;
+        P.blk_full[l] = e.full_neighbourhood != 0;
         ++n.blocks_visited;
         return true;
     }
@@ -328,6 +330,65 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
     return next_block(s, P, l, true, n);
 }
 
+/// Lane l's value near a face of its block when that block is full_neighbourhood: trilinear
+/// over the voxel grid, its corners read from the block and its neighbours by index offset
+/// (what full_resolution_value computes from the position alone). When a corner's block is
+/// not resident, nearest-block access takes its mean and the interblock modes renormalize
+/// over the resident corners. False (nothing written) when the cell is not next to the
+/// lane's block (gradient positions far outside it).
+template <class T, int W>
+bool face_full_resolution(const KernelScene& s, const RayPacket<W>& P, int l, const float* const pos[3],
+                          Corners<T, W>& k) {
+    ptrdiff_t block_step[3][2];
+    int voxel_step[3][2];
+    float f[3];
+    const ptrdiff_t block_stride[3] = {1, ptrdiff_t(s.blocks_dim[0]),
+                                       ptrdiff_t(s.blocks_dim[0]) * ptrdiff_t(s.blocks_dim[1])};
+    const int voxel_stride[3] = {1, 16, 256};
+    for (int a = 0; a < 3; ++a) {
+        const float x = fclamp(pos[a][l], 0.0f, float(s.dims[a] - 1));
+        const int i0 = int(x), i1 = imin(i0 + 1, s.dims[a] - 1);
+        const int org = P.cell[l][a] * 16, l0 = i0 - org, l1 = i1 - org;
+        if (l0 < -1 || l1 > 16) return false;
+        f[a] = x - float(i0);
+        block_step[a][0] = l0 < 0 ? -block_stride[a] : 0;
+        block_step[a][1] = l1 > 15 ? block_stride[a] : 0;
+        voxel_step[a][0] = (l0 & 15) * voxel_stride[a];
+        voxel_step[a][1] = (l1 & 15) * voxel_stride[a];
+    }
+    const KernelBlock* home = &block_at(s, P.cell[l][0], P.cell[l][1], P.cell[l][2]);
+    float c[8];
+    bool resident = true;
+    for (int corner = 0; corner < 8; ++corner) {
+        const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
+        const KernelBlock& e = home[block_step[0][hx] + block_step[1][hy] + block_step[2][hz]];
+        if (e.level == 0) {
+            c[corner] = e.mean_stored;
+            resident = false;
+        } else {
+            c[corner] = float(static_cast<const T*>(e.samples)[voxel_step[0][hx] + voxel_step[1][hy] +
+                                                              voxel_step[2][hz]]);
+        }
+    }
+    if (resident || s.interp == 0) {
+        for (int corner = 0; corner < 8; ++corner) k.c[corner][l] = c[corner];
+        for (int a = 0; a < 3; ++a) k.f[a][l] = f[a];
+        return true;
+    }
+    float sum = 0, wsum = 0;
+    for (int corner = 0; corner < 8; ++corner) {
+        const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
+        if (home[block_step[0][hx] + block_step[1][hy] + block_step[2][hz]].level == 0) continue;
+        const float w = (hx ? f[0] : 1 - f[0]) * (hy ? f[1] : 1 - f[1]) * (hz ? f[2] : 1 - f[2]);
+        sum += w * c[corner];
+        wsum += w;
+    }
+    const float v = wsum > 0 ? sum / wsum : 0.0f;
+    for (int corner = 0; corner < 8; ++corner) k.c[corner][l] = v;
+    k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
+    return true;
+}
+
 /// Bit l set where lane l's flag is non-zero.
 template <int W> inline uint32_t lane_bits(const float* flag) {
     uint32_t bits = 0;
@@ -394,6 +455,10 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
         for (int i = 0; i < W; i += L::size) L::store(&k.c[c][i], L::load_int(&corner[c][i]));
     for (uint32_t bits = slow_bits; bits; bits &= bits - 1) {
         const int l = __builtin_ctz(bits);
+        if (P.blk_full[l] && face_full_resolution<T, W>(s, P, l, pos, k)) {
+            ++slow;
+            continue;
+        }
         fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l]);
     }
     blend_corners<L, T, W>(s, k, out);

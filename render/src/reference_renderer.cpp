@@ -187,11 +187,12 @@ Image render_with(const Sampler& sampler, const VolumeGeometry& g, const Rescale
     if (depth) depth->assign(size_t(settings.width) * size_t(settings.height),
                              std::numeric_limits<double>::infinity());
     std::atomic<uint64_t> samples{0}, rays{0};
+    const CameraRays camera_rays(camera, settings.width, settings.height);
     parallel_for_2d(settings.width, settings.height, 16, [&](int x0, int x1, int y0, int y1) {
         uint64_t tile_samples = 0, tile_rays = 0;
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
-                const Ray ray = camera.ray(x, y, settings.width, settings.height);
+                const Ray ray = camera_rays.ray(x, y);
                 const RayResult r = march(sampler, g, rescale, to_index, tf, settings, step_mm, ray);
                 tile_samples += r.samples;
                 tile_rays += r.samples > 0;

@@ -34,4 +34,19 @@ struct Camera {
                         double aspect = 1.0);
 };
 
+/// The rays of one camera and image size, with the camera's basis worked out once: ray() gives
+/// bit for bit what Camera::ray gives, for a fraction of its cost (renderers call it per pixel).
+class CameraRays {
+  public:
+    CameraRays(const Camera& camera, int width, int height);
+    /// Ray through the centre of pixel (px, py); row 0 at the top.
+    Ray ray(double px, double py) const;
+
+  private:
+    Vec3d m_eye, m_forward, m_right, m_up;
+    int m_width, m_height;
+    bool m_perspective;
+    double m_aspect, m_h, m_view_height_mm;
+};
+
 }  // namespace fathom
