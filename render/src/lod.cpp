@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <optional>
 
 namespace fathom {
@@ -38,13 +39,6 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
         const Rgba c = tf.evaluate(v);
         m_table[i] = linear_rgb_to_luv(Vec3d(c.r, c.g, c.b) * c.a);  // thesis eq. 3.1
     }
-}
-
-Vec3d PerceptualTf::operator()(double v) const {
-    const double x = std::clamp((v - m_lo) * m_scale, 0.0, double(m_table.size() - 1));
-    const size_t i = std::min(size_t(x), m_table.size() - 2);
-    const double f = x - double(i);
-    return m_table[i] * (1 - f) + m_table[i + 1] * f;
 }
 
 size_t parse_budget(const std::string& text) {
@@ -192,6 +186,16 @@ std::array<double, 4> view_weights(const FvbReader& fvb, size_t b, const LodOpti
     return w;
 }
 
+/// Buckets of the keys for the selection's first, linear pass.
+constexpr int kKeyBuckets = 1 << 16;
+/// The top 16 bits of a double's bits made unsigned-ordered (a larger key, a larger bucket).
+inline uint32_t key_bucket(double key) {
+    uint64_t u;
+    std::memcpy(&u, &key, sizeof u);
+    u = (u >> 63) ? ~u : (u | (uint64_t(1) << 63));
+    return uint32_t(u >> 48);
+}
+
 struct Step {
     double key;
     uint32_t block;
@@ -238,6 +242,10 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
     // Kept between calls: a fresh 14 MB vector per frame (full body) costs ~1 ms of page faults.
     static thread_local std::vector<Step> steps;
     steps.clear();
+    // Bytes of the steps per key bucket (the top 16 bits of the key's order-preserving bit
+    // pattern), so that the selection below only has to rank the steps of one bucket.
+    static thread_local std::vector<uint64_t> bucket_bytes;
+    bucket_bytes.assign(kKeyBuckets, 0);
     size_t candidates = 0;
     for (size_t b = 0; b < nb; ++b) {
         const BlockMeta& m = fvb.meta(b);
@@ -272,7 +280,9 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
         for (int i = 0; i < 4; ++i) {
             effective = std::min(effective, view[size_t(i)] * (s[size_t(i)] - s[size_t(i + 1)]) /
                                                 double(bytes[i + 1] - bytes[i]));
+            effective += 0.0;  // −0 → +0: the pop order does not tell them apart, buckets would
             steps.push_back({effective, uint32_t(b), uint8_t(i)});
+            bucket_bytes[key_bucket(effective)] += bytes[i + 1] - bytes[i];
         }
     }
     const size_t minimum = candidates * bytes[0];
@@ -294,12 +304,6 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
         // effective key until a step does not fit is then the prefix of all steps sorted by
         // (effective key ↓, block ↑, step ↑) whose byte sum stays within the budget. That
         // prefix is found by a weighted quickselect in expected linear time.
-        // The greedy queue of thesis §3.1.2, computed without a heap. A block's next step only
-        // enters the queue once its previous step is applied, so a step is popped at the
-        // smallest key along its chain so far (its "effective" key); popping in order of
-        // effective key until a step does not fit is then the prefix of all steps sorted by
-        // (effective key ↓, block ↑, step ↑) whose byte sum stays within the budget. That
-        // prefix is found by a weighted quickselect in expected linear time.
         size_t resident = minimum;
         auto before = [](const Step& a, const Step& b) {  // pop order
             if (a.key != b.key) return a.key > b.key;
@@ -307,10 +311,28 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
             return a.from < b.from;
         };
         auto cost = [&](const Step& st) { return bytes[st.from + 1] - bytes[st.from]; };
-        // Weighted quickselect: steps[0, lo) are the first lo steps in pop order and fit;
-        // steps[lo, hi) are, as a set, the ones ranked lo..hi−1; the answer lies in [lo, hi].
         size_t left = o.budget_bytes - resident;
-        size_t lo = 0, hi = steps.size();
+        // Whole buckets from the top while they fit: their steps all come before the first
+        // that does not. Only the steps of the bucket where the budget runs out need ranking;
+        // they go to the front of `steps`, the ones taken are applied now.
+        int cut = kKeyBuckets;
+        while (cut > 0 && bucket_bytes[size_t(cut - 1)] <= left) left -= bucket_bytes[size_t(--cut)];
+        size_t ranked = 0;
+        for (size_t i = 0; i < steps.size(); ++i) {
+            const Step st = steps[i];
+            const int bucket = int(key_bucket(st.key));
+            if (bucket >= cut) {
+                sel.level[st.block] =
+                    std::max<uint8_t>(sel.level[st.block], uint8_t(kBlockLevels[st.from + 1]));
+                resident += cost(st);
+            } else if (bucket == cut - 1) {
+                steps[ranked++] = st;
+            }
+        }
+        // Weighted quickselect over those: steps[0, lo) are the first lo steps in pop order
+        // and fit; steps[lo, hi) are, as a set, the ones ranked lo..hi−1; the answer lies in
+        // [lo, hi].
+        size_t lo = 0, hi = ranked;
         while (lo < hi) {
             const Step pivot = steps[lo + (hi - lo) / 2];
             const auto first = steps.begin() + long(lo);

@@ -4,6 +4,7 @@
 #include <fathom/core/camera.h>
 #include <fathom/core/transfer_function.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <string>
@@ -30,8 +31,14 @@ enum class BlockClass : uint8_t {
 class PerceptualTf {
   public:
     PerceptualTf(const TransferFunction& tf, double lo, double hi, int entries = 4096);
-    /// L*u*v* of the associated colour at physical value v (linear interpolation).
-    Vec3d operator()(double v) const;
+    /// L*u*v* of the associated colour at physical value v (linear interpolation). Inline:
+    /// the selection calls it nine times per varying block.
+    Vec3d operator()(double v) const {
+        const double x = std::clamp((v - m_lo) * m_scale, 0.0, double(m_table.size() - 1));
+        const size_t i = std::min(size_t(x), m_table.size() - 2);
+        const double f = x - double(i);
+        return m_table[i] * (1 - f) + m_table[i + 1] * f;
+    }
 
   private:
     double m_lo, m_scale;
