@@ -484,6 +484,28 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
         L::store_int(entry + i, L::sel(on, (L::load(table + i) * entries + i0) * L::set(8.0f), zero));
     }
     const uint32_t on_bits = lane_bits<W>(mask);
+    float* out[4] = {r, g, b, a};
+#ifdef FATHOM_KERNEL_ARCH
+    // Each entry's rgba is 4 adjacent floats: one 4-wide lerp per live lane, then its four
+    // channels go to their arrays.
+    using Quad = xsimd::batch<float, xsimd::sse4_2>;
+    if (on_bits != (1u << W) - 1u)
+        for (int c = 0; c < 4; ++c)
+            for (int i = 0; i < W; i += L::size) L::store(out[c] + i, zero);
+    for (uint32_t bits = on_bits; bits; bits &= bits - 1) {
+        const int l = __builtin_ctz(bits);
+        const float* t = tf.table + entry[l];
+        const Quad x0 = Quad::load_unaligned(t), x1 = Quad::load_unaligned(t + 4);
+        alignas(16) float q[4];
+        (x0 + (x1 - x0) * Quad(fr[l])).store_aligned(q);
+        r[l] = q[0];
+        g[l] = q[1];
+        b[l] = q[2];
+        a[l] = q[3];
+    }
+    (void)e0;
+    (void)e1;
+#else
     if (on_bits != (1u << W) - 1u)
         for (int c = 0; c < 4; ++c)
             for (int i = 0; i < W; i += L::size) {
@@ -498,7 +520,6 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
             e1[c][l] = t[4 + c];
         }
     }
-    float* out[4] = {r, g, b, a};
     for (int i = 0; i < W; i += L::size) {
         const auto f = L::load(fr + i);
         for (int c = 0; c < 4; ++c) {
@@ -506,6 +527,7 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
             L::store(out[c] + i, x0 + (x1 - x0) * f);
         }
     }
+#endif
 }
 
 /// Blinn–Phong with a headlight (L = V = −ray, H = L), from central-difference gradients one
