@@ -12,6 +12,8 @@
 #include <embree3/rtcore.h>
 
 #include <cstdint>
+#include <cstring>
+#include <type_traits>
 
 #ifndef FATHOM_KERNEL_NS
 #error "define FATHOM_KERNEL_NS before including ray_kernel_local.h"
@@ -435,24 +437,48 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
     }
     const uint32_t fast_bits = lane_bits<W>(fast);
     const uint32_t slow_bits = lane_bits<W>(mask) & ~fast_bits;
-    if (fast_bits != (1u << W) - 1u)
+    if constexpr (sizeof(T) == 2) {
+        // 16-bit samples: each x-neighbour pair of corners is one 32-bit load (the pair at
+        // the block's last column repeats its sample), split in SIMD.
+        alignas(64) int32_t pair[4][W];
+        if (fast_bits != (1u << W) - 1u)
+            for (int c = 0; c < 4; ++c)
+                for (int i = 0; i < W; i += L::size) L::zero_int(&pair[c][i]);
+        for (uint32_t bits = fast_bits; bits; bits &= bits - 1) {
+            const int l = __builtin_ctz(bits);
+            const T* q = static_cast<const T*>(P.blk_samples[l]) + base[l];
+            const int oy = dy[l], oz = dz[l];
+            const T* row[4] = {q, q + oy, q + oz, q + oz + oy};
+            if (dx[l]) {
+                for (int c = 0; c < 4; ++c) std::memcpy(&pair[c][l], row[c], 4);
+            } else {
+                for (int c = 0; c < 4; ++c) pair[c][l] = int32_t(uint32_t(uint16_t(*row[c])) * 0x10001u);
+            }
+        }
+        constexpr bool is_signed = std::is_signed_v<T>;
+        for (int c = 0; c < 4; ++c)
+            for (int i = 0; i < W; i += L::size)
+                L::split_pair(&pair[c][i], is_signed, &k.c[2 * c][i], &k.c[2 * c + 1][i]);
+    } else {
+        if (fast_bits != (1u << W) - 1u)
+            for (int c = 0; c < 8; ++c)
+                for (int i = 0; i < W; i += L::size) L::zero_int(&corner[c][i]);
+        for (uint32_t bits = fast_bits; bits; bits &= bits - 1) {
+            const int l = __builtin_ctz(bits);
+            const T* q = static_cast<const T*>(P.blk_samples[l]) + base[l];
+            const int ox = dx[l], oy = dy[l], oz = dz[l];
+            corner[0][l] = q[0];
+            corner[1][l] = q[ox];
+            corner[2][l] = q[oy];
+            corner[3][l] = q[oy + ox];
+            corner[4][l] = q[oz];
+            corner[5][l] = q[oz + ox];
+            corner[6][l] = q[oz + oy];
+            corner[7][l] = q[oz + oy + ox];
+        }
         for (int c = 0; c < 8; ++c)
-            for (int i = 0; i < W; i += L::size) L::zero_int(&corner[c][i]);
-    for (uint32_t bits = fast_bits; bits; bits &= bits - 1) {
-        const int l = __builtin_ctz(bits);
-        const T* q = static_cast<const T*>(P.blk_samples[l]) + base[l];
-        const int ox = dx[l], oy = dy[l], oz = dz[l];
-        corner[0][l] = q[0];
-        corner[1][l] = q[ox];
-        corner[2][l] = q[oy];
-        corner[3][l] = q[oy + ox];
-        corner[4][l] = q[oz];
-        corner[5][l] = q[oz + ox];
-        corner[6][l] = q[oz + oy];
-        corner[7][l] = q[oz + oy + ox];
+            for (int i = 0; i < W; i += L::size) L::store(&k.c[c][i], L::load_int(&corner[c][i]));
     }
-    for (int c = 0; c < 8; ++c)
-        for (int i = 0; i < W; i += L::size) L::store(&k.c[c][i], L::load_int(&corner[c][i]));
     for (uint32_t bits = slow_bits; bits; bits &= bits - 1) {
         const int l = __builtin_ctz(bits);
         if (P.blk_full[l] && face_full_resolution<T, W>(s, P, l, pos, k)) {

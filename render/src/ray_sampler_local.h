@@ -46,6 +46,12 @@ struct ScalarLanes {
     static void store_int(int32_t* p, F v) { *p = int32_t(v); }
     static F load_int(const int32_t* p) { return float(*p); }
     static void zero_int(int32_t* p) { *p = 0; }
+    /// Two 16-bit samples packed in *p (little end first) as floats.
+    static void split_pair(const int32_t* p, bool is_signed, float* lo, float* hi) {
+        const uint32_t u = uint32_t(*p);
+        *lo = is_signed ? float(int16_t(u & 0xffffu)) : float(u & 0xffffu);
+        *hi = is_signed ? float(int16_t(u >> 16)) : float(u >> 16);
+    }
 };
 
 #ifdef FATHOM_KERNEL_ARCH
@@ -73,6 +79,16 @@ template <class A> struct XsimdLanes {
         return xsimd::to_float(xsimd::batch<int32_t, A>::load_aligned(p));
     }
     static void zero_int(int32_t* p) { xsimd::batch<int32_t, A>(0).store_aligned(p); }
+    /// Two 16-bit samples packed in each int32 (little end first) as floats.
+    static void split_pair(const int32_t* p, bool is_signed, float* lo, float* hi) {
+        using I = xsimd::batch<int32_t, A>;
+        const I v = I::load_aligned(p);
+        const I mask(0xffff);
+        const I l = is_signed ? (v << 16) >> 16 : (v & mask);
+        const I h = is_signed ? (v >> 16) : ((v >> 16) & mask);
+        xsimd::to_float(l).store_aligned(lo);
+        xsimd::to_float(h).store_aligned(hi);
+    }
 };
 #endif
 

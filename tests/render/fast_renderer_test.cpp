@@ -94,6 +94,45 @@ TEST(FastRenderer, AgreesWithTheOracleAtFullResolution) {
         }
 }
 
+TEST(FastRenderer, AgreesWithTheOracleForEveryStoredType) {
+    // The kernels read 8-bit samples one by one and 16-bit ones in x-neighbour pairs (signed
+    // and unsigned split apart differently): the body phantom restored as uint8 (HU / 8 + 128)
+    // and uint16 (HU + 32768, so that tissue crosses the int16 sign bit), at full resolution
+    // and at mixed levels.
+    const Volume& hu = body().volume;
+    for (VoxelType type : {VoxelType::UInt8, VoxelType::UInt16}) {
+        Volume v(hu.geometry(), type);
+        v.rescale = type == VoxelType::UInt8 ? Rescale{8.0, -1024.0} : Rescale{1.0, -32768.0};
+        for (size_t n = 0; n < v.voxel_count(); ++n)
+            v.set_physical(n, hu.rescale.to_physical(hu.stored(n)));
+        const Packed p = pack(std::move(v), std::string("type_") + voxel_type_name(type));
+        const FvbReader r(p.path);
+        ASSERT_EQ(r.stored_type(), type);
+        const TransferFunction tf = TransferFunction::preset("skin");
+        const Camera cam = Camera::orbit(r.geometry(), 40, 10);
+        const RenderSettings s = settings(40, 80);
+        const auto full = full_pool(r);
+        const ImageDiff df = compare_images(FastRenderer(*full).render(tf, cam, s, fast(InterblockMode::Max)),
+                                            render_reference(p.volume, tf, cam, s));
+        EXPECT_LT(df.delta_e_rms, 0.5) << voxel_type_name(type);
+        EXPECT_EQ(df.delta_e6, 0.0) << voxel_type_name(type);
+        BlockPool mixed(r);
+        mixed.apply(mixed_levels(r, {1, 2, 4, 8, 16, 16}));
+        for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Max}) {
+            const Image ref = render_reference(mixed, tf, cam, s, nullptr, nullptr, mode);
+            for (Isa isa : supported_isas()) {
+                FastOptions o = fast(mode);
+                o.isa = isa;
+                const ImageDiff d = compare_images(FastRenderer(mixed).render(tf, cam, s, o), ref);
+                EXPECT_LT(d.delta_e_rms, 0.3) << voxel_type_name(type) << " " << interblock_mode_name(mode)
+                                              << " " << isa_name(isa);
+                EXPECT_EQ(d.delta_e6, 0.0) << voxel_type_name(type) << " " << interblock_mode_name(mode)
+                                           << " " << isa_name(isa);
+            }
+        }
+    }
+}
+
 TEST(FastRenderer, AgreesWithThePooledReferenceAtEveryInterpolation) {
     // Mixed levels and culled empty blocks: the kernel's float interblock path must be the same
     // function as the reference's (interblock.cpp), and skipping must not drop visible samples.
