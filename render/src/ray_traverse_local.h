@@ -1,0 +1,330 @@
+#pragma once
+// Ray packets and their traversal of the block grid (per-lane 3-D DDA with leaps, or Embree
+// packet queries): part of the per-ISA kernel, included by ray_kernel_local.h under the
+// including file's FATHOM_KERNEL_NS (see there).
+#include "ray_sampler_local.h"
+#include "ray_scene_local.h"
+
+#include <embree3/rtcore.h>
+
+#include <cstdint>
+#include <type_traits>
+
+#ifndef FATHOM_KERNEL_NS
+#error "define FATHOM_KERNEL_NS before including ray_traverse_local.h"
+#endif
+
+namespace fathom::detail::FATHOM_KERNEL_NS {
+
+// ---------------------------------------------------------------------------------------
+// Packets and traversal.
+
+/// A packet of W rays, struct of arrays (STYLE.md item 5). Positions are in index space.
+template <int W> struct RayPacket {
+    alignas(64) float org_x[W], org_y[W], org_z[W];  ///< index-space origin
+    alignas(64) float dir_x[W], dir_y[W], dir_z[W];  ///< index-space voxels per mm
+    alignas(64) float view_x[W], view_y[W], view_z[W];  ///< patient-space unit direction
+    alignas(64) float k[W];      ///< current sample index: t = k · step
+    alignas(64) float kstep[W];  ///< sample indices per step in the current block
+    alignas(64) float table[W];  ///< TF table of the current block's step
+    alignas(64) float active[W]; ///< 1 while the lane marches
+    alignas(64) float r[W], g[W], b[W], a[W];  ///< accumulated premultiplied colour, opacity
+    alignas(64) float vmax[W];   ///< MIP: largest value so far
+    // The block each lane marches through, cached when it enters (SoA).
+    alignas(64) float blk_org[3][W];   ///< index of the block's first voxel
+    alignas(64) float blk_lo[3][W], blk_hi[3][W];  ///< fast range, local voxel coordinates
+    alignas(64) float blk_last[3][W];  ///< last sample index per axis
+    alignas(64) float blk_inv_f[W];
+    const void* blk_samples[W];
+    int blk_n[W];
+    bool blk_full[W];  ///< level 16 with every neighbour at 16 or not resident
+    DualCell dual[W];  ///< the dual cell each lane last blended in
+    // Per-lane DDA over the block grid (index space, double precision).
+    int cell[W][3], step[W][3];
+    double tmax[W][3], tdelta[W][3];
+    double o[W][3], d[W][3];
+    double t_in[W], t_exit[W], t_end[W];
+    double t_query[W];  ///< Embree: where the next query starts (just past t_in)
+    alignas(64) float t_exit_f[W];  ///< t_exit a little low, for the vector test
+};
+
+/// Ray/box overlap in index space: the interval [t0, t1] where o + d·t lies in [lo, hi] on
+/// every axis; false when there is none.
+inline bool clip_box(const double o[3], const double d[3], const double lo[3], const double hi[3],
+                     double& t0, double& t1) {
+    t0 = -1e300;
+    t1 = 1e300;
+    for (int a = 0; a < 3; ++a) {
+        if (__builtin_fabs(d[a]) < 1e-300) {
+            if (o[a] < lo[a] || o[a] > hi[a]) return false;
+            continue;
+        }
+        double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+        if (ta > tb) {
+            const double t = ta;
+            ta = tb;
+            tb = t;
+        }
+        t0 = dmax(t0, ta);
+        t1 = dmin(t1, tb);
+    }
+    return t0 <= t1;
+}
+
+/// The volume spans voxel faces [−0.5, n − 0.5].
+inline bool clip_ray(const double o[3], const double d[3], const int dims[3], double& t0, double& t1) {
+    const double lo[3] = {-0.5, -0.5, -0.5};
+    const double hi[3] = {dims[0] - 0.5, dims[1] - 0.5, dims[2] - 0.5};
+    return clip_box(o, d, lo, hi, t0, t1);
+}
+
+template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
+                                  double t_exit, KernelCounters& n);
+
+/// The DDA state of lane l for the cell containing the ray at t (cell already chosen).
+template <int W> void set_cell_bounds(RayPacket<W>& P, int l) {
+    for (int a = 0; a < 3; ++a) {
+        const int c = P.cell[l][a];
+        const double d = P.d[l][a];
+        if (d > 1e-300)
+            P.tmax[l][a] = ((c + 1) * 16.0 - 0.5 - P.o[l][a]) / d;
+        else if (d < -1e-300)
+            P.tmax[l][a] = (c * 16.0 - 0.5 - P.o[l][a]) / d;
+        else
+            P.tmax[l][a] = 1e300;
+    }
+}
+
+/// Jumps lane l out of the cube of half-width h blocks around its cell (all of them known not
+/// needed) into the cell it enters next; false when that is past the ray's end or the grid.
+template <int W> bool leap(const KernelScene& s, RayPacket<W>& P, int l, int h) {
+    double t = 1e300;
+    int axis = -1;
+    for (int a = 0; a < 3; ++a) {
+        const double d = P.d[l][a];
+        if (P.step[l][a] == 0) continue;
+        const double face = P.step[l][a] > 0 ? (P.cell[l][a] + h + 1) * 16.0 - 0.5 : (P.cell[l][a] - h) * 16.0 - 0.5;
+        const double ta = (face - P.o[l][a]) / d;
+        if (ta < t) {
+            t = ta;
+            axis = a;
+        }
+    }
+    if (axis < 0 || t >= P.t_end[l]) return false;
+    const int exit_cell = P.cell[l][axis] + P.step[l][axis] * (h + 1);
+    if (exit_cell < 0 || exit_cell >= s.blocks_dim[axis]) return false;
+    for (int a = 0; a < 3; ++a) {
+        if (a == axis) continue;
+        // Inside the cube on the other axes, up to rounding.
+        const int c = int(__builtin_floor((P.o[l][a] + P.d[l][a] * t + 0.5) / 16.0));
+        P.cell[l][a] = imax(imax(0, P.cell[l][a] - h), imin(c, imin(s.blocks_dim[a] - 1, P.cell[l][a] + h)));
+    }
+    P.cell[l][axis] = exit_cell;
+    P.t_in[l] = dmax(P.t_in[l], t);
+    set_cell_bounds(P, l);
+    return true;
+}
+
+/// Moves lane l to the next needed block whose interval holds a sample; false when the ray
+/// leaves the volume (3-D DDA, Amanatides & Woo, over 16³ blocks).
+template <int W> bool next_block(const KernelScene& s, RayPacket<W>& P, int l, bool first,
+                                 KernelCounters& n) {
+    for (;;) {
+        if (!first) {
+            int a = 0;
+            if (P.tmax[l][1] < P.tmax[l][a]) a = 1;
+            if (P.tmax[l][2] < P.tmax[l][a]) a = 2;
+            P.t_in[l] = P.tmax[l][a];
+            if (P.t_in[l] >= P.t_end[l]) return false;
+            P.cell[l][a] += P.step[l][a];
+            if (P.cell[l][a] < 0 || P.cell[l][a] >= s.blocks_dim[a]) return false;
+            P.tmax[l][a] += P.tdelta[l][a];
+        }
+        first = false;
+        const KernelBlock& e = block_at(s, P.cell[l][0], P.cell[l][1], P.cell[l][2]);
+        if (!e.needed) {
+            if (e.empty_run >= 2) {
+                // Every block within empty_run − 1 of this one is skipped: leave that cube.
+                if (!leap(s, P, l, e.empty_run - 1)) return false;
+                first = true;
+            }
+            continue;
+        }
+        const double t_exit = dmin(dmin(P.tmax[l][0], P.tmax[l][1]), dmin(P.tmax[l][2], P.t_end[l]));
+        if (enter_block(s, P, l, e, t_exit, n)) return true;
+    }
+}
+
+/// Puts lane l at the first sample of block e (its cell already set) in [t_in, t_exit); false
+/// when no sample of the block's step falls there.
+template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
+                                  double t_exit, KernelCounters& n) {
+    {
+        const double ks = double(1 << e.step_table);
+        const double k = __builtin_ceil(P.t_in[l] / (s.step_mm * ks)) * ks;
+        if (k * s.step_mm >= t_exit) return false;
+        P.t_exit[l] = t_exit;
+        P.t_exit_f[l] = float(t_exit * (1 - 1e-6) - 1e-6);
+        P.k[l] = float(k);
+        P.kstep[l] = float(ks);
+        P.table[l] = float(e.step_table);
+        for (int a = 0; a < 3; ++a) {
+            P.blk_org[a][l] = float(P.cell[l][a] * 16);
+            P.blk_last[a][l] = float(e.last[a]);
+            // A block that is not resident (visible mean, hand-made pools only) takes the
+            // position-based path.
+            P.blk_lo[a][l] = e.level ? e.fast_lo[a] : 1e30f;
+            P.blk_hi[a][l] = e.level ? e.fast_hi[a] : -1e30f;
+        }
+        P.blk_inv_f[l] = e.inv_f;
+        P.blk_samples[l] = e.samples;
+        P.blk_n[l] = e.level;
+        P.blk_full[l] = e.full_neighbourhood != 0;
+        ++n.blocks_visited;
+        return true;
+    }
+}
+
+/// Finds, for every lane in `want`, the next needed block from its t_in with one Embree
+/// packet query (rtcIntersect1/8/16), entering it; lanes whose block holds no sample of its
+/// step ask again from its exit. Lanes that find none are deactivated.
+template <int W> void embree_next(const KernelScene& s, RayPacket<W>& P, bool* want, KernelCounters& n) {
+    RTCScene scene = static_cast<RTCScene>(s.embree_scene);
+    for (;;) {
+        bool any = false;
+        for (int l = 0; l < W; ++l) any = any || want[l];
+        if (!any) return;
+        RTCIntersectContext ctx;
+        rtcInitIntersectContext(&ctx);
+        unsigned prim[W];
+        bool hit[W];
+        if constexpr (W == 1) {
+            RTCRayHit rh;
+            rh.ray.org_x = P.org_x[0];
+            rh.ray.org_y = P.org_y[0];
+            rh.ray.org_z = P.org_z[0];
+            rh.ray.dir_x = P.dir_x[0];
+            rh.ray.dir_y = P.dir_y[0];
+            rh.ray.dir_z = P.dir_z[0];
+            rh.ray.tnear = float(P.t_query[0]);
+            rh.ray.tfar = float(P.t_end[0]);
+            rh.ray.time = 0;
+            rh.ray.mask = ~0u;
+            rh.ray.flags = 0;
+            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+            rtcIntersect1(scene, &ctx, &rh);
+            hit[0] = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+            prim[0] = rh.hit.primID;
+        } else {
+            using RayHit = std::conditional_t<W == 8, RTCRayHit8, RTCRayHit16>;
+            alignas(64) RayHit rh;
+            alignas(64) int valid[W];
+            for (int l = 0; l < W; ++l) {
+                valid[l] = want[l] ? -1 : 0;
+                rh.ray.org_x[l] = P.org_x[l];
+                rh.ray.org_y[l] = P.org_y[l];
+                rh.ray.org_z[l] = P.org_z[l];
+                rh.ray.dir_x[l] = P.dir_x[l];
+                rh.ray.dir_y[l] = P.dir_y[l];
+                rh.ray.dir_z[l] = P.dir_z[l];
+                rh.ray.tnear[l] = want[l] ? float(P.t_query[l]) : 0.0f;
+                rh.ray.tfar[l] = want[l] ? float(P.t_end[l]) : -1.0f;
+                rh.ray.time[l] = 0;
+                rh.ray.mask[l] = ~0u;
+                rh.ray.flags[l] = 0;
+                rh.hit.geomID[l] = RTC_INVALID_GEOMETRY_ID;
+            }
+            if constexpr (W == 8)
+                rtcIntersect8(valid, scene, &ctx, &rh);
+            else
+                rtcIntersect16(valid, scene, &ctx, &rh);
+            for (int l = 0; l < W; ++l) {
+                hit[l] = rh.hit.geomID[l] != RTC_INVALID_GEOMETRY_ID;
+                prim[l] = rh.hit.primID[l];
+            }
+        }
+        for (int l = 0; l < W; ++l) {
+            if (!want[l]) continue;
+            want[l] = false;
+            if (!hit[l]) {
+                P.active[l] = 0;
+                continue;
+            }
+            const uint32_t b = s.prim_block[prim[l]];
+            const int bx = int(b % uint32_t(s.blocks_dim[0]));
+            const int by = int((b / uint32_t(s.blocks_dim[0])) % uint32_t(s.blocks_dim[1]));
+            const int bz = int(b / (uint32_t(s.blocks_dim[0]) * uint32_t(s.blocks_dim[1])));
+            P.cell[l][0] = bx;
+            P.cell[l][1] = by;
+            P.cell[l][2] = bz;
+            // The block's interval in double precision: its box is [16c − 0.5, 16c + 15.5].
+            double lo[3], hi[3], t0, t1;
+            // Embree found the block's box; along an axis the ray does not move it is inside.
+            for (int a = 0; a < 3; ++a) {
+                const bool flat = __builtin_fabs(P.d[l][a]) < 1e-300;
+                lo[a] = flat ? -1e300 : P.cell[l][a] * 16.0 - 0.5;
+                hi[a] = flat ? 1e300 : P.cell[l][a] * 16.0 + 15.5;
+            }
+            if (!clip_box(P.o[l], P.d[l], lo, hi, t0, t1)) t0 = t1 = P.t_in[l];
+            t0 = dmax(t0, P.t_in[l]);
+            t1 = dmin(t1, P.t_end[l]);
+            P.t_in[l] = t0;
+            if (t1 > t0 && enter_block(s, P, l, block_at(s, bx, by, bz), t1, n)) {
+                P.active[l] = 1;
+                continue;
+            }
+            // No sample here: ask again from just past this block.
+            // Strictly forward in float, so Embree cannot return the same block.
+            P.t_in[l] = dmax(t1, t0);
+            P.t_query[l] = dmax(P.t_in[l], P.t_query[l]) * (1 + 1e-6) + 1e-6;
+            if (P.t_query[l] < P.t_end[l])
+                want[l] = true;
+            else
+                P.active[l] = 0;
+        }
+    }
+}
+
+/// Sets up lane l for `ray`; false when it misses the volume or meets no needed block.
+template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, const Ray& ray,
+                                 KernelCounters& n) {
+    const double rel[3] = {ray.origin.x - s.origin[0], ray.origin.y - s.origin[1],
+                           ray.origin.z - s.origin[2]};
+    const double dir[3] = {ray.dir.x, ray.dir.y, ray.dir.z};
+    for (int r = 0; r < 3; ++r) {
+        P.o[l][r] = s.to_index[r * 3] * rel[0] + s.to_index[r * 3 + 1] * rel[1] + s.to_index[r * 3 + 2] * rel[2];
+        P.d[l][r] = s.to_index[r * 3] * dir[0] + s.to_index[r * 3 + 1] * dir[1] + s.to_index[r * 3 + 2] * dir[2];
+    }
+    P.org_x[l] = float(P.o[l][0]);
+    P.org_y[l] = float(P.o[l][1]);
+    P.org_z[l] = float(P.o[l][2]);
+    P.dir_x[l] = float(P.d[l][0]);
+    P.dir_y[l] = float(P.d[l][1]);
+    P.dir_z[l] = float(P.d[l][2]);
+    P.view_x[l] = float(ray.dir.x);
+    P.view_y[l] = float(ray.dir.y);
+    P.view_z[l] = float(ray.dir.z);
+    double t0, t1;
+    if (!clip_ray(P.o[l], P.d[l], s.dims, t0, t1)) return false;
+    double n0, n1;
+    if (!clip_box(P.o[l], P.d[l], s.needed_lo, s.needed_hi, n0, n1)) return false;
+    t0 = dmax(t0, n0);
+    t1 = dmin(t1, n1);
+    t0 = dmax(t0, 0.0);
+    if (t1 < t0) return false;
+    P.t_in[l] = t0;
+    P.t_end[l] = t1;
+    if (s.embree) return true;  // the packet's first Embree query finds its block
+    for (int a = 0; a < 3; ++a) {
+        const double p = P.o[l][a] + P.d[l][a] * t0;
+        const int c = imax(0, imin(int(__builtin_floor((p + 0.5) / 16.0)), s.blocks_dim[a] - 1));
+        P.cell[l][a] = c;
+        const double d = P.d[l][a];
+        P.step[l][a] = d > 1e-300 ? 1 : (d < -1e-300 ? -1 : 0);
+        P.tdelta[l][a] = P.step[l][a] ? 16.0 / __builtin_fabs(d) : 1e300;
+    }
+    set_cell_bounds(P, l);
+    return next_block(s, P, l, true, n);
+}
+
+}  // namespace fathom::detail::FATHOM_KERNEL_NS
