@@ -245,7 +245,7 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
     // Bytes of the steps per key bucket (the top 16 bits of the key's order-preserving bit
     // pattern), so that the selection below only has to rank the steps of one bucket.
     static thread_local std::vector<uint64_t> bucket_bytes;
-    bucket_bytes.assign(kKeyBuckets, 0);
+    if (o.strategy != LodStrategy::Uni) bucket_bytes.assign(kKeyBuckets, 0);  // uni has no steps
     size_t candidates = 0;
     for (size_t b = 0; b < nb; ++b) {
         const BlockMeta& m = fvb.meta(b);
