@@ -3,6 +3,7 @@
 #include <fathom/render/lod.h>
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -274,7 +275,8 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
             s[4] = 0;
             for (int i = 1; i < 5; ++i) s[size_t(i)] = std::min(s[size_t(i)], s[size_t(i - 1)]);
         }
-        const std::array<double, 4> view = view_weights(fvb, b, o);
+        const std::array<double, 4> view =
+            o.camera ? view_weights(fvb, b, o) : std::array<double, 4>{1, 1, 1, 1};
         if (view[0] == 0) continue;  // outside the view frustum: no upgrades
         double effective = std::numeric_limits<double>::infinity();
         for (int i = 0; i < 4; ++i) {
@@ -364,7 +366,7 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
         sel.resident_bytes = resident;
     }
     for (size_t b = 0; b < nb; ++b)
-        if (sel.level[b]) ++sel.blocks_per_level[size_t(level_index(sel.level[b]))];
+        if (sel.level[b]) ++sel.blocks_per_level[size_t(std::countr_zero(unsigned(sel.level[b])))];
     sel.select_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return sel;
