@@ -51,11 +51,13 @@ bool face_full_resolution(const KernelScene& s, const RayPacket<W>& P, int l, co
     }
     const KernelBlock* home = &block_at(s, P.cell[l][0], P.cell[l][1], P.cell[l][2]);
     float c[8];
+    bool in[8];  // corner's block resident
     bool resident = true;
     for (int corner = 0; corner < 8; ++corner) {
         const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
         const KernelBlock& e = home[block_step[0][hx] + block_step[1][hy] + block_step[2][hz]];
-        if (e.level == 0) {
+        in[corner] = e.level != 0;
+        if (!in[corner]) {
             c[corner] = e.mean_stored;
             resident = false;
         } else {
@@ -70,8 +72,8 @@ bool face_full_resolution(const KernelScene& s, const RayPacket<W>& P, int l, co
     }
     float sum = 0, wsum = 0;
     for (int corner = 0; corner < 8; ++corner) {
+        if (!in[corner]) continue;
         const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
-        if (home[block_step[0][hx] + block_step[1][hy] + block_step[2][hz]].level == 0) continue;
         const float w = (hx ? f[0] : 1 - f[0]) * (hy ? f[1] : 1 - f[1]) * (hz ? f[2] : 1 - f[2]);
         sum += w * c[corner];
         wsum += w;
@@ -80,6 +82,12 @@ bool face_full_resolution(const KernelScene& s, const RayPacket<W>& P, int l, co
     for (int corner = 0; corner < 8; ++corner) k.c[corner][l] = v;
     k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
     return true;
+}
+
+/// Zeroes `rows` rows of W ints (the corner rows of lanes that load nothing).
+template <class L, int W> void zero_rows(int32_t (*row)[W], int rows) {
+    for (int c = 0; c < rows; ++c)
+        for (int i = 0; i < W; i += L::size) L::zero_int(&row[c][i]);
 }
 
 /// Bit l set where lane l's flag is non-zero.
@@ -100,7 +108,7 @@ template <class L, class T, int W>
 void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
                   const float* pz, const float* mask, float* out, uint64_t& slow) {
     alignas(64) float fast[W];
-    alignas(64) int32_t base[W], dx[W], dy[W], dz[W], corner[8][W];
+    alignas(64) int32_t base[W], dx[W], dy[W], dz[W];
     Corners<T, W> k;
     const float* pos[3] = {px, py, pz};
     const auto zero = L::set(0.0f), one = L::set(1.0f);
@@ -132,9 +140,7 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
         // 16-bit samples: each x-neighbour pair of corners is one 32-bit load (the pair at
         // the block's last column repeats its sample), split in SIMD.
         alignas(64) int32_t pair[4][W];
-        if (fast_bits != (1u << W) - 1u)
-            for (int c = 0; c < 4; ++c)
-                for (int i = 0; i < W; i += L::size) L::zero_int(&pair[c][i]);
+        if (fast_bits != (1u << W) - 1u) zero_rows<L, W>(pair, 4);
         for (uint32_t bits = fast_bits; bits; bits &= bits - 1) {
             const int l = __builtin_ctz(bits);
             const T* q = static_cast<const T*>(P.blk_samples[l]) + base[l];
@@ -151,9 +157,8 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
             for (int i = 0; i < W; i += L::size)
                 L::split_pair(&pair[c][i], is_signed, &k.c[2 * c][i], &k.c[2 * c + 1][i]);
     } else {
-        if (fast_bits != (1u << W) - 1u)
-            for (int c = 0; c < 8; ++c)
-                for (int i = 0; i < W; i += L::size) L::zero_int(&corner[c][i]);
+        alignas(64) int32_t corner[8][W];
+        if (fast_bits != (1u << W) - 1u) zero_rows<L, W>(corner, 8);
         for (uint32_t bits = fast_bits; bits; bits &= bits - 1) {
             const int l = __builtin_ctz(bits);
             const T* q = static_cast<const T*>(P.blk_samples[l]) + base[l];
@@ -187,7 +192,7 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
 template <class L, int W>
 void classify(const KernelScene& s, const float* v, const float* table, const float* mask,
               float* r, float* g, float* b, float* a) {
-    alignas(64) float e0[4][W], e1[4][W], fr[W];
+    alignas(64) float fr[W];
     alignas(64) int32_t entry[W];
     const KernelTf& tf = s.tf;
     const auto lo = L::set(tf.lo), inv_dx = L::set(tf.inv_dx), last = L::set(float(tf.entries - 1));
@@ -220,9 +225,8 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
         b[l] = q[2];
         a[l] = q[3];
     }
-    (void)e0;
-    (void)e1;
 #else
+    alignas(64) float e0[4][W], e1[4][W];
     if (on_bits != (1u << W) - 1u)
         for (int c = 0; c < 4; ++c)
             for (int i = 0; i < W; i += L::size) {

@@ -55,6 +55,7 @@ inline bool clip_box(const double o[3], const double d[3], const double lo[3], c
     t0 = -1e300;
     t1 = 1e300;
     for (int a = 0; a < 3; ++a) {
+        if (lo[a] > hi[a]) return false;  // an empty box (no block needed)
         if (__builtin_fabs(d[a]) < 1e-300) {
             if (o[a] < lo[a] || o[a] > hi[a]) return false;
             continue;
@@ -69,13 +70,6 @@ inline bool clip_box(const double o[3], const double d[3], const double lo[3], c
         t1 = dmin(t1, tb);
     }
     return t0 <= t1;
-}
-
-/// The volume spans voxel faces [−0.5, n − 0.5].
-inline bool clip_ray(const double o[3], const double d[3], const int dims[3], double& t0, double& t1) {
-    const double lo[3] = {-0.5, -0.5, -0.5};
-    const double hi[3] = {dims[0] - 0.5, dims[1] - 0.5, dims[2] - 0.5};
-    return clip_box(o, d, lo, hi, t0, t1);
 }
 
 template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
@@ -304,12 +298,14 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
     P.view_x[l] = float(ray.dir.x);
     P.view_y[l] = float(ray.dir.y);
     P.view_z[l] = float(ray.dir.z);
-    double t0, t1;
-    if (!clip_ray(P.o[l], P.d[l], s.dims, t0, t1)) return false;
-    double n0, n1;
-    if (!clip_box(P.o[l], P.d[l], s.needed_lo, s.needed_hi, n0, n1)) return false;
-    t0 = dmax(t0, n0);
-    t1 = dmin(t1, n1);
+    // The volume spans voxel faces [−0.5, n − 0.5]; rays need only its part where blocks
+    // are needed.
+    double lo[3], hi[3], t0, t1;
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = dmax(-0.5, s.needed_lo[a]);
+        hi[a] = dmin(s.dims[a] - 0.5, s.needed_hi[a]);
+    }
+    if (!clip_box(P.o[l], P.d[l], lo, hi, t0, t1)) return false;
     t0 = dmax(t0, 0.0);
     if (t1 < t0) return false;
     P.t_in[l] = t0;
