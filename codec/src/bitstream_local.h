@@ -43,64 +43,67 @@ class BitWriter {
 
 /// Reads bits from [begin, end). Past the end it yields zeros and records the overrun, so a
 /// corrupt stream can never read out of bounds or loop forever.
+///
+/// After every refill at least 56 bits are valid. The decoder's hot loop consumes at most 50
+/// bits per coefficient and then refills unconditionally (`consume`): the refill reads 8
+/// bytes, counts the whole ones, and ORs the rest in again next time (F. Giesen's branchless
+/// "variant 4"), so the only branch is the rarely-taken tail path near the end.
 class BitReader {
   public:
-    BitReader(const uint8_t* begin, const uint8_t* end) : m_p(begin), m_end(end) { refill(); }
-    uint32_t peek32() { return uint32_t(m_acc); }
-    /// At least 48 valid bits (zeros past the end).
+    BitReader() = default;
+    BitReader(const uint8_t* begin, const uint8_t* end) { start(begin, end); }
+    /// At least 56 valid bits (zeros past the end).
     uint64_t peek64() const { return m_acc; }
-    void skip(int n) {
+    /// Drops n ≤ 56 bits and refills.
+    void consume(int n) {
         m_acc >>= n;
         m_bits -= n;
-        m_consumed += uint64_t(n);
-        if (m_bits < 48) refill();
+        refill();
     }
     uint32_t get(int n) {
         if (n == 0) return 0;
         const uint32_t v = uint32_t(m_acc) & uint32_t((uint64_t(1) << n) - 1);
-        skip(n);
+        consume(n);
         return v;
     }
-    /// Number of consecutive one bits at the head (up to 32).
-    int ones() { return std::countr_one(uint32_t(m_acc)); }
-    bool overrun() const { return m_consumed > m_total_bits; }
+    /// True once any bit past the end has been consumed: only the zero padding lies beyond
+    /// the real bits still held, and that padding was appended after them.
+    bool overrun() const { return m_pad > m_bits; }
     void start(const uint8_t* begin, const uint8_t* end) {
         m_p = begin;
         m_end = end;
         m_acc = 0;
         m_bits = 0;
-        m_consumed = 0;
-        m_total_bits = 0;
+        m_pad = 0;
         refill();
     }
 
   private:
     void refill() {
-        if (m_end - m_p >= 8) {  // fast path: one unaligned 64-bit load
+        if (m_end - m_p >= 8) [[likely]] {
             uint64_t w;
             std::memcpy(&w, m_p, 8);
-            const int take = (63 - m_bits) >> 3;
             m_acc |= w << m_bits;
-            m_p += take;
-            m_bits += take * 8;
-            m_total_bits += uint64_t(take) * 8;
+            m_p += (63 - m_bits) >> 3;
+            m_bits |= 56;
             return;
         }
         while (m_bits <= 56) {
             uint64_t byte = 0;
             if (m_p < m_end) {
                 byte = *m_p++;
-                m_total_bits += 8;
+            } else {
+                m_pad += 8;
             }
             m_acc |= byte << m_bits;
             m_bits += 8;
         }
     }
-    const uint8_t* m_p;
-    const uint8_t* m_end;
+    const uint8_t* m_p = nullptr;
+    const uint8_t* m_end = nullptr;
     uint64_t m_acc = 0;
     int m_bits = 0;
-    uint64_t m_consumed = 0, m_total_bits = 0;
+    int m_pad = 0;  ///< zero bits appended past the end
 };
 
 }  // namespace fathom::detail

@@ -6,7 +6,7 @@
 namespace fathom::detail {
 
 inline constexpr char kFvbMagic[8] = {'F', 'V', 'B', '1', '\r', '\n', 0x1a, '\n'};
-inline constexpr uint32_t kFvbVersion = 1;
+inline constexpr uint32_t kFvbVersion = 2;  // 2: the 8³ and 16³ steps in three streams
 
 struct FvbHeader {
     char magic[8];

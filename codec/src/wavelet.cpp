@@ -33,7 +33,8 @@ void forward_x(int32_t* x, int n) {
     std::memcpy(x + h, hi, sizeof(int32_t) * size_t(h));
 }
 
-void inverse_x(int32_t* x, int n) {
+template <int n>
+void inverse_x(int32_t* x) {
     const int h = n / 2;
     int32_t ev[S / 2], od[S / 2];
     const int32_t* lo = x;
@@ -68,7 +69,8 @@ void forward_rows(int32_t* base, int n, int stride) {
     }
 }
 
-void inverse_rows(int32_t* base, int n, int stride) {
+template <int n>
+void inverse_rows(int32_t* base, int stride) {
     const int h = n / 2;
     int32_t ev[S / 2][S], od[S / 2][S];
     auto row = [&](int i) { return base + i * stride; };
@@ -100,13 +102,25 @@ void wavelet_forward_53(int32_t* b) {
     }
 }
 
+namespace {
+
+/// One inverse level from n/2 to n, with n a constant so the row copies and loops unroll
+/// instead of calling memmove for a few dozen bytes.
+template <int n>
+void inverse_level(int32_t* b) {
+    for (int y = 0; y < n; ++y) inverse_rows<n>(b + y * S, S * S);       // along z
+    for (int z = 0; z < n; ++z) inverse_rows<n>(b + z * S * S, S);       // along y
+    for (int z = 0; z < n; ++z)
+        for (int y = 0; y < n; ++y) inverse_x<n>(b + (z * S + y) * S);
+}
+
+}  // namespace
+
 void wavelet_inverse_53(int32_t* b, int target) {
-    for (int n = 2; n <= std::min(target, S); n *= 2) {
-        for (int y = 0; y < n; ++y) inverse_rows(b + y * S, n, S * S);       // along z
-        for (int z = 0; z < n; ++z) inverse_rows(b + z * S * S, n, S);       // along y
-        for (int z = 0; z < n; ++z)
-            for (int y = 0; y < n; ++y) inverse_x(b + (z * S + y) * S, n);
-    }
+    if (target >= 2) inverse_level<2>(b);
+    if (target >= 4) inverse_level<4>(b);
+    if (target >= 8) inverse_level<8>(b);
+    if (target >= 16) inverse_level<16>(b);
 }
 
 }  // namespace fathom
