@@ -1,6 +1,7 @@
 add_library(fathom_codec
   src/wavelet.cpp
   src/block_codec.cpp
+  src/block_decode.cpp
   src/fvb_writer.cpp
   src/fvb_reader.cpp
 )

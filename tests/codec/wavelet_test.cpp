@@ -1,3 +1,5 @@
+#include "../../codec/src/block_decode_local.h"
+
 #include <fathom/codec/block_codec.h>
 #include <fathom/codec/wavelet.h>
 
@@ -19,6 +21,7 @@ std::vector<int32_t> block_of(int kind, std::mt19937& rng) {
         case 2: b[size_t(i)] = int32_t(rng() % 65536); break;                // uint16 full range
         case 3: b[size_t(i)] = (rng() & 1) ? 0 : 65535; break;               // uint16 extremes
         case 4: b[size_t(i)] = int32_t(rng() % 256); break;                  // uint8
+        case 5: b[size_t(i)] = (rng() % 500 == 0) ? 3000 : -1000; break;    // air, rare spikes
         default: b[size_t(i)] = 40 * x - 25 * y + 7 * z + int32_t(rng() % 30);  // smooth CT-like
         }
     }
@@ -63,7 +66,7 @@ TEST(Wavelet, ApproximationIsInDataUnits) {
 
 TEST(BlockCodec, LosslessAndLevelDecodeEqualsWaveletApproximation) {
     std::mt19937 rng(11);
-    for (int kind = 0; kind < 6; ++kind)
+    for (int kind = 0; kind < 7; ++kind)
         for (int rep = 0; rep < 10; ++rep) {
             const auto a = block_of(kind, rng);
             std::vector<uint8_t> s;
@@ -129,6 +132,34 @@ TEST(BlockCodec, GarbageNeverCrashes) {
     bad[1] = 4;  // not monotone
     std::vector<uint8_t> z(64, 0);
     EXPECT_FALSE(decode_block(z.data(), bad, 1, 16, out.data()));
+}
+
+TEST(BlockCodec, BothDecoderBuildsAgree) {
+    if (!detail::cpu_has_bmi2()) {
+        GTEST_SKIP() << "this CPU lacks BMI2/LZCNT: only the baseline decoder runs here";
+    }
+    std::mt19937 rng(21);
+    auto agree = [](const std::vector<uint8_t>& s, const LevelEnds& e, int qstep, const char* what) {
+        for (int top = 1; top < 5; ++top) {
+            std::vector<int32_t> a(kBlockVoxels, 5), b(kBlockVoxels, 5);
+            const bool ok_a = detail::decode_levels_baseline(s.data(), e, qstep, top, a.data());
+            const bool ok_b = detail::decode_levels_bmi2(s.data(), e, qstep, top, b.data());
+            ASSERT_EQ(ok_a, ok_b) << what << " top " << top;
+            if (ok_a) {
+                ASSERT_EQ(a, b) << what << " top " << top;
+            }
+        }
+    };
+    for (int kind = 0; kind < 7; ++kind)
+        for (int qstep : {1, 3, 40})
+            for (int rep = 0; rep < 4; ++rep) {
+                const auto blk = block_of(kind, rng);
+                std::vector<uint8_t> s;
+                const LevelEnds e = encode_block(blk.data(), qstep, s);
+                agree(s, e, qstep, "valid stream");
+                s[size_t(rng() % s.size())] ^= uint8_t(1u << (rng() % 8));  // one flipped bit
+                agree(s, e, qstep, "damaged stream");
+            }
 }
 
 }  // namespace fathom
