@@ -7,6 +7,7 @@
 
 #include "bitstream_local.h"
 #include "block_model_local.h"
+#include "cpu_local.h"
 
 #include <cstdlib>
 #include <cstring>
@@ -35,17 +36,9 @@ bool decode_levels_bmi2(const uint8_t* data, const LevelEnds& ends, int qstep, i
 }
 #pragma GCC pop_options
 
-bool cpu_has_bmi2() {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("bmi") && __builtin_cpu_supports("bmi2") &&
-           __builtin_cpu_supports("lzcnt");
-}
-
 DecodeLevelsFn active_decode_levels() {
     static const DecodeLevelsFn fn = [] {
-        const char* isa = std::getenv("FATHOM_ISA");
-        const bool forced_low = isa && (std::strcmp(isa, "scalar") == 0 || std::strcmp(isa, "sse42") == 0);
-        return cpu_has_bmi2() && !forced_low ? &decode_levels_bmi2 : &decode_levels_baseline;
+        return cpu_has_bmi2() && extended_isa_allowed() ? &decode_levels_bmi2 : &decode_levels_baseline;
     }();
     return fn;
 }

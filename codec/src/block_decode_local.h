@@ -2,6 +2,8 @@
 // The coefficient decoder in two builds, chosen at run time. Private to codec/.
 #include <fathom/codec/block_codec.h>
 
+#include "cpu_local.h"
+
 #include <cstdint>
 
 namespace fathom::detail {
@@ -15,7 +17,6 @@ bool decode_levels_baseline(const uint8_t* data, const LevelEnds& ends, int qste
 /// Compiled with BMI1, BMI2 and LZCNT (flag-free shifts, bit counts without the zero test):
 /// only for CPUs that have all three.
 bool decode_levels_bmi2(const uint8_t* data, const LevelEnds& ends, int qstep, int top, int32_t* c);
-bool cpu_has_bmi2();
 
 /// The build decode_block uses: BMI2 where the CPU has it, unless FATHOM_ISA names scalar or
 /// sse42 (the renderer's variable, so one setting forces the baseline everywhere).

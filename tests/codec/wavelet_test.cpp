@@ -134,6 +134,28 @@ TEST(BlockCodec, GarbageNeverCrashes) {
     EXPECT_FALSE(decode_block(z.data(), bad, 1, 16, out.data()));
 }
 
+TEST(Wavelet, BothInverseBuildsAgree) {
+    if (!detail::cpu_has_avx2()) {
+        GTEST_SKIP() << "this CPU lacks AVX2: only the baseline inverse runs here";
+    }
+    std::mt19937 rng(17);
+    for (int kind = 0; kind < 8; ++kind) {
+        // Forward coefficients of real-looking blocks, and raw extremes that wrap.
+        std::vector<int32_t> c = kind < 7 ? block_of(kind, rng) : std::vector<int32_t>(kBlockVoxels);
+        if (kind < 7) {
+            wavelet_forward_53(c.data());
+        } else {
+            for (auto& v : c) v = int32_t(rng());
+        }
+        for (int n : {1, 2, 4, 8, 16}) {
+            std::vector<int32_t> a = c, b = c;
+            detail::wavelet_inverse_53_baseline(a.data(), n);
+            detail::wavelet_inverse_53_avx2(b.data(), n);
+            ASSERT_EQ(a, b) << "kind " << kind << " level " << n;
+        }
+    }
+}
+
 TEST(BlockCodec, BothDecoderBuildsAgree) {
     if (!detail::cpu_has_bmi2()) {
         GTEST_SKIP() << "this CPU lacks BMI2/LZCNT: only the baseline decoder runs here";
