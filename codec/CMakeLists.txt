@@ -4,6 +4,7 @@ add_library(fathom_codec
   src/block_codec.cpp
   src/block_decode.cpp
   src/cpu.cpp
+  src/crc32c.cpp
   src/fvb_writer.cpp
   src/fvb_reader.cpp
 )

@@ -1,4 +1,5 @@
 // The memory-mapped .fvb reader. Everything read from the file is checked before use.
+#include "crc32c_local.h"
 #include "fvb_format_local.h"
 
 #include <fathom/codec/fvb.h>
@@ -200,12 +201,9 @@ void FvbReader::decode(size_t b, int n, int32_t* out) const {
     FATHOM_THROW_IF(li < 0, InvalidArgument, "level %d: use 1, 2, 4, 8 or 16", n);
     const BlockEntry& e = m.table[b];
     const uint8_t* s = m.streams + e.offset;
-    for (int i = 0; i <= li; ++i) {
-        const uint32_t from = i == 0 ? 0 : e.ends[size_t(i - 1)];
-        FATHOM_THROW_IF(kVerifyChecksums && crc(s + from, e.ends[size_t(i)] - from) != e.crc[i], CorruptData,
-                        "%s: block %zu: level %d stream checksum mismatch; the file is damaged",
-                        m.path.c_str(), b, kBlockLevels[i]);
-    }
+    FATHOM_THROW_IF(kVerifyChecksums && detail::crc32c(s, e.ends[size_t(li)]) != e.crc[li], CorruptData,
+                    "%s: block %zu: checksum mismatch in its stream through level %d; the file is damaged",
+                    m.path.c_str(), b, n);
     FATHOM_THROW_IF(!decode_block(s, e.ends, int(e.qstep), n, out), CorruptData,
                     "%s: block %zu: the level %d stream does not decode; the file is damaged",
                     m.path.c_str(), b, n);
@@ -248,15 +246,17 @@ Volume FvbReader::decode_volume(int n, const std::function<void(size_t, size_t)>
                 const Vec3i ob{o.x / f, o.y / f, o.z / f};
                 const Vec3i ne{std::min(n, out_g.dims.x - ob.x), std::min(n, out_g.dims.y - ob.y),
                                std::min(n, out_g.dims.z - ob.z)};
+                // Row by row, so the clamp and narrowing vectorize (per-voxel index() calls
+                // cost more than the decode itself).
                 auto store = [&](auto* dst) {
                     using T = std::remove_pointer_t<decltype(dst)>;
+                    constexpr int32_t lo = std::numeric_limits<T>::min(), hi = std::numeric_limits<T>::max();
                     for (int z = 0; z < ne.z; ++z)
-                        for (int y = 0; y < ne.y; ++y)
-                            for (int x = 0; x < ne.x; ++x) {
-                                const int32_t v = c[(z * 16 + y) * 16 + x];
-                                dst[vol.index(ob.x + x, ob.y + y, ob.z + z)] = T(std::clamp<int32_t>(
-                                    v, std::numeric_limits<T>::min(), std::numeric_limits<T>::max()));
-                            }
+                        for (int y = 0; y < ne.y; ++y) {
+                            const int32_t* from = c + (z * 16 + y) * 16;
+                            T* to = dst + vol.index(ob.x, ob.y + y, ob.z + z);
+                            for (int x = 0; x < ne.x; ++x) to[x] = T(std::clamp(from[x], lo, hi));
+                        }
                 };
                 switch (vol.type()) {
                 case VoxelType::UInt8: store(vol.data<uint8_t>()); break;

@@ -1,5 +1,6 @@
 // Packing: stream the input through z-slabs of 16 slices, code the slab's blocks in
 // parallel, append their streams, and write the block table and metadata at the end.
+#include "crc32c_local.h"
 #include "fvb_format_local.h"
 
 #include <fathom/codec/fvb.h>
@@ -311,9 +312,13 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
             e.offset = stream_pos;
             e.ends = cb.ends;
             e.qstep = cb.qstep;
+            // Prefix checksums: crc[i] covers the bytes through level i, so a level-n read
+            // checks its whole prefix with one call.
+            uint32_t running = 0;
             for (int i = 0; i < 5; ++i) {
                 const uint32_t from = i == 0 ? 0 : cb.ends[size_t(i - 1)];
-                e.crc[i] = crc(cb.bytes.data() + from, cb.ends[size_t(i)] - from);
+                running = detail::crc32c(cb.bytes.data() + from, cb.ends[size_t(i)] - from, running);
+                e.crc[i] = running;
             }
             meta[b] = cb.meta;
             out.write(reinterpret_cast<const char*>(cb.bytes.data()), std::streamsize(cb.bytes.size()));

@@ -1,9 +1,11 @@
 // 5/3 lifting with whole-sample symmetric extension, as in JPEG 2000 Part 1 (Annex F).
 // The y and z passes lift whole rows at once (n contiguous x values), which the compiler
-// vectorizes; only the x pass works along single short lines.
+// vectorizes; the x pass of 8- and 16-long lines is SSE2 (AVX2 for 16 in wavelet_avx2.cpp).
 #include "cpu_local.h"
 
 #include <fathom/codec/wavelet.h>
+
+#include <emmintrin.h>
 
 #include <algorithm>
 #include <cstring>

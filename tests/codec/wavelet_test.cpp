@@ -1,4 +1,5 @@
 #include "../../codec/src/block_decode_local.h"
+#include "../../codec/src/crc32c_local.h"
 
 #include <fathom/codec/block_codec.h>
 #include <fathom/codec/wavelet.h>
@@ -132,6 +133,22 @@ TEST(BlockCodec, GarbageNeverCrashes) {
     bad[1] = 4;  // not monotone
     std::vector<uint8_t> z(64, 0);
     EXPECT_FALSE(decode_block(z.data(), bad, 1, 16, out.data()));
+}
+
+TEST(Crc32c, KnownValueIncrementalAndBothBuilds) {
+    const char* check = "123456789";  // the standard check input; CRC-32C gives 0xE3069283
+    EXPECT_EQ(detail::crc32c_table(check, 9, 0), 0xE3069283u);
+    EXPECT_EQ(detail::crc32c(check, 9), 0xE3069283u);
+    EXPECT_EQ(detail::crc32c(check + 4, 5, detail::crc32c(check, 4)), 0xE3069283u);
+    std::mt19937 rng(4);
+    std::vector<uint8_t> data(5000);
+    for (auto& b : data) b = uint8_t(rng());
+    if (!detail::cpu_has_sse42()) {
+        GTEST_SKIP() << "this CPU lacks SSE4.2: only the table CRC runs here";
+    }
+    EXPECT_EQ(detail::crc32c_sse42(check, 9, 0), 0xE3069283u);
+    for (size_t n : {0, 1, 7, 8, 9, 63, 4999, 5000})
+        EXPECT_EQ(detail::crc32c_table(data.data(), n, 123), detail::crc32c_sse42(data.data(), n, 123)) << n;
 }
 
 TEST(Wavelet, BothInverseBuildsAgree) {

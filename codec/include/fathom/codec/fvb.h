@@ -49,7 +49,7 @@ static_assert(sizeof(BlockMeta) == 80);
 struct BlockEntry {
     uint64_t offset = 0;   ///< from the start of the streams section
     LevelEnds ends{};      ///< bytes through level 1, 2, 4, 8, 16
-    uint32_t crc[5] = {};  ///< CRC-32 of each level's bytes
+    uint32_t crc[5] = {};  ///< CRC-32C of the stream bytes through level 1, 2, 4, 8, 16
     uint32_t qstep = 1;    ///< dead-zone quantizer step of the details (1 = lossless)
     uint32_t reserved = 0;
 };
