@@ -12,7 +12,6 @@ namespace fathom {
 
 using namespace detail;
 
-
 int level_index(int n) {
     for (int i = 0; i < 5; ++i)
         if (kBlockLevels[i] == n) return i;
@@ -92,14 +91,16 @@ LevelEnds encode_coefficients(const int32_t* c, int qstep, std::vector<uint8_t>&
             part[st].clear();
             BitWriter w(part[st]);
             rice.reset();
-            for (int i = st; i < units; i += streams) encode_unit(w, rice, zz, c, unit[i], h, qstep);
+            for (int i = st; i < units; i += streams)
+                encode_unit(w, rice, zz, c, unit[i], h, qstep);
             w.align();
         }
         for (int st = 0; st + 1 < streams; ++st) {  // ≤ 3.5 subbands × 512 × 7 bytes: fits a u16
             out.push_back(uint8_t(part[st].size()));
             out.push_back(uint8_t(part[st].size() >> 8));
         }
-        for (int st = 0; st < streams; ++st) out.insert(out.end(), part[st].begin(), part[st].end());
+        for (int st = 0; st < streams; ++st)
+            out.insert(out.end(), part[st].begin(), part[st].end());
         ends[size_t(li)] = uint32_t(out.size() - base);
     }
     return ends;

@@ -25,20 +25,23 @@ namespace bmi2 {
 }  // namespace bmi2
 #pragma GCC pop_options
 
-bool decode_levels_baseline(const uint8_t* data, const LevelEnds& ends, int qstep, int top, int32_t* c) {
+bool decode_levels_baseline(const uint8_t* data, const LevelEnds& ends, int qstep, int top,
+                            int32_t* c) {
     return baseline::decode_levels(data, ends, qstep, top, c);
 }
 
 #pragma GCC push_options
 #pragma GCC target("bmi,bmi2,lzcnt")
-bool decode_levels_bmi2(const uint8_t* data, const LevelEnds& ends, int qstep, int top, int32_t* c) {
+bool decode_levels_bmi2(const uint8_t* data, const LevelEnds& ends, int qstep, int top,
+                        int32_t* c) {
     return bmi2::decode_levels(data, ends, qstep, top, c);
 }
 #pragma GCC pop_options
 
 DecodeLevelsFn active_decode_levels() {
     static const DecodeLevelsFn fn = [] {
-        return cpu_has_bmi2() && extended_isa_allowed() ? &decode_levels_bmi2 : &decode_levels_baseline;
+        return cpu_has_bmi2() && extended_isa_allowed() ? &decode_levels_bmi2
+                                                        : &decode_levels_baseline;
     }();
     return fn;
 }

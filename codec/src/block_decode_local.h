@@ -10,10 +10,12 @@ namespace fathom::detail {
 
 /// Decodes the detail levels 1 … top (an index into kBlockLevels) of a block stream into c
 /// (Mallat layout); the DC and the inverse wavelet are the caller's. False on a corrupt stream.
-using DecodeLevelsFn = bool (*)(const uint8_t* data, const LevelEnds& ends, int qstep, int top, int32_t* c);
+using DecodeLevelsFn = bool (*)(const uint8_t* data, const LevelEnds& ends, int qstep, int top,
+                                int32_t* c);
 
 /// Baseline x86-64.
-bool decode_levels_baseline(const uint8_t* data, const LevelEnds& ends, int qstep, int top, int32_t* c);
+bool decode_levels_baseline(const uint8_t* data, const LevelEnds& ends, int qstep, int top,
+                            int32_t* c);
 /// Compiled with BMI1, BMI2 and LZCNT (flag-free shifts, bit counts without the zero test):
 /// only for CPUs that have all three.
 bool decode_levels_bmi2(const uint8_t* data, const LevelEnds& ends, int qstep, int top, int32_t* c);

@@ -20,7 +20,9 @@ constexpr int32_t kCoefficientLimit = 1 << 24;
 /// long dependency chain, and the decoder runs kStreams of them in lockstep. Two streams
 /// decoded as fast as three (fewer registers spilled) and lost less ratio (BENCHMARKS.md).
 constexpr int kStreams = 2;
-inline int stream_count(int h) { return h >= 4 ? kStreams : 1; }
+inline int stream_count(int h) {
+    return h >= 4 ? kStreams : 1;
+}
 
 /// A coding unit: planes [z0, z0 + depth) of subband `octant` (1 … 7) of one level.
 struct CodingUnit {
@@ -43,8 +45,12 @@ inline int level_units(int h, CodingUnit* out) {
 }
 inline constexpr int kMaxUnits = 8;
 
-inline uint32_t zigzag(int32_t v) { return (uint32_t(v) << 1) ^ uint32_t(v >> 31); }
-inline int32_t unzigzag(uint32_t u) { return int32_t(u >> 1) ^ -int32_t(u & 1); }
+inline uint32_t zigzag(int32_t v) {
+    return (uint32_t(v) << 1) ^ uint32_t(v >> 31);
+}
+inline int32_t unzigzag(uint32_t u) {
+    return int32_t(u >> 1) ^ -int32_t(u & 1);
+}
 
 /// Golomb–Rice parameters learned per context class within one stream of one level of one
 /// block. The class is the bit width of the causal neighbours' summed magnitudes (x−1, y−1,
@@ -85,7 +91,7 @@ struct PaddedSubband {
         std::fill_n(v, p * p, kBorder);  // z = −1
         for (int z = 1; z <= depth; ++z) {
             uint32_t* plane = v + z * p * p;
-            std::fill_n(plane, p, kBorder);  // y = −1
+            std::fill_n(plane, p, kBorder);                      // y = −1
             for (int y = 1; y < p; ++y) plane[y * p] = kBorder;  // x = −1
         }
     }
@@ -121,6 +127,5 @@ inline void octant_origin(int o, int h, int& ox, int& oy, int& oz) {
     oy = (o & 2) ? h : 0;
     oz = (o & 4) ? h : 0;
 }
-
 
 }  // namespace fathom::detail

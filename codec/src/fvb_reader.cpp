@@ -111,7 +111,7 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
     FATHOM_THROW_IF(std::memcmp(h.magic, detail::kFvbMagic, 8) != 0, CorruptData,
                     "%s: header: not a .fvb file (bad magic)", f);
     FATHOM_THROW_IF(h.version != detail::kFvbVersion, Unsupported,
-                    "%s: header: format version %u; this fathom reads version %u", f, h.version,
+                    "%s: header: format version %u; this fathom reads version %u: repack the source volume with fathom pack", f, h.version,
                     detail::kFvbVersion);
     FATHOM_THROW_IF(kVerifyChecksums && crc(&h, offsetof(detail::FvbHeader, header_crc)) != h.header_crc, CorruptData,
                     "%s: header: checksum mismatch; the header is damaged", f);

@@ -63,22 +63,25 @@ void wavelet_forward_53(int32_t* b) {
     for (int n = S; n >= 2; n /= 2) {
         for (int z = 0; z < n; ++z)
             for (int y = 0; y < n; ++y) forward_x(b + (z * S + y) * S, n);
-        for (int z = 0; z < n; ++z) forward_rows(b + z * S * S, n, S);       // along y
-        for (int y = 0; y < n; ++y) forward_rows(b + y * S, n, S * S);       // along z
+        for (int z = 0; z < n; ++z) forward_rows(b + z * S * S, n, S);  // along y
+        for (int y = 0; y < n; ++y) forward_rows(b + y * S, n, S * S);  // along z
     }
 }
 
 namespace detail {
 
-void wavelet_inverse_53_baseline(int32_t* b, int n) { baseline::inverse_53(b, n); }
+void wavelet_inverse_53_baseline(int32_t* b, int n) {
+    baseline::inverse_53(b, n);
+}
 
 }  // namespace detail
 
 void wavelet_inverse_53(int32_t* b, int target) {
     // 8-wide rows where the CPU has AVX2 (wavelet_avx2.cpp): 9 % off a full LIDC decode.
-    static void (*const inverse)(int32_t*, int) = detail::extended_isa_allowed() && detail::cpu_has_avx2()
-                                                      ? &detail::wavelet_inverse_53_avx2
-                                                      : &detail::wavelet_inverse_53_baseline;
+    static void (*const inverse)(int32_t*, int) =
+        detail::extended_isa_allowed() && detail::cpu_has_avx2()
+            ? &detail::wavelet_inverse_53_avx2
+            : &detail::wavelet_inverse_53_baseline;
     inverse(b, target);
 }
 

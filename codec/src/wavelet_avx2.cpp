@@ -38,6 +38,8 @@ void inverse_x16(int32_t* x) {
 
 }  // namespace avx2
 
-void wavelet_inverse_53_avx2(int32_t* b, int n) { avx2::inverse_53(b, n); }
+void wavelet_inverse_53_avx2(int32_t* b, int n) {
+    avx2::inverse_53(b, n);
+}
 
 }  // namespace fathom::detail
