@@ -209,12 +209,30 @@ void FvbReader::decode(size_t b, int n, int32_t* out) const {
                     m.path.c_str(), b, n);
 }
 
+namespace {
+
+/// MADV_DONTNEED over the whole pages that [from, to) touches: read-only file pages, so the
+/// kernel just drops them and a later read faults them back in.
+void release_pages(const uint8_t* from, const uint8_t* to) {
+    const uintptr_t page = uintptr_t(::sysconf(_SC_PAGE_SIZE));
+    const uintptr_t begin = uintptr_t(from) & ~(page - 1);
+    const uintptr_t end = uintptr_t(to);
+    if (end > begin) ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_DONTNEED);
+}
+
+}  // namespace
+
 void FvbReader::release_stream_pages() const {
     const Impl& m = *m_impl;
-    const long page = ::sysconf(_SC_PAGE_SIZE);
-    const uintptr_t begin = uintptr_t(m.streams) & ~uintptr_t(page - 1);
-    const uintptr_t end = uintptr_t(m.streams) + m.h.streams_bytes;
-    if (end > begin) ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_DONTNEED);
+    release_pages(m.streams, m.streams + m.h.streams_bytes);
+}
+
+void FvbReader::release_stream_pages(size_t first, size_t last) const {
+    const Impl& m = *m_impl;
+    if (first > last || last >= block_count()) return;
+    const BlockEntry& a = m.table[first];
+    const BlockEntry& b = m.table[last];
+    release_pages(m.streams + a.offset, m.streams + b.offset + b.ends[4]);
 }
 
 Volume FvbReader::decode_volume(int n, const std::function<void(size_t, size_t)>& progress) const {

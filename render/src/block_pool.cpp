@@ -126,37 +126,45 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
 
     const VoxelType type = m_fvb.stored_type();
     std::atomic<size_t> voxels{0};
-    parallel_for(0, to_decode.size(), 8, [&](size_t i0, size_t i1) {
-        alignas(64) int32_t c[kBlockVoxels];
-        size_t local = 0;
-        for (size_t i = i0; i < i1; ++i) {
-            const size_t b = to_decode[i];
-            const int n = m_level[b], li = level_index(n);
-            const size_t bytes = size_t(n) * n * n * m_bpv;
-            if (sel.klass[b] == BlockClass::Flat && n == 1) {
-                // One voxel holding the mean, which lies in [min, max] where the TF is constant
-                // (the 5/3 DC coefficient need not).
-                c[0] = int32_t(std::lround(m_rescale.to_stored(m_mean[b])));
-            } else {
-                m_fvb.decode(b, n, c);
+    // In file order and in batches, each batch's stream pages handed back before the next: the
+    // mapped pages a decode touches count as resident memory, and a full-body skin frame once
+    // held 145 MB of them at its peak.
+    std::sort(to_decode.begin(), to_decode.end());
+    constexpr size_t kBatch = 2048;
+    for (size_t batch = 0; batch < to_decode.size(); batch += kBatch) {
+        const size_t batch_end = std::min(to_decode.size(), batch + kBatch);
+        parallel_for(batch, batch_end, 8, [&](size_t i0, size_t i1) {
+            alignas(64) int32_t c[kBlockVoxels];
+            size_t local = 0;
+            for (size_t i = i0; i < i1; ++i) {
+                const size_t b = to_decode[i];
+                const int n = m_level[b], li = level_index(n);
+                const size_t bytes = size_t(n) * n * n * m_bpv;
+                if (sel.klass[b] == BlockClass::Flat && n == 1) {
+                    // One voxel holding the mean, which lies in [min, max] where the TF is constant
+                    // (the 5/3 DC coefficient need not).
+                    c[0] = int32_t(std::lround(m_rescale.to_stored(m_mean[b])));
+                } else {
+                    m_fvb.decode(b, n, c);
+                }
+                uint8_t* dst = m_slab[size_t(li)].data() + size_t(m_slot[b]) * bytes;
+                switch (type) {
+                case VoxelType::UInt8: store<uint8_t>(c, n, dst); break;
+                case VoxelType::Int16: store<int16_t>(c, n, dst); break;
+                default: store<uint16_t>(c, n, dst); break;
+                }
+                local += size_t(n) * n * n;
             }
-            uint8_t* dst = m_slab[size_t(li)].data() + size_t(m_slot[b]) * bytes;
-            switch (type) {
-            case VoxelType::UInt8: store<uint8_t>(c, n, dst); break;
-            case VoxelType::Int16: store<int16_t>(c, n, dst); break;
-            default: store<uint16_t>(c, n, dst); break;
-            }
-            local += size_t(n) * n * n;
-        }
-        voxels += local;
-    });
+            voxels += local;
+        });
+        m_fvb.release_stream_pages(to_decode[batch], to_decode[batch_end - 1]);
+    }
     m_decode_calls += to_decode.size();
     // Slots and slabs move only when some block changes level; otherwise renderers may keep what
     // they derived from the pool.
     bool changed = false;
     for (int li = 0; li < 5; ++li) changed = changed || !freed[size_t(li)].empty() || !entering[size_t(li)].empty();
     if (changed) ++m_generation;
-    if (!to_decode.empty()) m_fvb.release_stream_pages();
     up.decoded_blocks = to_decode.size();
     up.voxels_decoded = voxels;
     up.decode_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -116,6 +116,9 @@ class FvbReader {
     /// Hands the mapped stream pages back to the kernel (they are re-read on demand), so a
     /// renderer's resident memory is its pool, not the blocks it once decoded.
     void release_stream_pages() const;
+    /// The same for the pages holding the streams of blocks first … last only (block order is
+    /// file order), so a pool that decodes in batches never holds more than one batch's pages.
+    void release_stream_pages(size_t first, size_t last) const;
     /// The whole volume at level n: ⌈dims·n/16⌉ voxels, spacing × 16/n, in the stored type.
     /// Coarse sample i sits on voxel i·16/n (the 5/3 low-pass is centred on even samples).
     Volume decode_volume(int n, const std::function<void(size_t, size_t)>& progress = {}) const;
