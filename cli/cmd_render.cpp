@@ -6,6 +6,7 @@
 
 #include <fathom/core/image.h>
 #include <fathom/core/parallel.h>
+#include <fathom/core/text_file.h>
 #include <fathom/core/transfer_function.h>
 #include <fathom/core/volume_io.h>
 #include <fathom/codec/fvb.h>
@@ -262,7 +263,7 @@ Command add_render(CLI::App& app) {
                     std::printf("\n");
                 }
                 if (frames > 1) j["frames"] = frame_stats;
-                if (!o->stats.empty()) write_text_file(o->stats, j.dump(2) + "\n");
+                if (!o->stats.empty()) write_text_atomic(o->stats, j.dump(2) + "\n");
                 return 0;
             }};
 }

@@ -2,13 +2,9 @@
 
 #include <fathom/core/color.h>
 
-#include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <filesystem>
-#include <fstream>
 #include <sstream>
-#include <unistd.h>
 #include <vector>
 
 namespace fathom::cli {
@@ -120,25 +116,6 @@ Vec3d parse_srgb_color(const std::string& text, const std::string& flag) {
                             "%s '%s': sRGB components must be in [0, 1]", flag.c_str(), text.c_str());
     }
     return srgb_to_linear(srgb);
-}
-
-void write_text_file(const std::string& path, const std::string& text) {
-    const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
-    {
-        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-        FATHOM_THROW_IF(!out, Io, "%s: cannot create (%s)", path.c_str(), std::strerror(errno));
-        out << text;
-        out.close();
-        if (!out) {
-            std::remove(tmp.c_str());
-            FATHOM_THROW(Io, "%s: write failed", path.c_str());
-        }
-    }
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) std::remove(tmp.c_str());
-    FATHOM_THROW_IF(bool(ec), Io, "%s: cannot rename into place (%s)", path.c_str(),
-                    ec.message().c_str());
 }
 
 }  // namespace fathom::cli

@@ -33,8 +33,6 @@ std::vector<std::string> split_list(const std::string& text);
 void set_command_line(int argc, char** argv);
 const std::string& command_line();
 
-/// Writes `text` to `path` through a temporary file and a rename.
-void write_text_file(const std::string& path, const std::string& text);
 
 }  // namespace fathom::cli
 

@@ -1,5 +1,6 @@
 #pragma once
-// What the report's writers share: aggregation over views and atomic file writes.
+// What the report's writers share: aggregation over views and table formatting.
+#include <fathom/core/text_file.h>
 #include <fathom/report/report.h>
 
 #include <map>
@@ -30,9 +31,6 @@ std::optional<Aggregate> find_fast(const std::map<AggregateKey, Aggregate>& agg,
                                    const std::string& tf, int size, const std::string& strategy,
                                    double ratio, const std::string& interp,
                                    const std::string& step = "per-block");
-
-/// Writes `text` through `path`.tmp and a rename; Error(Io) naming the file otherwise.
-void write_text_atomic(const std::string& path, const std::string& text);
 
 /// "%.3g"-style formatting helpers for tables.
 std::string fmt(const char* format, double v);

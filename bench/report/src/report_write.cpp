@@ -7,7 +7,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 
 namespace fathom::report {
 
@@ -46,24 +45,6 @@ std::optional<Aggregate> find_fast(const std::map<AggregateKey, Aggregate>& agg,
     const auto it = agg.find({tf, size, "fast", strategy, ratio, interp, step});
     if (it == agg.end()) return std::nullopt;
     return it->second;
-}
-
-void write_text_atomic(const std::string& path, const std::string& text) {
-    const std::string tmp = path + ".tmp";
-    {
-        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-        FATHOM_THROW_IF(!out, Io, "cannot write '%s': check that its folder exists and is writable",
-                        tmp.c_str());
-        out << text;
-        out.flush();
-        FATHOM_THROW_IF(!out, Io, "writing '%s' failed (disk full?)", tmp.c_str());
-    }
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) {
-        std::filesystem::remove(tmp, ec);
-        throw Error(ErrorCode::Io, "cannot rename a temporary file to '" + path + "'");
-    }
 }
 
 std::string fmt(const char* format, double v) {
@@ -137,9 +118,9 @@ std::vector<std::string> write_report(const ReportResult& result, const ReportOp
     FATHOM_THROW_IF(ec, Io, "report: cannot create the folder '%s': %s", dir.c_str(),
                     ec.message().c_str());
     const std::filesystem::path d(dir);
-    detail::write_text_atomic((d / "results.csv").string(), csv(result.rows));
+    write_text_atomic((d / "results.csv").string(), csv(result.rows));
     std::vector<std::string> problems = detail::write_plots(result, options, dir);
-    detail::write_text_atomic((d / "summary.md").string(),
+    write_text_atomic((d / "summary.md").string(),
                               detail::summary_markdown(result, options, context, problems));
     return problems;
 }
