@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <exception>
 #include <new>
+#include <string>
 
 int main(int argc, char** argv) {
     using namespace fathom::cli;
@@ -26,7 +27,13 @@ int main(int argc, char** argv) {
     } catch (const CLI::CallForVersion& e) {
         return app.exit(e);
     } catch (const CLI::ParseError& e) {
-        app.exit(e);
+        // One line in the same form as every other error, naming the subcommand when there is
+        // one, then where to look; exit code 2 (usage).
+        std::string where = "fathom";
+        for (const Command& c : commands)
+            if (c.app->count() > 0) where += " " + c.app->get_name();
+        std::fprintf(stderr, "%s: error: %s\nRun '%s --help' for the options.\n", where.c_str(), e.what(),
+                     where.c_str());
         return kUsage;
     }
     for (const Command& c : commands) {
