@@ -40,7 +40,11 @@ TEST(Cli, HelpForEverySubcommand) {
 TEST(Cli, UsageErrorsExitTwo) {
     EXPECT_EQ(run_fathom("").exit_code, 2);
     EXPECT_EQ(run_fathom("frobnicate").exit_code, 2);
-    EXPECT_EQ(run_fathom("render x.nrrd -o y.png --no-such-flag").exit_code, 2);
+    const auto unknown = run_fathom("render x.nrrd -o y.png --no-such-flag");
+    EXPECT_EQ(unknown.exit_code, 2);
+    // One message in the common form, naming the subcommand and the flag.
+    EXPECT_NE(unknown.out.find("fathom render: error:"), std::string::npos) << unknown.out;
+    EXPECT_NE(unknown.out.find("--no-such-flag"), std::string::npos) << unknown.out;
     EXPECT_EQ(run_fathom("render x.nrrd").exit_code, 2);  // no -o
     const std::string& p = small_phantom();
     const std::string out = scratch_dir("o") + "/x.png";
