@@ -49,9 +49,8 @@ uint32_t crc32c_table(const void* data, size_t n, uint32_t crc) {
     return ~c;
 }
 
-#pragma GCC push_options
-#pragma GCC target("sse4.2")
-uint32_t crc32c_sse42(const void* data, size_t n, uint32_t crc) {
+// A function attribute rather than a target pragma: clang (the fuzz build) knows only this.
+__attribute__((target("sse4.2"))) uint32_t crc32c_sse42(const void* data, size_t n, uint32_t crc) {
     const auto* p = static_cast<const uint8_t*>(data);
     uint64_t c = ~crc;
     for (; n >= 8; n -= 8, p += 8) {
@@ -63,7 +62,6 @@ uint32_t crc32c_sse42(const void* data, size_t n, uint32_t crc) {
     for (; n > 0; --n, ++p) c32 = _mm_crc32_u8(c32, *p);
     return ~c32;
 }
-#pragma GCC pop_options
 
 bool cpu_has_sse42() {
     __builtin_cpu_init();

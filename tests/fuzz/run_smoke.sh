@@ -13,9 +13,14 @@ if ! command -v clang++ >/dev/null; then
 fi
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-clang++ -std=c++20 -O1 -g -DFATHOM_FUZZING -fsanitize=fuzzer,address,undefined -I"$root/core/include" \
-  -I"$root/codec/include" "$root/tests/fuzz/fvb_reader_fuzz.cpp" \
-  "$root"/codec/src/{wavelet,block_codec,fvb_reader}.cpp \
+# The AVX2 inverse is the one file with its own ISA flag, as in the CMake build. Clang ignores
+# the GCC target pragma of block_decode.cpp, so its "BMI2" decoder is baseline code here.
+clang++ -std=c++20 -O1 -g -DFATHOM_FUZZING -fsanitize=fuzzer-no-link,address,undefined -mavx2 \
+  -I"$root/core/include" -I"$root/codec/include" -c "$root/codec/src/wavelet_avx2.cpp" \
+  -o "$work/wavelet_avx2.o"
+clang++ -std=c++20 -O1 -g -DFATHOM_FUZZING -fsanitize=fuzzer,address,undefined -Wno-unknown-pragmas \
+  -I"$root/core/include" -I"$root/codec/include" "$root/tests/fuzz/fvb_reader_fuzz.cpp" \
+  "$root"/codec/src/{wavelet,block_codec,block_decode,cpu,crc32c,fvb_reader}.cpp "$work/wavelet_avx2.o" \
   "$root"/core/src/{error,math,volume,parallel}.cpp -ltbb -lz -o "$work/fuzz"
 mkdir -p "$work/corpus"
 "$fathom" phantom --dims 20,18,40 --spacing 20,20,45 -o "$work/p.nrrd" >/dev/null
