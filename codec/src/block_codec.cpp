@@ -33,7 +33,8 @@ LevelEnds encode_block(const int32_t* voxels, int qstep, std::vector<uint8_t>& o
 namespace {
 
 /// Codes one unit (planes [z0, z0 + depth) of a subband of side h): an all-zero flag, then
-/// every coefficient's zigzag magnitude, Rice-coded with k from its causal neighbours' class.
+/// every coefficient's zigzag magnitude, Rice-coded with k from its causal neighbours' class;
+/// in lossy streams, rows after zero rows carry a zero-row flag first (ZeroRows).
 void encode_unit(BitWriter& w, AdaptiveRice& rice, PaddedSubband& zz, const int32_t* c,
                  const CodingUnit& unit, int h, int qstep) {
     int ox, oy, oz;
@@ -50,8 +51,17 @@ void encode_unit(BitWriter& w, AdaptiveRice& rice, PaddedSubband& zz, const int3
             }
     w.put(all_zero ? 1 : 0, 1);
     if (all_zero) return;
+    ZeroRows rows;
     for (int z = 0; z < unit.depth; ++z)
-        for (int y = 0; y < h; ++y)
+        for (int y = 0; y < h; ++y) {
+            bool row_zero = true;
+            for (int x = 0; x < h; ++x) row_zero = row_zero && zz.at(x, y, z) == 0;
+            const bool flagged = qstep > 1 && rows.flagged(y, z);  // lossy streams only
+            rows.zero[z][y] = row_zero;
+            if (flagged) {
+                w.put(row_zero ? 1 : 0, 1);
+                if (row_zero) continue;
+            }
             for (int x = 0; x < h; ++x) {
                 const uint32_t u = zz.at(x, y, z);
                 const int cls = AdaptiveRice::klass(zz.context(x, y, z));
@@ -66,6 +76,7 @@ void encode_unit(BitWriter& w, AdaptiveRice& rice, PaddedSubband& zz, const int3
                     w.put(u, 32);
                 }
             }
+        }
 }
 
 }  // namespace

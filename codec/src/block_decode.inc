@@ -21,14 +21,23 @@ bool decode_units(BitReader* const* readers, AdaptiveRice* const* rices, const C
         rice[i] = *rices[i];
         zz[i].reset(h, D);
     }
+    ZeroRows rows[M];
     for (int z = 0; z < D; ++z)
         for (int y = 0; y < h; ++y) {
             const int at = ((z + 1) * p + y + 1) * p + 1;  // (0, y, z) in the padded arrays
-            uint32_t left[M];
-            for (int i = 0; i < M; ++i) left[i] = PaddedSubband::kBorder;
+            uint32_t left[M], any[M];
+            bool live[M];
+            for (int i = 0; i < M; ++i) {
+                left[i] = PaddedSubband::kBorder;
+                any[i] = 0;
+                live[i] = kLossless || !(rows[i].flagged(y, z) && r[i].get(1) != 0);
+                if (!live[i])
+                    for (int x = 0; x < h; ++x) zz[i].v[at + x] = 0;  // a flagged zero row
+            }
             for (int x = 0; x < h; ++x) {
 #pragma GCC unroll 4  // the lanes must become registers, not an indexed array
                 for (int i = 0; i < M; ++i) {
+                    if (!kLossless && !live[i]) continue;
                     uint32_t* v = zz[i].v + at + x;
                     const int cls = AdaptiveRice::klass(left[i] + v[-p] + v[-p * p]);
                     const int k = rice[i].k(cls);
@@ -47,9 +56,12 @@ bool decode_units(BitReader* const* readers, AdaptiveRice* const* rices, const C
                     }
                     *v = u;
                     left[i] = u;
+                    if constexpr (!kLossless) any[i] |= u;
                     rice[i].update(cls, u);
                 }
             }
+            if constexpr (!kLossless)
+                for (int i = 0; i < M; ++i) rows[i].zero[z][y] = any[i] == 0;
         }
     for (int i = 0; i < M; ++i) {
         *readers[i] = r[i];

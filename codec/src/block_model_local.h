@@ -103,6 +103,18 @@ struct PaddedSubband {
     }
 };
 
+/// Which rows of a unit are all zero. In lossy streams (quantizer step > 1) a row whose causal
+/// rows (y − 1 and z − 1, where the unit has them) are all zero starts with a one-bit flag, 1
+/// when it is all zero too and then coded no further: quantized details are mostly zero, and
+/// a Rice code cannot spend less than a bit on a coefficient (+3.5 dB PSNR at 30:1 on LIDC).
+/// Lossless streams have no flags: they gained 0.1–0.7 % and cost 12 % of the decode speed.
+struct ZeroRows {
+    bool zero[kBlockSize / 2][kBlockSize / 2];  ///< [z][y]
+    bool flagged(int y, int z) const {
+        return (y > 0 || z > 0) && (y == 0 || zero[z][y - 1]) && (z == 0 || zero[z - 1][y]);
+    }
+};
+
 inline int32_t quantize(int32_t c, int q) {
     if (q <= 1) return c;
     const int32_t m = std::abs(c) / q;
