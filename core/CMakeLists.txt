@@ -11,6 +11,7 @@ add_library(fathom_core
   src/camera.cpp
   src/phantom.cpp
   src/histogram.cpp
+  src/isa.cpp
   src/text_file.cpp
 )
 target_include_directories(fathom_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -54,13 +54,15 @@ void encode_unit(BitWriter& w, AdaptiveRice& rice, PaddedSubband& zz, const int3
     ZeroRows rows;
     for (int z = 0; z < unit.depth; ++z)
         for (int y = 0; y < h; ++y) {
-            bool row_zero = true;
-            for (int x = 0; x < h; ++x) row_zero = row_zero && zz.at(x, y, z) == 0;
-            const bool flagged = qstep > 1 && rows.flagged(y, z);  // lossy streams only
-            rows.zero[z][y] = row_zero;
-            if (flagged) {
-                w.put(row_zero ? 1 : 0, 1);
-                if (row_zero) continue;
+            if (qstep > 1) {  // zero-row flags: lossy streams only
+                bool row_zero = true;
+                for (int x = 0; x < h; ++x) row_zero = row_zero && zz.at(x, y, z) == 0;
+                const bool flagged = rows.flagged(y, z);
+                rows.zero[z][y] = row_zero;
+                if (flagged) {
+                    w.put(row_zero ? 1 : 0, 1);
+                    if (row_zero) continue;
+                }
             }
             for (int x = 0; x < h; ++x) {
                 const uint32_t u = zz.at(x, y, z);
@@ -93,7 +95,9 @@ LevelEnds encode_coefficients(const int32_t* c, int qstep, std::vector<uint8_t>&
     ends[0] = uint32_t(out.size() - base);
     PaddedSubband zz;
     AdaptiveRice rice;
-    std::vector<uint8_t> part[kStreams];
+    // Per-stream buffers, reused across blocks by each worker thread instead of allocated per
+    // block.
+    thread_local std::vector<uint8_t> part[kStreams];
     for (int li = 1; li < 5; ++li) {
         const int h = kBlockLevels[li] / 2, streams = stream_count(h);
         CodingUnit unit[kMaxUnits];

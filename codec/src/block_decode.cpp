@@ -9,6 +9,8 @@
 #include "block_model_local.h"
 #include "cpu_local.h"
 
+#include <fathom/core/isa.h>
+
 #include <cstdlib>
 #include <cstring>
 
@@ -40,7 +42,7 @@ bool decode_levels_bmi2(const uint8_t* data, const LevelEnds& ends, int qstep, i
 
 DecodeLevelsFn active_decode_levels() {
     static const DecodeLevelsFn fn = [] {
-        return cpu_has_bmi2() && extended_isa_allowed() ? &decode_levels_bmi2
+        return active_isa() >= Isa::Avx2 && cpu_has_bmi2() ? &decode_levels_bmi2
                                                         : &decode_levels_baseline;
     }();
     return fn;

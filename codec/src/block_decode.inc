@@ -1,6 +1,8 @@
 // The coefficient decoder's templates. Included twice by block_decode.cpp, once compiled for
-// baseline x86-64 and once with BMI1/BMI2/LZCNT, each inside its own namespace; so it has no
-// includes of its own and must not name anything that would be shared between the two.
+// baseline x86-64 and once with BMI1/BMI2/LZCNT, each inside its own namespace, so nothing
+// compiled with the extra instructions can be picked up by the baseline path. It has no
+// includes of its own; the small inline helpers it calls (bit reader, Rice model) are
+// inlined into each build.
 
 /// Decodes M coding units of depth D (subbands of side h, or halves of one) at once, unit i
 /// from stream i, in lockstep: M independent dependency chains for the out-of-order core.
@@ -100,7 +102,7 @@ bool decode_group(int m, BitReader* const* rs, AdaptiveRice* const* ri, const Co
 /// inconsistent.
 template <bool kLossless, int h>
 bool decode_level(const uint8_t* p, const uint8_t* end, int qstep, int32_t* c) {
-    constexpr int streams = h >= 4 ? kStreams : 1;
+    constexpr int streams = stream_count(h);
     if (end - p < 2 * (streams - 1)) return false;
     BitReader reader[kStreams];
     AdaptiveRice rice[kStreams];

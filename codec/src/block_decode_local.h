@@ -1,8 +1,8 @@
 #pragma once
 // The coefficient decoder in two builds, chosen at run time. Private to codec/.
-#include <fathom/codec/block_codec.h>
-
 #include "cpu_local.h"
+
+#include <fathom/codec/block_codec.h>
 
 #include <cstdint>
 
@@ -20,8 +20,8 @@ bool decode_levels_baseline(const uint8_t* data, const LevelEnds& ends, int qste
 /// only for CPUs that have all three.
 bool decode_levels_bmi2(const uint8_t* data, const LevelEnds& ends, int qstep, int top, int32_t* c);
 
-/// The build decode_block uses: BMI2 where the CPU has it, unless FATHOM_ISA names scalar or
-/// sse42 (the renderer's variable, so one setting forces the baseline everywhere).
+/// The build decode_block uses: BMI2 where the CPU has it and active_isa() is AVX2 or above
+/// (so FATHOM_ISA=scalar or sse42 forces the baseline here as in the renderer).
 DecodeLevelsFn active_decode_levels();
 
 }  // namespace fathom::detail

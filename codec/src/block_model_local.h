@@ -20,7 +20,7 @@ constexpr int32_t kCoefficientLimit = 1 << 24;
 /// long dependency chain, and the decoder runs kStreams of them in lockstep. Two streams
 /// decoded as fast as three (fewer registers spilled) and lost less ratio (BENCHMARKS.md).
 constexpr int kStreams = 2;
-inline int stream_count(int h) {
+constexpr int stream_count(int h) {
     return h >= 4 ? kStreams : 1;
 }
 

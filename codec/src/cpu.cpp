@@ -2,9 +2,6 @@
 
 #include <cpuid.h>
 
-#include <cstdlib>
-#include <cstring>
-
 namespace fathom::detail {
 
 bool cpu_has_bmi2() {
@@ -13,16 +10,6 @@ bool cpu_has_bmi2() {
     unsigned a = 0, b = 0, c = 0, d = 0;
     const bool lzcnt = __get_cpuid(0x80000001u, &a, &b, &c, &d) && (c & (1u << 5));
     return __builtin_cpu_supports("bmi") && __builtin_cpu_supports("bmi2") && lzcnt;
-}
-
-bool cpu_has_avx2() {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2");
-}
-
-bool extended_isa_allowed() {
-    const char* isa = std::getenv("FATHOM_ISA");
-    return !(isa && (std::strcmp(isa, "scalar") == 0 || std::strcmp(isa, "sse42") == 0));
 }
 
 }  // namespace fathom::detail

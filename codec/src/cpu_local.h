@@ -5,11 +5,10 @@
 
 namespace fathom::detail {
 
-bool cpu_has_bmi2();  ///< BMI1, BMI2 and LZCNT
-bool cpu_has_avx2();
-/// False when FATHOM_ISA names scalar or sse42 (the renderer's variable, so one setting forces
-/// the baseline code everywhere, for testing and for comparing paths).
-bool extended_isa_allowed();
+/// BMI1, BMI2 and LZCNT. The codec's extended builds are taken only where active_isa()
+/// (fathom/core/isa.h) is AVX2 or above, so FATHOM_ISA=scalar or sse42 forces the baseline
+/// code in the renderer and the codec alike.
+bool cpu_has_bmi2();
 
 /// The two builds of the inverse transform (wavelet_inverse_53 picks one), for tests.
 void wavelet_inverse_53_baseline(int32_t* block, int n);

@@ -1,10 +1,9 @@
 #include "crc32c_local.h"
 
-#include "cpu_local.h"
+#include <fathom/core/isa.h>
 
 #include <nmmintrin.h>
 
-#include <array>
 #include <cstring>
 
 namespace fathom::detail {
@@ -63,13 +62,8 @@ __attribute__((target("sse4.2"))) uint32_t crc32c_sse42(const void* data, size_t
     return ~c32;
 }
 
-bool cpu_has_sse42() {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("sse4.2");
-}
-
 uint32_t crc32c(const void* data, size_t n, uint32_t crc) {
-    static const auto fn = cpu_has_sse42() ? &crc32c_sse42 : &crc32c_table;
+    static const auto fn = isa_supported(Isa::Sse42) ? &crc32c_sse42 : &crc32c_table;
     return fn(data, n, crc);
 }
 

@@ -13,6 +13,5 @@ uint32_t crc32c(const void* data, size_t n, uint32_t crc = 0);
 /// The two implementations crc32c chooses between, for tests.
 uint32_t crc32c_table(const void* data, size_t n, uint32_t crc);
 uint32_t crc32c_sse42(const void* data, size_t n, uint32_t crc);
-bool cpu_has_sse42();
 
 }  // namespace fathom::detail

@@ -32,7 +32,7 @@ struct FvbHeader {
     uint64_t meta_offset, meta_bytes;
     uint32_t table_crc, meta_crc;
     uint8_t pad[512 - 292];
-    uint32_t header_crc;  // CRC-32 of the preceding 508 bytes
+    uint32_t header_crc;  // CRC-32C of the preceding 508 bytes (every checksum is CRC-32C)
 };
 static_assert(sizeof(FvbHeader) == 512);
 static_assert(offsetof(FvbHeader, header_crc) == 508);

@@ -6,7 +6,6 @@
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
 
-#include <zlib.h>
 
 #include <cerrno>
 #include <cmath>
@@ -64,17 +63,8 @@ constexpr bool kVerifyChecksums = false;
 constexpr bool kVerifyChecksums = true;
 #endif
 
-uint32_t crc(const void* p, size_t n) {
-    uLong c = crc32(0L, Z_NULL, 0);
-    const auto* b = static_cast<const Bytef*>(p);
-    while (n > 0) {  // zlib takes 32-bit lengths
-        const uInt chunk = uInt(std::min<size_t>(n, 1u << 30));
-        c = crc32(c, b, chunk);
-        b += chunk;
-        n -= chunk;
-    }
-    return uint32_t(c);
-}
+/// Every checksum of the format is CRC-32C (crc32c_local.h).
+uint32_t crc(const void* p, size_t n) { return detail::crc32c(p, n); }
 
 bool valid_type(uint8_t t) { return t <= uint8_t(VoxelType::Float32); }
 
@@ -201,7 +191,7 @@ void FvbReader::decode(size_t b, int n, int32_t* out) const {
     FATHOM_THROW_IF(li < 0, InvalidArgument, "level %d: use 1, 2, 4, 8 or 16", n);
     const BlockEntry& e = m.table[b];
     const uint8_t* s = m.streams + e.offset;
-    FATHOM_THROW_IF(kVerifyChecksums && detail::crc32c(s, e.ends[size_t(li)]) != e.crc[li], CorruptData,
+    FATHOM_THROW_IF(kVerifyChecksums && crc(s, e.ends[size_t(li)]) != e.crc[li], CorruptData,
                     "%s: block %zu: checksum mismatch in its stream through level %d; the file is damaged",
                     m.path.c_str(), b, n);
     FATHOM_THROW_IF(!decode_block(s, e.ends, int(e.qstep), n, out), CorruptData,
@@ -221,11 +211,6 @@ void release_pages(const uint8_t* from, const uint8_t* to) {
 }
 
 }  // namespace
-
-void FvbReader::release_stream_pages() const {
-    const Impl& m = *m_impl;
-    release_pages(m.streams, m.streams + m.h.streams_bytes);
-}
 
 void FvbReader::release_stream_pages(size_t first, size_t last) const {
     const Impl& m = *m_impl;

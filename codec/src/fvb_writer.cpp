@@ -7,7 +7,6 @@
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
 
-#include <zlib.h>
 
 #include <atomic>
 #include <chrono>
@@ -25,7 +24,8 @@ namespace {
 
 constexpr int S = kBlockSize;
 
-uint32_t crc(const uint8_t* p, size_t n) { return uint32_t(crc32(crc32(0L, Z_NULL, 0), p, uInt(n))); }
+/// Every checksum of the format is CRC-32C (crc32c_local.h).
+uint32_t crc(const void* p, size_t n) { return detail::crc32c(p, n); }
 
 /// A source of z-slices as stored integers, for volumes in memory or on disk.
 class SlabSource {
@@ -373,8 +373,7 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
     std::strncpy(h.modality, src.modality.c_str(), sizeof h.modality - 1);
     std::strncpy(h.units, src.units.c_str(), sizeof h.units - 1);
     h.block_count = grid.count();
-    h.header_crc = uint32_t(crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(&h),
-                                  uInt(offsetof(detail::FvbHeader, header_crc))));
+    h.header_crc = crc(&h, offsetof(detail::FvbHeader, header_crc));
     out.seekp(0);
     out.write(reinterpret_cast<const char*>(&h), sizeof h);
     out.close();

@@ -4,6 +4,7 @@
 #include "cpu_local.h"
 
 #include <fathom/codec/wavelet.h>
+#include <fathom/core/isa.h>
 
 #include <emmintrin.h>
 
@@ -79,7 +80,7 @@ void wavelet_inverse_53_baseline(int32_t* b, int n) {
 void wavelet_inverse_53(int32_t* b, int target) {
     // 8-wide rows where the CPU has AVX2 (wavelet_avx2.cpp): 9 % off a full LIDC decode.
     static void (*const inverse)(int32_t*, int) =
-        detail::extended_isa_allowed() && detail::cpu_has_avx2()
+        active_isa() >= Isa::Avx2
             ? &detail::wavelet_inverse_53_avx2
             : &detail::wavelet_inverse_53_baseline;
     inverse(b, target);

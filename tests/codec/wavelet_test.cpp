@@ -3,6 +3,7 @@
 
 #include <fathom/codec/block_codec.h>
 #include <fathom/codec/wavelet.h>
+#include <fathom/core/isa.h>
 
 #include <gtest/gtest.h>
 
@@ -143,7 +144,7 @@ TEST(Crc32c, KnownValueIncrementalAndBothBuilds) {
     std::mt19937 rng(4);
     std::vector<uint8_t> data(5000);
     for (auto& b : data) b = uint8_t(rng());
-    if (!detail::cpu_has_sse42()) {
+    if (!isa_supported(Isa::Sse42)) {
         GTEST_SKIP() << "this CPU lacks SSE4.2: only the table CRC runs here";
     }
     EXPECT_EQ(detail::crc32c_sse42(check, 9, 0), 0xE3069283u);
@@ -152,7 +153,7 @@ TEST(Crc32c, KnownValueIncrementalAndBothBuilds) {
 }
 
 TEST(Wavelet, BothInverseBuildsAgree) {
-    if (!detail::cpu_has_avx2()) {
+    if (!isa_supported(Isa::Avx2)) {
         GTEST_SKIP() << "this CPU lacks AVX2: only the baseline inverse runs here";
     }
     std::mt19937 rng(17);

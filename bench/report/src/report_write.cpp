@@ -121,7 +121,7 @@ std::vector<std::string> write_report(const ReportResult& result, const ReportOp
     write_text_atomic((d / "results.csv").string(), csv(result.rows));
     std::vector<std::string> problems = detail::write_plots(result, options, dir);
     write_text_atomic((d / "summary.md").string(),
-                              detail::summary_markdown(result, options, context, problems));
+                      detail::summary_markdown(result, options, context, problems));
     return problems;
 }
 

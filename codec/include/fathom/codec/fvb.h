@@ -113,11 +113,9 @@ class FvbReader {
     /// Decodes block b at resolution n into `out` (16³ ints, Mallat layout; the n³ corner
     /// holds the samples). Throws Error(CorruptData) naming the block.
     void decode(size_t b, int n, int32_t* out) const;
-    /// Hands the mapped stream pages back to the kernel (they are re-read on demand), so a
-    /// renderer's resident memory is its pool, not the blocks it once decoded.
-    void release_stream_pages() const;
-    /// The same for the pages holding the streams of blocks first … last only (block order is
-    /// file order), so a pool that decodes in batches never holds more than one batch's pages.
+    /// Hands the mapped pages holding the streams of blocks first … last back to the kernel
+    /// (they are re-read on demand; block order is file order), so a renderer's resident
+    /// memory is its pool, not the blocks it once decoded: the pool releases each batch.
     void release_stream_pages(size_t first, size_t last) const;
     /// The whole volume at level n: ⌈dims·n/16⌉ voxels, spacing × 16/n, in the stored type.
     /// Coarse sample i sits on voxel i·16/n (the 5/3 low-pass is centred on even samples).
