@@ -33,6 +33,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(ZLIB REQUIRED)
 # Debian 12's OpenImageIOConfig.cmake refers to missing OpenCV paths; pkg-config works.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+find_package(PNG REQUIRED)
 find_package(ITK REQUIRED COMPONENTS ITKIOImageBase ITKIOGDCM ITKIONIFTI ITKIONRRD ITKIOMeta
              ITKImageIntensity)
 find_package(CLI11 REQUIRED)

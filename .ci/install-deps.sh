@@ -7,7 +7,8 @@ packages=(
   cmake ninja-build g++ pkg-config
   libinsighttoolkit5-dev libgdcm-dev    # volume readers (NRRD, MetaImage, NIfTI, DICOM)
   libtbb-dev                            # oneTBB: the only threading library
-  libopenimageio-dev openimageio-tools  # image output; the tools satisfy its pkg-config file
+  libpng-dev                            # PNG in and out, in-process
+  libopenimageio-dev openimageio-tools  # EXR/TIFF (a module loaded on use); the tools satisfy its pkg-config file
   libembree-dev libxsimd-dev xtl-dev    # ray packets and SIMD (fast renderer)
   libcli11-dev nlohmann-json3-dev zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev

@@ -18,6 +18,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include "cached_phantom.h"
+
 #include <cstdlib>
 #include <filesystem>
 #include <map>
@@ -26,20 +28,6 @@
 namespace {
 
 using namespace fathom;
-
-std::string packed_phantom(const char* name, Vec3i dims, Vec3d spacing) {
-    const std::string path = (std::filesystem::temp_directory_path() / name).string();
-    if (!std::filesystem::exists(path)) {
-        PhantomSpec spec;
-        spec.dims = dims;
-        spec.spacing = spacing;
-        const std::string nrrd = path + ".nrrd";
-        write_body_phantom(nrrd, spec);
-        pack_file(nrrd, {}, path);
-        std::filesystem::remove(nrrd);
-    }
-    return path;
-}
 
 /// A reader and a pool at one LOD selection.
 struct Scene {
@@ -60,7 +48,7 @@ struct Scene {
 
 const Scene& throughput_scene() {
     // A soft-tissue TF at low opacity keeps rays going through the body.
-    static Scene s(packed_phantom("fathom-fast-bench-256.fvb", {256, 256, 640}, {1.8, 1.8, 3.0}), "soft", 0);
+    static Scene s(bench::cached_phantom("fathom-fast-bench-256.fvb", {256, 256, 640}, {1.8, 1.8, 3.0}), "soft", 0);
     return s;
 }
 
@@ -131,7 +119,7 @@ BENCHMARK(BM_ThroughputReference)->Unit(benchmark::kMillisecond)->Iterations(1);
 const std::string& full_body_path() {
     static const std::string path = [] {
         if (const char* env = std::getenv("FATHOM_BENCH_FVB")) return std::string(env);
-        return packed_phantom("fathom-lod-bench.fvb", {512, 512, 848}, {0.98, 0.98, 2.4});
+        return bench::cached_phantom("fathom-lod-bench.fvb", {512, 512, 848}, {0.98, 0.98, 2.4});
     }();
     return path;
 }

@@ -9,6 +9,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include "cached_phantom.h"
+
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
@@ -21,16 +23,7 @@ const fathom::FvbReader& fvb() {
         if (const char* env = std::getenv("FATHOM_BENCH_FVB")) {
             path = env;
         } else {
-            path = (std::filesystem::temp_directory_path() / "fathom-lod-bench.fvb").string();
-            if (!std::filesystem::exists(path)) {
-                fathom::PhantomSpec spec;
-                spec.dims = {512, 512, 848};
-                spec.spacing = {0.98, 0.98, 2.4};
-                const std::string nrrd = path + ".nrrd";
-                fathom::write_body_phantom(nrrd, spec);
-                fathom::pack_file(nrrd, {}, path);
-                std::filesystem::remove(nrrd);
-            }
+            path = fathom::bench::cached_phantom("fathom-lod-bench.fvb", {512, 512, 848}, {0.98, 0.98, 2.4});
         }
         return std::make_unique<fathom::FvbReader>(path);
     }();

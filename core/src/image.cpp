@@ -2,9 +2,12 @@
 #include <fathom/core/error.h>
 #include <fathom/core/image.h>
 
-#include <OpenImageIO/imageio.h>
+#include "image_oiio_module.h"
 
+#include <dlfcn.h>
+#include <png.h>
 #include <unistd.h>
+
 #include <atomic>
 #include <cctype>
 #include <cerrno>
@@ -14,6 +17,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <optional>
 #include <random>
 
 namespace fathom {
@@ -82,14 +87,13 @@ struct TempFileGuard {
                                               what.empty() ? "unknown error" : what.c_str()));
 }
 
-// OIIO 2.4's PNG reader leaks when libpng longjmps out of a short read, and a truncated file
-// is the common corrupt PNG; so walk the chunk structure first and refuse it before OIIO
-// sees it. Files that are not PNG pass through.
-void check_png_structure(const std::string& path) {
+// A truncated file is the common corrupt PNG: walk the chunk structure first, so that the
+// message says where the file ends. False for files that are not PNG (they go to OIIO).
+bool check_png_structure(const std::string& path) {
     static const unsigned char signature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
     std::ifstream f(path, std::ios::binary);
     unsigned char head[8];
-    if (!f.read(reinterpret_cast<char*>(head), 8) || std::memcmp(head, signature, 8) != 0) return;
+    if (!f.read(reinterpret_cast<char*>(head), 8) || std::memcmp(head, signature, 8) != 0) return false;
     f.seekg(0, std::ios::end);
     const std::uint64_t size = std::uint64_t(f.tellg());
     std::uint64_t pos = 8;
@@ -111,9 +115,125 @@ void check_png_structure(const std::string& path) {
                         path.c_str(), static_cast<unsigned long long>(pos),
                         static_cast<unsigned long long>(length),
                         static_cast<unsigned long long>(size));
-        if (type == "IEND") return;
+        if (type == "IEND") return true;
         pos += 12 + length;
     }
+}
+
+
+// ---------------------------------------------------------------------------------------
+// The OpenImageIO module (image_oiio_module.cpp), loaded on first use.
+
+struct OiioModule {
+    FathomOiioWrite write = nullptr;
+    FathomOiioRead read = nullptr;
+    FathomOiioFree free = nullptr;
+};
+
+std::string executable_dir() {
+    std::error_code ec;
+    const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+    return ec ? std::string() : exe.parent_path().string();
+}
+
+// Looks in $FATHOM_MODULE_DIR alone when it is set, else beside the executable and then in
+// the build folder the module was built in. Throws Error(Unsupported) naming where it looked.
+const OiioModule& oiio_module(const char* action, const std::string& path) {
+    static std::mutex mutex;
+    static OiioModule module;
+    std::lock_guard<std::mutex> lock(mutex);
+    if (module.write) return module;
+    std::vector<std::string> dirs;
+    if (const char* env = std::getenv("FATHOM_MODULE_DIR"); env && *env) {
+        dirs.push_back(env);
+    } else {
+        dirs.push_back(executable_dir());
+#ifdef FATHOM_MODULE_BUILD_DIR
+        dirs.push_back(FATHOM_MODULE_BUILD_DIR);
+#endif
+    }
+    std::string tried, failure;
+    for (const std::string& dir : dirs) {
+        if (dir.empty()) continue;
+        const std::string file = dir + "/" + FATHOM_OIIO_MODULE;
+        tried += (tried.empty() ? "" : ", ") + dir;
+        if (!std::filesystem::exists(file)) continue;
+        void* handle = ::dlopen(file.c_str(), RTLD_NOW | RTLD_LOCAL);
+        if (!handle) {
+            const char* e = ::dlerror();
+            failure = detail::format(" (%s)", e ? e : "dlopen failed");
+            continue;
+        }
+        OiioModule m;
+        m.write = reinterpret_cast<FathomOiioWrite>(::dlsym(handle, "fathom_oiio_write"));
+        m.read = reinterpret_cast<FathomOiioRead>(::dlsym(handle, "fathom_oiio_read"));
+        m.free = reinterpret_cast<FathomOiioFree>(::dlsym(handle, "fathom_oiio_free"));
+        if (m.write && m.read && m.free) {
+            module = m;  // never unloaded: OIIO keeps global state
+            return module;
+        }
+        failure = detail::format(" (%s lacks its entry points)", file.c_str());
+    }
+    throw Error(ErrorCode::Unsupported,
+                detail::format("cannot %s image '%s': formats other than PNG need fathom's OpenImageIO "
+                               "module %s, not found in %s%s; set FATHOM_MODULE_DIR to the folder that "
+                               "holds it, or use .png",
+                               action, path.c_str(), FATHOM_OIIO_MODULE,
+                               tried.empty() ? "(nowhere)" : tried.c_str(), failure.c_str()));
+}
+
+// ---------------------------------------------------------------------------------------
+// PNG through libpng's simplified API (it catches libpng's errors itself).
+
+struct PngImage {
+    png_image image;
+    PngImage() {
+        std::memset(&image, 0, sizeof image);
+        image.version = PNG_IMAGE_VERSION;
+    }
+    ~PngImage() { png_image_free(&image); }
+};
+
+void write_png(const std::string& path, const std::string& tmp, int width, int height,
+               const std::vector<unsigned char>& rgb) {
+    PngImage png;
+    png.image.width = png_uint_32(width);
+    png.image.height = png_uint_32(height);
+    png.image.format = PNG_FORMAT_RGB;  // 8-bit, written with an sRGB chunk
+    if (!png_image_write_to_file(&png.image, tmp.c_str(), 0, rgb.data(), 0, nullptr))
+        throw_io(path, png.image.message);
+}
+
+std::optional<Image> read_png(const std::string& path) {
+    PngImage png;
+    auto corrupt = [&] {
+        return Error(ErrorCode::CorruptData,
+                     detail::format("cannot decode image '%s': %s", path.c_str(),
+                                    png.image.message[0] ? png.image.message : "libpng refused it"));
+    };
+    if (!png_image_begin_read_from_file(&png.image, path.c_str())) throw corrupt();
+    const size_t n = size_t(png.image.width) * size_t(png.image.height);
+    FATHOM_THROW_IF(png.image.width == 0 || png.image.height == 0, CorruptData,
+                    "cannot decode image '%s': bad size %ux%u", path.c_str(), png.image.width,
+                    png.image.height);
+    FATHOM_THROW_IF(n > k_max_pixels, Unsupported,
+                    "cannot read image '%s': %ux%u exceeds the limit of %zu pixels", path.c_str(),
+                    png.image.width, png.image.height, k_max_pixels);
+    // 16-bit files go to OpenImageIO: libpng's simplified API would decode them with a
+    // power-law gamma, where fathom takes 8- and 16-bit files alike to be sRGB-coded.
+    if (png.image.format & PNG_FORMAT_FLAG_LINEAR) return std::nullopt;
+    // 8-bit files hold sRGB-encoded colour, alpha not premultiplied.
+    Image img(int(png.image.width), int(png.image.height));
+    png.image.format = PNG_FORMAT_RGBA;
+    std::vector<png_byte> buf(PNG_IMAGE_SIZE(png.image));
+    if (!png_image_finish_read(&png.image, nullptr, buf.data(), 0, nullptr)) throw corrupt();
+    float decode[256];
+    for (int v = 0; v < 256; ++v) decode[v] = float(srgb_to_linear(double(v) / 255.0));
+    for (size_t i = 0; i < n; ++i) {
+        for (size_t c = 0; c < 3; ++c) img.rgba[i * 4 + c] = decode[buf[i * 4 + c]];
+        img.rgba[i * 4 + 3] = float(buf[i * 4 + 3]) / 255.0f;
+    }
+    return img;
 }
 
 }  // namespace
@@ -129,45 +249,30 @@ void write_image(const std::string& path, const Image& image) {
                     "cannot write image '%s': %zu floats for a %dx%d RGBA image", path.c_str(),
                     image.rgba.size(), image.width, image.height);
 
-    OIIO::TypeDesc type = OIIO::TypeDesc::FLOAT;
-    int channels = 4;
-    std::vector<unsigned char> bytes8;
-    std::vector<unsigned short> bytes16;
-    const void* data = image.rgba.data();
-    if (kind == FileKind::Png || kind == FileKind::Tiff) {
+    TempFileGuard tmp{temp_name(path, ext)};
+    if (kind == FileKind::Exr) {
+        char err[512] = "";
+        if (oiio_module("write", path).write(tmp.path.c_str(), image.width, image.height, 4, 32,
+                                             image.rgba.data(), 1, err, sizeof err) != 0)
+            throw_io(path, err);
+    } else {
         // 8- and 16-bit files hold sRGB-encoded RGB; the colour is already composited.
-        channels = 3;
         const double scale = kind == FileKind::Png ? 255.0 : 65535.0;
-        std::vector<double> encoded(n * 3);
+        std::vector<unsigned short> encoded(n * 3);
         for (size_t i = 0; i < n; ++i)
             for (size_t c = 0; c < 3; ++c)
-                encoded[i * 3 + c] =
-                    std::lround(unit(linear_to_srgb(unit(image.rgba[i * 4 + c]))) * scale);
+                encoded[i * 3 + c] = static_cast<unsigned short>(
+                    std::lround(unit(linear_to_srgb(unit(image.rgba[i * 4 + c]))) * scale));
         if (kind == FileKind::Png) {
-            type = OIIO::TypeDesc::UINT8;
-            bytes8.assign(encoded.begin(), encoded.end());
-            data = bytes8.data();
+            write_png(path, tmp.path, image.width, image.height,
+                      std::vector<unsigned char>(encoded.begin(), encoded.end()));
         } else {
-            type = OIIO::TypeDesc::UINT16;
-            bytes16.assign(encoded.begin(), encoded.end());
-            data = bytes16.data();
+            char err[512] = "";
+            if (oiio_module("write", path).write(tmp.path.c_str(), image.width, image.height, 3, 16,
+                                                 encoded.data(), 0, err, sizeof err) != 0)
+                throw_io(path, err);
         }
     }
-
-    TempFileGuard tmp{temp_name(path, ext)};
-    auto out = OIIO::ImageOutput::create(tmp.path);
-    if (!out) throw_io(path, OIIO::geterror());
-    OIIO::ImageSpec spec(image.width, image.height, channels, type);
-    spec.attribute("oiio:ColorSpace", kind == FileKind::Exr ? "Linear" : "sRGB");
-    if (kind == FileKind::Exr) spec.alpha_channel = 3;
-    if (!out->open(tmp.path, spec)) throw_io(path, out->geterror());
-    if (!out->write_image(type, data)) {
-        const std::string err = out->geterror();
-        out->close();
-        throw_io(path, err);
-    }
-    if (!out->close()) throw_io(path, out->geterror());
-    out.reset();
     if (std::rename(tmp.path.c_str(), path.c_str()) != 0)
         throw_io(path, detail::format("renaming '%s' into place failed: %s", tmp.path.c_str(),
                                       std::strerror(errno)));
@@ -184,40 +289,28 @@ Image read_image(const std::string& path) {
     FATHOM_THROW_IF(!std::ifstream(path, std::ios::binary).good(), Io, "cannot read image '%s': %s",
                     path.c_str(), std::strerror(errno));
 
-    check_png_structure(path);
+    if (check_png_structure(path))
+        if (std::optional<Image> png = read_png(path)) return std::move(*png);
 
-    // Keep PNG/TIFF alpha as stored: Image holds colour that is not premultiplied.
-    OIIO::ImageSpec config;
-    config.attribute("oiio:UnassociatedAlpha", 1);
-    auto in = OIIO::ImageInput::open(path, &config);
-    if (!in) {
-        const std::string err = OIIO::geterror();
-        throw Error(ErrorCode::CorruptData,
-                    detail::format("cannot decode image '%s': %s", path.c_str(),
-                                   err.empty() ? "not a recognised image file" : err.c_str()));
-    }
-    const OIIO::ImageSpec spec = in->spec();
-    const int nch = spec.nchannels;
-    FATHOM_THROW_IF(spec.width <= 0 || spec.height <= 0 || nch <= 0 || spec.depth != 1, CorruptData,
-                    "cannot decode image '%s': bad size %dx%dx%d with %d channels", path.c_str(),
-                    spec.width, spec.height, spec.depth, nch);
-    const size_t n = size_t(spec.width) * size_t(spec.height);
-    FATHOM_THROW_IF(n > k_max_pixels, Unsupported,
-                    "cannot read image '%s': %dx%d exceeds the limit of %zu pixels", path.c_str(),
-                    spec.width, spec.height, k_max_pixels);
-
-    std::vector<float> buf(n * size_t(nch));
-    if (!in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, buf.data())) {
-        const std::string err = in->geterror();
-        throw Error(ErrorCode::CorruptData,
-                    detail::format("cannot decode image '%s': %s", path.c_str(),
-                                   err.empty() ? "read failed" : err.c_str()));
-    }
-    in->close();
-
-    const bool srgb = !spec.format.is_floating_point();
+    FathomOiioPixels px{};
+    char err[512] = "";
+    const OiioModule& oiio = oiio_module("read", path);
+    const int rc = oiio.read(path.c_str(), k_max_pixels, &px, err, sizeof err);
+    if (rc != 0)
+        throw Error(rc == FATHOM_OIIO_TOO_LARGE ? ErrorCode::Unsupported : ErrorCode::CorruptData,
+                    detail::format("cannot %s image '%s': %s", rc == FATHOM_OIIO_TOO_LARGE ? "read" : "decode",
+                                   path.c_str(), err));
+    struct Release {
+        const OiioModule& m;
+        float* p;
+        ~Release() { m.free(p); }
+    } release{oiio, px.pixels};
+    const int nch = px.channels;
+    const size_t n = size_t(px.width) * size_t(px.height);
+    const float* buf = px.pixels;
+    const bool srgb = !px.is_float;
     auto decode = [srgb](float v) { return srgb ? float(srgb_to_linear(double(v))) : v; };
-    Image img(spec.width, spec.height);
+    Image img(px.width, px.height);
     for (size_t i = 0; i < n; ++i) {
         const float* s = &buf[i * size_t(nch)];
         float* d = &img.rgba[i * 4];

@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <cstdlib>
 #include <filesystem>
+#include <set>
 
 namespace fathom {
 
@@ -53,6 +55,27 @@ TEST(Cli, UsageErrorsExitTwo) {
     EXPECT_EQ(run_fathom("render '" + p + "' -o '" + out + "' --tf nosuchpreset").exit_code, 2);
     EXPECT_EQ(run_fathom("phantom --dims 0,4,4 -o '" + out + ".nrrd'").exit_code, 2);
     EXPECT_FALSE(fs::exists(out));
+}
+
+TEST(Cli, PngNeedsNoModuleAndOtherFormatsNameTheMissingOne) {
+    // PNG goes through libpng; EXR and TIFF through the OpenImageIO module, loaded on use.
+    const std::string& p = small_phantom();
+    const std::string dir = scratch_dir("module");
+    ::setenv("FATHOM_MODULE_DIR", (dir + "/nowhere").c_str(), 1);
+    const auto png = run_fathom("render '" + p + "' -o '" + dir + "/a.png' --size 32x32");
+    const auto exr = run_fathom("render '" + p + "' -o '" + dir + "/a.exr' --size 32x32");
+    ::unsetenv("FATHOM_MODULE_DIR");
+    EXPECT_EQ(png.exit_code, 0) << png.out;
+    EXPECT_EQ(exr.exit_code, 3) << exr.out;
+    EXPECT_NE(exr.out.find("libfathom_image_oiio.so"), std::string::npos) << exr.out;
+    EXPECT_NE(exr.out.find("FATHOM_MODULE_DIR"), std::string::npos) << exr.out;
+    std::set<std::string> names;
+    for (const auto& e : fs::directory_iterator(dir)) names.insert(e.path().filename().string());
+    EXPECT_EQ(names, std::set<std::string>{"a.png"});  // no EXR, no temporary file
+    // Found in the build folder by default.
+    const auto found = run_fathom("render '" + p + "' -o '" + dir + "/b.exr' --size 32x32");
+    EXPECT_EQ(found.exit_code, 0) << found.out;
+    EXPECT_TRUE(fs::exists(dir + "/b.exr"));
 }
 
 TEST(Cli, BenchReportRefusesBadArgumentsWithExitTwo) {

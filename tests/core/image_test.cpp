@@ -286,6 +286,30 @@ TEST_F(ImageFiles, ChannelCounts) {
     }
 }
 
+TEST_F(ImageFiles, SixteenBitPngIsDecodedToLinear) {
+    // fathom writes 8-bit PNGs only (through libpng); 16-bit ones, from other tools, are
+    // sRGB-coded like 8-bit ones, with the alpha as stored.
+    const std::string file = path("w16.png");
+    {
+        auto out = OIIO::ImageOutput::create(file);
+        ASSERT_TRUE(out) << OIIO::geterror();
+        OIIO::ImageSpec spec(1, 1, 4, OIIO::TypeDesc::UINT16);
+        spec.alpha_channel = 3;
+        spec.attribute("oiio:UnassociatedAlpha", 1);
+        spec.attribute("oiio:ColorSpace", "sRGB");
+        const uint16_t px[4] = {32768, 16384, 65535, 40000};
+        ASSERT_TRUE(out->open(file, spec)) << out->geterror();
+        ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT16, px)) << out->geterror();
+        ASSERT_TRUE(out->close());
+    }
+    const Image img = read_image(file);
+    // A power-law 2.2 decoding would be off by 3.6e-3 in the red and 3.5e-3 in the green.
+    EXPECT_NEAR(img.rgba[0], srgb_to_linear(32768.0 / 65535.0), 1e-6);
+    EXPECT_NEAR(img.rgba[1], srgb_to_linear(16384.0 / 65535.0), 1e-6);
+    EXPECT_NEAR(img.rgba[2], 1.0, 1e-6);
+    EXPECT_NEAR(img.rgba[3], 40000.0 / 65535.0, 1e-6);
+}
+
 TEST_F(ImageFiles, EmptyImageRejected) {
     EXPECT_EQ(code_of([&] { write_image(path("e.png"), Image()); }), ErrorCode::InvalidArgument);
     EXPECT_TRUE(listing().empty());
