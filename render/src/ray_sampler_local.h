@@ -174,19 +174,6 @@ inline float delta_high(int level) {
     return level == 1 ? 8.0f : (level == 0 ? 0.5f : 16.0f / float(level) - 0.5f);
 }
 
-/// Weight of the upper block for x from the face between −δa and +δb (DESIGN.md).
-inline float edge_weight(int mode, float x, float da, float db) {
-    switch (mode) {
-    case 3: return fclamp((x + da) / (da + db), 0.0f, 1.0f);
-    case 2: return x < 0 ? fclamp(0.5f * (x + da) / da, 0.0f, 0.5f) : fclamp(0.5f + 0.5f * x / db, 0.5f, 1.0f);
-    case 1: {
-        const float d = da < db ? da : db;
-        return fclamp((x + d) / (2 * d), 0.0f, 1.0f);
-    }
-    default: return x < 0 ? 0.0f : 1.0f;
-    }
-}
-
 /// One dual cell (the 2×2×2 blocks around a position, block centres at 16k + 7.5): its
 /// blocks and the δ of each of its 12 pairs. Consecutive samples of a ray mostly stay in one
 /// cell, so a lane keeps the last one it used.
@@ -197,9 +184,29 @@ struct DualCell {
     bool two[3];
     bool full;  ///< every block at level 16 or not resident
     const KernelBlock* blk[8];
-    float da[3][4], db[3][4];  ///< per axis and pair: δ_high of the lower, δ_low of the upper
+    /// Per axis and pair, the edge weight as a clamped line, e = clamp(m + x · (x < 0 ? k_lo :
+    /// k_hi), 0, 1), from δ_high of the lower block and δ_low of the upper (edge_line). An axis
+    /// with one block has e = 0.
+    float k_lo[3][4], k_hi[3][4], m[3][4];
     void invalidate() { lo[0] = -1; }
 };
+
+/// The edge weight of the upper block (DESIGN.md), for x from the face between −δa and +δb, as
+/// a clamped line: max (x + δa)/(δa + δb); split ½(x + δa)/δa below the face, ½ + ½x/δb above;
+/// min (x + d)/(2d) with d = min(δa, δb). Modes 1 (min), 2 (split), 3 (max).
+inline void edge_line(int mode, float da, float db, float& k_lo, float& k_hi, float& m) {
+    if (mode == 2) {  // split
+        k_lo = 0.5f / da;
+        k_hi = 0.5f / db;
+        m = 0.5f;
+    } else if (mode == 1) {  // min
+        k_lo = k_hi = 0.5f / (da < db ? da : db);
+        m = 0.5f;
+    } else {  // max
+        k_lo = k_hi = 1.0f / (da + db);
+        m = da * k_lo;
+    }
+}
 
 /// Interblock interpolation at clamped index position p (thesis §3.1.4): the dual-grid
 /// blend of up to 8 blocks, each at the nearest point of its own sample box. `cell` (may be
@@ -234,8 +241,12 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
             const int u = (a + 1) % 3, v = (a + 2) % 3;
             for (int pair = 0; pair < 4; ++pair) {
                 const int corner = ((pair & 1) << u) | (((pair >> 1) & 1) << v);
-                dc.da[a][pair] = delta_high(dc.blk[corner]->level);
-                dc.db[a][pair] = delta_low(dc.blk[corner | (1 << a)]->level);
+                if (two[a]) {
+                    edge_line(s.interp, delta_high(dc.blk[corner]->level), delta_low(dc.blk[corner | (1 << a)]->level),
+                              dc.k_lo[a][pair], dc.k_hi[a][pair], dc.m[a][pair]);
+                } else {
+                    dc.k_lo[a][pair] = dc.k_hi[a][pair] = dc.m[a][pair] = 0;
+                }
             }
         }
     }
@@ -255,7 +266,9 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
         float sum = 0, wsum = 0;
         for (int corner = 0; corner < 8; ++corner) {
             const int i = corner & 1 ? i1[0] : i0[0], j = corner & 2 ? i1[1] : i0[1], k = corner & 4 ? i1[2] : i0[2];
-            const KernelBlock& e = block_at(s, i >> 4, j >> 4, k >> 4);
+            // The voxel's block is one of the cell's: bit a is its block index less lo[a].
+            const int bx = (i >> 4) - lo[0], by = (j >> 4) - lo[1], bz = (k >> 4) - lo[2];
+            const KernelBlock& e = (bx | by | bz) >> 1 ? block_at(s, i >> 4, j >> 4, k >> 4) : *blk[bx | by << 1 | bz << 2];
             if (e.level == 0) continue;
             const float w = (corner & 1 ? f[0] : 1 - f[0]) * (corner & 2 ? f[1] : 1 - f[1]) * (corner & 4 ? f[2] : 1 - f[2]);
             sum += w * float(static_cast<const T*>(e.samples)[((k & 15) * 16 + (j & 15)) * 16 + (i & 15)]);
@@ -264,30 +277,27 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
         if (wsum > 0) return sum / wsum;
     }
     // Edge weights of the upper block of each pair along each axis; the pair index is the
-    // corner's bits on the other two axes.
+    // corner's bits on the other two axes. An axis with one block has weight 0 for its upper
+    // corners, so they drop out.
     float edge[3][4];
     for (int a = 0; a < 3; ++a) {
-        if (!two[a]) continue;
         const float x = p[a] - (float(lo[a] + 1) * 16.0f - 0.5f);
-        for (int pair = 0; pair < 4; ++pair) edge[a][pair] = edge_weight(s.interp, x, dc.da[a][pair], dc.db[a][pair]);
+        for (int pair = 0; pair < 4; ++pair) {
+            const float e = dc.m[a][pair] + x * (x < 0 ? dc.k_lo[a][pair] : dc.k_hi[a][pair]);
+            edge[a][pair] = e < 0 ? 0.0f : (e > 1 ? 1.0f : e);
+        }
     }
     float sum = 0, wsum = 0;
     for (int corner = 0; corner < 8; ++corner) {
-        if ((corner & 1 && !two[0]) || (corner & 2 && !two[1]) || (corner & 4 && !two[2])) continue;
+        const int bx = corner & 1, by = (corner >> 1) & 1, bz = corner >> 2;
+        const float ex = edge[0][by | bz << 1], ey = edge[1][bz | bx << 1], ez = edge[2][bx | by << 1];
+        const float w = (bx ? ex : 1.0f - ex) * (by ? ey : 1.0f - ey) * (bz ? ez : 1.0f - ez);
+        if (w <= 0) continue;
         const KernelBlock& e = *blk[corner];
         if (e.level == 0) continue;
-        float w = 1;
-        for (int a = 0; a < 3 && w > 0; ++a) {
-            if (!two[a]) continue;
-            const int u = (a + 1) % 3, v = (a + 2) % 3;
-            const float ea = edge[a][((corner >> u) & 1) | (((corner >> v) & 1) << 1)];
-            w *= ((corner >> a) & 1) ? ea : 1.0f - ea;
-        }
-        if (w <= 0) continue;
-        const int c[3] = {lo[0] + (corner & 1), lo[1] + ((corner >> 1) & 1), lo[2] + ((corner >> 2) & 1)};
         const float v = e.level == 1 ? float(*static_cast<const T*>(e.samples))
-                                     : block_value<T>(e, p[0] - float(c[0] * 16), p[1] - float(c[1] * 16),
-                                                      p[2] - float(c[2] * 16));
+                                     : block_value<T>(e, p[0] - float((lo[0] + bx) * 16), p[1] - float((lo[1] + by) * 16),
+                                                      p[2] - float((lo[2] + bz) * 16));
         sum += w * v;
         wsum += w;
     }
