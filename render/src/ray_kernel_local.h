@@ -6,6 +6,7 @@
 // Everything here lives in that namespace, so inline code compiled under one ISA's flags is
 // never merged by the linker with another's. The kernel calls only builtins, its own
 // functions, xsimd (templated on the architecture) and out-of-line fathom functions.
+#include "ray_interblock_local.h"
 #include "ray_sampler_local.h"
 #include "ray_scene_local.h"
 #include "ray_traverse_local.h"
@@ -84,11 +85,6 @@ bool face_full_resolution(const KernelScene& s, const RayPacket<W>& P, int l, co
     return true;
 }
 
-/// Zeroes `rows` rows of W ints (the corner rows of lanes that load nothing).
-template <class L, int W> void zero_rows(int32_t (*row)[W], int rows) {
-    for (int c = 0; c < rows; ++c)
-        for (int i = 0; i < W; i += L::size) L::zero_int(&row[c][i]);
-}
 
 /// Bit l set where lane l's flag is non-zero.
 template <int W> inline uint32_t lane_bits(const float* flag) {
@@ -107,18 +103,23 @@ template <int W> inline uint32_t lane_bits(const float* flag) {
 template <class L, class T, int W>
 void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
                   const float* pz, const float* mask, float* out, uint64_t& slow) {
-    alignas(64) float fast[W];
+    alignas(64) float fast[W], inbox[W];
     alignas(64) int32_t base[W], dx[W], dy[W], dz[W];
     Corners<T, W> k;
     const float* pos[3] = {px, py, pz};
     const auto zero = L::set(0.0f), one = L::set(1.0f);
     for (int i = 0; i < W; i += L::size) {
         auto ok = L::load(mask + i) != zero;
+        // In the lane's block and the volume: where fetch_lane would find that block again.
+        auto in = ok;
         // Samples per row: n = 16 · (n / 16), exact.
         const auto n = L::load(P.blk_inv_f + i) * L::set(16.0f);
         decltype(L::set(0.0f)) c0[3], next[3];
         for (int a = 0; a < 3; ++a) {
-            const auto local = L::load(pos[a] + i) - L::load(&P.blk_org[a][i]);
+            const auto x = L::load(pos[a] + i);
+            const auto local = x - L::load(&P.blk_org[a][i]);
+            in = in & (local >= L::set(-0.5f)) & (local < L::set(15.5f)) & (x >= zero) &
+                 (x <= L::set(float(s.dims[a] - 1)));
             ok = ok & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i])) &
                  (local >= L::set(-0.5f)) & (local < L::set(15.5f));
             const auto last = L::load(&P.blk_last[a][i]);
@@ -133,56 +134,33 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
         L::store_int(dy + i, next[1] * n);
         L::store_int(dz + i, next[2] * n * n);
         L::store(fast + i, L::sel(ok, one, zero));
+        L::store(inbox + i, L::sel(in, one, zero));
     }
     const uint32_t fast_bits = lane_bits<W>(fast);
     const uint32_t slow_bits = lane_bits<W>(mask) & ~fast_bits;
-    if constexpr (sizeof(T) == 2) {
-        // 16-bit samples: each x-neighbour pair of corners is one 32-bit load (the pair at
-        // the block's last column repeats its sample), split in SIMD.
-        alignas(64) int32_t pair[4][W];
-        if (fast_bits != (1u << W) - 1u) zero_rows<L, W>(pair, 4);
-        for (uint32_t bits = fast_bits; bits; bits &= bits - 1) {
-            const int l = __builtin_ctz(bits);
-            const T* q = static_cast<const T*>(P.blk_samples[l]) + base[l];
-            const int oy = dy[l], oz = dz[l];
-            const T* row[4] = {q, q + oy, q + oz, q + oz + oy};
-            if (dx[l]) {
-                for (int c = 0; c < 4; ++c) std::memcpy(&pair[c][l], row[c], 4);
-            } else {
-                for (int c = 0; c < 4; ++c) pair[c][l] = int32_t(uint32_t(uint16_t(*row[c])) * 0x10001u);
-            }
-        }
-        constexpr bool is_signed = std::is_signed_v<T>;
-        for (int c = 0; c < 4; ++c)
-            for (int i = 0; i < W; i += L::size)
-                L::split_pair(&pair[c][i], is_signed, &k.c[2 * c][i], &k.c[2 * c + 1][i]);
-    } else {
-        alignas(64) int32_t corner[8][W];
-        if (fast_bits != (1u << W) - 1u) zero_rows<L, W>(corner, 8);
-        for (uint32_t bits = fast_bits; bits; bits &= bits - 1) {
-            const int l = __builtin_ctz(bits);
-            const T* q = static_cast<const T*>(P.blk_samples[l]) + base[l];
-            const int ox = dx[l], oy = dy[l], oz = dz[l];
-            corner[0][l] = q[0];
-            corner[1][l] = q[ox];
-            corner[2][l] = q[oy];
-            corner[3][l] = q[oy + ox];
-            corner[4][l] = q[oz];
-            corner[5][l] = q[oz + ox];
-            corner[6][l] = q[oz + oy];
-            corner[7][l] = q[oz + oy + ox];
-        }
-        for (int c = 0; c < 8; ++c)
-            for (int i = 0; i < W; i += L::size) L::store(&k.c[c][i], L::load_int(&corner[c][i]));
-    }
+    const uint32_t inbox_bits = lane_bits<W>(inbox);
+    load_corners<L, T, W>(P.blk_samples, base, dx, dy, dz, fast_bits, k);
+    DeferredLane deferred[W];
+    uint32_t ib_bits = 0;
     for (uint32_t bits = slow_bits; bits; bits &= bits - 1) {
         const int l = __builtin_ctz(bits);
         if (P.blk_full[l] && face_full_resolution<T, W>(s, P, l, pos, k)) {
             ++slow;
             continue;
         }
-        fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l]);
+        if (s.interp != 0 && ((inbox_bits >> l) & 1) && !P.blk_full[l] && P.blk_n[l] != 0) {
+            // fetch_lane's decision, known here: its own block, outside the fast range, blending.
+            for (int a = 0; a < 3; ++a) {
+                deferred[l].p[a] = pos[a][l];
+                deferred[l].home[a] = P.cell[l][a];
+            }
+            ++slow;
+            ib_bits |= 1u << l;
+        } else if (!fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l], &deferred[l])) {
+            ib_bits |= 1u << l;
+        }
     }
+    if (ib_bits) interblock_lanes<L, T, W>(s, deferred, ib_bits, P.dual, P.cells, k);
     blend_corners<L, T, W>(s, k, out);
 }
 

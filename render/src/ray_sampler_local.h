@@ -6,6 +6,8 @@
 #include "ray_scene_local.h"
 
 #include <cstdint>
+#include <cstring>
+#include <type_traits>
 #include <x86intrin.h>
 
 #ifdef FATHOM_KERNEL_ARCH
@@ -41,6 +43,8 @@ struct ScalarLanes {
     static F sqrt(F a) { return __builtin_sqrtf(a); }
     static F pow(F a, F b) { return __builtin_powf(a, b); }
     static bool any(M m) { return m; }
+    /// Bit i set where lane i of m is true.
+    static uint32_t bits(M m) { return m ? 1u : 0u; }
     /// base[idx] for each lane; idx holds exact non-negative integers.
     static F gather(const float* base, F idx) { return base[int(idx)]; }
     static void store_int(int32_t* p, F v) { *p = int32_t(v); }
@@ -71,6 +75,16 @@ template <class A> struct XsimdLanes {
     static F sqrt(F a) { return xsimd::sqrt(a); }
     static F pow(F a, F b) { return xsimd::pow(a, b); }
     static bool any(M m) { return xsimd::any(m); }
+    /// Bit i set where lane i of m is true.
+    static uint32_t bits(M m) {
+        using R = typename M::register_type;  // an AVX-512 mask, __m256 or __m128
+        if constexpr (sizeof(R) <= 8)
+            return uint32_t(m.data);
+        else if constexpr (sizeof(R) == 32)
+            return uint32_t(_mm256_movemask_ps(m.data));
+        else
+            return uint32_t(_mm_movemask_ps(m.data));
+    }
     /// base[idx] for each lane (a hardware gather on AVX2 and AVX-512); idx holds exact
     /// non-negative integers.
     static F gather(const float* base, F idx) { return F::gather(base, xsimd::to_int(idx)); }
@@ -208,11 +222,9 @@ inline void edge_line(int mode, float da, float db, float& k_lo, float& k_hi, fl
     }
 }
 
-/// Interblock interpolation at clamped index position p (thesis §3.1.4): the dual-grid
-/// blend of up to 8 blocks, each at the nearest point of its own sample box. `cell` (may be
-/// null) caches the blocks and pair δ between calls.
-template <class T>
-float interblock_value(const KernelScene& s, const float p[3], const int home[3], DualCell* cell = nullptr) {
+/// The dual cell around clamped index position p, in `dc` (kept when p is still in the cell
+/// dc holds). Returns true when it changed.
+inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& dc) {
     int lo[3];
     bool two[3];
     for (int a = 0; a < 3; ++a) {
@@ -221,35 +233,45 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
         lo[a] = imax(0, imin(c, s.blocks_dim[a] - 1));
         if (!two[a] && c + 1 >= s.blocks_dim[a]) lo[a] = s.blocks_dim[a] - 1;
     }
-    DualCell local_cell;
-    local_cell.invalidate();
-    DualCell& dc = cell ? *cell : local_cell;
-    if (dc.lo[0] != lo[0] || dc.lo[1] != lo[1] || dc.lo[2] != lo[2] || dc.two[0] != two[0] ||
-        dc.two[1] != two[1] || dc.two[2] != two[2]) {
-        dc.full = true;
-        for (int a = 0; a < 3; ++a) {
-            dc.lo[a] = lo[a];
-            dc.two[a] = two[a];
-        }
-        for (int corner = 0; corner < 8; ++corner) {
-            const int c[3] = {lo[0] + (two[0] ? corner & 1 : 0), lo[1] + (two[1] ? (corner >> 1) & 1 : 0),
-                              lo[2] + (two[2] ? (corner >> 2) & 1 : 0)};
-            dc.blk[corner] = &block_at(s, c[0], c[1], c[2]);
-            dc.full = dc.full && (dc.blk[corner]->level == 16 || dc.blk[corner]->level == 0);
-        }
-        for (int a = 0; a < 3; ++a) {
-            const int u = (a + 1) % 3, v = (a + 2) % 3;
-            for (int pair = 0; pair < 4; ++pair) {
-                const int corner = ((pair & 1) << u) | (((pair >> 1) & 1) << v);
-                if (two[a]) {
-                    edge_line(s.interp, delta_high(dc.blk[corner]->level), delta_low(dc.blk[corner | (1 << a)]->level),
-                              dc.k_lo[a][pair], dc.k_hi[a][pair], dc.m[a][pair]);
-                } else {
-                    dc.k_lo[a][pair] = dc.k_hi[a][pair] = dc.m[a][pair] = 0;
-                }
+    if (dc.lo[0] == lo[0] && dc.lo[1] == lo[1] && dc.lo[2] == lo[2] && dc.two[0] == two[0] &&
+        dc.two[1] == two[1] && dc.two[2] == two[2])
+        return false;
+    dc.full = true;
+    for (int a = 0; a < 3; ++a) {
+        dc.lo[a] = lo[a];
+        dc.two[a] = two[a];
+    }
+    for (int corner = 0; corner < 8; ++corner) {
+        const int c[3] = {lo[0] + (two[0] ? corner & 1 : 0), lo[1] + (two[1] ? (corner >> 1) & 1 : 0),
+                          lo[2] + (two[2] ? (corner >> 2) & 1 : 0)};
+        dc.blk[corner] = &block_at(s, c[0], c[1], c[2]);
+        dc.full = dc.full && (dc.blk[corner]->level == 16 || dc.blk[corner]->level == 0);
+    }
+    for (int a = 0; a < 3; ++a) {
+        const int u = (a + 1) % 3, v = (a + 2) % 3;
+        for (int pair = 0; pair < 4; ++pair) {
+            const int corner = ((pair & 1) << u) | (((pair >> 1) & 1) << v);
+            if (two[a]) {
+                edge_line(s.interp, delta_high(dc.blk[corner]->level), delta_low(dc.blk[corner | (1 << a)]->level),
+                          dc.k_lo[a][pair], dc.k_hi[a][pair], dc.m[a][pair]);
+            } else {
+                dc.k_lo[a][pair] = dc.k_hi[a][pair] = dc.m[a][pair] = 0;
             }
         }
     }
+    return true;
+}
+
+/// Interblock interpolation at clamped index position p (thesis §3.1.4): the dual-grid
+/// blend of up to 8 blocks, each at the nearest point of its own sample box. `cell` (may be
+/// null) caches the blocks and pair δ between calls.
+template <class T>
+float interblock_value(const KernelScene& s, const float p[3], const int home[3], DualCell* cell = nullptr) {
+    DualCell local_cell;
+    local_cell.invalidate();
+    DualCell& dc = cell ? *cell : local_cell;
+    update_dual_cell(s, p, dc);
+    const int* lo = dc.lo;
     const KernelBlock* const* blk = dc.blk;
     const bool full = dc.full;
     // Where every block of the dual cell is at full resolution or not resident, all δ are 0.5
@@ -349,9 +371,16 @@ template <class T, int W> struct Corners {
     alignas(64) float f[3][W];
 };
 
+/// Lane l's corners at (x, y, z), each path as the block's position asks. With `defer`, a lane
+/// that needs interblock_value is not blended here: it returns false, writing nothing but its
+/// clamped position and home block to defer (p[3], home[3]), for interblock_lanes.
+struct DeferredLane {
+    float p[3];
+    int home[3];
+};
 template <class T, int W>
-void fetch_lane(const KernelScene& s, float x, float y, float z, Corners<T, W>& k, int l,
-                uint64_t& slow, DualCell* cell = nullptr) {
+bool fetch_lane(const KernelScene& s, float x, float y, float z, Corners<T, W>& k, int l,
+                uint64_t& slow, DualCell* cell = nullptr, DeferredLane* defer = nullptr) {
     const float p[3] = {fclamp(x, 0.0f, float(s.dims[0] - 1)), fclamp(y, 0.0f, float(s.dims[1] - 1)),
                         fclamp(z, 0.0f, float(s.dims[2] - 1))};
     int home[3];
@@ -369,61 +398,112 @@ void fetch_lane(const KernelScene& s, float x, float y, float z, Corners<T, W>& 
             v = e.mean_stored;
         } else {
             ++slow;
-            if (e.full_neighbourhood)
+            if (e.full_neighbourhood) {
                 v = full_resolution_value<T>(s, p);
-            else
-                v = s.interp == 0 ? voxel_trilinear<T>(s, p[0], p[1], p[2]) : interblock_value<T>(s, p, home, cell);
+            } else if (s.interp == 0) {
+                v = voxel_trilinear<T>(s, p[0], p[1], p[2]);
+            } else if (defer) {
+                for (int a = 0; a < 3; ++a) {
+                    defer->p[a] = p[a];
+                    defer->home[a] = home[a];
+                }
+                return false;
+            } else {
+                v = interblock_value<T>(s, p, home, cell);
+            }
         }
         for (int c = 0; c < 8; ++c) k.c[c][l] = v;
         k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
-        return;
+        return true;
     }
     float c[8], f[3];
     block_corners<T>(e, local, c, f);
     for (int i = 0; i < 8; ++i) k.c[i][l] = c[i];
     for (int a = 0; a < 3; ++a) k.f[a][l] = f[a];
+    return true;
+}
+
+/// Zeroes `rows` rows of W ints (the corner rows of lanes that load nothing).
+template <class L, int W> void zero_rows(int32_t (*row)[W], int rows) {
+    for (int c = 0; c < rows; ++c)
+        for (int i = 0; i < W; i += L::size) L::zero_int(&row[c][i]);
+}
+
+/// The eight corners of lanes `bits` into k.c (others get 0): lane l's cell starts at sample
+/// base[l] of samples[l], its x, y and z neighbours dx[l], dy[l], dz[l] samples on (0 at a
+/// block's last sample). 16-bit samples load as four 32-bit x-neighbour pairs, split in SIMD.
+template <class L, class T, int W>
+void load_corners(const void* const* samples, const int32_t* base, const int32_t* dx, const int32_t* dy,
+                  const int32_t* dz, uint32_t bits, Corners<T, W>& k) {
+    if constexpr (sizeof(T) == 2) {
+        // 16-bit samples: each x-neighbour pair of corners is one 32-bit load (the pair at
+        // the block's last column repeats its sample), split in SIMD.
+        alignas(64) int32_t pair[4][W];
+        if (bits != (W >= 32 ? ~0u : (1u << W) - 1u)) zero_rows<L, W>(pair, 4);
+        for (uint32_t left = bits; left; left &= left - 1) {
+            const int l = __builtin_ctz(left);
+            const T* q = static_cast<const T*>(samples[l]) + base[l];
+            const int oy = dy[l], oz = dz[l];
+            const T* row[4] = {q, q + oy, q + oz, q + oz + oy};
+            if (dx[l]) {
+                for (int c = 0; c < 4; ++c) std::memcpy(&pair[c][l], row[c], 4);
+            } else {
+                for (int c = 0; c < 4; ++c) pair[c][l] = int32_t(uint32_t(uint16_t(*row[c])) * 0x10001u);
+            }
+        }
+        constexpr bool is_signed = std::is_signed_v<T>;
+        for (int c = 0; c < 4; ++c)
+            for (int i = 0; i < W; i += L::size)
+                L::split_pair(&pair[c][i], is_signed, &k.c[2 * c][i], &k.c[2 * c + 1][i]);
+    } else {
+        alignas(64) int32_t corner[8][W];
+        if (bits != (W >= 32 ? ~0u : (1u << W) - 1u)) zero_rows<L, W>(corner, 8);
+        for (uint32_t left = bits; left; left &= left - 1) {
+            const int l = __builtin_ctz(left);
+            const T* q = static_cast<const T*>(samples[l]) + base[l];
+            const int ox = dx[l], oy = dy[l], oz = dz[l];
+            corner[0][l] = q[0];
+            corner[1][l] = q[ox];
+            corner[2][l] = q[oy];
+            corner[3][l] = q[oy + ox];
+            corner[4][l] = q[oz];
+            corner[5][l] = q[oz + ox];
+            corner[6][l] = q[oz + oy];
+            corner[7][l] = q[oz + oy + ox];
+        }
+        for (int c = 0; c < 8; ++c)
+            for (int i = 0; i < W; i += L::size) L::store(&k.c[c][i], L::load_int(&corner[c][i]));
+    }
+}
+
+/// The trilinear blend of k's corners for the lanes of chunk i (stored units).
+template <class L, class T, int W> auto trilinear_at(const Corners<T, W>& k, int i) {
+    const auto fx = L::load(&k.f[0][i]), fy = L::load(&k.f[1][i]), fz = L::load(&k.f[2][i]);
+    auto c0 = L::load(&k.c[0][i]), c1 = L::load(&k.c[1][i]);
+    const auto c00 = c0 + (c1 - c0) * fx;
+    c0 = L::load(&k.c[2][i]);
+    c1 = L::load(&k.c[3][i]);
+    const auto c10 = c0 + (c1 - c0) * fx;
+    c0 = L::load(&k.c[4][i]);
+    c1 = L::load(&k.c[5][i]);
+    const auto c01 = c0 + (c1 - c0) * fx;
+    c0 = L::load(&k.c[6][i]);
+    c1 = L::load(&k.c[7][i]);
+    const auto c11 = c0 + (c1 - c0) * fx;
+    const auto y0 = c00 + (c10 - c00) * fy, y1 = c01 + (c11 - c01) * fy;
+    return y0 + (y1 - y0) * fz;
 }
 
 /// Trilinear blend of gathered corners, then the rescale to physical units.
 template <class L, class T, int W>
 void blend_corners(const KernelScene& s, const Corners<T, W>& k, float* out) {
     const auto slope = L::set(s.slope), icpt = L::set(s.intercept);
-    for (int i = 0; i < W; i += L::size) {
-        const auto fx = L::load(&k.f[0][i]), fy = L::load(&k.f[1][i]), fz = L::load(&k.f[2][i]);
-        auto c0 = L::load(&k.c[0][i]), c1 = L::load(&k.c[1][i]);
-        const auto c00 = c0 + (c1 - c0) * fx;
-        c0 = L::load(&k.c[2][i]);
-        c1 = L::load(&k.c[3][i]);
-        const auto c10 = c0 + (c1 - c0) * fx;
-        c0 = L::load(&k.c[4][i]);
-        c1 = L::load(&k.c[5][i]);
-        const auto c01 = c0 + (c1 - c0) * fx;
-        c0 = L::load(&k.c[6][i]);
-        c1 = L::load(&k.c[7][i]);
-        const auto c11 = c0 + (c1 - c0) * fx;
-        const auto y0 = c00 + (c10 - c00) * fy, y1 = c01 + (c11 - c01) * fy;
-        L::store(out + i, (y0 + (y1 - y0) * fz) * slope + icpt);
-    }
+    for (int i = 0; i < W; i += L::size) L::store(out + i, trilinear_at<L>(k, i) * slope + icpt);
 }
 
 template <class T, int W> void clear_lane(Corners<T, W>& k, int l) {
     for (int c = 0; c < 8; ++c) k.c[c][l] = 0;
     k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
-}
-
-/// Physical values at W index-space positions for the masked lanes (others get 0), each lane
-/// finding its block from its position (used for gradients and by tests).
-template <class L, class T, int W>
-void sample_packet(const KernelScene& s, const float* px, const float* py, const float* pz,
-                   const float* mask, float* out, uint64_t& slow) {
-    Corners<T, W> k;
-    for (int l = 0; l < W; ++l) {
-        if (mask[l] != 0)
-            fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow);
-        else
-            clear_lane(k, l);
-    }
-    blend_corners<L, T, W>(s, k, out);
 }
 
 }  // namespace fathom::detail::FATHOM_KERNEL_NS

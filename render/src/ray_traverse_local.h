@@ -2,6 +2,7 @@
 // Ray packets and their traversal of the block grid (per-lane 3-D DDA with leaps, or Embree
 // packet queries): part of the per-ISA kernel, included by ray_kernel_local.h under the
 // including file's FATHOM_KERNEL_NS (see there).
+#include "ray_interblock_local.h"
 #include "ray_sampler_local.h"
 #include "ray_scene_local.h"
 
@@ -39,6 +40,7 @@ template <int W> struct RayPacket {
     int blk_n[W];
     bool blk_full[W];  ///< level 16 with every neighbour at 16 or not resident
     DualCell dual[W];  ///< the dual cell each lane last blended in
+    DualCellLanes<W> cells;  ///< their copies for interblock_lanes
     // Per-lane DDA over the block grid (index space, double precision).
     int cell[W][3], step[W][3];
     double tmax[W][3], tdelta[W][3];

@@ -1,7 +1,7 @@
 // White-box: the kernels' float sampler is the same function as the double-precision one the
 // reference renderer uses (interblock.cpp), at every interpolation mode and mix of levels.
 #define FATHOM_KERNEL_NS kernel_test
-#include "../../render/src/ray_sampler_local.h"
+#include "../../render/src/ray_interblock_local.h"
 #include "../../render/src/kernel_tables_local.h"
 
 #include "render_test_util.h"
@@ -41,6 +41,22 @@ struct KernelView {
         uint64_t slow = 0;
         detail::kernel_test::sample_packet<detail::kernel_test::ScalarLanes, int16_t, 1>(scene, &x, &y, &z, &mask,
                                                                                        &out, slow);
+        return out;
+    }
+    /// Eight positions at once through the same sampler (the lanes blend together).
+    void packet(const float* x, const float* y, const float* z, float* out) const {
+        const float mask[8] = {1, 1, 1, 1, 1, 1, 1, 1};
+        uint64_t slow = 0;
+        detail::kernel_test::sample_packet<detail::kernel_test::ScalarLanes, int16_t, 8>(scene, x, y, z, mask, out,
+                                                                                       slow);
+    }
+    /// One lane through interblock_value itself, not the lane-parallel blend.
+    float one_by_one(float x, float y, float z) const {
+        detail::kernel_test::Corners<int16_t, 1> k;
+        uint64_t slow = 0;
+        detail::kernel_test::fetch_lane<int16_t, 1>(scene, x, y, z, k, 0, slow);
+        float out = 0;
+        detail::kernel_test::blend_corners<detail::kernel_test::ScalarLanes, int16_t, 1>(scene, k, &out);
         return out;
     }
 };
@@ -101,8 +117,21 @@ TEST(RayKernel, SamplerIsTheInterblockFunction) {
             const float got = sample(px, py, pz);
             const double want = sample_interblock(pool, Vec3d{px, py, pz}, mode);
             worst = std::max(worst, std::abs(got - want));
+            // The lane-parallel blend is interblock_value's arithmetic in its order: bit for bit.
+            ASSERT_EQ(got, sample.one_by_one(px, py, pz)) << interblock_mode_name(mode) << " at " << px << "," << py << "," << pz;
         }
         EXPECT_LT(worst, 0.05) << interblock_mode_name(mode);
+        // Eight lanes at mixed positions (some blending, some not) give each lane's own value.
+        for (int i = 0; i < 2000; ++i) {
+            float x[8], y[8], z[8], out[8];
+            for (int l = 0; l < 8; ++l) {
+                x[l] = float(ux(rng));
+                y[l] = float(uy(rng));
+                z[l] = float(uz(rng));
+            }
+            sample.packet(x, y, z, out);
+            for (int l = 0; l < 8; ++l) ASSERT_EQ(out[l], sample(x[l], y[l], z[l])) << interblock_mode_name(mode);
+        }
     }
 }
 

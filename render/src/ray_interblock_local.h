@@ -1,0 +1,198 @@
+#pragma once
+// Interblock interpolation for many lanes at once: interblock_value (ray_sampler_local.h)
+// with the edge weights, the corner weights, each corner block's cell and the trilinear
+// blends in SIMD, and only the sample loads per lane. Its operations are interblock_value's,
+// in the same order, so a lane gets the same float whichever of the two blends it. Included
+// by ray_kernel_local.h under the including file's FATHOM_KERNEL_NS (see there).
+#include "ray_sampler_local.h"
+#include "ray_scene_local.h"
+
+#include <cstdint>
+#include <cstring>
+
+#ifndef FATHOM_KERNEL_NS
+#error "define FATHOM_KERNEL_NS before including ray_interblock_local.h"
+#endif
+
+namespace fathom::detail::FATHOM_KERNEL_NS {
+
+/// The lanes' dual cells (DualCell), struct of arrays, each lane's copied when its cell changes.
+template <int W>
+struct DualCellLanes {
+    alignas(64) float cell[3][W];  ///< floor((p − 7.5)/16) of the cell lane l holds
+    alignas(64) float full[W];     ///< 1 when that cell is wholly at 16 or not resident
+    alignas(64) float m[3][4][W], k_lo[3][4][W], k_hi[3][4][W];  ///< edge lines (DualCell)
+    alignas(64) float face[3][W];   ///< the face between the cell's blocks: 16(lo + 1) − 0.5
+    alignas(64) float level[8][W];  ///< per corner block; 0 = not resident
+    alignas(64) float inv_f[8][W], last[8][3][W], org[8][3][W];
+    const void* samples[8][W];
+    DualCellLanes() {
+        std::memset(static_cast<void*>(this), 0, sizeof *this);  // idle lanes compute on zeros
+        for (int a = 0; a < 3; ++a)
+            for (int l = 0; l < W; ++l) cell[a][l] = -1e30f;  // no cell
+    }
+};
+
+/// Copies lane l's cell dc, whose floor((p − 7.5)/16) is cell[3].
+template <int W>
+void copy_cell(const DualCell& dc, const float cell[3], DualCellLanes<W>& C, int l) {
+    for (int a = 0; a < 3; ++a) C.cell[a][l] = cell[a];
+    C.full[l] = dc.full ? 1.0f : 0.0f;
+    for (int a = 0; a < 3; ++a) {
+        C.face[a][l] = float(dc.lo[a] + 1) * 16.0f - 0.5f;
+        for (int pair = 0; pair < 4; ++pair) {
+            C.m[a][pair][l] = dc.m[a][pair];
+            C.k_lo[a][pair][l] = dc.k_lo[a][pair];
+            C.k_hi[a][pair][l] = dc.k_hi[a][pair];
+        }
+    }
+    for (int corner = 0; corner < 8; ++corner) {
+        const KernelBlock& e = *dc.blk[corner];
+        C.level[corner][l] = float(e.level);
+        C.inv_f[corner][l] = e.inv_f;
+        C.samples[corner][l] = e.samples;
+        for (int a = 0; a < 3; ++a) {
+            C.last[corner][a][l] = float(e.last[a]);
+            C.org[corner][a][l] = float((dc.lo[a] + ((corner >> a) & 1)) * 16);
+        }
+    }
+}
+
+/// interblock_value for the lanes of `bits` at clamped positions p (stored units), written to
+/// k as final values (all corners equal, zero fractions). `dual` holds each lane's DualCell
+/// and C its copy; cells wholly at full resolution take interblock_value itself.
+template <class L, class T, int W>
+void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t bits,
+                      DualCell* dual, DualCellLanes<W>& C, Corners<T, W>& k) {
+    using F = decltype(L::set(0.0f));
+    alignas(64) float p[3][W], key[3][W], changed[W];
+    for (int l = 0; l < W; ++l)
+        for (int a = 0; a < 3; ++a) p[a][l] = (bits >> l) & 1 ? lanes[l].p[a] : 0.0f;
+    // The lanes whose dual cell is not the one they hold a copy of (update_dual_cell's test).
+    for (int i = 0; i < W; i += L::size) {
+        auto moved = L::set(0.0f) != L::set(0.0f);
+        for (int a = 0; a < 3; ++a) {
+            const F c = L::floor((L::load(&p[a][i]) - L::set(7.5f)) * L::set(0.0625f));
+            L::store(&key[a][i], c);
+            moved = moved | (c != L::load(&C.cell[a][i]));
+        }
+        L::store(changed + i, L::sel(moved, L::set(1.0f), L::set(0.0f)));
+    }
+    uint32_t simd_bits = 0;
+    for (uint32_t left = bits; left; left &= left - 1) {
+        const int l = __builtin_ctz(left);
+        const DeferredLane& d = lanes[l];
+        if (changed[l] != 0) {
+            update_dual_cell(s, d.p, dual[l]);
+            const float c[3] = {key[0][l], key[1][l], key[2][l]};
+            copy_cell(dual[l], c, C, l);
+        }
+        if (C.full[l] != 0) {
+            const float v = interblock_value<T>(s, d.p, d.home, &dual[l]);
+            for (int c = 0; c < 8; ++c) k.c[c][l] = v;
+            k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
+            continue;
+        }
+        simd_bits |= 1u << l;
+    }
+    if (!simd_bits) return;
+
+    const F zero = L::set(0.0f), one = L::set(1.0f);
+    alignas(64) float edge[3][4][W], sum[W], wsum[W], w[W], on[W];
+    alignas(64) int32_t base[W], dx[W], dy[W], dz[W];
+    for (int l = 0; l < W; ++l) on[l] = (simd_bits >> l) & 1 ? 1.0f : 0.0f;
+    for (int i = 0; i < W; i += L::size) {
+        for (int a = 0; a < 3; ++a) {
+            const F x = L::load(&p[a][i]) - L::load(&C.face[a][i]);
+            const auto below = x < zero;
+            for (int pair = 0; pair < 4; ++pair) {
+                const F e =
+                    L::load(&C.m[a][pair][i]) +
+                    x * L::sel(below, L::load(&C.k_lo[a][pair][i]), L::load(&C.k_hi[a][pair][i]));
+                L::store(&edge[a][pair][i], L::min(L::max(e, zero), one));
+            }
+        }
+        L::store(sum + i, zero);
+        L::store(wsum + i, zero);
+    }
+    Corners<T, W> cell;
+    for (int corner = 0; corner < 8; ++corner) {
+        const int bx = corner & 1, by = (corner >> 1) & 1, bz = corner >> 2;
+        const int pair[3] = {by | bz << 1, bz | bx << 1, bx | by << 1};
+        const int bit[3] = {bx, by, bz};
+        uint32_t use_bits = 0;
+        for (int i = 0; i < W; i += L::size) {
+            F wc = one;
+            for (int a = 0; a < 3; ++a) {
+                const F e = L::load(&edge[a][pair[a]][i]);
+                wc = a == 0 ? (bit[a] ? e : one - e) : wc * (bit[a] ? e : one - e);
+            }
+            const F n = L::load(&C.level[corner][i]);
+            const auto use = (wc > zero) & (n > zero) & (L::load(on + i) != zero);
+            L::store(w + i, L::sel(use, wc, zero));
+            // The corner block's own clamped trilinear cell (block_corners).
+            F c0[3], next[3];
+            const F inv_f = L::load(&C.inv_f[corner][i]);
+            for (int a = 0; a < 3; ++a) {
+                const F last = L::load(&C.last[corner][a][i]);
+                const F x = L::min(
+                    L::max((L::load(&p[a][i]) - L::load(&C.org[corner][a][i])) * inv_f, zero),
+                    last);
+                const F i0 = L::floor(x);
+                const auto at_last = i0 >= last;
+                c0[a] = L::sel(at_last, last, i0);
+                L::store(&cell.f[a][i], L::sel(at_last, zero, x - i0));
+                next[a] = L::sel(at_last, zero, one);
+            }
+            // Offsets below n³ ≤ 4096: exact in float.
+            L::store_int(base + i, (c0[2] * n + c0[1]) * n + c0[0]);
+            L::store_int(dx + i, next[0]);
+            L::store_int(dy + i, next[1] * n);
+            L::store_int(dz + i, next[2] * n * n);
+            use_bits |= L::bits(use) << i;
+        }
+        if (!use_bits) continue;
+        load_corners<L, T, W>(C.samples[corner], base, dx, dy, dz, use_bits, cell);
+        for (int i = 0; i < W; i += L::size) {
+            const F v = trilinear_at<L>(cell, i);
+            const F wc = L::load(w + i);
+            const auto use = wc > zero;
+            L::store(sum + i, L::load(sum + i) + L::sel(use, wc * v, zero));
+            L::store(wsum + i, L::load(wsum + i) + wc);
+        }
+    }
+    for (uint32_t left = simd_bits; left; left &= left - 1) {
+        const int l = __builtin_ctz(left);
+        const DeferredLane& d = lanes[l];
+        const float v = wsum[l] > 0 ? sum[l] / wsum[l]
+                                    : block_value<T>(block_at(s, d.home[0], d.home[1], d.home[2]),
+                                                     d.p[0] - float(d.home[0] * 16),
+                                                     d.p[1] - float(d.home[1] * 16),
+                                                     d.p[2] - float(d.home[2] * 16));
+        for (int c = 0; c < 8; ++c) k.c[c][l] = v;
+        k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
+    }
+}
+
+/// Physical values at W index-space positions for the masked lanes (others get 0), each lane
+/// finding its block from its position (used by tests).
+template <class L, class T, int W>
+void sample_packet(const KernelScene& s, const float* px, const float* py, const float* pz,
+                   const float* mask, float* out, uint64_t& slow) {
+    Corners<T, W> k;
+    DeferredLane deferred[W];
+    DualCell dual[W];
+    DualCellLanes<W> cells;
+    uint32_t ib_bits = 0;
+    for (int l = 0; l < W; ++l) {
+        dual[l].invalidate();
+        if (mask[l] == 0)
+            clear_lane(k, l);
+        else if (!fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, nullptr, &deferred[l]))
+            ib_bits |= 1u << l;
+    }
+    if (ib_bits) interblock_lanes<L, T, W>(s, deferred, ib_bits, dual, cells, k);
+    blend_corners<L, T, W>(s, k, out);
+}
+
+}  // namespace fathom::detail::FATHOM_KERNEL_NS
