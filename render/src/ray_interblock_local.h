@@ -2,7 +2,10 @@
 // Interblock interpolation for many lanes at once: interblock_value (ray_sampler_local.h)
 // with the edge weights, the corner weights, each corner block's cell and the trilinear
 // blends in SIMD, and only the sample loads per lane. Its operations are interblock_value's,
-// in the same order, so a lane gets the same float whichever of the two blends it. Included
+// in the same order, so a lane gets the same float whichever of the two blends it (bit for
+// bit where the compiler contracts no multiply-add into an FMA, as in the baseline build the
+// test checks; the AVX2/AVX-512 builds may differ in the last bits). Which path a lane takes
+// depends on its own cell alone, so images do not depend on how rays share packets. Included
 // by ray_kernel_local.h under the including file's FATHOM_KERNEL_NS (see there).
 #include "ray_sampler_local.h"
 #include "ray_scene_local.h"
