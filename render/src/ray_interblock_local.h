@@ -101,8 +101,7 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
     if (!simd_bits) return;
 
     const F zero = L::set(0.0f), one = L::set(1.0f);
-    alignas(64) float edge[3][4][W], sum[W], wsum[W], w[W], on[W];
-    alignas(64) int32_t base[W], dx[W], dy[W], dz[W];
+    alignas(64) float edge[3][4][W], sum[W], wsum[W], on[W];
     for (int l = 0; l < W; ++l) on[l] = (simd_bits >> l) & 1 ? 1.0f : 0.0f;
     for (int i = 0; i < W; i += L::size) {
         for (int a = 0; a < 3; ++a) {
@@ -118,12 +117,17 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
         L::store(sum + i, zero);
         L::store(wsum + i, zero);
     }
-    Corners<T, W> cell;
+    // Three passes, so that the loads of all corners are in flight together and each vector
+    // reload of a corner's words comes long after the scalar stores that wrote them.
+    alignas(64) float w[8][W], frac[8][3][W];
+    alignas(64) int32_t rows[8][kCornerRows<T>][W];
+    uint32_t use_bits[8];
     for (int corner = 0; corner < 8; ++corner) {
         const int bx = corner & 1, by = (corner >> 1) & 1, bz = corner >> 2;
         const int pair[3] = {by | bz << 1, bz | bx << 1, bx | by << 1};
         const int bit[3] = {bx, by, bz};
-        uint32_t use_bits = 0;
+        alignas(64) int32_t base[W], dx[W], dy[W], dz[W];
+        use_bits[corner] = 0;
         for (int i = 0; i < W; i += L::size) {
             F wc = one;
             for (int a = 0; a < 3; ++a) {
@@ -132,7 +136,7 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
             }
             const F n = L::load(&C.level[corner][i]);
             const auto use = (wc > zero) & (n > zero) & (L::load(on + i) != zero);
-            L::store(w + i, L::sel(use, wc, zero));
+            L::store(&w[corner][i], L::sel(use, wc, zero));
             // The corner block's own clamped trilinear cell (block_corners).
             F c0[3], next[3];
             const F inv_f = L::load(&C.inv_f[corner][i]);
@@ -144,7 +148,7 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
                 const F i0 = L::floor(x);
                 const auto at_last = i0 >= last;
                 c0[a] = L::sel(at_last, last, i0);
-                L::store(&cell.f[a][i], L::sel(at_last, zero, x - i0));
+                L::store(&frac[corner][a][i], L::sel(at_last, zero, x - i0));
                 next[a] = L::sel(at_last, zero, one);
             }
             // Offsets below n³ ≤ 4096: exact in float.
@@ -152,13 +156,22 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
             L::store_int(dx + i, next[0]);
             L::store_int(dy + i, next[1] * n);
             L::store_int(dz + i, next[2] * n * n);
-            use_bits |= L::bits(use) << i;
+            use_bits[corner] |= L::bits(use) << i;
         }
-        if (!use_bits) continue;
-        load_corners<L, T, W>(C.samples[corner], base, dx, dy, dz, use_bits, cell);
+        if (use_bits[corner])
+            load_corner_rows<L, T, W>(C.samples[corner], base, dx, dy, dz, use_bits[corner],
+                                      rows[corner]);
+    }
+    Corners<T, W> cell;
+    for (int corner = 0; corner < 8; ++corner) {
+        if (!use_bits[corner]) continue;
+        unpack_corner_rows<L, T, W>(rows[corner], cell);
+        for (int a = 0; a < 3; ++a)
+            for (int i = 0; i < W; i += L::size)
+                L::store(&cell.f[a][i], L::load(&frac[corner][a][i]));
         for (int i = 0; i < W; i += L::size) {
             const F v = trilinear_at<L>(cell, i);
-            const F wc = L::load(w + i);
+            const F wc = L::load(&w[corner][i]);
             const auto use = wc > zero;
             L::store(sum + i, L::load(sum + i) + L::sel(use, wc * v, zero));
             L::store(wsum + i, L::load(wsum + i) + wc);

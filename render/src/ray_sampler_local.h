@@ -429,51 +429,63 @@ template <class L, int W> void zero_rows(int32_t (*row)[W], int rows) {
         for (int i = 0; i < W; i += L::size) L::zero_int(&row[c][i]);
 }
 
-/// The eight corners of lanes `bits` into k.c (others get 0): lane l's cell starts at sample
+/// Rows of 32-bit words that hold a cell's corners: four x-neighbour pairs of 16-bit samples,
+/// or the eight samples of other types.
+template <class T> constexpr int kCornerRows = sizeof(T) == 2 ? 4 : 8;
+
+/// The corner words of lanes `bits` into rows (others get 0): lane l's cell starts at sample
 /// base[l] of samples[l], its x, y and z neighbours dx[l], dy[l], dz[l] samples on (0 at a
-/// block's last sample). 16-bit samples load as four 32-bit x-neighbour pairs, split in SIMD.
+/// block's last sample). 16-bit samples load as four 32-bit x-neighbour pairs.
 template <class L, class T, int W>
-void load_corners(const void* const* samples, const int32_t* base, const int32_t* dx, const int32_t* dy,
-                  const int32_t* dz, uint32_t bits, Corners<T, W>& k) {
-    if constexpr (sizeof(T) == 2) {
-        // 16-bit samples: each x-neighbour pair of corners is one 32-bit load (the pair at
-        // the block's last column repeats its sample), split in SIMD.
-        alignas(64) int32_t pair[4][W];
-        if (bits != (W >= 32 ? ~0u : (1u << W) - 1u)) zero_rows<L, W>(pair, 4);
-        for (uint32_t left = bits; left; left &= left - 1) {
-            const int l = __builtin_ctz(left);
-            const T* q = static_cast<const T*>(samples[l]) + base[l];
+void load_corner_rows(const void* const* samples, const int32_t* base, const int32_t* dx, const int32_t* dy,
+                      const int32_t* dz, uint32_t bits, int32_t (*rows)[W]) {
+    if (bits != (W >= 32 ? ~0u : (1u << W) - 1u)) zero_rows<L, W>(rows, kCornerRows<T>);
+    for (uint32_t left = bits; left; left &= left - 1) {
+        const int l = __builtin_ctz(left);
+        const T* q = static_cast<const T*>(samples[l]) + base[l];
+        if constexpr (sizeof(T) == 2) {
+            // The pair at the block's last column repeats its sample.
             const int oy = dy[l], oz = dz[l];
             const T* row[4] = {q, q + oy, q + oz, q + oz + oy};
             if (dx[l]) {
-                for (int c = 0; c < 4; ++c) std::memcpy(&pair[c][l], row[c], 4);
+                for (int c = 0; c < 4; ++c) std::memcpy(&rows[c][l], row[c], 4);
             } else {
-                for (int c = 0; c < 4; ++c) pair[c][l] = int32_t(uint32_t(uint16_t(*row[c])) * 0x10001u);
+                for (int c = 0; c < 4; ++c) rows[c][l] = int32_t(uint32_t(uint16_t(*row[c])) * 0x10001u);
             }
+        } else {
+            const int ox = dx[l], oy = dy[l], oz = dz[l];
+            rows[0][l] = q[0];
+            rows[1][l] = q[ox];
+            rows[2][l] = q[oy];
+            rows[3][l] = q[oy + ox];
+            rows[4][l] = q[oz];
+            rows[5][l] = q[oz + ox];
+            rows[6][l] = q[oz + oy];
+            rows[7][l] = q[oz + oy + ox];
         }
+    }
+}
+
+/// The corner words of load_corner_rows as floats in k.c (16-bit pairs split in SIMD).
+template <class L, class T, int W> void unpack_corner_rows(const int32_t (*rows)[W], Corners<T, W>& k) {
+    if constexpr (sizeof(T) == 2) {
         constexpr bool is_signed = std::is_signed_v<T>;
         for (int c = 0; c < 4; ++c)
             for (int i = 0; i < W; i += L::size)
-                L::split_pair(&pair[c][i], is_signed, &k.c[2 * c][i], &k.c[2 * c + 1][i]);
+                L::split_pair(&rows[c][i], is_signed, &k.c[2 * c][i], &k.c[2 * c + 1][i]);
     } else {
-        alignas(64) int32_t corner[8][W];
-        if (bits != (W >= 32 ? ~0u : (1u << W) - 1u)) zero_rows<L, W>(corner, 8);
-        for (uint32_t left = bits; left; left &= left - 1) {
-            const int l = __builtin_ctz(left);
-            const T* q = static_cast<const T*>(samples[l]) + base[l];
-            const int ox = dx[l], oy = dy[l], oz = dz[l];
-            corner[0][l] = q[0];
-            corner[1][l] = q[ox];
-            corner[2][l] = q[oy];
-            corner[3][l] = q[oy + ox];
-            corner[4][l] = q[oz];
-            corner[5][l] = q[oz + ox];
-            corner[6][l] = q[oz + oy];
-            corner[7][l] = q[oz + oy + ox];
-        }
         for (int c = 0; c < 8; ++c)
-            for (int i = 0; i < W; i += L::size) L::store(&k.c[c][i], L::load_int(&corner[c][i]));
+            for (int i = 0; i < W; i += L::size) L::store(&k.c[c][i], L::load_int(&rows[c][i]));
     }
+}
+
+/// The eight corners of lanes `bits` into k.c (others get 0); see load_corner_rows.
+template <class L, class T, int W>
+void load_corners(const void* const* samples, const int32_t* base, const int32_t* dx, const int32_t* dy,
+                  const int32_t* dz, uint32_t bits, Corners<T, W>& k) {
+    alignas(64) int32_t rows[kCornerRows<T>][W];
+    load_corner_rows<L, T, W>(samples, base, dx, dy, dz, bits, rows);
+    unpack_corner_rows<L, T, W>(rows, k);
 }
 
 /// The trilinear blend of k's corners for the lanes of chunk i (stored units).
