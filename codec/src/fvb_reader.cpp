@@ -6,7 +6,6 @@
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
 
-
 #include <cerrno>
 #include <cmath>
 #include <cstring>

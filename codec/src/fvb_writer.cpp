@@ -7,7 +7,6 @@
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
 
-
 #include <atomic>
 #include <chrono>
 #include <cmath>

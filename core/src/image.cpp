@@ -20,6 +20,7 @@
 #include <mutex>
 #include <optional>
 #include <random>
+#include <type_traits>
 
 namespace fathom {
 
@@ -257,16 +258,21 @@ void write_image(const std::string& path, const Image& image) {
             throw_io(path, err);
     } else {
         // 8- and 16-bit files hold sRGB-encoded RGB; the colour is already composited.
-        const double scale = kind == FileKind::Png ? 255.0 : 65535.0;
-        std::vector<unsigned short> encoded(n * 3);
-        for (size_t i = 0; i < n; ++i)
-            for (size_t c = 0; c < 3; ++c)
-                encoded[i * 3 + c] = static_cast<unsigned short>(
-                    std::lround(unit(linear_to_srgb(unit(image.rgba[i * 4 + c]))) * scale));
+        auto encode = [&](auto& out, double scale) {
+            using Code = typename std::remove_reference_t<decltype(out)>::value_type;
+            out.resize(n * 3);
+            for (size_t i = 0; i < n; ++i)
+                for (size_t c = 0; c < 3; ++c)
+                    out[i * 3 + c] = static_cast<Code>(
+                        std::lround(unit(linear_to_srgb(unit(image.rgba[i * 4 + c]))) * scale));
+        };
         if (kind == FileKind::Png) {
-            write_png(path, tmp.path, image.width, image.height,
-                      std::vector<unsigned char>(encoded.begin(), encoded.end()));
+            std::vector<unsigned char> encoded;
+            encode(encoded, 255.0);
+            write_png(path, tmp.path, image.width, image.height, encoded);
         } else {
+            std::vector<unsigned short> encoded;
+            encode(encoded, 65535.0);
             char err[512] = "";
             if (oiio_module("write", path).write(tmp.path.c_str(), image.width, image.height, 3, 16,
                                                  encoded.data(), 0, err, sizeof err) != 0)

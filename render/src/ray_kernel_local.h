@@ -85,7 +85,6 @@ bool face_full_resolution(const KernelScene& s, const RayPacket<W>& P, int l, co
     return true;
 }
 
-
 /// Bit l set where lane l's flag is non-zero.
 template <int W> inline uint32_t lane_bits(const float* flag) {
     uint32_t bits = 0;
@@ -118,10 +117,9 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
         for (int a = 0; a < 3; ++a) {
             const auto x = L::load(pos[a] + i);
             const auto local = x - L::load(&P.blk_org[a][i]);
-            in = in & (local >= L::set(-0.5f)) & (local < L::set(15.5f)) & (x >= zero) &
-                 (x <= L::set(float(s.dims[a] - 1)));
-            ok = ok & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i])) &
-                 (local >= L::set(-0.5f)) & (local < L::set(15.5f));
+            const auto box = (local >= L::set(-0.5f)) & (local < L::set(15.5f));
+            in = in & box & (x >= zero) & (x <= L::set(float(s.dims[a] - 1)));
+            ok = ok & box & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i]));
             const auto last = L::load(&P.blk_last[a][i]);
             const auto c = L::min(L::max(local * L::load(P.blk_inv_f + i), zero), last);
             c0[a] = L::floor(c);
@@ -149,7 +147,11 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
             continue;
         }
         if (s.interp != 0 && ((inbox_bits >> l) & 1) && !P.blk_full[l] && P.blk_n[l] != 0) {
-            // fetch_lane's decision, known here: its own block, outside the fast range, blending.
+            // What fetch_lane would decide, known here: the position is in the volume and in
+            // the lane's own resident block, outside its fast range, and that block is not
+            // full_neighbourhood, so the lane blends with interblock_value. (Routing these
+            // lanes through fetch_lane, even with their block passed in, made skin and bodybag
+            // frames 8-15 % slower: its per-lane range test and call.)
             for (int a = 0; a < 3; ++a) {
                 deferred[l].p[a] = pos[a][l];
                 deferred[l].home[a] = P.cell[l][a];

@@ -189,8 +189,8 @@ inline float delta_high(int level) {
 }
 
 /// One dual cell (the 2×2×2 blocks around a position, block centres at 16k + 7.5): its
-/// blocks and the δ of each of its 12 pairs. Consecutive samples of a ray mostly stay in one
-/// cell, so a lane keeps the last one it used.
+/// blocks and the edge weight of each of its 12 pairs. Consecutive samples of a ray mostly
+/// stay in one cell, so a lane keeps the last one it used.
 /// Left uninitialised but for lo[0] (set to −1, no cell, by invalidate()), so that a packet's
 /// cells cost nothing to set up.
 struct DualCell {
