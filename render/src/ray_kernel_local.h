@@ -24,71 +24,88 @@ namespace fathom::detail::FATHOM_KERNEL_NS {
 // ---------------------------------------------------------------------------------------
 // Sampling, classification, shading and compositing.
 
-/// Lane l's value near a face of its block when that block is full_neighbourhood: trilinear
-/// over the voxel grid, its corners read from the block and its neighbours by index offset
-/// (what full_resolution_value computes from the position alone). When a corner's block is
-/// not resident, nearest-block access takes its mean and the interblock modes renormalize
-/// over the resident corners. False (nothing written) when the cell is not next to the
-/// lane's block (gradient positions far outside it).
-template <class T, int W>
-bool face_full_resolution(const KernelScene& s, const RayPacket<W>& P, int l, const float* const pos[3],
-                          Corners<T, W>& k) {
-    ptrdiff_t block_step[3][2];
-    int voxel_step[3][2];
-    float f[3];
-    const ptrdiff_t block_stride[3] = {1, ptrdiff_t(s.blocks_dim[0]),
-                                       ptrdiff_t(s.blocks_dim[0]) * ptrdiff_t(s.blocks_dim[1])};
-    const int voxel_stride[3] = {1, 16, 256};
-    for (int a = 0; a < 3; ++a) {
-        const float x = fclamp(pos[a][l], 0.0f, float(s.dims[a] - 1));
-        const int i0 = int(x), i1 = imin(i0 + 1, s.dims[a] - 1);
-        const int org = P.cell[l][a] * 16, l0 = i0 - org, l1 = i1 - org;
-        if (l0 < -1 || l1 > 16) return false;
-        f[a] = x - float(i0);
-        block_step[a][0] = l0 < 0 ? -block_stride[a] : 0;
-        block_step[a][1] = l1 > 15 ? block_stride[a] : 0;
-        voxel_step[a][0] = (l0 & 15) * voxel_stride[a];
-        voxel_step[a][1] = (l1 & 15) * voxel_stride[a];
-    }
-    const KernelBlock* home = &block_at(s, P.cell[l][0], P.cell[l][1], P.cell[l][2]);
-    float c[8];
-    bool in[8];  // corner's block resident
-    bool resident = true;
-    for (int corner = 0; corner < 8; ++corner) {
-        const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
-        const KernelBlock& e = home[block_step[0][hx] + block_step[1][hy] + block_step[2][hz]];
-        in[corner] = e.level != 0;
-        if (!in[corner]) {
-            c[corner] = e.mean_stored;
-            resident = false;
-        } else {
-            c[corner] = float(static_cast<const T*>(e.samples)[voxel_step[0][hx] + voxel_step[1][hy] +
-                                                              voxel_step[2][hz]]);
+/// The values near a face of their block of lanes `bits`, whose blocks are
+/// full_neighbourhood: trilinear over the voxel grid, the corners read from the block and its
+/// neighbours by index offset (what full_resolution_value computes from the position alone).
+/// Each corner's block and voxel offsets are computed in SIMD; only its loads are per lane.
+/// When a corner's block is not resident, nearest-block access takes its mean and the
+/// interblock modes renormalize over the resident corners. Returns the lanes it wrote: not
+/// those whose cell is not next to their block (gradient positions far outside it).
+template <class L, class T, int W>
+uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits, const float* const pos[3],
+                    Corners<T, W>& k) {
+    alignas(64) int32_t block_off[8][W], voxel_off[8][W];
+    alignas(64) float frac[3][W];
+    const float block_stride[3] = {1.0f, float(s.blocks_dim[0]), float(s.blocks_dim[0]) * float(s.blocks_dim[1])};
+    const float voxel_stride[3] = {1.0f, 16.0f, 256.0f};
+    const auto zero = L::set(0.0f), one = L::set(1.0f), fifteen = L::set(15.0f);
+    uint32_t near_bits = 0;
+    for (int i = 0; i < W; i += L::size) {
+        if (L::size == 1 && !((bits >> i) & 1)) continue;  // one lane per batch: only those asked
+        decltype(L::set(0.0f)) b[2][3], v[2][3];
+        auto near = zero == zero;
+        for (int a = 0; a < 3; ++a) {
+            const auto top = L::set(float(s.dims[a] - 1));
+            const auto x = L::min(L::max(L::load(pos[a] + i), zero), top);
+            const auto i0 = L::floor(x), i1 = L::min(i0 + one, top);
+            const auto org = L::load(&P.blk_org[a][i]);
+            const auto l0 = i0 - org, l1 = i1 - org;
+            near = near & (l0 >= L::set(-1.0f)) & (l1 <= L::set(16.0f));
+            L::store(&frac[a][i], x - i0);
+            // Below the block: the lower neighbour's last voxel; above: the upper's first.
+            b[0][a] = L::sel(l0 < zero, L::set(-block_stride[a]), zero);
+            b[1][a] = L::sel(l1 > fifteen, L::set(block_stride[a]), zero);
+            v[0][a] = L::sel(l0 < zero, fifteen, l0) * L::set(voxel_stride[a]);
+            v[1][a] = L::sel(l1 > fifteen, zero, l1) * L::set(voxel_stride[a]);
+        }
+        near_bits |= L::bits(near) << i;
+        for (int corner = 0; corner < 8; ++corner) {
+            const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
+            L::store_int(&block_off[corner][i], b[hx][0] + b[hy][1] + b[hz][2]);
+            L::store_int(&voxel_off[corner][i], v[hx][0] + v[hy][1] + v[hz][2]);
         }
     }
-    if (resident || s.interp == 0) {
-        for (int corner = 0; corner < 8; ++corner) k.c[corner][l] = c[corner];
-        for (int a = 0; a < 3; ++a) k.f[a][l] = f[a];
-        return true;
+    const uint32_t done = bits & near_bits;
+    const ptrdiff_t sy = s.blocks_dim[0], sz = sy * ptrdiff_t(s.blocks_dim[1]);
+    for (uint32_t left = done; left; left &= left - 1) {
+        const int l = __builtin_ctz(left);
+        const KernelBlock* home = s.blocks + (P.cell[l][2] * sz + P.cell[l][1] * sy + P.cell[l][0]);
+        float c[8];
+        uint32_t absent = 0;  // corners whose block is not resident
+        for (int corner = 0; corner < 8; ++corner) {
+            const KernelBlock& e = home[block_off[corner][l]];
+            if (e.level == 0) {
+                c[corner] = e.mean_stored;
+                absent |= 1u << corner;
+            } else {
+                c[corner] = float(static_cast<const T*>(e.samples)[voxel_off[corner][l]]);
+            }
+        }
+        const float f[3] = {frac[0][l], frac[1][l], frac[2][l]};
+        if (absent == 0 || s.interp == 0) {
+            for (int corner = 0; corner < 8; ++corner) k.c[corner][l] = c[corner];
+            for (int a = 0; a < 3; ++a) k.f[a][l] = f[a];
+            continue;
+        }
+        float sum = 0, wsum = 0;
+        for (int corner = 0; corner < 8; ++corner) {
+            if ((absent >> corner) & 1) continue;
+            const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
+            const float w = (hx ? f[0] : 1 - f[0]) * (hy ? f[1] : 1 - f[1]) * (hz ? f[2] : 1 - f[2]);
+            sum += w * c[corner];
+            wsum += w;
+        }
+        const float value = wsum > 0 ? sum / wsum : 0.0f;
+        for (int corner = 0; corner < 8; ++corner) k.c[corner][l] = value;
+        k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
     }
-    float sum = 0, wsum = 0;
-    for (int corner = 0; corner < 8; ++corner) {
-        if (!in[corner]) continue;
-        const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
-        const float w = (hx ? f[0] : 1 - f[0]) * (hy ? f[1] : 1 - f[1]) * (hz ? f[2] : 1 - f[2]);
-        sum += w * c[corner];
-        wsum += w;
-    }
-    const float v = wsum > 0 ? sum / wsum : 0.0f;
-    for (int corner = 0; corner < 8; ++corner) k.c[corner][l] = v;
-    k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
-    return true;
+    return done;
 }
 
-/// Bit l set where lane l's flag is non-zero.
-template <int W> inline uint32_t lane_bits(const float* flag) {
+/// Bit l set where lane l's flag is non-zero (one compare and mask move per batch).
+template <class L, int W> inline uint32_t lane_bits(const float* flag) {
     uint32_t bits = 0;
-    for (int l = 0; l < W; ++l) bits |= uint32_t(flag[l] != 0) << l;
+    for (int i = 0; i < W; i += L::size) bits |= L::bits(L::load(flag + i) != L::set(0.0f)) << i;
     return bits;
 }
 
@@ -102,13 +119,14 @@ template <int W> inline uint32_t lane_bits(const float* flag) {
 template <class L, class T, int W>
 void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
                   const float* pz, const float* mask, float* out, uint64_t& slow) {
-    alignas(64) float fast[W], inbox[W];
     alignas(64) int32_t base[W], dx[W], dy[W], dz[W];
     Corners<T, W> k;
     const float* pos[3] = {px, py, pz};
     const auto zero = L::set(0.0f), one = L::set(1.0f);
+    uint32_t mask_bits = 0, fast_bits = 0, inbox_bits = 0;
     for (int i = 0; i < W; i += L::size) {
         auto ok = L::load(mask + i) != zero;
+        mask_bits |= L::bits(ok) << i;
         // In the lane's block and the volume: where fetch_lane would find that block again.
         auto in = ok;
         // Samples per row: n = 16 · (n / 16), exact.
@@ -131,21 +149,22 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
         L::store_int(dx + i, next[0]);
         L::store_int(dy + i, next[1] * n);
         L::store_int(dz + i, next[2] * n * n);
-        L::store(fast + i, L::sel(ok, one, zero));
-        L::store(inbox + i, L::sel(in, one, zero));
+        fast_bits |= L::bits(ok) << i;
+        inbox_bits |= L::bits(in) << i;
     }
-    const uint32_t fast_bits = lane_bits<W>(fast);
-    const uint32_t slow_bits = lane_bits<W>(mask) & ~fast_bits;
-    const uint32_t inbox_bits = lane_bits<W>(inbox);
+    const uint32_t slow_bits = mask_bits & ~fast_bits;
     load_corners<L, T, W>(P.blk_samples, base, dx, dy, dz, fast_bits, k);
-    DeferredLane deferred[W];
-    uint32_t ib_bits = 0;
+    uint32_t full_bits = 0;
     for (uint32_t bits = slow_bits; bits; bits &= bits - 1) {
         const int l = __builtin_ctz(bits);
-        if (P.blk_full[l] && face_full_resolution<T, W>(s, P, l, pos, k)) {
-            ++slow;
-            continue;
-        }
+        full_bits |= uint32_t(P.blk_full[l]) << l;
+    }
+    const uint32_t face_bits = full_bits ? face_lanes<L, T, W>(s, P, full_bits, pos, k) : 0;
+    slow += uint64_t(__builtin_popcount(face_bits));
+    DeferredLane deferred[W];
+    uint32_t ib_bits = 0;
+    for (uint32_t bits = slow_bits & ~face_bits; bits; bits &= bits - 1) {
+        const int l = __builtin_ctz(bits);
         if (s.interp != 0 && ((inbox_bits >> l) & 1) && !P.blk_full[l] && P.blk_n[l] != 0) {
             // What fetch_lane would decide, known here: the position is in the volume and in
             // the lane's own resident block, outside its fast range, and that block is not
@@ -185,7 +204,7 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
         // Record of 8 floats per entry; exact (< 2^24).
         L::store_int(entry + i, L::sel(on, (L::load(table + i) * entries + i0) * L::set(8.0f), zero));
     }
-    const uint32_t on_bits = lane_bits<W>(mask);
+    const uint32_t on_bits = lane_bits<L, W>(mask);
     float* out[4] = {r, g, b, a};
 #ifdef FATHOM_KERNEL_ARCH
     // Each entry's rgba is 4 adjacent floats: one 4-wide lerp per live lane, then its four
@@ -374,7 +393,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
     const float step = float(s.step_mm);
     const float et = s.early_termination;
     for (;;) {
-        const uint32_t live_bits = lane_bits<W>(P.active);
+        const uint32_t live_bits = lane_bits<L, W>(P.active);
         if (live_bits == 0) break;
         const uint64_t live = uint64_t(__builtin_popcount(live_bits));
         n.lane_steps += live;
@@ -445,7 +464,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
         if (any_check) {
             bool want[W] = {};
             bool any_want = false;
-            for (uint32_t bits = lane_bits<W>(check); bits; bits &= bits - 1) {
+            for (uint32_t bits = lane_bits<L, W>(check); bits; bits &= bits - 1) {
                 const int l = __builtin_ctz(bits);
                 if (!s.mip && P.a[l] >= et) {
                     P.active[l] = 0;
@@ -463,7 +482,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
                 }
             }
             if (any_want) embree_next(s, P, want, n);
-            const uint32_t done = live_bits & ~lane_bits<W>(P.active);
+            const uint32_t done = live_bits & ~lane_bits<L, W>(P.active);
             if (done) {
                 finish_lanes<L, W>(s, P, done, ray_of, rgba);
                 refill(done);
