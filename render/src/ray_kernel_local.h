@@ -185,9 +185,10 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
     blend_corners<L, T, W>(s, k, out);
 }
 
-/// TF colour and α (per the lane's step) at physical values v: linear between table entries.
-/// Masked-off lanes get 0. (Gathers for the entries were tried and
-/// measured slower than these loads on the project's machine.)
+/// TF colour and α (per the lane's step) at physical values v: linear between table entries,
+/// each lane's record of two entries loaded whole and the batch transposed in registers
+/// (load_records). Masked-off lanes read entry 0 and get 0. (Gathers for the entries were
+/// tried and measured slower than these loads on the project's machine.)
 template <class L, int W>
 void classify(const KernelScene& s, const float* v, const float* table, const float* mask,
               float* r, float* g, float* b, float* a) {
@@ -204,50 +205,14 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
         // Record of 8 floats per entry; exact (< 2^24).
         L::store_int(entry + i, L::sel(on, (L::load(table + i) * entries + i0) * L::set(8.0f), zero));
     }
-    const uint32_t on_bits = lane_bits<L, W>(mask);
     float* out[4] = {r, g, b, a};
-#ifdef FATHOM_KERNEL_ARCH
-    // Each entry's rgba is 4 adjacent floats: one 4-wide lerp per live lane, then its four
-    // channels go to their arrays.
-    using Quad = xsimd::batch<float, xsimd::sse4_2>;
-    if (on_bits != (1u << W) - 1u)
-        for (int c = 0; c < 4; ++c)
-            for (int i = 0; i < W; i += L::size) L::store(out[c] + i, zero);
-    for (uint32_t bits = on_bits; bits; bits &= bits - 1) {
-        const int l = __builtin_ctz(bits);
-        const float* t = tf.table + entry[l];
-        const Quad x0 = Quad::load_unaligned(t), x1 = Quad::load_unaligned(t + 4);
-        alignas(16) float q[4];
-        (x0 + (x1 - x0) * Quad(fr[l])).store_aligned(q);
-        r[l] = q[0];
-        g[l] = q[1];
-        b[l] = q[2];
-        a[l] = q[3];
-    }
-#else
-    alignas(64) float e0[4][W], e1[4][W];
-    if (on_bits != (1u << W) - 1u)
-        for (int c = 0; c < 4; ++c)
-            for (int i = 0; i < W; i += L::size) {
-                L::store(&e0[c][i], zero);
-                L::store(&e1[c][i], zero);
-            }
-    for (uint32_t bits = on_bits; bits; bits &= bits - 1) {
-        const int l = __builtin_ctz(bits);
-        const float* t = tf.table + entry[l];
-        for (int c = 0; c < 4; ++c) {
-            e0[c][l] = t[c];
-            e1[c][l] = t[4 + c];
-        }
-    }
     for (int i = 0; i < W; i += L::size) {
+        decltype(L::set(0.0f)) e0[4], e1[4];
+        L::load_records(tf.table, entry + i, e0, e1);
         const auto f = L::load(fr + i);
-        for (int c = 0; c < 4; ++c) {
-            const auto x0 = L::load(&e0[c][i]), x1 = L::load(&e1[c][i]);
-            L::store(out[c] + i, x0 + (x1 - x0) * f);
-        }
+        const auto on = L::load(mask + i) != zero;
+        for (int c = 0; c < 4; ++c) L::store(out[c] + i, L::sel(on, e0[c] + (e1[c] - e0[c]) * f, zero));
     }
-#endif
 }
 
 /// Blinn–Phong with a headlight (L = V = −ray, H = L), from central-difference gradients one

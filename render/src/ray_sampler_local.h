@@ -50,6 +50,13 @@ struct ScalarLanes {
     static void store_int(int32_t* p, F v) { *p = int32_t(v); }
     static F load_int(const int32_t* p) { return float(*p); }
     static void zero_int(int32_t* p) { *p = 0; }
+    /// The two rgba quads of the 8-float record at rec + idx[0], per channel.
+    static void load_records(const float* rec, const int32_t* idx, F lo[4], F hi[4]) {
+        for (int c = 0; c < 4; ++c) {
+            lo[c] = rec[idx[0] + c];
+            hi[c] = rec[idx[0] + 4 + c];
+        }
+    }
     /// Two 16-bit samples packed in *p (little end first) as floats.
     static void split_pair(const int32_t* p, bool is_signed, float* lo, float* hi) {
         const uint32_t u = uint32_t(*p);
@@ -93,6 +100,67 @@ template <class A> struct XsimdLanes {
         return xsimd::to_float(xsimd::batch<int32_t, A>::load_aligned(p));
     }
     static void zero_int(int32_t* p) { xsimd::batch<int32_t, A>(0).store_aligned(p); }
+    /// For each lane j, the two rgba quads of the 8-float record at rec + idx[j], per channel:
+    /// lo[c] lane j = rec[idx[j] + c], hi[c] lane j = rec[idx[j] + 4 + c]. The records are
+    /// loaded whole and transposed in registers, 4×4 per 128 bits (row j of 128-bit part h
+    /// holds lane 4h + j), so no lane's values go through memory.
+    static void load_records(const float* rec, const int32_t* idx, F lo[4], F hi[4]) {
+        using R = typename F::register_type;
+        R l[4], h[4];
+        if constexpr (sizeof(R) == 16) {
+            for (int j = 0; j < 4; ++j) {
+                l[j] = _mm_loadu_ps(rec + idx[j]);
+                h[j] = _mm_loadu_ps(rec + idx[j] + 4);
+            }
+        } else {
+            __m256 x[size];
+            for (int j = 0; j < size; ++j) x[j] = _mm256_loadu_ps(rec + idx[j]);
+            for (int j = 0; j < 4; ++j) {
+                const __m256 l0 = _mm256_permute2f128_ps(x[j], x[j + 4], 0x20);
+                const __m256 h0 = _mm256_permute2f128_ps(x[j], x[j + 4], 0x31);
+                if constexpr (sizeof(R) == 32) {
+                    l[j] = l0;
+                    h[j] = h0;
+                } else {
+                    const __m256 l1 = _mm256_permute2f128_ps(x[j + 8], x[j + 12], 0x20);
+                    const __m256 h1 = _mm256_permute2f128_ps(x[j + 8], x[j + 12], 0x31);
+                    l[j] = _mm512_insertf32x8(_mm512_castps256_ps512(l0), l1, 1);
+                    h[j] = _mm512_insertf32x8(_mm512_castps256_ps512(h0), h1, 1);
+                }
+            }
+        }
+        transpose_quads(l, lo);
+        transpose_quads(h, hi);
+    }
+    /// Rows q[0..3] of each 128-bit part to its columns: out[c] holds element c of every row.
+    static void transpose_quads(const typename F::register_type q[4], F out[4]) {
+        using R = typename F::register_type;
+        R t[4];
+        if constexpr (sizeof(R) == 16) {
+            t[0] = _mm_unpacklo_ps(q[0], q[1]);
+            t[1] = _mm_unpacklo_ps(q[2], q[3]);
+            t[2] = _mm_unpackhi_ps(q[0], q[1]);
+            t[3] = _mm_unpackhi_ps(q[2], q[3]);
+            for (int c = 0; c < 4; ++c)
+                out[c] = c & 1 ? _mm_shuffle_ps(t[c & 2], t[(c & 2) + 1], 0xEE) : _mm_shuffle_ps(t[c & 2], t[(c & 2) + 1], 0x44);
+        } else if constexpr (sizeof(R) == 32) {
+            t[0] = _mm256_unpacklo_ps(q[0], q[1]);
+            t[1] = _mm256_unpacklo_ps(q[2], q[3]);
+            t[2] = _mm256_unpackhi_ps(q[0], q[1]);
+            t[3] = _mm256_unpackhi_ps(q[2], q[3]);
+            for (int c = 0; c < 4; ++c)
+                out[c] = c & 1 ? _mm256_shuffle_ps(t[c & 2], t[(c & 2) + 1], 0xEE)
+                               : _mm256_shuffle_ps(t[c & 2], t[(c & 2) + 1], 0x44);
+        } else {
+            t[0] = _mm512_unpacklo_ps(q[0], q[1]);
+            t[1] = _mm512_unpacklo_ps(q[2], q[3]);
+            t[2] = _mm512_unpackhi_ps(q[0], q[1]);
+            t[3] = _mm512_unpackhi_ps(q[2], q[3]);
+            for (int c = 0; c < 4; ++c)
+                out[c] = c & 1 ? _mm512_shuffle_ps(t[c & 2], t[(c & 2) + 1], 0xEE)
+                               : _mm512_shuffle_ps(t[c & 2], t[(c & 2) + 1], 0x44);
+        }
+    }
     /// Two 16-bit samples packed in each int32 (little end first) as floats.
     static void split_pair(const int32_t* p, bool is_signed, float* lo, float* hi) {
         using I = xsimd::batch<int32_t, A>;
