@@ -61,12 +61,12 @@ void copy_cell(const DualCell& dc, const float cell[3], DualCellLanes<W>& C, int
     }
 }
 
-/// interblock_value for the lanes of `bits` at clamped positions p (stored units), written to
-/// k as final values (all corners equal, zero fractions). `dual` holds each lane's DualCell
-/// and C its copy; cells wholly at full resolution take interblock_value itself.
+/// interblock_value for the lanes of `bits` at clamped positions p, in value[l] (stored
+/// units; see put_lanes). `dual` holds each lane's DualCell and C its copy; cells wholly at
+/// full resolution take interblock_value itself.
 template <class L, class T, int W>
 void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t bits,
-                      DualCell* dual, DualCellLanes<W>& C, Corners<T, W>& k) {
+                      DualCell* dual, DualCellLanes<W>& C, float* value) {
     using F = decltype(L::set(0.0f));
     alignas(64) float p[3][W], key[3][W], changed[W];
     for (int l = 0; l < W; ++l)
@@ -91,9 +91,7 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
             copy_cell(dual[l], c, C, l);
         }
         if (C.full[l] != 0) {
-            const float v = interblock_value<T>(s, d.p, d.home, &dual[l]);
-            for (int c = 0; c < 8; ++c) k.c[c][l] = v;
-            k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
+            value[l] = interblock_value<T>(s, d.p, d.home, &dual[l]);
             continue;
         }
         simd_bits |= 1u << l;
@@ -180,13 +178,11 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
     for (uint32_t left = simd_bits; left; left &= left - 1) {
         const int l = __builtin_ctz(left);
         const DeferredLane& d = lanes[l];
-        const float v = wsum[l] > 0 ? sum[l] / wsum[l]
-                                    : block_value<T>(block_at(s, d.home[0], d.home[1], d.home[2]),
-                                                     d.p[0] - float(d.home[0] * 16),
-                                                     d.p[1] - float(d.home[1] * 16),
-                                                     d.p[2] - float(d.home[2] * 16));
-        for (int c = 0; c < 8; ++c) k.c[c][l] = v;
-        k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
+        value[l] = wsum[l] > 0 ? sum[l] / wsum[l]
+                               : block_value<T>(block_at(s, d.home[0], d.home[1], d.home[2]),
+                                                d.p[0] - float(d.home[0] * 16),
+                                                d.p[1] - float(d.home[1] * 16),
+                                                d.p[2] - float(d.home[2] * 16));
     }
 }
 
@@ -207,8 +203,10 @@ void sample_packet(const KernelScene& s, const float* px, const float* py, const
         else if (!fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, nullptr, &deferred[l]))
             ib_bits |= 1u << l;
     }
-    if (ib_bits) interblock_lanes<L, T, W>(s, deferred, ib_bits, dual, cells, k);
+    alignas(64) float value[W];
+    if (ib_bits) interblock_lanes<L, T, W>(s, deferred, ib_bits, dual, cells, value);
     blend_corners<L, T, W>(s, k, out);
+    put_lanes(s, ib_bits, value, out);
 }
 
 }  // namespace fathom::detail::FATHOM_KERNEL_NS

@@ -26,14 +26,15 @@ namespace fathom::detail::FATHOM_KERNEL_NS {
 
 /// The values near a face of their block of lanes `bits`, whose blocks are
 /// full_neighbourhood: trilinear over the voxel grid, the corners read from the block and its
-/// neighbours by index offset (what full_resolution_value computes from the position alone).
-/// Each corner's block and voxel offsets are computed in SIMD; only its loads are per lane.
-/// When a corner's block is not resident, nearest-block access takes its mean and the
-/// interblock modes renormalize over the resident corners. Returns the lanes it wrote: not
-/// those whose cell is not next to their block (gradient positions far outside it).
+/// neighbours by index offset (what full_resolution_value computes from the position alone),
+/// in value[l] (stored units; see put_lanes). Each corner's block and voxel offsets are
+/// computed in SIMD; only its loads and the blend are per lane. When a corner's block is not
+/// resident, nearest-block access takes its mean and the interblock modes renormalize over
+/// the resident corners. Returns the lanes it wrote: not those whose cell is not next to
+/// their block (gradient positions far outside it).
 template <class L, class T, int W>
 uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits, const float* const pos[3],
-                    Corners<T, W>& k) {
+                    float* value) {
     alignas(64) int32_t block_off[8][W], voxel_off[8][W];
     alignas(64) float frac[3][W];
     const float block_stride[3] = {1.0f, float(s.blocks_dim[0]), float(s.blocks_dim[0]) * float(s.blocks_dim[1])};
@@ -83,8 +84,11 @@ uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits, 
         }
         const float f[3] = {frac[0][l], frac[1][l], frac[2][l]};
         if (absent == 0 || s.interp == 0) {
-            for (int corner = 0; corner < 8; ++corner) k.c[corner][l] = c[corner];
-            for (int a = 0; a < 3; ++a) k.f[a][l] = f[a];
+            // trilinear_at's operations, in its order.
+            const float c00 = c[0] + (c[1] - c[0]) * f[0], c10 = c[2] + (c[3] - c[2]) * f[0];
+            const float c01 = c[4] + (c[5] - c[4]) * f[0], c11 = c[6] + (c[7] - c[6]) * f[0];
+            const float y0 = c00 + (c10 - c00) * f[1], y1 = c01 + (c11 - c01) * f[1];
+            value[l] = y0 + (y1 - y0) * f[2];
             continue;
         }
         float sum = 0, wsum = 0;
@@ -95,9 +99,7 @@ uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits, 
             sum += w * c[corner];
             wsum += w;
         }
-        const float value = wsum > 0 ? sum / wsum : 0.0f;
-        for (int corner = 0; corner < 8; ++corner) k.c[corner][l] = value;
-        k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
+        value[l] = wsum > 0 ? sum / wsum : 0.0f;
     }
     return done;
 }
@@ -159,7 +161,8 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
         const int l = __builtin_ctz(bits);
         full_bits |= uint32_t(P.blk_full[l]) << l;
     }
-    const uint32_t face_bits = full_bits ? face_lanes<L, T, W>(s, P, full_bits, pos, k) : 0;
+    alignas(64) float value[W];
+    const uint32_t face_bits = full_bits ? face_lanes<L, T, W>(s, P, full_bits, pos, value) : 0;
     slow += uint64_t(__builtin_popcount(face_bits));
     DeferredLane deferred[W];
     uint32_t ib_bits = 0;
@@ -181,8 +184,9 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
             ib_bits |= 1u << l;
         }
     }
-    if (ib_bits) interblock_lanes<L, T, W>(s, deferred, ib_bits, P.dual, P.cells, k);
+    if (ib_bits) interblock_lanes<L, T, W>(s, deferred, ib_bits, P.dual, P.cells, value);
     blend_corners<L, T, W>(s, k, out);
+    put_lanes(s, face_bits | ib_bits, value, out);
 }
 
 /// TF colour and α (per the lane's step) at physical values v: linear between table entries,

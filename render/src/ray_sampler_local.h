@@ -581,6 +581,16 @@ void blend_corners(const KernelScene& s, const Corners<T, W>& k, float* out) {
     for (int i = 0; i < W; i += L::size) L::store(out + i, trilinear_at<L>(k, i) * slope + icpt);
 }
 
+/// Rescales value[l] (stored units) into out[l] for the lanes of `bits`: the lanes whose value
+/// was found lane by lane, written after the SIMD blend so that no vector load of the corners
+/// waits on their scalar stores.
+inline void put_lanes(const KernelScene& s, uint32_t bits, const float* value, float* out) {
+    for (; bits; bits &= bits - 1) {
+        const int l = __builtin_ctz(bits);
+        out[l] = value[l] * s.slope + s.intercept;
+    }
+}
+
 template <class T, int W> void clear_lane(Corners<T, W>& k, int l) {
     for (int c = 0; c < 8; ++c) k.c[c][l] = 0;
     k.f[0][l] = k.f[1][l] = k.f[2][l] = 0;
