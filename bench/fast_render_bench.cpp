@@ -66,7 +66,7 @@ void report(benchmark::State& state, const RenderStats& st, double ms_sum) {
     state.counters["ms"] = ms_sum / double(state.iterations());
 }
 
-void BM_Throughput(benchmark::State& state, Isa isa, int width) {
+void run_throughput(benchmark::State& state, Isa isa, int width, bool profile) {
     if (!isa_supported(isa)) {
         state.SkipWithError("this CPU lacks the ISA");
         return;
@@ -79,6 +79,7 @@ void BM_Throughput(benchmark::State& state, Isa isa, int width) {
     o.packet_width = width;
     o.interp = InterblockMode::Nearest;
     o.per_block_step = false;
+    o.profile = profile;
     const Camera cam = Camera::orbit(s.fvb->geometry(), 30, 10, 1.0, false, 30, 0.5);
     RenderStats st;
     FastStats fs;
@@ -90,7 +91,18 @@ void BM_Throughput(benchmark::State& state, Isa isa, int width) {
     report(state, st, ms);
     state.counters["lane_utilization"] = fs.lane_utilization;
     state.counters["interblock_share"] = double(fs.slow_samples) / double(std::max<uint64_t>(1, st.samples));
+    if (profile) {
+        // The kernel's own phase clocks (TSC) of the last frame: samples per second of the
+        // sampling, TF and compositing phase alone, and the share of the skip phase (block
+        // traversal, ray starts).
+        state.counters["sample_phase_Msps"] = double(st.samples) / (fs.sample_ms * 1e3);
+        state.counters["skip_ms"] = fs.skip_ms;
+        state.counters["sample_ms"] = fs.sample_ms;
+    }
 }
+void BM_Throughput(benchmark::State& state, Isa isa, int width) { run_throughput(state, isa, width, false); }
+/// The same with the kernel's phase clocks on (they cost a few %).
+void BM_ThroughputPhases(benchmark::State& state, Isa isa, int width) { run_throughput(state, isa, width, true); }
 BENCHMARK_CAPTURE(BM_Throughput, scalar_w1, Isa::Scalar, 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, scalar_w8, Isa::Scalar, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, sse42_w8, Isa::Sse42, 8)->Unit(benchmark::kMillisecond);
@@ -98,6 +110,9 @@ BENCHMARK_CAPTURE(BM_Throughput, avx2_w8, Isa::Avx2, 8)->Unit(benchmark::kMillis
 BENCHMARK_CAPTURE(BM_Throughput, avx2_w16, Isa::Avx2, 16)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w8, Isa::Avx512, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w16, Isa::Avx512, 16)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ThroughputPhases, scalar_w8, Isa::Scalar, 8)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ThroughputPhases, avx2_w8, Isa::Avx2, 8)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ThroughputPhases, avx512_w16, Isa::Avx512, 16)->Unit(benchmark::kMillisecond);
 
 void BM_ThroughputReference(benchmark::State& state) {
     const Scene& s = throughput_scene();
