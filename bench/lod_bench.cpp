@@ -47,6 +47,29 @@ BENCHMARK_CAPTURE(BM_SelectLod, bodybag_tf, "bodybag", fathom::LodStrategy::Tf)-
 BENCHMARK_CAPTURE(BM_SelectLod, skin_rece, "skin", fathom::LodStrategy::RecE)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_SelectLod, skin_uni, "skin", fathom::LodStrategy::Uni)->Unit(benchmark::kMillisecond);
 
+/// The same after every TF change: the TF's tables (T*, its perturbation table, the
+/// visibility bins) are rebuilt on each call, as on the first frame of a new TF. The TF
+/// alternates between the preset and the preset with its first point 1 HU higher.
+void BM_SelectLodNewTf(benchmark::State& state, const char* preset) {
+    const fathom::FvbReader& r = fvb();
+    const fathom::TransferFunction a = fathom::TransferFunction::preset(preset);
+    std::vector<fathom::TfPoint> moved = a.points();
+    moved.front().value += 1;
+    const fathom::TransferFunction b(moved, a.reference_step_mm());
+    fathom::ThreadLimit one(1);
+    fathom::LodOptions o;
+    o.budget_bytes = r.geometry().voxel_count() * 2 / 30;  // 30:1
+    bool flip = false;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(fathom::select_lod(r, flip ? b : a, o));
+        flip = !flip;
+    }
+    state.SetItemsProcessed(int64_t(state.iterations() * r.block_count()));
+}
+BENCHMARK_CAPTURE(BM_SelectLodNewTf, bone, "bone")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SelectLodNewTf, skin, "skin")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SelectLodNewTf, bodybag, "bodybag")->Unit(benchmark::kMillisecond);
+
 /// Re-selection after the bone ramp moves by 20 HU: blocks decoded and time.
 void BM_TfChangeUpdate(benchmark::State& state) {
     const fathom::FvbReader& r = fvb();

@@ -40,7 +40,26 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
         const Rgba c = tf.evaluate(v);
         m_table[i] = linear_rgb_to_luv(Vec3d(c.r, c.g, c.b) * c.a);  // thesis eq. 3.1
     }
+    const size_t n = m_table.size();
+    m_perturbation.resize(size_t(kPerturbationRows) * stride());
+    // In entry units: T*(i ± s) by the same linear interpolation, clamped at the ends.
+    auto at = [&](double x) {
+        x = std::clamp(x, 0.0, double(n - 1));
+        const size_t i = std::min(size_t(x), n - 2);
+        const double f = x - double(i);
+        return m_table[i] * (1 - f) + m_table[i + 1] * f;
+    };
+    for (int k = 0; k < kPerturbationRows; ++k) {
+        const double shift = std::exp2(0.5 * k);
+        float* row = m_perturbation.data() + size_t(k) * stride();
+        for (size_t j = 0; j < stride(); ++j) {
+            const double x = double(j) - double(kPerturbationPad);
+            const Vec3d t = at(x), a = at(x + shift) - t, b = at(x - shift) - t;
+            row[j] = float(0.5 * (dot(a, a) + dot(b, b)));
+        }
+    }
 }
+
 
 size_t parse_budget(const std::string& text) {
     size_t used = 0;
@@ -76,15 +95,21 @@ std::pair<double, double> tf_span(const TransferFunction& tf) {
 
 std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf& tstar) {
     // thesis eq. 3.2: distortion of replacing the block by its mean, from the simplified
-    // histogram (segment midpoints x_i, voxel counts h_i·w).
+    // histogram (segment midpoints x_i, voxel counts h_i·w); in the same pass, the
+    // distortion of every voxel moved by ± each level's RMS error (PerceptualTf::perturbation).
     const Vec3d mean = tstar(m.mean);
     const double w = (double(m.max) - double(m.min)) / 8.0;
-    double sum = 0;
+    PerceptualTf::PerturbationRow row[3];
+    for (int j = 0; j < 3; ++j) row[j] = tstar.perturbation_row(m.error_rms[j + 1]);
+    double sum = 0, moved[3] = {0, 0, 0};
     for (int i = 0; i < 8; ++i) {
         if (m.histogram[i] == 0) continue;
+        const double x = double(m.min) + (i + 0.5) * w, h = double(m.histogram[i]);
         // ΔE² directly: ΔE is the Euclidean distance in L*u*v*, and only its square sums.
-        const Vec3d d = tstar(double(m.min) + (i + 0.5) * w) - mean;
-        sum += dot(d, d) * m.histogram[i];
+        const Vec3d d = tstar(x) - mean;
+        sum += dot(d, d) * h;
+        const size_t at = tstar.perturbation_index(x);
+        for (int j = 0; j < 3; ++j) moved[j] += h * double(row[j].at(at));
     }
     std::array<double, 5> s{};
     s[0] = std::sqrt(sum / double(kBlockVoxels));
@@ -93,8 +118,14 @@ std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf&
         const double n = kBlockLevels[li];
         return double(m.detail_rms[li]) * m.detail_rms[li] * (kBlockVoxels - n * n * n);
     };
-    const double e1 = energy(0);
-    for (int li = 1; li < 4; ++li) s[size_t(li)] = e1 > 0 ? s[0] * std::sqrt(energy(li) / e1) : 0.0;
+    const double e1 = energy(0), inv_e1 = e1 > 0 ? 1.0 / e1 : 0.0;
+    double v[3];
+    for (int j = 0; j < 3; ++j) {  // independent, so their square roots overlap
+        const double share = s[0] * std::sqrt(energy(j + 1) * inv_e1);
+        const double p = std::sqrt(moved[j] * row[j].factor / double(kBlockVoxels));
+        v[j] = std::sqrt(share * std::min(share, std::isfinite(p) ? p : 0.0));
+    }
+    for (int li = 1; li < 4; ++li) s[size_t(li)] = std::min(v[li - 1], s[size_t(li - 1)]);
     s[4] = 0;
     return s;
 }
@@ -209,6 +240,35 @@ struct StepOrder {
     }
 };
 
+/// The TF's tables for the selection, kept between calls while the TF's points are the same
+/// (an orbit, a budget or view change), rebuilt when they change: building them costs about
+/// as much as a selection.
+struct TfTables {
+    std::vector<TfPoint> points;
+    std::optional<PerceptualTf> tstar;
+    std::optional<TfBins> bins;
+};
+const TfTables& tf_tables(const TransferFunction& tf) {
+    static thread_local TfTables cache;
+    const std::vector<TfPoint>& p = tf.points();
+    bool same = cache.tstar.has_value() && cache.points.size() == p.size();
+    for (size_t i = 0; same && i < p.size(); ++i)
+        same = cache.points[i].value == p[i].value && cache.points[i].alpha == p[i].alpha &&
+               cache.points[i].rgb.x == p[i].rgb.x && cache.points[i].rgb.y == p[i].rgb.y &&
+               cache.points[i].rgb.z == p[i].rgb.z;
+    if (same) return cache;
+    // Over the TF's own span: it is constant beyond its first and last points, so clamped
+    // lookups stay exact, and no pass over the blocks is needed to find the data range.
+    const auto [lo, hi] = tf_span(tf);
+    cache.tstar.emplace(tf, lo, hi, 1024);
+    // The bins reach past the span, so a block wholly beyond it lands in a bin where the TF
+    // is constant (flat or empty), never in the edge bin of a ramp.
+    const double margin = (hi - lo) / 16;
+    cache.bins.emplace(tf, lo - margin, hi + margin);
+    cache.points = p;
+    return cache;
+}
+
 }  // namespace
 
 LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptions& o) {
@@ -226,17 +286,12 @@ LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const 
     // The TF only speaks through the "tf" strategy; the baselines ignore it entirely, so its
     // tables are built only for that strategy.
     const bool by_tf = o.strategy == LodStrategy::Tf;
-    std::optional<PerceptualTf> tstar;
-    std::optional<TfBins> bins;
+    const PerceptualTf* tstar = nullptr;
+    const TfBins* bins = nullptr;
     if (by_tf) {
-        // Over the TF's own span: it is constant beyond its first and last points, so clamped
-        // lookups stay exact, and no pass over the blocks is needed to find the data range.
-        const auto [lo, hi] = tf_span(tf);
-        tstar.emplace(tf, lo, hi, 1024);
-        // The bins reach past the span, so a block wholly beyond it lands in a bin where the TF
-        // is constant (flat or empty), never in the edge bin of a ramp.
-        const double margin = (hi - lo) / 16;
-        bins.emplace(tf, lo - margin, hi + margin);
+        const TfTables& t = tf_tables(tf);
+        tstar = &*t.tstar;
+        bins = &*t.bins;
     }
     // One pass over the metadata: classify each block and, for tf and rece, list its upgrade
     // steps (see below).

@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -40,9 +42,47 @@ class PerceptualTf {
         return m_table[i] * (1 - f) + m_table[i + 1] * f;
     }
 
+    /// The perturbation P(v, e) = ½(|T*(v+e) − T*(v)|² + |T*(v−e) − T*(v)|²): the squared ΔE
+    /// of a voxel of value v moved by ±e, tabulated over v (the entries, nearest) and e
+    /// (half-octave steps of the entry spacing, nearest; below one spacing it scales as e²).
+    /// For a block, the row is looked up once per error e and the index once per value:
+    /// P(v, e) ≈ row.values[perturbation_index(v)] · row.factor.
+    struct PerturbationRow {
+        const float* values;  ///< P(·, e) over the entries, rows k and k + 1 (stride apart)
+        double factor;        ///< (e / spacing)² below one spacing, else 1
+        float upper;          ///< weight of row k + 1: linear in log2 e between the rows
+        size_t next;          ///< offset of row k + 1 (0 at the last row)
+        float at(size_t i) const { return values[i] + upper * (values[i + next] - values[i]); }
+    };
+    PerturbationRow perturbation_row(double e) const {
+        const double t = std::abs(e) * m_scale;  // the error in entries
+        if (!(t >= 1.0)) return {m_perturbation.data(), t * t, 0.0f, 0};  // also 0; NaN: NaN factor
+        // 2·log2 t from the float's exponent and its mantissa m (log2(1 + m) ≈ m, good to
+        // 0.09 in log2, for the weight between two rows half an octave apart).
+        const uint32_t bits = std::bit_cast<uint32_t>(float(std::min(t, 1e30)));
+        const float half_octaves = 2.0f * (float(int(bits >> 23) - 127) + float(bits & 0x7fffffu) * 0x1p-23f);
+        if (half_octaves >= float(kPerturbationRows - 1))
+            return {m_perturbation.data() + size_t(kPerturbationRows - 1) * stride(), 1.0, 0.0f, 0};
+        const int k = int(half_octaves);
+        return {m_perturbation.data() + size_t(k) * stride(), 1.0, half_octaves - float(k), stride()};
+    }
+    size_t perturbation_index(double v) const {
+        const double x = (v - m_lo) * m_scale + double(kPerturbationPad) + 0.5;
+        return size_t(std::clamp(x, 0.0, double(stride() - 1)));
+    }
+
   private:
+    /// Rows of the perturbation table: shifts 2^(k/2) entries, k = 0 … 20 (one entry to 1024,
+    /// the selection's whole table; larger errors use the last row). Each row runs
+    /// kPerturbationPad entries past both ends of the TF's span, so that values beyond it see
+    /// their true perturbation (0 once v ± e stays outside).
+    static constexpr int kPerturbationRows = 21;
+    static constexpr size_t kPerturbationPad = 1024;
+    size_t stride() const { return m_table.size() + 2 * kPerturbationPad; }
+
     double m_lo, m_scale;
     std::vector<Vec3d> m_table;
+    std::vector<float> m_perturbation;  ///< rows of the entries and a pad past each end
 };
 
 /// A budget in bytes from "64MiB", "1.5GiB", "512KiB" or plain bytes; InvalidArgument otherwise.
@@ -73,9 +113,13 @@ struct LodSelection {
 /// value): beyond it the TF is constant, so tables over it answer for every value.
 std::pair<double, double> tf_span(const TransferFunction& tf);
 
-/// Significance s(λ) of one block for λ = 1, 2, 4, 8, 16 (thesis eq. 3.2; s(16) = 0). The
-/// intermediate levels take a share of s(1) in proportion to the square root of the detail
-/// energy they drop (the stored per-level detail RMS).
+/// Significance s(λ) of one block for λ = 1, 2, 4, 8, 16 (thesis eq. 3.2; s(16) = 0). For
+/// the intermediate levels, a share a(λ) of s(1) in proportion to the square root of the
+/// detail energy they drop (the stored per-level detail RMS) is weighed against the
+/// distortion p(λ) of every voxel moved by ± the level's stored RMS reconstruction error,
+/// seen through T* over the block's histogram: s(λ) = √(a · min(a, p)), made non-increasing.
+/// (Against a alone, the speed-versus-error report shows lower ΔE in 45 of 52 cases;
+/// BENCHMARKS.md.)
 std::array<double, 5> block_significance(const BlockMeta& meta, const PerceptualTf& tstar);
 
 /// Classifies every block and runs the greedy upgrade queue keyed by Δsignificance/Δbytes
