@@ -40,26 +40,17 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
         const Rgba c = tf.evaluate(v);
         m_table[i] = linear_rgb_to_luv(Vec3d(c.r, c.g, c.b) * c.a);  // thesis eq. 3.1
     }
-    const size_t n = m_table.size();
     m_perturbation.resize(size_t(kPerturbationRows) * stride());
-    // In entry units: T*(i ± s) by the same linear interpolation, clamped at the ends.
-    auto at = [&](double x) {
-        x = std::clamp(x, 0.0, double(n - 1));
-        const size_t i = std::min(size_t(x), n - 2);
-        const double f = x - double(i);
-        return m_table[i] * (1 - f) + m_table[i + 1] * f;
-    };
     for (int k = 0; k < kPerturbationRows; ++k) {
         const double shift = std::exp2(0.5 * k);
         float* row = m_perturbation.data() + size_t(k) * stride();
         for (size_t j = 0; j < stride(); ++j) {
             const double x = double(j) - double(kPerturbationPad);
-            const Vec3d t = at(x), a = at(x + shift) - t, b = at(x - shift) - t;
+            const Vec3d t = at_entry(x), a = at_entry(x + shift) - t, b = at_entry(x - shift) - t;
             row[j] = float(0.5 * (dot(a, a) + dot(b, b)));
         }
     }
 }
-
 
 size_t parse_budget(const std::string& text) {
     size_t used = 0;

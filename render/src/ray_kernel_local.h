@@ -84,11 +84,7 @@ uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits, 
         }
         const float f[3] = {frac[0][l], frac[1][l], frac[2][l]};
         if (absent == 0 || s.interp == 0) {
-            // trilinear_at's operations, in its order.
-            const float c00 = c[0] + (c[1] - c[0]) * f[0], c10 = c[2] + (c[3] - c[2]) * f[0];
-            const float c01 = c[4] + (c[5] - c[4]) * f[0], c11 = c[6] + (c[7] - c[6]) * f[0];
-            const float y0 = c00 + (c10 - c00) * f[1], y1 = c01 + (c11 - c01) * f[1];
-            value[l] = y0 + (y1 - y0) * f[2];
+            value[l] = trilinear(c, f);
             continue;
         }
         float sum = 0, wsum = 0;

@@ -210,15 +210,21 @@ template <class T> void block_corners(const KernelBlock& e, const float local[3]
     c[7] = float(q[o[2] + o[1] + o[0]]);
 }
 
+/// The trilinear blend of eight corners (bit a of the index: the upper corner on axis a) at
+/// fractions f, x first: trilinear_at's operations in its order, for one lane.
+inline float trilinear(const float c[8], const float f[3]) {
+    const float c00 = flerp(c[0], c[1], f[0]), c10 = flerp(c[2], c[3], f[0]);
+    const float c01 = flerp(c[4], c[5], f[0]), c11 = flerp(c[6], c[7], f[0]);
+    return flerp(flerp(c00, c10, f[1]), flerp(c01, c11, f[1]), f[2]);
+}
+
 /// Block b's own clamped trilinear value at local voxel coordinates (sample s on voxel s·f).
 template <class T> float block_value(const KernelBlock& e, float lx, float ly, float lz) {
     if (e.level == 0) return e.mean_stored;
     const float local[3] = {lx, ly, lz};
     float c[8], f[3];
     block_corners<T>(e, local, c, f);
-    const float c00 = flerp(c[0], c[1], f[0]), c10 = flerp(c[2], c[3], f[0]);
-    const float c01 = flerp(c[4], c[5], f[0]), c11 = flerp(c[6], c[7], f[0]);
-    return flerp(flerp(c00, c10, f[1]), flerp(c01, c11, f[1]), f[2]);
+    return trilinear(c, f);
 }
 
 inline const KernelBlock& block_at(const KernelScene& s, int bx, int by, int bz) {

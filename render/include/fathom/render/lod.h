@@ -35,16 +35,12 @@ class PerceptualTf {
     PerceptualTf(const TransferFunction& tf, double lo, double hi, int entries = 4096);
     /// L*u*v* of the associated colour at physical value v (linear interpolation). Inline:
     /// the selection calls it nine times per varying block.
-    Vec3d operator()(double v) const {
-        const double x = std::clamp((v - m_lo) * m_scale, 0.0, double(m_table.size() - 1));
-        const size_t i = std::min(size_t(x), m_table.size() - 2);
-        const double f = x - double(i);
-        return m_table[i] * (1 - f) + m_table[i + 1] * f;
-    }
+    Vec3d operator()(double v) const { return at_entry((v - m_lo) * m_scale); }
 
     /// The perturbation P(v, e) = ½(|T*(v+e) − T*(v)|² + |T*(v−e) − T*(v)|²): the squared ΔE
     /// of a voxel of value v moved by ±e, tabulated over v (the entries, nearest) and e
-    /// (half-octave steps of the entry spacing, nearest; below one spacing it scales as e²).
+    /// (half-octave steps of the entry spacing, linear in log e between two rows; below one
+    /// spacing it scales as e²).
     /// For a block, the row is looked up once per error e and the index once per value:
     /// P(v, e) ≈ row.values[perturbation_index(v)] · row.factor.
     struct PerturbationRow {
@@ -72,6 +68,13 @@ class PerceptualTf {
     }
 
   private:
+    /// T* at fractional entry x (linear interpolation, clamped at the ends).
+    Vec3d at_entry(double x) const {
+        x = std::clamp(x, 0.0, double(m_table.size() - 1));
+        const size_t i = std::min(size_t(x), m_table.size() - 2);
+        const double f = x - double(i);
+        return m_table[i] * (1 - f) + m_table[i + 1] * f;
+    }
     /// Rows of the perturbation table: shifts 2^(k/2) entries, k = 0 … 20 (one entry to 1024,
     /// the selection's whole table; larger errors use the last row). Each row runs
     /// kPerturbationPad entries past both ends of the TF's span, so that values beyond it see
@@ -118,7 +121,7 @@ std::pair<double, double> tf_span(const TransferFunction& tf);
 /// detail energy they drop (the stored per-level detail RMS) is weighed against the
 /// distortion p(λ) of every voxel moved by ± the level's stored RMS reconstruction error,
 /// seen through T* over the block's histogram: s(λ) = √(a · min(a, p)), made non-increasing.
-/// (Against a alone, the speed-versus-error report shows lower ΔE in 45 of 52 cases;
+/// (Against a alone, the speed-versus-error report shows lower ΔE in 43 of 52 cases;
 /// BENCHMARKS.md.)
 std::array<double, 5> block_significance(const BlockMeta& meta, const PerceptualTf& tstar);
 
