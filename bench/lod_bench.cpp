@@ -37,9 +37,16 @@ void BM_SelectLod(benchmark::State& state, const char* preset, fathom::LodStrate
     fathom::LodOptions o;
     o.strategy = strategy;
     o.budget_bytes = r.geometry().voxel_count() * 2 / 30;  // 30:1
-    for (auto _ : state) benchmark::DoNotOptimize(fathom::select_lod(r, tf, o));
+    // As a renderer's frame loop runs it: into one selection kept between frames.
+    fathom::LodSelection sel;
+    for (auto _ : state) {
+        fathom::select_lod(r, tf, o, sel);
+        benchmark::DoNotOptimize(sel.level.data());
+    }
     state.SetItemsProcessed(int64_t(state.iterations() * r.block_count()));
     state.counters["blocks"] = double(r.block_count());
+    state.counters["empty"] = double(sel.empty_blocks);
+    state.counters["flat"] = double(sel.flat_blocks);
 }
 BENCHMARK_CAPTURE(BM_SelectLod, bone_tf, "bone", fathom::LodStrategy::Tf)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_SelectLod, skin_tf, "skin", fathom::LodStrategy::Tf)->Unit(benchmark::kMillisecond);
@@ -60,8 +67,10 @@ void BM_SelectLodNewTf(benchmark::State& state, const char* preset) {
     fathom::LodOptions o;
     o.budget_bytes = r.geometry().voxel_count() * 2 / 30;  // 30:1
     bool flip = false;
+    fathom::LodSelection sel;
     for (auto _ : state) {
-        benchmark::DoNotOptimize(fathom::select_lod(r, flip ? b : a, o));
+        fathom::select_lod(r, flip ? b : a, o, sel);
+        benchmark::DoNotOptimize(sel.level.data());
         flip = !flip;
     }
     state.SetItemsProcessed(int64_t(state.iterations() * r.block_count()));

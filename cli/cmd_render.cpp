@@ -157,7 +157,8 @@ Command add_render(CLI::App& app) {
                 if (fast) renderer = std::make_unique<FastRenderer>(*pool);
 
                 nlohmann::json frame_stats = nlohmann::json::array();
-                Image img;  // reused between the frames of an orbit
+                Image img;         // reused between the frames of an orbit
+                LodSelection sel;  // likewise
                 nlohmann::json j;
                 for (int f = 0; f < frames; ++f) {
                     const double az = o->azimuth + 360.0 * f / frames;
@@ -190,7 +191,7 @@ Command add_render(CLI::App& app) {
                             lo.width = s.width;
                             lo.height = s.height;
                         }
-                        const LodSelection sel = select_lod(*fvb, tf, lo);
+                        select_lod(*fvb, tf, lo, sel);
                         const BlockPool::Update up = pool->apply(sel);
                         if (fast)
                             renderer->render_into(img, tf, cam, s, fo, &stats, &fs);

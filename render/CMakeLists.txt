@@ -2,6 +2,7 @@ add_library(fathom_render
   src/reference_renderer.cpp
   src/compare.cpp
   src/lod.cpp
+  src/lod_select.cpp
   src/block_pool.cpp
   src/interblock.cpp
   src/isa.cpp

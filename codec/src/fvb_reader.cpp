@@ -6,6 +6,7 @@
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -46,6 +47,7 @@ struct FvbReader::Impl {
     const BlockEntry* table = nullptr;
     const BlockMeta* meta = nullptr;
     const uint8_t* streams = nullptr;
+    uint64_t serial = 0;
 
     ~Impl() {
         if (map) ::munmap(const_cast<uint8_t*>(map), size);
@@ -80,6 +82,8 @@ std::string fixed_string(const char* p, size_t n) {
 
 FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>()) {
     Impl& m = *m_impl;
+    static std::atomic<uint64_t> readers{0};
+    m.serial = ++readers;
     m.path = path;
     m.fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
     FATHOM_THROW_IF(m.fd < 0, Io, "%s: cannot open (%s)", path.c_str(), std::strerror(errno));
@@ -177,6 +181,7 @@ const std::string& FvbReader::units() const { return m_impl->units; }
 bool FvbReader::lossless() const { return m_impl->h.lossless != 0; }
 double FvbReader::float_scale() const { return m_impl->h.float_scale; }
 size_t FvbReader::block_count() const { return size_t(m_impl->h.block_count); }
+uint64_t FvbReader::serial() const { return m_impl->serial; }
 const BlockMeta& FvbReader::meta(size_t b) const { return m_impl->meta[b]; }
 const BlockEntry& FvbReader::entry(size_t b) const { return m_impl->table[b]; }
 size_t FvbReader::stream_bytes() const { return size_t(m_impl->h.streams_bytes); }

@@ -14,6 +14,7 @@
 
 #include <queue>
 #include <random>
+#include <thread>
 #include <tuple>
 
 namespace fathom {
@@ -172,6 +173,50 @@ TEST(Lod, SelectionIsDeterministic) {
     EXPECT_EQ(a.resident_bytes, b.resident_bytes);
 }
 
+TEST(Lod, KeptGainsFollowTheReaderTheTfAndTheStrategy) {
+    // The per-block gains are kept between calls (per thread) while the reader, the TF and
+    // the strategy stay the same. After calls on other readers, TFs or strategies, and into a
+    // reused selection, every selection must equal one made afresh in a new thread.
+    const FvbReader a(body().path);
+    PhantomSpec spec;
+    spec.dims = {40, 48, 72};
+    spec.spacing = {9, 9, 20};
+    const std::string other = test::scratch_dir("lod") + "/other.fvb";
+    pack_volume(make_body_phantom(spec), other);
+    const FvbReader b(other);
+    const TransferFunction bone = TransferFunction::preset("bone"), skin = TransferFunction::preset("skin");
+    std::vector<TfPoint> moved = bone.points();
+    moved[1].value += 40;
+    const TransferFunction bone_moved(moved, bone.reference_step_mm());
+    struct Call {
+        const FvbReader* reader;
+        const TransferFunction* tf;
+        LodStrategy strategy;
+    };
+    const Call calls[] = {{&a, &bone, LodStrategy::Tf},       {&b, &bone, LodStrategy::Tf},
+                          {&a, &bone, LodStrategy::Tf},       {&a, &skin, LodStrategy::Tf},
+                          {&a, &skin, LodStrategy::RecE},     {&a, &skin, LodStrategy::Tf},
+                          {&a, &bone_moved, LodStrategy::Tf}, {&a, &bone, LodStrategy::Uni},
+                          {&b, &skin, LodStrategy::RecE},     {&a, &bone, LodStrategy::Tf}};
+    LodSelection reused;
+    for (const Call& c : calls) {
+        LodOptions o;
+        o.strategy = c.strategy;
+        o.budget_bytes = c.reader->geometry().voxel_count() * 2 / 20;
+        select_lod(*c.reader, *c.tf, o, reused);
+        LodSelection fresh;
+        std::thread([&] { fresh = select_lod(*c.reader, *c.tf, o); }).join();
+        EXPECT_EQ(reused.level, fresh.level) << lod_strategy_name(c.strategy);
+        EXPECT_EQ(reused.klass, fresh.klass);
+        EXPECT_EQ(reused.resident_bytes, fresh.resident_bytes);
+        EXPECT_EQ(reused.blocks_per_level, fresh.blocks_per_level);
+        EXPECT_EQ(reused.empty_blocks, fresh.empty_blocks);
+    }
+    // And the calls differ where they should: the TF and the strategy change the levels.
+    EXPECT_NE(select(a, bone, LodStrategy::Tf, a.geometry().voxel_count() / 10).level,
+              select(a, bone_moved, LodStrategy::Tf, a.geometry().voxel_count() / 10).level);
+}
+
 TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {
     // An independent, literal version of DESIGN.md's queue: a max-heap of upgrade steps keyed by
     // Δsignificance/Δbytes (ties to the lower block), popped until the next step does not fit.
@@ -192,7 +237,13 @@ TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {
             const size_t bytes[5] = {2, 16, 128, 1024, 8192};
             std::vector<uint8_t> level(r.block_count(), 0);
             std::vector<std::array<double, 5>> sig(r.block_count());
-            using Entry = std::tuple<double, long, int>;  // key, −block, from
+            // Keys in float, as the selection keeps them: the gain s(λ_i) − s(λ_{i+1}) times
+            // 1 / the step's bytes, rounded to float.
+            auto key_of = [&](size_t b, int from) {
+                return float((sig[b][size_t(from)] - sig[b][size_t(from + 1)]) *
+                             (1.0 / double(bytes[from + 1] - bytes[from])));
+            };
+            using Entry = std::tuple<float, long, int>;  // key, −block, from
             std::priority_queue<Entry> heap;
             size_t resident = 0;
             for (size_t b = 0; b < r.block_count(); ++b) {
@@ -201,7 +252,7 @@ TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {
                 resident += bytes[0];
                 if (sel.klass[b] == BlockClass::Flat) continue;
                 sig[b] = block_significance(r.meta(b), tstar);
-                heap.emplace((sig[b][0] - sig[b][1]) / double(bytes[1] - bytes[0]), -long(b), 0);
+                heap.emplace(key_of(b, 0), -long(b), 0);
             }
             while (!heap.empty()) {
                 const auto [key, nb, from] = heap.top();
@@ -210,10 +261,7 @@ TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {
                 if (resident + bytes[from + 1] - bytes[from] > budget) break;
                 resident += bytes[from + 1] - bytes[from];
                 level[b] = uint8_t(kBlockLevels[from + 1]);
-                if (from + 1 < 4)
-                    heap.emplace((sig[b][size_t(from + 1)] - sig[b][size_t(from + 2)]) /
-                                     double(bytes[from + 2] - bytes[from + 1]),
-                                 nb, from + 1);
+                if (from + 1 < 4) heap.emplace(key_of(b, from + 1), nb, from + 1);
             }
             EXPECT_EQ(sel.level, level) << preset << " " << ratio << ":1";
             EXPECT_EQ(sel.resident_bytes, resident);

@@ -105,6 +105,9 @@ class FvbReader {
     double float_scale() const;  ///< float inputs: physical step of the 16-bit quantization
 
     size_t block_count() const;
+    /// A number no other reader in this process has had, so that results derived from the
+    /// metadata (the LOD selection's per-TF block gains) can be kept per reader.
+    uint64_t serial() const;
     const BlockMeta& meta(size_t b) const;
     const BlockEntry& entry(size_t b) const;
     size_t stream_bytes() const;

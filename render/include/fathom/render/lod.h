@@ -130,5 +130,10 @@ std::array<double, 5> block_significance(const BlockMeta& meta, const Perceptual
 /// index. Throws Error(OutOfBudget) naming the smallest workable budget when even the
 /// lowest level of every non-empty block does not fit.
 LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptions& options);
+/// The same into `out`, reusing its storage: a renderer's frame loop keeps one selection, so
+/// that a frame's selection does not fault in fresh pages for its per-block vectors. `out`
+/// is left as it was when the budget is too small.
+void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptions& options,
+                LodSelection& out);
 
 }  // namespace fathom

@@ -1,0 +1,375 @@
+// LOD selection (thesis §3.1.2): each block's class and per-upgrade significance gains,
+// kept per reader and TF, then per frame the greedy upgrade queue under the budget.
+#include <fathom/core/error.h>
+#include <fathom/render/lod.h>
+
+#include <algorithm>
+#include <bit>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <optional>
+
+namespace fathom {
+
+namespace {
+
+/// The TF's behaviour over value bins, so that classifying a block is two lookups instead of
+/// a search through the TF's points. Conservative: a bin counts as visible (or as varying)
+/// when the TF is anywhere visible (or not constant) within it, so a block is only called
+/// empty or flat when the exact test would say so too.
+class TfBins {
+  public:
+    TfBins(const TransferFunction& tf, double lo, double hi, int bins = 4096)
+        : m_lo(lo),
+          m_scale(hi > lo ? bins / (hi - lo) : 0.0),
+          m_bins(bins),
+          m_visible(size_t(bins) + 1, 0),
+          m_run(size_t(bins), 0),
+          m_constant(size_t(bins), 0) {
+        const double w = hi > lo ? (hi - lo) / bins : 0.0;
+        uint32_t run = 0;
+        for (int i = 0; i < bins; ++i) {
+            const double a = lo + i * w, b = lo + (i + 1) * w;
+            m_visible[size_t(i) + 1] = m_visible[size_t(i)] + (tf.transparent_over(a, b) ? 0 : 1);
+            m_constant[size_t(i)] = tf.constant_over(a, b);
+            // A run continues while consecutive bins are constant and equal to each other.
+            if (i > 0 &&
+                !(m_constant[size_t(i)] && m_constant[size_t(i - 1)] && tf.constant_over(a - w, b)))
+                ++run;
+            m_run[size_t(i)] = run;
+        }
+    }
+    /// Empty, Flat or Varying for a block whose values span [a, b].
+    BlockClass classify(double a, double b) const {
+        const auto [i, j] = range(a, b);
+        if (m_visible[size_t(j) + 1] == m_visible[size_t(i)]) return BlockClass::Empty;
+        if (m_constant[size_t(i)] && m_constant[size_t(j)] && m_run[size_t(i)] == m_run[size_t(j)])
+            return BlockClass::Flat;
+        return BlockClass::Varying;
+    }
+
+  private:
+    std::pair<int, int> range(double a, double b) const {
+        // Clamped before the conversion, so that values far outside (or NaN) stay in range.
+        const double top = double(m_bins - 1);
+        const double x = std::clamp((a - m_lo) * m_scale, 0.0, top);
+        const double y = std::clamp((b - m_lo) * m_scale, 0.0, top);
+        return {x == x ? int(x) : 0, y == y ? int(y) : 0};
+    }
+    double m_lo, m_scale;
+    int m_bins;
+    std::vector<uint32_t> m_visible;  // prefix count of visible bins
+    std::vector<uint32_t> m_run;
+    std::vector<uint8_t> m_constant;
+};
+
+/// View-dependent factors for the upgrades of block b to levels 2, 4, 8 and 16: 0 outside
+/// the frustum, (voxel/pixel)² where an upgrade's voxels project below a pixel, else 1.
+std::array<double, 4> view_weights(const FvbReader& fvb, size_t b, const LodOptions& o) {
+    std::array<double, 4> w{1, 1, 1, 1};
+    if (!o.camera || o.width <= 0 || o.height <= 0) return w;
+    const Camera& cam = *o.camera;
+    const VolumeGeometry& g = fvb.geometry();
+    const Vec3i org = fvb.grid().origin(b), ext = fvb.grid().extent(b);
+    const Vec3d centre = g.index_to_patient(Vec3d(org.x, org.y, org.z) +
+                                            Vec3d(ext.x - 1, ext.y - 1, ext.z - 1) * 0.5);
+    const double radius = 0.5 * length(Vec3d(ext.x, ext.y, ext.z) * g.spacing);
+    const Vec3d fwd = normalize(cam.target - cam.eye), right = normalize(cross(fwd, cam.up));
+    const Vec3d up = cross(right, fwd);
+    const Vec3d d = centre - cam.eye;
+    const double depth = dot(d, fwd);
+    const double aspect = double(o.width) / double(o.height);
+    double half_h, pixel_mm;
+    if (cam.perspective) {
+        const double t = std::tan(0.5 * cam.fov_deg * 3.14159265358979323846 / 180.0);
+        if (depth + radius <= 0) return {0, 0, 0, 0};  // behind the eye
+        half_h = std::max(depth, 1e-6) * t;
+        pixel_mm = 2.0 * half_h / o.height;
+    } else {
+        half_h = 0.5 * cam.view_height_mm;
+        pixel_mm = cam.view_height_mm / o.height;
+    }
+    if (std::abs(dot(d, up)) > half_h + radius ||
+        std::abs(dot(d, right)) > half_h * aspect + radius)
+        return {0, 0, 0, 0};  // outside the frustum
+    const double spacing = std::max({g.spacing.x, g.spacing.y, g.spacing.z});
+    for (int i = 0; i < 4; ++i) {
+        const double voxel_mm = spacing * 16.0 / kBlockLevels[i + 1];
+        if (voxel_mm < pixel_mm) w[size_t(i)] = (voxel_mm / pixel_mm) * (voxel_mm / pixel_mm);
+    }
+    return w;
+}
+
+/// Buckets of the keys for the selection's first, linear pass.
+constexpr int kKeyBuckets = 1 << 16;
+/// The top 16 bits of a non-negative float key (sign, exponent, 7 mantissa bits): a larger
+/// key, a larger or equal bucket.
+inline uint32_t key_bucket(float key) { return std::bit_cast<uint32_t>(key) >> 16; }
+
+/// An upgrade step as one integer whose descending order is the queue's pop order: key ↓,
+/// then block ↑, then step ↑.
+constexpr uint64_t kMaxBlocks = uint64_t(1) << 30;
+inline uint64_t step_code(float key, size_t block, int from) {
+    return (uint64_t(std::bit_cast<uint32_t>(key)) << 32) |
+           ((kMaxBlocks - 1 - block) << 2) | uint64_t(3 - from);
+}
+inline size_t step_block(uint64_t code) { return size_t(kMaxBlocks - 1 - ((code & 0xffffffffu) >> 2)); }
+inline int step_from(uint64_t code) { return 3 - int(code & 3); }
+
+/// The TF's tables for the selection, kept between calls while the TF's points are the same,
+/// rebuilt when they change.
+struct TfTables {
+    std::vector<TfPoint> points;
+    std::optional<PerceptualTf> tstar;
+    std::optional<TfBins> bins;
+};
+bool same_points(const std::vector<TfPoint>& a, const std::vector<TfPoint>& b) {
+    if (a.size() != b.size()) return false;
+    for (size_t i = 0; i < a.size(); ++i)
+        if (a[i].value != b[i].value || a[i].alpha != b[i].alpha || a[i].rgb.x != b[i].rgb.x ||
+            a[i].rgb.y != b[i].rgb.y || a[i].rgb.z != b[i].rgb.z)
+            return false;
+    return true;
+}
+const TfTables& tf_tables(const TransferFunction& tf) {
+    static thread_local TfTables cache;
+    if (cache.tstar && same_points(cache.points, tf.points())) return cache;
+    // Over the TF's own span: it is constant beyond its first and last points, so clamped
+    // lookups stay exact, and no pass over the blocks is needed to find the data range.
+    const auto [lo, hi] = tf_span(tf);
+    cache.tstar.emplace(tf, lo, hi, 1024);
+    // The bins reach past the span, so a block wholly beyond it lands in a bin where the TF
+    // is constant (flat or empty), never in the edge bin of a ramp.
+    const double margin = (hi - lo) / 16;
+    cache.bins.emplace(tf, lo - margin, hi + margin);
+    cache.points = tf.points();
+    return cache;
+}
+
+/// The bytes an upgrade from level index i to i + 1 adds, per voxel byte.
+constexpr size_t kStepVoxels[4] = {1 * 1 * 1 * 7, 2 * 2 * 2 * 7, 4 * 4 * 4 * 7, 8 * 8 * 8 * 7};
+static_assert(kStepVoxels[3] == 16 * 16 * 16 - 8 * 8 * 8);
+
+/// What the selection needs of each block before any budget: its class, and for each of its
+/// four upgrades the significance gained per byte, (s(λ_i) − s(λ_{i+1})) / Δbytes (tf: thesis
+/// eq. 3.2 and block_significance; rece: the RMS reconstruction error, made non-increasing).
+/// It depends only on the metadata and, for tf, the TF, so it is kept while the reader, the
+/// strategy and the TF's points stay the same (an orbit, a budget or a view change) and
+/// rebuilt when any of them changes. Computing it is most of a selection after a TF change.
+/// Without a view term the queue's keys follow from it alone, so they and their per-bucket
+/// bytes are kept too.
+struct BlockGains {
+    uint64_t reader = 0;
+    LodStrategy strategy = LodStrategy::Uni;
+    std::vector<TfPoint> points;
+    std::vector<BlockClass> klass;
+    std::vector<std::array<float, 4>> rate;  ///< varying blocks: gain per byte of each step
+    std::vector<std::array<float, 4>> key;   ///< varying blocks: the keys without a view term
+    std::vector<uint64_t> bucket_bytes;      ///< bytes of those keys' steps per key bucket
+    size_t empty = 0, flat = 0;
+};
+
+/// A block's queue keys: a step enters the queue only once the one before it is applied, so
+/// it is popped at the smallest key along its chain so far (its "effective" key).
+inline void chain_keys(std::array<float, 4>& k) {
+    for (int i = 1; i < 4; ++i) k[size_t(i)] = std::min(k[size_t(i)], k[size_t(i - 1)]);
+}
+
+const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, LodStrategy strategy) {
+    static thread_local BlockGains cache;
+    const bool by_tf = strategy == LodStrategy::Tf;
+    if (cache.reader == fvb.serial() && cache.strategy == strategy &&
+        (!by_tf || same_points(cache.points, tf.points())))
+        return cache;
+    const size_t nb = fvb.block_count();
+    const double bpv = double(voxel_bytes(fvb.stored_type()));
+    double per_byte[4];  // 1 / the step's bytes
+    size_t step_bytes[4];
+    for (int i = 0; i < 4; ++i) {
+        step_bytes[i] = kStepVoxels[i] * size_t(bpv);
+        per_byte[i] = 1.0 / double(step_bytes[i]);
+    }
+    cache.reader = 0;  // invalid until built
+    cache.klass.assign(nb, BlockClass::Varying);
+    cache.empty = cache.flat = 0;
+    if (strategy != LodStrategy::Uni) {
+        cache.rate.resize(nb);
+        cache.key.resize(nb);
+        cache.bucket_bytes.assign(kKeyBuckets, 0);
+        const TfTables* t = by_tf ? &tf_tables(tf) : nullptr;
+        for (size_t b = 0; b < nb; ++b) {
+            const BlockMeta& m = fvb.meta(b);
+            std::array<double, 5> s;
+            if (by_tf) {
+                const BlockClass c = t->bins->classify(m.min, m.max);
+                if (c != BlockClass::Varying) {
+                    cache.klass[b] = c;
+                    ++(c == BlockClass::Empty ? cache.empty : cache.flat);
+                    continue;
+                }
+                s = block_significance(m, *t->tstar);
+            } else {  // RecE: RMS reconstruction error in data units, made non-increasing
+                for (int i = 0; i < 4; ++i) s[size_t(i)] = m.error_rms[i];
+                s[4] = 0;
+                for (int i = 1; i < 5; ++i) s[size_t(i)] = std::min(s[size_t(i)], s[size_t(i - 1)]);
+            }
+            std::array<float, 4>& r = cache.rate[b];
+            for (int i = 0; i < 4; ++i) {
+                const float rate = float((s[size_t(i)] - s[size_t(i + 1)]) * per_byte[i]);
+                r[size_t(i)] = rate > 0 ? rate : 0.0f;  // also NaN from hostile metadata
+            }
+            std::array<float, 4>& k = cache.key[b];
+            k = r;
+            chain_keys(k);
+            for (int i = 0; i < 4; ++i)
+                cache.bucket_bytes[key_bucket(k[size_t(i)])] += step_bytes[i];
+        }
+    }
+    cache.strategy = strategy;
+    cache.points = by_tf ? tf.points() : std::vector<TfPoint>{};
+    cache.reader = fvb.serial();
+    return cache;
+}
+
+/// Weighted quickselect: the longest prefix, in pop order (descending codes), of `steps`
+/// whose costs fit in `left`. Moves that prefix to the front and returns its length; expected
+/// linear time.
+template <typename Cost>
+size_t fitting_prefix(std::vector<uint64_t>& steps, size_t count, size_t left, Cost cost) {
+    // steps[0, lo) are the first lo steps in pop order and fit; steps[lo, hi) are, as a set,
+    // the ones ranked lo … hi−1; the answer lies in [lo, hi].
+    size_t lo = 0, hi = count;
+    while (lo < hi) {
+        const uint64_t pivot = steps[lo + (hi - lo) / 2];
+        const auto first = steps.begin() + long(lo);
+        const auto split =
+            std::partition(first, steps.begin() + long(hi), [&](uint64_t x) { return x > pivot; });
+        size_t head = 0;
+        for (auto it = first; it != split; ++it) head += cost(*it);
+        if (head > left) {  // the first step that does not fit is among those before the pivot
+            hi = size_t(split - steps.begin());
+            continue;
+        }
+        left -= head;
+        lo = size_t(split - steps.begin());
+        // The pivot is next in pop order (codes are unique).
+        std::iter_swap(steps.begin() + long(lo),
+                       std::find(steps.begin() + long(lo), steps.begin() + long(hi), pivot));
+        if (cost(steps[lo]) > left) break;
+        left -= cost(steps[lo]);
+        ++lo;
+    }
+    return lo;
+}
+
+}  // namespace
+
+LodSelection select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptions& o) {
+    LodSelection sel;
+    select_lod(fvb, tf, o, sel);
+    return sel;
+}
+
+void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptions& o, LodSelection& sel) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const size_t nb = fvb.block_count();
+    FATHOM_THROW_IF(nb >= kMaxBlocks, InvalidArgument,
+                    "%s: %zu blocks are more than the LOD selection handles (2^30)",
+                    fvb.path().c_str(), nb);
+    const size_t bpv = voxel_bytes(fvb.stored_type());
+    size_t bytes[5];
+    for (int i = 0; i < 5; ++i)
+        bytes[i] = size_t(kBlockLevels[i]) * kBlockLevels[i] * kBlockLevels[i] * bpv;
+
+    // The TF only speaks through the "tf" strategy; the baselines ignore it entirely.
+    const BlockGains& g = block_gains(fvb, tf, o.strategy);
+    const size_t candidates = nb - g.empty;
+    const size_t minimum = candidates * bytes[0];
+    FATHOM_THROW_IF(minimum > o.budget_bytes, OutOfBudget,
+                    "--budget %zu bytes is too small: the %zu non-empty blocks need at least %zu "
+                    "bytes (%.2f MiB) at one voxel each; raise the budget to at least that",
+                    o.budget_bytes, candidates, minimum, double(minimum) / (1 << 20));
+    sel.budget_bytes = o.budget_bytes;
+    sel.blocks_per_level = {};
+    sel.klass = g.klass;
+    sel.empty_blocks = g.empty;
+    sel.flat_blocks = g.flat;
+    sel.level.resize(nb);
+    for (size_t b = 0; b < nb; ++b) sel.level[b] = g.klass[b] == BlockClass::Empty ? 0 : 1;
+
+    if (o.strategy == LodStrategy::Uni) {
+        int li = 0;
+        while (li < 4 && candidates * bytes[li + 1] <= o.budget_bytes) ++li;
+        for (size_t b = 0; b < nb; ++b)
+            if (sel.level[b]) sel.level[b] = uint8_t(kBlockLevels[li]);
+        sel.resident_bytes = candidates * bytes[li];
+    } else {
+        // The greedy queue of thesis §3.1.2, computed without a heap. A block's next step only
+        // enters the queue once its previous step is applied, so a step is popped at the
+        // smallest key along its chain so far (its "effective" key); popping in order of
+        // effective key until a step does not fit is then the prefix of all steps sorted by
+        // (effective key ↓, block ↑, step ↑) whose byte sum stays within the budget.
+        // Each varying block's keys, and the bytes of the steps per key bucket, so that only
+        // the steps of the bucket where the budget runs out need ranking. Without a view term
+        // both come with the gains; with one they are made here (kept between calls: fresh
+        // vectors per frame cost page faults).
+        const std::vector<std::array<float, 4>>* keys = &g.key;
+        const std::vector<uint64_t>* bucket_bytes = &g.bucket_bytes;
+        if (o.camera) {
+            static thread_local std::vector<std::array<float, 4>> view_keys;
+            static thread_local std::vector<uint64_t> view_bucket_bytes;
+            view_keys.resize(nb);
+            view_bucket_bytes.assign(kKeyBuckets, 0);
+            for (size_t b = 0; b < nb; ++b) {
+                if (g.klass[b] != BlockClass::Varying) continue;
+                std::array<float, 4>& k = view_keys[b];
+                const std::array<double, 4> view = view_weights(fvb, b, o);
+                if (view[0] == 0) {  // outside the view frustum: no upgrades
+                    k = {-1, -1, -1, -1};
+                    continue;
+                }
+                for (int i = 0; i < 4; ++i) k[size_t(i)] = float(view[size_t(i)]) * g.rate[b][size_t(i)];
+                chain_keys(k);
+                for (int i = 0; i < 4; ++i) view_bucket_bytes[key_bucket(k[size_t(i)])] += bytes[i + 1] - bytes[i];
+            }
+            keys = &view_keys;
+            bucket_bytes = &view_bucket_bytes;
+        }
+        size_t resident = minimum, left = o.budget_bytes - minimum;
+        // Whole buckets from the top while they fit: their steps all come before the first
+        // that does not.
+        uint32_t cut = kKeyBuckets;
+        while (cut > 0 && (*bucket_bytes)[cut - 1] <= left) left -= (*bucket_bytes)[--cut];
+        // Apply those; list the steps of the bucket below the cut for ranking. A block's keys
+        // do not increase, so its taken steps are a prefix and its listed ones follow them.
+        static thread_local std::vector<uint64_t> ranked;
+        ranked.clear();
+        for (size_t b = 0; b < nb; ++b) {
+            if (g.klass[b] != BlockClass::Varying) continue;
+            const std::array<float, 4>& k = (*keys)[b];
+            int taken = 0;
+            while (taken < 4 && k[size_t(taken)] >= 0 && key_bucket(k[size_t(taken)]) >= cut) ++taken;
+            sel.level[b] = uint8_t(kBlockLevels[taken]);
+            resident += bytes[taken] - bytes[0];
+            for (int i = taken; i < 4 && k[size_t(i)] >= 0 && key_bucket(k[size_t(i)]) + 1 == cut; ++i)
+                ranked.push_back(step_code(k[size_t(i)], b, i));
+        }
+        auto cost = [&](uint64_t code) { return bytes[step_from(code) + 1] - bytes[step_from(code)]; };
+        const size_t fit = fitting_prefix(ranked, ranked.size(), left, cost);
+        for (size_t i = 0; i < fit; ++i) {
+            const size_t b = step_block(ranked[i]);
+            const int from = step_from(ranked[i]);
+            sel.level[b] = std::max<uint8_t>(sel.level[b], uint8_t(kBlockLevels[from + 1]));
+            resident += cost(ranked[i]);
+        }
+        sel.resident_bytes = resident;
+    }
+    for (size_t b = 0; b < nb; ++b)
+        if (sel.level[b]) ++sel.blocks_per_level[size_t(std::countr_zero(unsigned(sel.level[b])))];
+    sel.select_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace fathom
