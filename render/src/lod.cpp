@@ -37,6 +37,10 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
         const Rgba c = tf.evaluate(v);
         m_table[i] = linear_rgb_to_luv(Vec3d(c.r, c.g, c.b) * c.a);  // thesis eq. 3.1
     }
+    const size_t n = m_table.size();
+    m_channels.resize(3 * n);
+    for (size_t i = 0; i < n; ++i)
+        for (size_t c = 0; c < 3; ++c) m_channels[c * n + i] = float(m_table[i][int(c)]);
     m_perturbation.resize(size_t(kPerturbationRows) * stride());
     for (int k = 0; k < kPerturbationRows; ++k) {
         const double shift = std::exp2(0.5 * k);
@@ -46,6 +50,64 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
             const Vec3d t = at_entry(x), a = at_entry(x + shift) - t, b = at_entry(x - shift) - t;
             row[j] = float(0.5 * (dot(a, a) + dot(b, b)));
         }
+    }
+}
+
+void PerceptualTf::histogram_terms(const BlockMeta& m, const PerturbationRow (&rows)[3],
+                                   double& spread, double (&moved)[3]) const {
+    // Written as loops over the eight segments with the table reads gathered apart, so that
+    // the compiler vectorizes the arithmetic (it is most of a selection after a TF change).
+    const size_t n = m_table.size();
+    const float* chan[3] = {m_channels.data(), m_channels.data() + n, m_channels.data() + 2 * n};
+    const float top = float(n - 1), last = float(stride() - 1);
+    const float base = float((double(m.min) - m_lo) * m_scale);
+    const float step = float((double(m.max) - double(m.min)) / 8.0 * m_scale);
+    const float pad = float(kPerturbationPad) + 0.5f;
+    // Clamped so that NaN lands on an end: a < b ? a : b is b for NaN.
+    auto entry = [&](float x) { const float c = x < top ? x : top; return c > 0.0f ? c : 0.0f; };
+    auto index = [&](float x) { const float c = x < last ? x : last; return c > 0.0f ? c : 0.0f; };
+    float frac[8], h[8];
+    int at[8], slot[8];
+    for (int i = 0; i < 8; ++i) {
+        const float x = base + (float(i) + 0.5f) * step;
+        const float c = entry(x);
+        at[i] = std::min(int(c), int(n) - 2);
+        frac[i] = c - float(at[i]);
+        slot[i] = int(index(x + pad));
+        h[i] = float(m.histogram[i]);
+    }
+    float mean[3];
+    {
+        const float c = entry(float((double(m.mean) - m_lo) * m_scale));
+        const int k = std::min(int(c), int(n) - 2);
+        for (int ch = 0; ch < 3; ++ch)
+            mean[ch] = chan[ch][k] + (c - float(k)) * (chan[ch][k + 1] - chan[ch][k]);
+    }
+    float sum[8] = {};
+    for (int ch = 0; ch < 3; ++ch) {
+        float a[8], b[8];
+        for (int i = 0; i < 8; ++i) {
+            a[i] = chan[ch][at[i]];
+            b[i] = chan[ch][at[i] + 1];
+        }
+        for (int i = 0; i < 8; ++i) {
+            const float d = a[i] + frac[i] * (b[i] - a[i]) - mean[ch];
+            sum[i] += d * d;
+        }
+    }
+    float total = 0;
+    for (int i = 0; i < 8; ++i) total += h[i] * sum[i];
+    spread = double(total);
+    for (int j = 0; j < 3; ++j) {
+        const PerturbationRow& r = rows[j];
+        float a[8], b[8];
+        for (int i = 0; i < 8; ++i) {
+            a[i] = r.values[slot[i]];
+            b[i] = r.values[size_t(slot[i]) + r.next];
+        }
+        float acc = 0;
+        for (int i = 0; i < 8; ++i) acc += h[i] * (a[i] + r.upper * (b[i] - a[i]));
+        moved[j] = double(acc);
     }
 }
 
@@ -85,20 +147,11 @@ std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf&
     // thesis eq. 3.2: distortion of replacing the block by its mean, from the simplified
     // histogram (segment midpoints x_i, voxel counts h_i·w); in the same pass, the
     // distortion of every voxel moved by ± each level's RMS error (PerceptualTf::perturbation).
-    const Vec3d mean = tstar(m.mean);
-    const double w = (double(m.max) - double(m.min)) / 8.0;
+    // ΔE² directly: ΔE is the Euclidean distance in L*u*v*, and only its square sums.
     PerceptualTf::PerturbationRow row[3];
     for (int j = 0; j < 3; ++j) row[j] = tstar.perturbation_row(m.error_rms[j + 1]);
     double sum = 0, moved[3] = {0, 0, 0};
-    for (int i = 0; i < 8; ++i) {
-        if (m.histogram[i] == 0) continue;
-        const double x = double(m.min) + (i + 0.5) * w, h = double(m.histogram[i]);
-        // ΔE² directly: ΔE is the Euclidean distance in L*u*v*, and only its square sums.
-        const Vec3d d = tstar(x) - mean;
-        sum += dot(d, d) * h;
-        const size_t at = tstar.perturbation_index(x);
-        for (int j = 0; j < 3; ++j) moved[j] += h * double(row[j].at(at));
-    }
+    tstar.histogram_terms(m, row, sum, moved);
     std::array<double, 5> s{};
     s[0] = std::sqrt(sum / double(kBlockVoxels));
     // Detail energy dropped at λ: RMS² × the number of coefficients left out.

@@ -66,6 +66,11 @@ class PerceptualTf {
         const double x = (v - m_lo) * m_scale + double(kPerturbationPad) + 0.5;
         return size_t(std::clamp(x, 0.0, double(stride() - 1)));
     }
+    /// Over a block's simplified histogram (segment midpoints x_i, counts h_i), in float:
+    /// Σ h_i·|T*(x_i) − T*(mean)|², and for each row j, Σ h_i·rows[j].at(perturbation_index(x_i))
+    /// (to be scaled by rows[j].factor). The lookups of the eight segments are made together.
+    void histogram_terms(const BlockMeta& meta, const PerturbationRow (&rows)[3], double& spread,
+                         double (&moved)[3]) const;
 
   private:
     /// T* at fractional entry x (linear interpolation, clamped at the ends).
@@ -85,6 +90,7 @@ class PerceptualTf {
 
     double m_lo, m_scale;
     std::vector<Vec3d> m_table;
+    std::vector<float> m_channels;  ///< the table's L*, u* and v* as three float arrays
     std::vector<float> m_perturbation;  ///< rows of the entries and a pad past each end
 };
 
