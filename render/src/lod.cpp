@@ -28,7 +28,8 @@ const char* lod_strategy_name(LodStrategy s) {
     return "?";
 }
 
-PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int entries)
+PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int entries,
+                           double block_depth_mm)
     : m_lo(lo),
       m_scale(hi > lo ? (entries - 1) / (hi - lo) : 0.0),
       m_table(size_t(std::max(2, entries))) {
@@ -37,10 +38,21 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
         const Rgba c = tf.evaluate(v);
         m_table[i] = linear_rgb_to_luv(Vec3d(c.r, c.g, c.b) * c.a);  // thesis eq. 3.1
     }
+    m_depth_steps = block_depth_mm / tf.reference_step_mm();
     const size_t n = m_table.size();
-    m_channels.resize(3 * n);
-    for (size_t i = 0; i < n; ++i)
+    m_channels.resize(kChannels * n);
+    for (size_t i = 0; i < n; ++i) {
         for (size_t c = 0; c < 3; ++c) m_channels[c * n + i] = float(m_table[i][int(c)]);
+        const double v = m_scale > 0 ? lo + double(i) / m_scale : lo;
+        const Rgba c = tf.evaluate(v);
+        const double tau = -std::log1p(-std::min(double(c.a), 0.999));
+        m_channels[3 * n + i] = float(tau);
+        m_channels[4 * n + i] = float(tau * c.r);
+        m_channels[5 * n + i] = float(tau * c.g);
+        m_channels[6 * n + i] = float(tau * c.b);
+        const Vec3d luv = linear_rgb_to_luv(seen(tau, Vec3d(c.r, c.g, c.b) * tau));
+        for (size_t k = 0; k < 3; ++k) m_channels[(7 + k) * n + i] = float(luv[int(k)]);
+    }
     m_perturbation.resize(size_t(kPerturbationRows) * stride());
     for (int k = 0; k < kPerturbationRows; ++k) {
         const double shift = std::exp2(0.5 * k);
@@ -53,12 +65,14 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
     }
 }
 
-void PerceptualTf::histogram_terms(const BlockMeta& m, const PerturbationRow (&rows)[3],
-                                   double& spread, double (&moved)[3]) const {
+PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
+                                                           const PerturbationRow (&rows)[3]) const {
+    HistogramTerms out;
     // Written as loops over the eight segments with the table reads gathered apart, so that
     // the compiler vectorizes the arithmetic (it is most of a selection after a TF change).
     const size_t n = m_table.size();
-    const float* chan[3] = {m_channels.data(), m_channels.data() + n, m_channels.data() + 2 * n};
+    const float* chan[kChannels];
+    for (size_t c = 0; c < kChannels; ++c) chan[c] = m_channels.data() + c * n;
     const float top = float(n - 1), last = float(stride() - 1);
     const float base = float((double(m.min) - m_lo) * m_scale);
     const float step = float((double(m.max) - double(m.min)) / 8.0 * m_scale);
@@ -76,13 +90,26 @@ void PerceptualTf::histogram_terms(const BlockMeta& m, const PerturbationRow (&r
         slot[i] = int(index(x + pad));
         h[i] = float(m.histogram[i]);
     }
-    float mean[3];
+    float mean[kChannels];
     {
         const float c = entry(float((double(m.mean) - m_lo) * m_scale));
         const int k = std::min(int(c), int(n) - 2);
-        for (int ch = 0; ch < 3; ++ch)
+        for (size_t ch = 0; ch < kChannels; ++ch)
             mean[ch] = chan[ch][k] + (c - float(k)) * (chan[ch][k + 1] - chan[ch][k]);
     }
+    out.mean_seen = Vec3d(mean[7], mean[8], mean[9]);
+    float absorbed[4] = {};
+    for (int ch = 3; ch < 7; ++ch) {
+        float acc = 0;
+        for (int i = 0; i < 8; ++i) {
+            const float a = chan[ch][at[i]], b = chan[ch][at[i] + 1];
+            acc += h[i] * (a + frac[i] * (b - a));
+        }
+        absorbed[ch - 3] = acc;
+    }
+    out.extinction = absorbed[0];
+    out.emission = Vec3d(absorbed[1], absorbed[2], absorbed[3]);
+    for (int i = 0; i < 8; ++i) out.count += h[i];
     float sum[8] = {};
     for (int ch = 0; ch < 3; ++ch) {
         float a[8], b[8];
@@ -97,7 +124,7 @@ void PerceptualTf::histogram_terms(const BlockMeta& m, const PerturbationRow (&r
     }
     float total = 0;
     for (int i = 0; i < 8; ++i) total += h[i] * sum[i];
-    spread = double(total);
+    out.spread = double(total);
     for (int j = 0; j < 3; ++j) {
         const PerturbationRow& r = rows[j];
         float a[8], b[8];
@@ -107,8 +134,9 @@ void PerceptualTf::histogram_terms(const BlockMeta& m, const PerturbationRow (&r
         }
         float acc = 0;
         for (int i = 0; i < 8; ++i) acc += h[i] * (a[i] + r.upper * (b[i] - a[i]));
-        moved[j] = double(acc);
+        out.moved[j] = double(acc);
     }
+    return out;
 }
 
 size_t parse_budget(const std::string& text) {
@@ -150,10 +178,20 @@ std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf&
     // ΔE² directly: ΔE is the Euclidean distance in L*u*v*, and only its square sums.
     PerceptualTf::PerturbationRow row[3];
     for (int j = 0; j < 3; ++j) row[j] = tstar.perturbation_row(m.error_rms[j + 1]);
-    double sum = 0, moved[3] = {0, 0, 0};
-    tstar.histogram_terms(m, row, sum, moved);
+    const PerceptualTf::HistogramTerms t = tstar.histogram_terms(m, row);
+    const double* moved = t.moved;
     std::array<double, 5> s{};
-    s[0] = std::sqrt(sum / double(kBlockVoxels));
+    s[0] = std::sqrt(t.spread / double(kBlockVoxels));
+    // What a ray through the block sees (beyond eq. 3.2): the block's composited colour over
+    // a path of block_depth_mm through a fine mixture of its histogram (mean extinction and
+    // emission), against the same through its mean. A sheet thinner than the block, such as a
+    // body bag or a cortex, covers the block's whole footprint in the image though it holds
+    // few of its voxels; the voxel average above under-weights it and this does not.
+    if (t.count > 0) {
+        const Vec3d d =
+            linear_rgb_to_luv(tstar.seen(t.extinction / t.count, t.emission * (1.0 / t.count))) - t.mean_seen;
+        s[0] = std::max(s[0], std::sqrt(dot(d, d)));
+    }
     // Detail energy dropped at λ: RMS² × the number of coefficients left out.
     auto energy = [&](int li) {
         const double n = kBlockLevels[li];

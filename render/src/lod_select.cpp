@@ -122,6 +122,7 @@ inline int step_from(uint64_t code) { return 3 - int(code & 3); }
 /// rebuilt when they change.
 struct TfTables {
     std::vector<TfPoint> points;
+    double depth_mm = 0;
     std::optional<PerceptualTf> tstar;
     std::optional<TfBins> bins;
 };
@@ -133,18 +134,25 @@ bool same_points(const std::vector<TfPoint>& a, const std::vector<TfPoint>& b) {
             return false;
     return true;
 }
-const TfTables& tf_tables(const TransferFunction& tf) {
+/// A ray's path through a block: 16 voxels at the mean spacing.
+double block_depth_mm(const FvbReader& fvb) {
+    const Vec3d sp = fvb.geometry().spacing;
+    return 16.0 * (sp.x + sp.y + sp.z) / 3.0;
+}
+const TfTables& tf_tables(const TransferFunction& tf, double depth_mm) {
     static thread_local TfTables cache;
-    if (cache.tstar && same_points(cache.points, tf.points())) return cache;
+    if (cache.tstar && cache.depth_mm == depth_mm && same_points(cache.points, tf.points()))
+        return cache;
     // Over the TF's own span: it is constant beyond its first and last points, so clamped
     // lookups stay exact, and no pass over the blocks is needed to find the data range.
     const auto [lo, hi] = tf_span(tf);
-    cache.tstar.emplace(tf, lo, hi, 1024);
+    cache.tstar.emplace(tf, lo, hi, 1024, depth_mm);
     // The bins reach past the span, so a block wholly beyond it lands in a bin where the TF
     // is constant (flat or empty), never in the edge bin of a ramp.
     const double margin = (hi - lo) / 16;
     cache.bins.emplace(tf, lo - margin, hi + margin);
     cache.points = tf.points();
+    cache.depth_mm = depth_mm;
     return cache;
 }
 
@@ -198,7 +206,7 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
         cache.rate.resize(nb);
         cache.key.resize(nb);
         cache.bucket_bytes.assign(kKeyBuckets, 0);
-        const TfTables* t = by_tf ? &tf_tables(tf) : nullptr;
+        const TfTables* t = by_tf ? &tf_tables(tf, block_depth_mm(fvb)) : nullptr;
         for (size_t b = 0; b < nb; ++b) {
             const BlockMeta& m = fvb.meta(b);
             std::array<double, 5> s;

@@ -233,7 +233,8 @@ TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {
                 continue;
             }
             const auto [lo, hi] = tf_span(tf);
-            const PerceptualTf tstar(tf, lo, hi, 1024);
+            const Vec3d sp = r.geometry().spacing;
+            const PerceptualTf tstar(tf, lo, hi, 1024, 16.0 * (sp.x + sp.y + sp.z) / 3.0);
             const size_t bytes[5] = {2, 16, 128, 1024, 8192};
             std::vector<uint8_t> level(r.block_count(), 0);
             std::vector<std::array<double, 5>> sig(r.block_count());
@@ -332,20 +333,19 @@ std::array<double, 3> strategy_errors(const Volume& vol, const std::string& fvb_
 }
 }  // namespace
 
-TEST(Lod, TfBeatsRecEAndUniOnPhantomWithBoneTf) {
+TEST(Lod, TfBeatsRecEAndUniOnPhantom) {
     PhantomSpec spec;
     spec.dims = {128, 128, 320};
     spec.spacing = {3.6, 3.6, 6};
     const Volume v = make_body_phantom(spec);
     const std::string fvb = test::scratch_dir("p") + "/p.fvb";
     pack_volume(v, fvb);
-    // Only bone: with the skin TF the phantom's thin body-bag sheet is under-weighted by the
-    // histogram significance and RecE wins (a known gap, see BENCHMARKS.md).
-    for (double ratio : {10.0, 30.0}) {
-        const auto e = strategy_errors(v, fvb, TransferFunction::preset("bone"), ratio);
-        EXPECT_LT(e[0], e[1]) << ratio << ":1 tf " << e[0] << " rece " << e[1];
-        EXPECT_LT(e[0], e[2]) << ratio << ":1 tf " << e[0] << " uni " << e[2];
-    }
+    for (const char* preset : {"bone", "skin"})
+        for (double ratio : {10.0, 30.0}) {
+            const auto e = strategy_errors(v, fvb, TransferFunction::preset(preset), ratio);
+            EXPECT_LT(e[0], e[1]) << preset << " " << ratio << ":1 tf " << e[0] << " rece " << e[1];
+            EXPECT_LT(e[0], e[2]) << preset << " " << ratio << ":1 tf " << e[0] << " uni " << e[2];
+        }
 }
 
 TEST(Lod, TfBeatsRecEAndUniOnRealCt) {

@@ -32,7 +32,10 @@ enum class BlockClass : uint8_t {
 /// The perceptual TF T*(v) = CIELUV(α(v)·rgb(v)) (thesis eq. 3.1), tabulated once per TF.
 class PerceptualTf {
   public:
-    PerceptualTf(const TransferFunction& tf, double lo, double hi, int entries = 4096);
+    /// Over [lo, hi] in `entries` steps; block_depth_mm is a ray's path through a block (for
+    /// the colour a ray composites through one, see block_significance).
+    PerceptualTf(const TransferFunction& tf, double lo, double hi, int entries = 4096,
+                 double block_depth_mm = 16.0);
     /// L*u*v* of the associated colour at physical value v (linear interpolation). Inline:
     /// the selection calls it nine times per varying block.
     Vec3d operator()(double v) const { return at_entry((v - m_lo) * m_scale); }
@@ -69,8 +72,20 @@ class PerceptualTf {
     /// Over a block's simplified histogram (segment midpoints x_i, counts h_i), in float:
     /// Σ h_i·|T*(x_i) − T*(mean)|², and for each row j, Σ h_i·rows[j].at(perturbation_index(x_i))
     /// (to be scaled by rows[j].factor). The lookups of the eight segments are made together.
-    void histogram_terms(const BlockMeta& meta, const PerturbationRow (&rows)[3], double& spread,
-                         double (&moved)[3]) const;
+    struct HistogramTerms {
+        double spread = 0;           ///< Σ h_i·|T*(x_i) − T*(mean)|²
+        double moved[3] = {};        ///< Σ h_i·rows[j].at(perturbation_index(x_i))
+        double count = 0;            ///< Σ h_i
+        double extinction = 0;       ///< Σ h_i·τ(x_i), τ = −ln(1 − α) per reference step
+        Vec3d emission;              ///< Σ h_i·τ(x_i)·rgb(x_i), linear
+        Vec3d mean_seen;             ///< L*u*v* of seen(τ(mean), τ(mean)·rgb(mean))
+    };
+    HistogramTerms histogram_terms(const BlockMeta& meta, const PerturbationRow (&rows)[3]) const;
+    /// The linear colour a ray composites over a block's depth through a medium of extinction
+    /// τ (per reference step) and emission τ·rgb, over black.
+    Vec3d seen(double tau, const Vec3d& emission) const {
+        return tau > 1e-9 ? emission * ((1.0 - std::exp(-tau * m_depth_steps)) / tau) : emission * m_depth_steps;
+    }
 
   private:
     /// T* at fractional entry x (linear interpolation, clamped at the ends).
@@ -85,12 +100,16 @@ class PerceptualTf {
     /// kPerturbationPad entries past both ends of the TF's span, so that values beyond it see
     /// their true perturbation (0 once v ± e stays outside).
     static constexpr int kPerturbationRows = 21;
+    static constexpr size_t kChannels = 10;
     static constexpr size_t kPerturbationPad = 1024;
     size_t stride() const { return m_table.size() + 2 * kPerturbationPad; }
 
     double m_lo, m_scale;
+    double m_depth_steps = 16.0;  ///< a block's depth in reference steps
     std::vector<Vec3d> m_table;
-    std::vector<float> m_channels;  ///< the table's L*, u* and v* as three float arrays
+    /// The table's L*, u*, v*, then τ and τ·rgb, then the L*u*v* of seen(τ, τ·rgb), as ten
+    /// float arrays.
+    std::vector<float> m_channels;
     std::vector<float> m_perturbation;  ///< rows of the entries and a pad past each end
 };
 
@@ -122,13 +141,15 @@ struct LodSelection {
 /// value): beyond it the TF is constant, so tables over it answer for every value.
 std::pair<double, double> tf_span(const TransferFunction& tf);
 
-/// Significance s(λ) of one block for λ = 1, 2, 4, 8, 16 (thesis eq. 3.2; s(16) = 0). For
-/// the intermediate levels, a share a(λ) of s(1) in proportion to the square root of the
+/// Significance s(λ) of one block for λ = 1, 2, 4, 8, 16 (s(16) = 0). s(1) is the larger of
+/// thesis eq. 3.2 (the RMS over the block's voxels of |T*(v) − T*(mean)|) and the ΔE between
+/// the colours a ray composites over a block's depth through a fine mixture of the block's
+/// histogram and through its mean: thin sheets (a body bag, a cortex) hold few voxels but
+/// cover the block's footprint in the image. For the intermediate levels, a share a(λ) of s(1) in proportion to the square root of the
 /// detail energy they drop (the stored per-level detail RMS) is weighed against the
 /// distortion p(λ) of every voxel moved by ± the level's stored RMS reconstruction error,
 /// seen through T* over the block's histogram: s(λ) = √(a · min(a, p)), made non-increasing.
-/// (Against a alone, the speed-versus-error report shows lower ΔE in 43 of 52 cases;
-/// BENCHMARKS.md.)
+/// (Figures for both refinements from the speed-versus-error report are in BENCHMARKS.md.)
 std::array<double, 5> block_significance(const BlockMeta& meta, const PerceptualTf& tstar);
 
 /// Classifies every block and runs the greedy upgrade queue keyed by Δsignificance/Δbytes
