@@ -178,12 +178,7 @@ TEST(Lod, KeptGainsFollowTheReaderTheTfAndTheStrategy) {
     // the strategy stay the same. After calls on other readers, TFs or strategies, and into a
     // reused selection, every selection must equal one made afresh in a new thread.
     const FvbReader a(body().path);
-    PhantomSpec spec;
-    spec.dims = {40, 48, 72};
-    spec.spacing = {9, 9, 20};
-    const std::string other = test::scratch_dir("lod") + "/other.fvb";
-    pack_volume(make_body_phantom(spec), other);
-    const FvbReader b(other);
+    const FvbReader b(test::packed_phantom({40, 48, 72}, {9, 9, 20}, test::scratch_dir("lod") + "/other.fvb"));
     const TransferFunction bone = TransferFunction::preset("bone"), skin = TransferFunction::preset("skin");
     std::vector<TfPoint> moved = bone.points();
     moved[1].value += 40;

@@ -96,12 +96,7 @@ TEST(RayKernel, SamplerIsContinuousAcrossFacesAtEveryPairOfLevels) {
 }
 
 TEST(RayKernel, SamplerIsTheInterblockFunction) {
-    PhantomSpec spec;
-    spec.dims = {40, 36, 50};
-    spec.spacing = {8, 8, 8};
-    const std::string path = test::scratch_dir("kernel") + "/body.fvb";
-    pack_volume(make_body_phantom(spec), path);
-    const FvbReader r(path);
+    const FvbReader r(test::packed_phantom({40, 36, 50}, {8, 8, 8}, test::scratch_dir("kernel") + "/body.fvb"));
     const int lv[] = {0, 1, 2, 4, 8, 16, 16};
     BlockPool pool(r);
     pool.apply(test::fixed_levels(r, [&](size_t b) { return lv[(b * 5 + b / 3) % 7]; }));

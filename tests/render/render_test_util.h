@@ -3,6 +3,7 @@
 #include "test_util.h"
 
 #include <fathom/codec/fvb.h>
+#include <fathom/core/phantom.h>
 #include <fathom/core/volume.h>
 #include <fathom/render/lod.h>
 #include <fathom/render/reference_renderer.h>
@@ -12,6 +13,15 @@
 #include <string>
 
 namespace fathom::test {
+
+/// The body phantom of these dimensions and spacing, packed losslessly to `path`; returns it.
+inline std::string packed_phantom(const Vec3i& dims, const Vec3d& spacing, const std::string& path) {
+    PhantomSpec spec;
+    spec.dims = dims;
+    spec.spacing = spacing;
+    pack_volume(make_body_phantom(spec), path);
+    return path;
+}
 
 /// A frame of w × h pixels with a step of `step_vox` × the smallest spacing.
 inline RenderSettings settings(int w, int h, double step_vox = 0.5) {
