@@ -80,13 +80,11 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
     // Clamped so that NaN lands on an end: a < b ? a : b is b for NaN.
     auto entry = [&](float x) { const float c = x < top ? x : top; return c > 0.0f ? c : 0.0f; };
     auto index = [&](float x) { const float c = x < last ? x : last; return c > 0.0f ? c : 0.0f; };
-    float frac[8], h[8];
+    float h[8];
     int at[8], slot[8];
     for (int i = 0; i < 8; ++i) {
         const float x = base + (float(i) + 0.5f) * step;
-        const float c = entry(x);
-        at[i] = std::min(int(c), int(n) - 2);
-        frac[i] = c - float(at[i]);
+        at[i] = int(entry(x + 0.5f));  // nearest entry
         slot[i] = int(index(x + pad));
         h[i] = float(m.histogram[i]);
     }
@@ -101,10 +99,7 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
     float absorbed[4] = {};
     for (int ch = 3; ch < 7; ++ch) {
         float acc = 0;
-        for (int i = 0; i < 8; ++i) {
-            const float a = chan[ch][at[i]], b = chan[ch][at[i] + 1];
-            acc += h[i] * (a + frac[i] * (b - a));
-        }
+        for (int i = 0; i < 8; ++i) acc += h[i] * chan[ch][at[i]];
         absorbed[ch - 3] = acc;
     }
     out.extinction = absorbed[0];
@@ -112,13 +107,10 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
     for (int i = 0; i < 8; ++i) out.count += h[i];
     float sum[8] = {};
     for (int ch = 0; ch < 3; ++ch) {
-        float a[8], b[8];
+        float a[8];
+        for (int i = 0; i < 8; ++i) a[i] = chan[ch][at[i]];
         for (int i = 0; i < 8; ++i) {
-            a[i] = chan[ch][at[i]];
-            b[i] = chan[ch][at[i] + 1];
-        }
-        for (int i = 0; i < 8; ++i) {
-            const float d = a[i] + frac[i] * (b[i] - a[i]) - mean[ch];
+            const float d = a[i] - mean[ch];
             sum[i] += d * d;
         }
     }

@@ -69,7 +69,8 @@ class PerceptualTf {
         const double x = (v - m_lo) * m_scale + double(kPerturbationPad) + 0.5;
         return size_t(std::clamp(x, 0.0, double(stride() - 1)));
     }
-    /// Over a block's simplified histogram (segment midpoints x_i, counts h_i), in float:
+    /// Over a block's simplified histogram (segment midpoints x_i, counts h_i, each read at
+    /// its nearest entry: the same report figures as interpolating, and fewer reads), in float:
     /// Σ h_i·|T*(x_i) − T*(mean)|², and for each row j, Σ h_i·rows[j].at(perturbation_index(x_i))
     /// (to be scaled by rows[j].factor). The lookups of the eight segments are made together.
     struct HistogramTerms {
