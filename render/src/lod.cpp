@@ -32,27 +32,29 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
                            double block_depth_mm)
     : m_lo(lo),
       m_scale(hi > lo ? (entries - 1) / (hi - lo) : 0.0),
-      m_table(size_t(std::max(2, entries))) {
-    for (size_t i = 0; i < m_table.size(); ++i) {
-        const double v = m_scale > 0 ? lo + double(i) / m_scale : lo;
-        const Rgba c = tf.evaluate(v);
-        m_table[i] = linear_rgb_to_luv(Vec3d(c.r, c.g, c.b) * c.a);  // thesis eq. 3.1
-    }
-    m_depth_steps = block_depth_mm / tf.reference_step_mm();
-    const size_t n = m_table.size();
+      m_depth_steps(block_depth_mm / tf.reference_step_mm()),
+      m_entries(size_t(std::max(2, entries))) {
+    const size_t n = m_entries;
+    std::vector<Vec3d> tstar(n);  // T* in double, for the perturbation rows
     m_channels.resize(kChannels * n);
     for (size_t i = 0; i < n; ++i) {
-        for (size_t c = 0; c < 3; ++c) m_channels[c * n + i] = float(m_table[i][int(c)]);
         const double v = m_scale > 0 ? lo + double(i) / m_scale : lo;
         const Rgba c = tf.evaluate(v);
+        const Vec3d rgb(c.r, c.g, c.b);
+        tstar[i] = linear_rgb_to_luv(rgb * c.a);  // thesis eq. 3.1
         const double tau = -std::log1p(-std::min(double(c.a), 0.999));
-        m_channels[3 * n + i] = float(tau);
-        m_channels[4 * n + i] = float(tau * c.r);
-        m_channels[5 * n + i] = float(tau * c.g);
-        m_channels[6 * n + i] = float(tau * c.b);
-        const Vec3d luv = linear_rgb_to_luv(seen(tau, Vec3d(c.r, c.g, c.b) * tau));
-        for (size_t k = 0; k < 3; ++k) m_channels[(7 + k) * n + i] = float(luv[int(k)]);
+        const Vec3d luv = linear_rgb_to_luv(seen(tau, rgb * tau));
+        const double channel[kChannels] = {tstar[i].x, tstar[i].y, tstar[i].z, tau,   tau * c.r,
+                                           tau * c.g,  tau * c.b,  luv.x,      luv.y, luv.z};
+        for (size_t k = 0; k < kChannels; ++k) m_channels[k * n + i] = float(channel[k]);
     }
+    // T* at fractional entry x (linear interpolation, clamped at the ends).
+    auto at_entry = [&](double x) {
+        x = std::clamp(x, 0.0, double(n - 1));
+        const size_t i = std::min(size_t(x), n - 2);
+        const double f = x - double(i);
+        return tstar[i] * (1 - f) + tstar[i + 1] * f;
+    };
     m_perturbation.resize(size_t(kPerturbationRows) * stride());
     for (int k = 0; k < kPerturbationRows; ++k) {
         const double shift = std::exp2(0.5 * k);
@@ -70,7 +72,7 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
     HistogramTerms out;
     // Written as loops over the eight segments with the table reads gathered apart, so that
     // the compiler vectorizes the arithmetic (it is most of a selection after a TF change).
-    const size_t n = m_table.size();
+    const size_t n = m_entries;
     const float* chan[kChannels];
     for (size_t c = 0; c < kChannels; ++c) chan[c] = m_channels.data() + c * n;
     const float top = float(n - 1), last = float(stride() - 1);
@@ -88,11 +90,12 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
         slot[i] = int(index(x + pad));
         h[i] = float(m.histogram[i]);
     }
+    // At the mean: T* (channels 0–2) and the colour seen through it (7–9), interpolated.
     float mean[kChannels];
     {
         const float c = entry(float((double(m.mean) - m_lo) * m_scale));
         const int k = std::min(int(c), int(n) - 2);
-        for (size_t ch = 0; ch < kChannels; ++ch)
+        for (size_t ch : {0, 1, 2, 7, 8, 9})
             mean[ch] = chan[ch][k] + (c - float(k)) * (chan[ch][k + 1] - chan[ch][k]);
     }
     out.mean_seen = Vec3d(mean[7], mean[8], mean[9]);
@@ -118,14 +121,8 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
     for (int i = 0; i < 8; ++i) total += h[i] * sum[i];
     out.spread = double(total);
     for (int j = 0; j < 3; ++j) {
-        const PerturbationRow& r = rows[j];
-        float a[8], b[8];
-        for (int i = 0; i < 8; ++i) {
-            a[i] = r.values[slot[i]];
-            b[i] = r.values[size_t(slot[i]) + r.next];
-        }
         float acc = 0;
-        for (int i = 0; i < 8; ++i) acc += h[i] * (a[i] + r.upper * (b[i] - a[i]));
+        for (int i = 0; i < 8; ++i) acc += h[i] * rows[j].at(size_t(slot[i]));
         out.moved[j] = double(acc);
     }
     return out;

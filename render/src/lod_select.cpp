@@ -65,42 +65,65 @@ class TfBins {
     std::vector<uint8_t> m_constant;
 };
 
-/// View-dependent factors for the upgrades of block b to levels 2, 4, 8 and 16: 0 outside
-/// the frustum, (voxel/pixel)² where an upgrade's voxels project below a pixel, else 1.
-std::array<double, 4> view_weights(const FvbReader& fvb, size_t b, const LodOptions& o) {
-    std::array<double, 4> w{1, 1, 1, 1};
-    if (!o.camera || o.width <= 0 || o.height <= 0) return w;
-    const Camera& cam = *o.camera;
-    const VolumeGeometry& g = fvb.geometry();
-    const Vec3i org = fvb.grid().origin(b), ext = fvb.grid().extent(b);
-    const Vec3d centre = g.index_to_patient(Vec3d(org.x, org.y, org.z) +
-                                            Vec3d(ext.x - 1, ext.y - 1, ext.z - 1) * 0.5);
-    const double radius = 0.5 * length(Vec3d(ext.x, ext.y, ext.z) * g.spacing);
-    const Vec3d fwd = normalize(cam.target - cam.eye), right = normalize(cross(fwd, cam.up));
-    const Vec3d up = cross(right, fwd);
-    const Vec3d d = centre - cam.eye;
-    const double depth = dot(d, fwd);
-    const double aspect = double(o.width) / double(o.height);
-    double half_h, pixel_mm;
-    if (cam.perspective) {
-        const double t = std::tan(0.5 * cam.fov_deg * 3.14159265358979323846 / 180.0);
-        if (depth + radius <= 0) return {0, 0, 0, 0};  // behind the eye
-        half_h = std::max(depth, 1e-6) * t;
-        pixel_mm = 2.0 * half_h / o.height;
-    } else {
-        half_h = 0.5 * cam.view_height_mm;
-        pixel_mm = cam.view_height_mm / o.height;
+/// View-dependent factors for the upgrades of a block to levels 2, 4, 8 and 16: 0 outside
+/// the frustum, (voxel/pixel)² where an upgrade's voxels project below a pixel, else 1. The
+/// camera's frame is worked out once per selection, not per block.
+class ViewTerm {
+  public:
+    ViewTerm(const FvbReader& fvb, const LodOptions& o)
+        : m_fvb(fvb), m_on(o.camera && o.width > 0 && o.height > 0) {
+        if (!m_on) return;
+        const Camera& cam = *o.camera;
+        m_eye = cam.eye;
+        m_fwd = normalize(cam.target - cam.eye);
+        m_right = normalize(cross(m_fwd, cam.up));
+        m_up = cross(m_right, m_fwd);
+        m_aspect = double(o.width) / double(o.height);
+        m_perspective = cam.perspective;
+        m_height = o.height;
+        if (cam.perspective) {
+            m_tan = std::tan(0.5 * cam.fov_deg * 3.14159265358979323846 / 180.0);
+        } else {
+            m_half_h = 0.5 * cam.view_height_mm;
+            m_pixel_mm = cam.view_height_mm / o.height;
+        }
+        const Vec3d sp = fvb.geometry().spacing;
+        m_spacing = std::max({sp.x, sp.y, sp.z});
     }
-    if (std::abs(dot(d, up)) > half_h + radius ||
-        std::abs(dot(d, right)) > half_h * aspect + radius)
-        return {0, 0, 0, 0};  // outside the frustum
-    const double spacing = std::max({g.spacing.x, g.spacing.y, g.spacing.z});
-    for (int i = 0; i < 4; ++i) {
-        const double voxel_mm = spacing * 16.0 / kBlockLevels[i + 1];
-        if (voxel_mm < pixel_mm) w[size_t(i)] = (voxel_mm / pixel_mm) * (voxel_mm / pixel_mm);
+    std::array<double, 4> weights(size_t b) const {
+        std::array<double, 4> w{1, 1, 1, 1};
+        if (!m_on) return w;
+        const VolumeGeometry& g = m_fvb.geometry();
+        const Vec3i org = m_fvb.grid().origin(b), ext = m_fvb.grid().extent(b);
+        const Vec3d centre = g.index_to_patient(Vec3d(org.x, org.y, org.z) +
+                                                Vec3d(ext.x - 1, ext.y - 1, ext.z - 1) * 0.5);
+        const double radius = 0.5 * length(Vec3d(ext.x, ext.y, ext.z) * g.spacing);
+        const Vec3d d = centre - m_eye;
+        double half_h = m_half_h, pixel_mm = m_pixel_mm;
+        if (m_perspective) {
+            const double depth = dot(d, m_fwd);
+            if (depth + radius <= 0) return {0, 0, 0, 0};  // behind the eye
+            half_h = std::max(depth, 1e-6) * m_tan;
+            pixel_mm = 2.0 * half_h / m_height;
+        }
+        if (std::abs(dot(d, m_up)) > half_h + radius ||
+            std::abs(dot(d, m_right)) > half_h * m_aspect + radius)
+            return {0, 0, 0, 0};  // outside the frustum
+        for (int i = 0; i < 4; ++i) {
+            const double voxel_mm = m_spacing * 16.0 / kBlockLevels[i + 1];
+            if (voxel_mm < pixel_mm) w[size_t(i)] = (voxel_mm / pixel_mm) * (voxel_mm / pixel_mm);
+        }
+        return w;
     }
-    return w;
-}
+
+  private:
+    const FvbReader& m_fvb;
+    bool m_on;
+    bool m_perspective = false;
+    Vec3d m_eye, m_fwd, m_right, m_up;
+    double m_aspect = 1, m_tan = 0, m_half_h = 0, m_pixel_mm = 0, m_spacing = 0;
+    int m_height = 1;
+};
 
 /// Buckets of the keys for the selection's first, linear pass.
 constexpr int kKeyBuckets = 1 << 16;
@@ -156,9 +179,13 @@ const TfTables& tf_tables(const TransferFunction& tf, double depth_mm) {
     return cache;
 }
 
-/// The bytes an upgrade from level index i to i + 1 adds, per voxel byte.
-constexpr size_t kStepVoxels[4] = {1 * 1 * 1 * 7, 2 * 2 * 2 * 7, 4 * 4 * 4 * 7, 8 * 8 * 8 * 7};
-static_assert(kStepVoxels[3] == 16 * 16 * 16 - 8 * 8 * 8);
+/// A block's decoded bytes at each level index (1, 2, 4, 8, 16 voxels a side).
+std::array<size_t, 5> level_bytes(const FvbReader& fvb) {
+    const size_t bpv = voxel_bytes(fvb.stored_type());
+    std::array<size_t, 5> bytes;
+    for (size_t i = 0; i < 5; ++i) bytes[i] = size_t(kBlockLevels[i]) * kBlockLevels[i] * kBlockLevels[i] * bpv;
+    return bytes;
+}
 
 /// What the selection needs of each block before any budget: its class, and for each of its
 /// four upgrades the significance gained per byte, (s(λ_i) − s(λ_{i+1})) / Δbytes (tf: thesis
@@ -192,11 +219,11 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
         (!by_tf || same_points(cache.points, tf.points())))
         return cache;
     const size_t nb = fvb.block_count();
-    const double bpv = double(voxel_bytes(fvb.stored_type()));
+    const std::array<size_t, 5> bytes = level_bytes(fvb);
     double per_byte[4];  // 1 / the step's bytes
     size_t step_bytes[4];
-    for (int i = 0; i < 4; ++i) {
-        step_bytes[i] = kStepVoxels[i] * size_t(bpv);
+    for (size_t i = 0; i < 4; ++i) {
+        step_bytes[i] = bytes[i + 1] - bytes[i];
         per_byte[i] = 1.0 / double(step_bytes[i]);
     }
     cache.reader = 0;  // invalid until built
@@ -286,10 +313,7 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
     FATHOM_THROW_IF(nb >= kMaxBlocks, InvalidArgument,
                     "%s: %zu blocks are more than the LOD selection handles (2^30)",
                     fvb.path().c_str(), nb);
-    const size_t bpv = voxel_bytes(fvb.stored_type());
-    size_t bytes[5];
-    for (int i = 0; i < 5; ++i)
-        bytes[i] = size_t(kBlockLevels[i]) * kBlockLevels[i] * kBlockLevels[i] * bpv;
+    const std::array<size_t, 5> bytes = level_bytes(fvb);
 
     // The TF only speaks through the "tf" strategy; the baselines ignore it entirely.
     const BlockGains& g = block_gains(fvb, tf, o.strategy);
@@ -330,10 +354,11 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
             static thread_local std::vector<uint64_t> view_bucket_bytes;
             view_keys.resize(nb);
             view_bucket_bytes.assign(kKeyBuckets, 0);
+            const ViewTerm view_term(fvb, o);
             for (size_t b = 0; b < nb; ++b) {
                 if (g.klass[b] != BlockClass::Varying) continue;
                 std::array<float, 4>& k = view_keys[b];
-                const std::array<double, 4> view = view_weights(fvb, b, o);
+                const std::array<double, 4> view = view_term.weights(b);
                 if (view[0] == 0) {  // outside the view frustum: no upgrades
                     k = {-1, -1, -1, -1};
                     continue;

@@ -36,16 +36,12 @@ class PerceptualTf {
     /// the colour a ray composites through one, see block_significance).
     PerceptualTf(const TransferFunction& tf, double lo, double hi, int entries = 4096,
                  double block_depth_mm = 16.0);
-    /// L*u*v* of the associated colour at physical value v (linear interpolation). Inline:
-    /// the selection calls it nine times per varying block.
-    Vec3d operator()(double v) const { return at_entry((v - m_lo) * m_scale); }
-
     /// The perturbation P(v, e) = ½(|T*(v+e) − T*(v)|² + |T*(v−e) − T*(v)|²): the squared ΔE
     /// of a voxel of value v moved by ±e, tabulated over v (the entries, nearest) and e
     /// (half-octave steps of the entry spacing, linear in log e between two rows; below one
     /// spacing it scales as e²).
-    /// For a block, the row is looked up once per error e and the index once per value:
-    /// P(v, e) ≈ row.values[perturbation_index(v)] · row.factor.
+    /// For a block, the row is looked up once per error e, then read at each value's entry
+    /// (histogram_terms): P(v, e) ≈ row.at(entry of v + the pad) · row.factor.
     struct PerturbationRow {
         const float* values;  ///< P(·, e) over the entries, rows k and k + 1 (stride apart)
         double factor;        ///< (e / spacing)² below one spacing, else 1
@@ -65,17 +61,13 @@ class PerceptualTf {
         const int k = int(half_octaves);
         return {m_perturbation.data() + size_t(k) * stride(), 1.0, half_octaves - float(k), stride()};
     }
-    size_t perturbation_index(double v) const {
-        const double x = (v - m_lo) * m_scale + double(kPerturbationPad) + 0.5;
-        return size_t(std::clamp(x, 0.0, double(stride() - 1)));
-    }
     /// Over a block's simplified histogram (segment midpoints x_i, counts h_i, each read at
     /// its nearest entry: the same report figures as interpolating, and fewer reads), in float:
-    /// Σ h_i·|T*(x_i) − T*(mean)|², and for each row j, Σ h_i·rows[j].at(perturbation_index(x_i))
-    /// (to be scaled by rows[j].factor). The lookups of the eight segments are made together.
+    /// Σ h_i·|T*(x_i) − T*(mean)|², for each row j Σ h_i·rows[j].at(x_i's entry) (to be scaled
+    /// by rows[j].factor), and the sums the ray term of block_significance needs.
     struct HistogramTerms {
         double spread = 0;           ///< Σ h_i·|T*(x_i) − T*(mean)|²
-        double moved[3] = {};        ///< Σ h_i·rows[j].at(perturbation_index(x_i))
+        double moved[3] = {};        ///< Σ h_i·rows[j].at(x_i's entry)
         double count = 0;            ///< Σ h_i
         double extinction = 0;       ///< Σ h_i·τ(x_i), τ = −ln(1 − α) per reference step
         Vec3d emission;              ///< Σ h_i·τ(x_i)·rgb(x_i), linear
@@ -89,13 +81,6 @@ class PerceptualTf {
     }
 
   private:
-    /// T* at fractional entry x (linear interpolation, clamped at the ends).
-    Vec3d at_entry(double x) const {
-        x = std::clamp(x, 0.0, double(m_table.size() - 1));
-        const size_t i = std::min(size_t(x), m_table.size() - 2);
-        const double f = x - double(i);
-        return m_table[i] * (1 - f) + m_table[i + 1] * f;
-    }
     /// Rows of the perturbation table: shifts 2^(k/2) entries, k = 0 … 20 (one entry to 1024,
     /// the selection's whole table; larger errors use the last row). Each row runs
     /// kPerturbationPad entries past both ends of the TF's span, so that values beyond it see
@@ -103,13 +88,13 @@ class PerceptualTf {
     static constexpr int kPerturbationRows = 21;
     static constexpr size_t kChannels = 10;
     static constexpr size_t kPerturbationPad = 1024;
-    size_t stride() const { return m_table.size() + 2 * kPerturbationPad; }
+    size_t stride() const { return m_entries + 2 * kPerturbationPad; }
 
     double m_lo, m_scale;
     double m_depth_steps = 16.0;  ///< a block's depth in reference steps
-    std::vector<Vec3d> m_table;
-    /// The table's L*, u*, v*, then τ and τ·rgb, then the L*u*v* of seen(τ, τ·rgb), as ten
-    /// float arrays.
+    size_t m_entries;
+    /// Per entry: T*'s L*, u*, v*, then τ and τ·rgb, then the L*u*v* of seen(τ, τ·rgb), as
+    /// ten float arrays.
     std::vector<float> m_channels;
     std::vector<float> m_perturbation;  ///< rows of the entries and a pad past each end
 };
@@ -146,8 +131,9 @@ std::pair<double, double> tf_span(const TransferFunction& tf);
 /// thesis eq. 3.2 (the RMS over the block's voxels of |T*(v) − T*(mean)|) and the ΔE between
 /// the colours a ray composites over a block's depth through a fine mixture of the block's
 /// histogram and through its mean: thin sheets (a body bag, a cortex) hold few voxels but
-/// cover the block's footprint in the image. For the intermediate levels, a share a(λ) of s(1) in proportion to the square root of the
-/// detail energy they drop (the stored per-level detail RMS) is weighed against the
+/// cover the block's footprint in the image. For the intermediate levels, a share a(λ) of
+/// s(1) in proportion to the square root of the detail energy they drop (the stored
+/// per-level detail RMS) is weighed against the
 /// distortion p(λ) of every voxel moved by ± the level's stored RMS reconstruction error,
 /// seen through T* over the block's histogram: s(λ) = √(a · min(a, p)), made non-increasing.
 /// (Figures for both refinements from the speed-versus-error report are in BENCHMARKS.md.)
