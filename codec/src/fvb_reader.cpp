@@ -183,6 +183,7 @@ double FvbReader::float_scale() const { return m_impl->h.float_scale; }
 size_t FvbReader::block_count() const { return size_t(m_impl->h.block_count); }
 uint64_t FvbReader::serial() const { return m_impl->serial; }
 const BlockMeta& FvbReader::meta(size_t b) const { return m_impl->meta[b]; }
+std::span<const BlockMeta> FvbReader::metas() const { return {m_impl->meta, block_count()}; }
 const BlockEntry& FvbReader::entry(size_t b) const { return m_impl->table[b]; }
 size_t FvbReader::stream_bytes() const { return size_t(m_impl->h.streams_bytes); }
 size_t FvbReader::file_bytes() const { return m_impl->size; }

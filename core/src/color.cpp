@@ -4,6 +4,8 @@
 
 namespace fathom {
 
+using namespace cie;
+
 namespace {
 
 // IEC 61966-2-1. The standard's decoding break (0.04045) and encoding break (0.0031308) do
@@ -12,28 +14,11 @@ namespace {
 constexpr double k_srgb_break = 0.04045;
 constexpr double k_linear_break = k_srgb_break / 12.92;
 
-// The sRGB primaries under D65, white (1,1,1) → (0.95047, 1, 1.08883).
-constexpr Mat3 k_rgb_to_xyz{{0.4124564, 0.3575761, 0.1804375,  //
-                             0.2126729, 0.7151522, 0.0721750,  //
-                             0.0193339, 0.1191920, 0.9503041}};
-
 const Mat3& xyz_to_rgb_matrix() {
     // The exact inverse, not a rounded published one, so RGB → XYZ → RGB round-trips.
     static const Mat3 inv = k_rgb_to_xyz.inverse();
     return inv;
 }
-
-// D65 reference white, Y normalised to 1.
-constexpr double k_xn = 0.95047;
-constexpr double k_yn = 1.0;
-constexpr double k_zn = 1.08883;
-constexpr double k_white_denominator = k_xn + 15.0 * k_yn + 3.0 * k_zn;
-constexpr double k_un = 4.0 * k_xn / k_white_denominator;
-constexpr double k_vn = 9.0 * k_yn / k_white_denominator;
-
-// CIE's exact constants for the L* curve: ε = 216/24389, κ = 24389/27.
-constexpr double k_epsilon = 216.0 / 24389.0;
-constexpr double k_kappa = 24389.0 / 27.0;
 
 }  // namespace
 

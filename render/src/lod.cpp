@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstdlib>
 
+#include <xsimd/xsimd.hpp>
+
 namespace fathom {
 
 LodStrategy parse_lod_strategy(const std::string& name, const std::string& flag) {
@@ -48,21 +50,36 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
                                            tau * c.g,  tau * c.b,  luv.x,      luv.y, luv.z};
         for (size_t k = 0; k < kChannels; ++k) m_channels[k * n + i] = float(channel[k]);
     }
-    // T* at fractional entry x (linear interpolation, clamped at the ends).
-    auto at_entry = [&](double x) {
-        x = std::clamp(x, 0.0, double(n - 1));
-        const size_t i = std::min(size_t(x), n - 2);
-        const double f = x - double(i);
-        return tstar[i] * (1 - f) + tstar[i + 1] * f;
-    };
-    m_perturbation.resize(size_t(kPerturbationRows) * stride());
+    // The perturbation rows in float, from T* over an index range wide enough for every
+    // shifted read: e[c][y + off] is T*'s channel c at entry y, clamped to the ends, so that
+    // linear interpolation there equals interpolating the clamped position.
+    const size_t off = kPerturbationPad + (size_t(1) << ((kPerturbationRows - 1) / 2)) + 2;
+    std::vector<float> e[3];
+    for (size_t c = 0; c < 3; ++c) {
+        e[c].resize(n + 2 * off);
+        for (size_t y = 0; y < e[c].size(); ++y) {
+            const size_t i = std::min(y > off ? y - off : 0, n - 1);
+            e[c][y] = float(c == 0 ? tstar[i].x : c == 1 ? tstar[i].y : tstar[i].z);
+        }
+    }
+    m_perturbation.assign(size_t(kPerturbationRows) * stride(), 0.0f);
     for (int k = 0; k < kPerturbationRows; ++k) {
         const double shift = std::exp2(0.5 * k);
+        const size_t whole = size_t(shift);
+        const float f = float(shift - double(whole));
+        // x + shift lies between entries x + whole and x + whole + 1 (weight f on the upper);
+        // x − shift between x − whole − 1 and x − whole (weight f on the lower), or on x − whole.
+        const size_t below = f > 0 ? whole + 1 : whole;
+        const float g = f > 0 ? 1.0f - f : 0.0f;
         float* row = m_perturbation.data() + size_t(k) * stride();
-        for (size_t j = 0; j < stride(); ++j) {
-            const double x = double(j) - double(kPerturbationPad);
-            const Vec3d t = at_entry(x), a = at_entry(x + shift) - t, b = at_entry(x - shift) - t;
-            row[j] = float(0.5 * (dot(a, a) + dot(b, b)));
+        for (size_t c = 0; c < 3; ++c) {
+            // Entry x = j − pad sits at y = j − pad + off.
+            const float* t = e[c].data() + (off - kPerturbationPad);
+            for (size_t j = 0; j < stride(); ++j) {
+                const float a = t[j + whole] + f * (t[j + whole + 1] - t[j + whole]) - t[j];
+                const float b = t[j - below] + g * (t[j - below + 1] - t[j - below]) - t[j];
+                row[j] += 0.5f * (a * a + b * b);
+            }
         }
     }
 }
@@ -160,42 +177,111 @@ std::pair<double, double> tf_span(const TransferFunction& tf) {
     return {lo, hi > lo ? hi : lo + 1.0};
 }
 
-std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf& tstar) {
-    // thesis eq. 3.2: distortion of replacing the block by its mean, from the simplified
-    // histogram (segment midpoints x_i, voxel counts h_i·w); in the same pass, the
-    // distortion of every voxel moved by ± each level's RMS error (PerceptualTf::perturbation).
-    // ΔE² directly: ΔE is the Euclidean distance in L*u*v*, and only its square sums.
-    PerceptualTf::PerturbationRow row[3];
-    for (int j = 0; j < 3; ++j) row[j] = tstar.perturbation_row(m.error_rms[j + 1]);
-    const PerceptualTf::HistogramTerms t = tstar.histogram_terms(m, row);
-    const double* moved = t.moved;
-    std::array<double, 5> s{};
-    s[0] = std::sqrt(t.spread / double(kBlockVoxels));
-    // What a ray through the block sees (beyond eq. 3.2): the block's composited colour over
-    // a path of block_depth_mm through a fine mixture of its histogram (mean extinction and
-    // emission), against the same through its mean. A sheet thinner than the block, such as a
-    // body bag or a cortex, covers the block's whole footprint in the image though it holds
-    // few of its voxels; the voxel average above under-weights it and this does not.
-    if (t.count > 0) {
-        const Vec3d d =
-            linear_rgb_to_luv(tstar.seen(t.extinction / t.count, t.emission * (1.0 / t.count))) - t.mean_seen;
-        s[0] = std::max(s[0], std::sqrt(dot(d, d)));
-    }
-    // Detail energy dropped at λ: RMS² × the number of coefficients left out.
-    auto energy = [&](int li) {
-        const double n = kBlockLevels[li];
-        return double(m.detail_rms[li]) * m.detail_rms[li] * (kBlockVoxels - n * n * n);
+namespace {
+
+using FloatBatch = xsimd::batch<float>;  // the baseline build's SIMD (SSE2 on x86-64)
+
+/// CIELUV of linear RGB, lane by lane (linear_rgb_to_luv in float).
+std::array<FloatBatch, 3> luv_of(const FloatBatch& r, const FloatBatch& g, const FloatBatch& b) {
+    using namespace cie;
+    auto row = [&](int i) {
+        return float(k_rgb_to_xyz(i, 0)) * r + float(k_rgb_to_xyz(i, 1)) * g + float(k_rgb_to_xyz(i, 2)) * b;
     };
-    const double e1 = energy(0), inv_e1 = e1 > 0 ? 1.0 / e1 : 0.0;
-    double v[3];
-    for (int j = 0; j < 3; ++j) {  // independent, so their square roots overlap
-        const double share = s[0] * std::sqrt(energy(j + 1) * inv_e1);
-        const double p = std::sqrt(moved[j] * row[j].factor / double(kBlockVoxels));
-        v[j] = std::sqrt(share * std::min(share, std::isfinite(p) ? p : 0.0));
-    }
-    for (int li = 1; li < 4; ++li) s[size_t(li)] = std::min(v[li - 1], s[size_t(li - 1)]);
-    s[4] = 0;
+    const FloatBatch x = row(0), y = row(1), z = row(2);
+    const FloatBatch yr = y * float(1.0 / k_yn);
+    const FloatBatch l =
+        xsimd::select(yr > float(k_epsilon), 116.0f * xsimd::cbrt(yr) - 16.0f, float(k_kappa) * yr);
+    const FloatBatch d = x + 15.0f * y + 3.0f * z;
+    const auto black = d == 0.0f;  // no chromaticity; u* = v* = 0
+    const FloatBatch inv_d = 1.0f / xsimd::select(black, FloatBatch(1.0f), d);
+    const FloatBatch u = xsimd::select(black, FloatBatch(0.0f), 13.0f * l * (4.0f * x * inv_d - float(k_un)));
+    const FloatBatch v = xsimd::select(black, FloatBatch(0.0f), 13.0f * l * (9.0f * y * inv_d - float(k_vn)));
+    return {l, u, v};
+}
+
+}  // namespace
+
+std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf& tstar) {
+    const BlockMeta* one = &m;
+    std::array<double, 5> s;
+    block_significance(&one, 1, tstar, &s);
     return s;
+}
+
+void block_significance(const BlockMeta* const* metas, size_t count, const PerceptualTf& tstar,
+                        std::array<double, 5>* out) {
+    constexpr size_t W = FloatBatch::size;
+    // Each lane is one block: the table reads per block (histogram_terms), then the rest in
+    // SIMD across blocks, whose square roots, exponential and cube root would otherwise
+    // wait on each other block by block.
+    for (size_t first = 0; first < count; first += W) {
+        const size_t lanes = std::min(W, count - first);
+        alignas(64) float spread[W] = {}, voxels[W] = {}, extinction[W] = {}, emission[3][W] = {},
+                          mean_seen[3][W] = {}, moved[3][W] = {}, factor[3][W] = {}, rms[4][W] = {};
+        for (size_t l = 0; l < lanes; ++l) {
+            const BlockMeta& m = *metas[first + l];
+            // thesis eq. 3.2: distortion of replacing the block by its mean, from the
+            // simplified histogram (segment midpoints x_i, voxel counts h_i·w); in the same
+            // pass, the distortion of every voxel moved by ± each level's RMS error
+            // (PerceptualTf::perturbation). ΔE² directly: only its square sums.
+            PerceptualTf::PerturbationRow row[3];
+            for (int j = 0; j < 3; ++j) row[j] = tstar.perturbation_row(m.error_rms[j + 1]);
+            const PerceptualTf::HistogramTerms t = tstar.histogram_terms(m, row);
+            spread[l] = float(t.spread);
+            voxels[l] = float(t.count);
+            extinction[l] = float(t.extinction);
+            for (int c = 0; c < 3; ++c) {
+                emission[c][l] = float(t.emission[c]);
+                mean_seen[c][l] = float(t.mean_seen[c]);
+                moved[c][l] = float(t.moved[c]);
+                factor[c][l] = float(row[c].factor);
+            }
+            for (int i = 0; i < 4; ++i) rms[i][l] = m.detail_rms[i];
+        }
+        auto load = [](const float* p) { return FloatBatch::load_aligned(p); };
+        FloatBatch s0 = xsimd::sqrt(load(spread) * (1.0f / float(kBlockVoxels)));
+        // What a ray through the block sees (beyond eq. 3.2): the block's composited colour
+        // over a path of block_depth_mm through a fine mixture of its histogram (mean
+        // extinction and emission), against the same through its mean. A sheet thinner than
+        // the block, such as a body bag or a cortex, covers the block's whole footprint in
+        // the image though it holds few of its voxels; the voxel average under-weights it.
+        const FloatBatch n = load(voxels);
+        const auto filled = n > 0.0f;
+        const FloatBatch inv_n = 1.0f / xsimd::select(filled, n, FloatBatch(1.0f));
+        const FloatBatch tau = load(extinction) * inv_n;
+        const float depth = float(tstar.depth_steps());
+        // (1 − e^(−τ·depth)) / τ, the path's emission weight; depth as τ → 0.
+        const auto clear = tau > 1e-9f;
+        const FloatBatch path = xsimd::select(
+            clear, -xsimd::expm1(-tau * depth) / xsimd::select(clear, tau, FloatBatch(1.0f)), FloatBatch(depth));
+        const auto luv = luv_of(load(emission[0]) * inv_n * path, load(emission[1]) * inv_n * path,
+                                load(emission[2]) * inv_n * path);
+        FloatBatch seen2(0.0f);
+        for (int c = 0; c < 3; ++c) {
+            const FloatBatch d = luv[size_t(c)] - load(mean_seen[c]);
+            seen2 += d * d;
+        }
+        s0 = xsimd::select(filled, xsimd::max(s0, xsimd::sqrt(seen2)), s0);
+        // Levels 2, 4, 8: the share a(λ) of s(1) by the square root of the detail energy they
+        // drop (RMS² × the coefficients left out), weighed against the perturbation p(λ).
+        const FloatBatch rms1 = xsimd::abs(load(rms[0]));
+        const auto detail = rms1 > 0.0f;
+        const FloatBatch inv_rms1 = 1.0f / xsimd::select(detail, rms1, FloatBatch(1.0f));
+        FloatBatch s[5] = {s0, s0, s0, s0, FloatBatch(0.0f)};
+        for (int j = 0; j < 3; ++j) {
+            const double left = kBlockLevels[j + 1];
+            const float kept = float(std::sqrt((kBlockVoxels - left * left * left) / (kBlockVoxels - 1.0)));
+            const FloatBatch share =
+                xsimd::select(detail, s0 * (xsimd::abs(load(rms[j + 1])) * inv_rms1) * kept, FloatBatch(0.0f));
+            FloatBatch p = xsimd::sqrt(load(moved[j]) * load(factor[j]) * (1.0f / float(kBlockVoxels)));
+            p = xsimd::select(xsimd::isfinite(p), p, FloatBatch(0.0f));
+            s[j + 1] = xsimd::min(xsimd::sqrt(share * xsimd::min(share, p)), s[j]);
+        }
+        alignas(64) float lane[5][W];
+        for (int i = 0; i < 5; ++i) s[i].store_aligned(lane[i]);
+        for (size_t l = 0; l < lanes; ++l)
+            for (int i = 0; i < 5; ++i) out[first + l][size_t(i)] = double(lane[i][l]);
+    }
 }
 
 }  // namespace fathom

@@ -21,48 +21,47 @@ namespace {
 /// empty or flat when the exact test would say so too.
 class TfBins {
   public:
-    TfBins(const TransferFunction& tf, double lo, double hi, int bins = 4096)
-        : m_lo(lo),
-          m_scale(hi > lo ? bins / (hi - lo) : 0.0),
-          m_bins(bins),
-          m_visible(size_t(bins) + 1, 0),
-          m_run(size_t(bins), 0),
-          m_constant(size_t(bins), 0) {
-        const double w = hi > lo ? (hi - lo) / bins : 0.0;
-        uint32_t run = 0;
-        for (int i = 0; i < bins; ++i) {
+    TfBins(const TransferFunction& tf, double lo, double hi)
+        : m_lo(lo), m_scale(hi > lo ? kBins / (hi - lo) : 0.0), m_bin(size_t(kBins), 0) {
+        const double w = hi > lo ? (hi - lo) / kBins : 0.0;
+        uint32_t visible = 0, run = 0;
+        bool constant_before = false;
+        for (int i = 0; i < kBins; ++i) {
             const double a = lo + i * w, b = lo + (i + 1) * w;
-            m_visible[size_t(i) + 1] = m_visible[size_t(i)] + (tf.transparent_over(a, b) ? 0 : 1);
-            m_constant[size_t(i)] = tf.constant_over(a, b);
+            const bool seen = !tf.transparent_over(a, b), constant = tf.constant_over(a, b);
             // A run continues while consecutive bins are constant and equal to each other.
-            if (i > 0 &&
-                !(m_constant[size_t(i)] && m_constant[size_t(i - 1)] && tf.constant_over(a - w, b)))
-                ++run;
-            m_run[size_t(i)] = run;
+            if (i > 0 && !(constant && constant_before && tf.constant_over(a - w, b))) ++run;
+            m_bin[size_t(i)] = visible << kVisibleShift | run << kRunShift | uint32_t(constant) << 1 | uint32_t(seen);
+            visible += seen;
+            constant_before = constant;
         }
     }
     /// Empty, Flat or Varying for a block whose values span [a, b].
     BlockClass classify(double a, double b) const {
         const auto [i, j] = range(a, b);
-        if (m_visible[size_t(j) + 1] == m_visible[size_t(i)]) return BlockClass::Empty;
-        if (m_constant[size_t(i)] && m_constant[size_t(j)] && m_run[size_t(i)] == m_run[size_t(j)])
-            return BlockClass::Flat;
+        const uint32_t lo = m_bin[size_t(i)], hi = m_bin[size_t(j)];
+        // Visible bins before j + 1 against before i.
+        if ((hi >> kVisibleShift) + (hi & 1) == (lo >> kVisibleShift)) return BlockClass::Empty;
+        if ((lo & hi & 2) && ((lo ^ hi) & kRunMask) == 0) return BlockClass::Flat;
         return BlockClass::Varying;
     }
 
   private:
     std::pair<int, int> range(double a, double b) const {
         // Clamped before the conversion, so that values far outside (or NaN) stay in range.
-        const double top = double(m_bins - 1);
+        const double top = double(kBins - 1);
         const double x = std::clamp((a - m_lo) * m_scale, 0.0, top);
         const double y = std::clamp((b - m_lo) * m_scale, 0.0, top);
         return {x == x ? int(x) : 0, y == y ? int(y) : 0};
     }
+    // Per bin, one word: the visible bins before it (bits 18–31), its run of equal constant
+    // bins (bits 2–17), constant (bit 1), visible (bit 0). Two reads classify a block.
+    static constexpr int kBins = 4096;
+    static constexpr int kVisibleShift = 18, kRunShift = 2;
+    static constexpr uint32_t kRunMask = 0xffffu << kRunShift;
+    static_assert(kBins < (1 << 14) && kBins <= 0xffff);
     double m_lo, m_scale;
-    int m_bins;
-    std::vector<uint32_t> m_visible;  // prefix count of visible bins
-    std::vector<uint32_t> m_run;
-    std::vector<uint8_t> m_constant;
+    std::vector<uint32_t> m_bin;
 };
 
 /// View-dependent factors for the upgrades of a block to levels 2, 4, 8 and 16: 0 outside
@@ -200,8 +199,9 @@ struct BlockGains {
     LodStrategy strategy = LodStrategy::Uni;
     std::vector<TfPoint> points;
     std::vector<BlockClass> klass;
-    std::vector<std::array<float, 4>> rate;  ///< varying blocks: gain per byte of each step
-    std::vector<std::array<float, 4>> key;   ///< varying blocks: the keys without a view term
+    std::vector<uint32_t> varying;           ///< the varying blocks, ascending
+    std::vector<std::array<float, 4>> rate;  ///< per varying block: gain per byte of each step
+    std::vector<std::array<float, 4>> key;   ///< per varying block: the keys without a view term
     std::vector<uint64_t> bucket_bytes;      ///< bytes of those keys' steps per key bucket
     size_t empty = 0, flat = 0;
 };
@@ -229,37 +229,66 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
     cache.reader = 0;  // invalid until built
     cache.klass.assign(nb, BlockClass::Varying);
     cache.empty = cache.flat = 0;
+    cache.varying.clear();
     if (strategy != LodStrategy::Uni) {
-        cache.rate.resize(nb);
-        cache.key.resize(nb);
         cache.bucket_bytes.assign(kKeyBuckets, 0);
-        const TfTables* t = by_tf ? &tf_tables(tf, block_depth_mm(fvb)) : nullptr;
-        for (size_t b = 0; b < nb; ++b) {
-            const BlockMeta& m = fvb.meta(b);
-            std::array<double, 5> s;
-            if (by_tf) {
-                const BlockClass c = t->bins->classify(m.min, m.max);
-                if (c != BlockClass::Varying) {
-                    cache.klass[b] = c;
-                    ++(c == BlockClass::Empty ? cache.empty : cache.flat);
-                    continue;
-                }
-                s = block_significance(m, *t->tstar);
-            } else {  // RecE: RMS reconstruction error in data units, made non-increasing
-                for (int i = 0; i < 4; ++i) s[size_t(i)] = m.error_rms[i];
-                s[4] = 0;
-                for (int i = 1; i < 5; ++i) s[size_t(i)] = std::min(s[size_t(i)], s[size_t(i - 1)]);
-            }
-            std::array<float, 4>& r = cache.rate[b];
+        // The v-th varying block's gains per byte from its s(λ), its keys, and their bytes
+        // per bucket.
+        auto set_gains = [&](size_t v, const std::array<double, 5>& s) {
+            std::array<float, 4>& r = cache.rate[v];
             for (int i = 0; i < 4; ++i) {
                 const float rate = float((s[size_t(i)] - s[size_t(i + 1)]) * per_byte[i]);
                 r[size_t(i)] = rate > 0 ? rate : 0.0f;  // also NaN from hostile metadata
             }
-            std::array<float, 4>& k = cache.key[b];
+            std::array<float, 4>& k = cache.key[v];
             k = r;
             chain_keys(k);
-            for (int i = 0; i < 4; ++i)
-                cache.bucket_bytes[key_bucket(k[size_t(i)])] += step_bytes[i];
+            for (int i = 0; i < 4; ++i) cache.bucket_bytes[key_bucket(k[size_t(i)])] += step_bytes[i];
+        };
+        if (by_tf) {
+            const TfTables& t = tf_tables(tf, block_depth_mm(fvb));
+            // Classes first, from min and max alone; then the varying blocks' significance
+            // in batches (block_significance works across the blocks of a batch at once).
+            std::vector<uint32_t>& varying = cache.varying;
+            const std::span<const BlockMeta> meta = fvb.metas();
+            for (size_t b = 0; b < nb; ++b) {
+                const BlockClass c = t.bins->classify(meta[b].min, meta[b].max);
+                cache.klass[b] = c;
+                if (c == BlockClass::Varying) varying.push_back(uint32_t(b));
+            }
+            cache.flat = size_t(std::count(cache.klass.begin(), cache.klass.end(), BlockClass::Flat));
+            cache.empty = nb - varying.size() - cache.flat;
+            cache.rate.resize(varying.size());
+            cache.key.resize(varying.size());
+            constexpr size_t kBatch = 16;
+            const BlockMeta* metas[kBatch];
+            std::array<double, 5> s[kBatch];
+            for (size_t first = 0; first < varying.size(); first += kBatch) {
+                const size_t n = std::min(kBatch, varying.size() - first);
+                for (size_t i = 0; i < n; ++i) metas[i] = &fvb.meta(varying[first + i]);
+                // The next batch's metadata (two cache lines each) while this one computes:
+                // the varying blocks lie apart, so the hardware prefetcher does not find them.
+                for (size_t i = first + kBatch; i < std::min(first + 2 * kBatch, varying.size()); ++i) {
+                    const char* p = reinterpret_cast<const char*>(&fvb.meta(varying[i]));
+                    __builtin_prefetch(p);
+                    __builtin_prefetch(p + sizeof(BlockMeta) - 1);
+                }
+                block_significance(metas, n, *t.tstar, s);
+                for (size_t i = 0; i < n; ++i) set_gains(first + i, s[i]);
+            }
+        } else {  // RecE: RMS reconstruction error in data units, made non-increasing
+            cache.varying.resize(nb);
+            cache.rate.resize(nb);
+            cache.key.resize(nb);
+            for (size_t b = 0; b < nb; ++b) {
+                cache.varying[b] = uint32_t(b);
+                const BlockMeta& m = fvb.meta(b);
+                std::array<double, 5> s;
+                for (int i = 0; i < 4; ++i) s[size_t(i)] = m.error_rms[i];
+                s[4] = 0;
+                for (int i = 1; i < 5; ++i) s[size_t(i)] = std::min(s[size_t(i)], s[size_t(i - 1)]);
+                set_gains(b, s);  // every block is its own v
+            }
         }
     }
     cache.strategy = strategy;
@@ -352,18 +381,18 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
         if (o.camera) {
             static thread_local std::vector<std::array<float, 4>> view_keys;
             static thread_local std::vector<uint64_t> view_bucket_bytes;
-            view_keys.resize(nb);
+            view_keys.resize(g.varying.size());
             view_bucket_bytes.assign(kKeyBuckets, 0);
             const ViewTerm view_term(fvb, o);
-            for (size_t b = 0; b < nb; ++b) {
-                if (g.klass[b] != BlockClass::Varying) continue;
-                std::array<float, 4>& k = view_keys[b];
+            for (size_t v = 0; v < g.varying.size(); ++v) {
+                const size_t b = g.varying[v];
+                std::array<float, 4>& k = view_keys[v];
                 const std::array<double, 4> view = view_term.weights(b);
                 if (view[0] == 0) {  // outside the view frustum: no upgrades
                     k = {-1, -1, -1, -1};
                     continue;
                 }
-                for (int i = 0; i < 4; ++i) k[size_t(i)] = float(view[size_t(i)]) * g.rate[b][size_t(i)];
+                for (int i = 0; i < 4; ++i) k[size_t(i)] = float(view[size_t(i)]) * g.rate[v][size_t(i)];
                 chain_keys(k);
                 for (int i = 0; i < 4; ++i) view_bucket_bytes[key_bucket(k[size_t(i)])] += bytes[i + 1] - bytes[i];
             }
@@ -379,9 +408,9 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
         // do not increase, so its taken steps are a prefix and its listed ones follow them.
         static thread_local std::vector<uint64_t> ranked;
         ranked.clear();
-        for (size_t b = 0; b < nb; ++b) {
-            if (g.klass[b] != BlockClass::Varying) continue;
-            const std::array<float, 4>& k = (*keys)[b];
+        for (size_t v = 0; v < g.varying.size(); ++v) {
+            const size_t b = g.varying[v];
+            const std::array<float, 4>& k = (*keys)[v];
             int taken = 0;
             while (taken < 4 && k[size_t(taken)] >= 0 && key_bucket(k[size_t(taken)]) >= cut) ++taken;
             sel.level[b] = uint8_t(kBlockLevels[taken]);

@@ -10,6 +10,7 @@
 
 #include <functional>
 #include <memory>
+#include <span>
 #include <string>
 
 namespace fathom {
@@ -109,6 +110,8 @@ class FvbReader {
     /// metadata (the LOD selection's per-TF block gains) can be kept per reader.
     uint64_t serial() const;
     const BlockMeta& meta(size_t b) const;
+    /// Every block's metadata, in block order (what meta(b) reads), for passes over all blocks.
+    std::span<const BlockMeta> metas() const;
     const BlockEntry& entry(size_t b) const;
     size_t stream_bytes() const;
     size_t file_bytes() const;

@@ -76,6 +76,8 @@ class PerceptualTf {
     HistogramTerms histogram_terms(const BlockMeta& meta, const PerturbationRow (&rows)[3]) const;
     /// The linear colour a ray composites over a block's depth through a medium of extinction
     /// τ (per reference step) and emission τ·rgb, over black.
+    /// A block's depth in reference steps.
+    double depth_steps() const { return m_depth_steps; }
     Vec3d seen(double tau, const Vec3d& emission) const {
         return tau > 1e-9 ? emission * ((1.0 - std::exp(-tau * m_depth_steps)) / tau) : emission * m_depth_steps;
     }
@@ -138,6 +140,10 @@ std::pair<double, double> tf_span(const TransferFunction& tf);
 /// seen through T* over the block's histogram: s(λ) = √(a · min(a, p)), made non-increasing.
 /// (Figures for both refinements from the speed-versus-error report are in BENCHMARKS.md.)
 std::array<double, 5> block_significance(const BlockMeta& meta, const PerceptualTf& tstar);
+/// The same for `count` blocks at once, out[i] for *metas[i] (in float, SIMD across blocks:
+/// each block's values are what the one-block form gives).
+void block_significance(const BlockMeta* const* metas, size_t count, const PerceptualTf& tstar,
+                        std::array<double, 5>* out);
 
 /// Classifies every block and runs the greedy upgrade queue keyed by Δsignificance/Δbytes
 /// until the next step would pass the budget. Deterministic: ties go to the lower block
