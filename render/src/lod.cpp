@@ -62,7 +62,7 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
             e[c][y] = float(c == 0 ? tstar[i].x : c == 1 ? tstar[i].y : tstar[i].z);
         }
     }
-    m_perturbation.assign(size_t(kPerturbationRows) * stride(), 0.0f);
+    m_perturbation.resize(size_t(kPerturbationRows) * stride());
     for (int k = 0; k < kPerturbationRows; ++k) {
         const double shift = std::exp2(0.5 * k);
         const size_t whole = size_t(shift);
@@ -72,14 +72,18 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
         const size_t below = f > 0 ? whole + 1 : whole;
         const float g = f > 0 ? 1.0f - f : 0.0f;
         float* row = m_perturbation.data() + size_t(k) * stride();
-        for (size_t c = 0; c < 3; ++c) {
-            // Entry x = j − pad sits at y = j − pad + off.
-            const float* t = e[c].data() + (off - kPerturbationPad);
-            for (size_t j = 0; j < stride(); ++j) {
-                const float a = t[j + whole] + f * (t[j + whole + 1] - t[j + whole]) - t[j];
-                const float b = t[j - below] + g * (t[j - below + 1] - t[j - below]) - t[j];
-                row[j] += 0.5f * (a * a + b * b);
+        // Entry x = j − pad sits at y = j − pad + off.
+        const float* t[3];
+        for (size_t c = 0; c < 3; ++c) t[c] = e[c].data() + (off - kPerturbationPad);
+        for (size_t j = 0; j < stride(); ++j) {
+            float sum = 0;
+            for (size_t c = 0; c < 3; ++c) {
+                const float* v = t[c];
+                const float a = v[j + whole] + f * (v[j + whole + 1] - v[j + whole]) - v[j];
+                const float b = v[j - below] + g * (v[j - below + 1] - v[j - below]) - v[j];
+                sum += a * a + b * b;
             }
+            row[j] = 0.5f * sum;
         }
     }
 }

@@ -38,21 +38,22 @@ class TfBins {
     }
     /// Empty, Flat or Varying for a block whose values span [a, b].
     BlockClass classify(double a, double b) const {
-        const auto [i, j] = range(a, b);
-        const uint32_t lo = m_bin[size_t(i)], hi = m_bin[size_t(j)];
-        // Visible bins before j + 1 against before i.
-        if ((hi >> kVisibleShift) + (hi & 1) == (lo >> kVisibleShift)) return BlockClass::Empty;
-        if ((lo & hi & 2) && ((lo ^ hi) & kRunMask) == 0) return BlockClass::Flat;
-        return BlockClass::Varying;
+        const uint32_t lo = m_bin[bin(a)], hi = m_bin[bin(b)];
+        // Visible bins before j + 1 against before i; both constant and in one run. Without
+        // branches: which class a block is follows no pattern the predictor could learn.
+        const bool empty = (hi >> kVisibleShift) + (hi & 1) == (lo >> kVisibleShift);
+        const bool flat = (lo & hi & 2) != 0 && ((lo ^ hi) & kRunMask) == 0;
+        return empty ? BlockClass::Empty : flat ? BlockClass::Flat : BlockClass::Varying;
     }
 
   private:
-    std::pair<int, int> range(double a, double b) const {
-        // Clamped before the conversion, so that values far outside (or NaN) stay in range.
-        const double top = double(kBins - 1);
-        const double x = std::clamp((a - m_lo) * m_scale, 0.0, top);
-        const double y = std::clamp((b - m_lo) * m_scale, 0.0, top);
-        return {x == x ? int(x) : 0, y == y ? int(y) : 0};
+    size_t bin(double v) const {
+        // Clamped before the conversion, so that values far outside stay in range; NaN fails
+        // the first test and lands in bin 0.
+        double x = (v - m_lo) * m_scale;
+        x = x > 0.0 ? x : 0.0;
+        x = x < double(kBins - 1) ? x : double(kBins - 1);
+        return size_t(x);
     }
     // Per bin, one word: the visible bins before it (bits 18–31), its run of equal constant
     // bins (bits 2–17), constant (bit 1), visible (bit 0). Two reads classify a block.
@@ -209,7 +210,7 @@ struct BlockGains {
 /// A block's queue keys: a step enters the queue only once the one before it is applied, so
 /// it is popped at the smallest key along its chain so far (its "effective" key).
 inline void chain_keys(std::array<float, 4>& k) {
-    for (int i = 1; i < 4; ++i) k[size_t(i)] = std::min(k[size_t(i)], k[size_t(i - 1)]);
+    for (int i = 1; i < 4; ++i) k[size_t(i)] = k[size_t(i)] < k[size_t(i - 1)] ? k[size_t(i)] : k[size_t(i - 1)];
 }
 
 const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, LodStrategy strategy) {
@@ -235,14 +236,15 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
         // The v-th varying block's gains per byte from its s(λ), its keys, and their bytes
         // per bucket.
         auto set_gains = [&](size_t v, const std::array<double, 5>& s) {
-            std::array<float, 4>& r = cache.rate[v];
+            std::array<float, 4> r;
             for (int i = 0; i < 4; ++i) {
                 const float rate = float((s[size_t(i)] - s[size_t(i + 1)]) * per_byte[i]);
                 r[size_t(i)] = rate > 0 ? rate : 0.0f;  // also NaN from hostile metadata
             }
-            std::array<float, 4>& k = cache.key[v];
-            k = r;
+            std::array<float, 4> k = r;
             chain_keys(k);
+            cache.rate[v] = r;
+            cache.key[v] = k;
             for (int i = 0; i < 4; ++i) cache.bucket_bytes[key_bucket(k[size_t(i)])] += step_bytes[i];
         };
         if (by_tf) {
@@ -251,11 +253,15 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
             // in batches (block_significance works across the blocks of a batch at once).
             std::vector<uint32_t>& varying = cache.varying;
             const std::span<const BlockMeta> meta = fvb.metas();
+            varying.resize(nb);
+            size_t count = 0;
             for (size_t b = 0; b < nb; ++b) {
                 const BlockClass c = t.bins->classify(meta[b].min, meta[b].max);
                 cache.klass[b] = c;
-                if (c == BlockClass::Varying) varying.push_back(uint32_t(b));
+                varying[count] = uint32_t(b);  // kept only when varying
+                count += c == BlockClass::Varying;
             }
+            varying.resize(count);
             cache.flat = size_t(std::count(cache.klass.begin(), cache.klass.end(), BlockClass::Flat));
             cache.empty = nb - varying.size() - cache.flat;
             cache.rate.resize(varying.size());

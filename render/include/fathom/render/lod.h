@@ -51,15 +51,18 @@ class PerceptualTf {
     };
     PerturbationRow perturbation_row(double e) const {
         const double t = std::abs(e) * m_scale;  // the error in entries
-        if (!(t >= 1.0)) return {m_perturbation.data(), t * t, 0.0f, 0};  // also 0; NaN: NaN factor
+        // Without branches (whether a block's error is below an entry follows no pattern).
+        // Below one entry (also 0, and NaN, whose factor is NaN): row 0 scaled by t².
+        const bool small = !(t >= 1.0);
         // 2·log2 t from the float's exponent and its mantissa m (log2(1 + m) ≈ m, good to
         // 0.09 in log2, for the weight between two rows half an octave apart).
-        const uint32_t bits = std::bit_cast<uint32_t>(float(std::min(t, 1e30)));
-        const float half_octaves = 2.0f * (float(int(bits >> 23) - 127) + float(bits & 0x7fffffu) * 0x1p-23f);
-        if (half_octaves >= float(kPerturbationRows - 1))
-            return {m_perturbation.data() + size_t(kPerturbationRows - 1) * stride(), 1.0, 0.0f, 0};
+        const uint32_t bits = std::bit_cast<uint32_t>(small ? 1.0f : float(std::min(t, 1e30)));
+        float half_octaves = 2.0f * (float(int(bits >> 23) - 127) + float(bits & 0x7fffffu) * 0x1p-23f);
+        constexpr float kLast = float(kPerturbationRows - 1);  // larger errors use the last row
+        half_octaves = half_octaves < kLast ? half_octaves : kLast;
         const int k = int(half_octaves);
-        return {m_perturbation.data() + size_t(k) * stride(), 1.0, half_octaves - float(k), stride()};
+        return {m_perturbation.data() + size_t(k) * stride(), small ? t * t : 1.0, half_octaves - float(k),
+                k < kPerturbationRows - 1 ? stride() : 0};
     }
     /// Over a block's simplified histogram (segment midpoints x_i, counts h_i, each read at
     /// its nearest entry: the same report figures as interpolating, and fewer reads), in float:
