@@ -372,6 +372,7 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
         for (size_t b = 0; b < nb; ++b)
             if (sel.level[b]) sel.level[b] = uint8_t(kBlockLevels[li]);
         sel.resident_bytes = candidates * bytes[li];
+        sel.blocks_per_level[size_t(li)] = candidates;
     } else {
         // The greedy queue of thesis §3.1.2, computed without a heap. A block's next step only
         // enters the queue once its previous step is applied, so a step is popped at the
@@ -433,9 +434,10 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
             resident += cost(ranked[i]);
         }
         sel.resident_bytes = resident;
+        // Flat blocks stay at one voxel; only the varying ones need counting.
+        sel.blocks_per_level[0] = g.flat;
+        for (const uint32_t b : g.varying) ++sel.blocks_per_level[size_t(std::countr_zero(unsigned(sel.level[b])))];
     }
-    for (size_t b = 0; b < nb; ++b)
-        if (sel.level[b]) ++sel.blocks_per_level[size_t(std::countr_zero(unsigned(sel.level[b])))];
     sel.select_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
