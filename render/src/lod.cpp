@@ -38,7 +38,7 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
       m_entries(size_t(std::max(2, entries))) {
     const size_t n = m_entries;
     std::vector<Vec3d> tstar(n);  // T* in double, for the perturbation rows
-    m_channels.resize(kChannels * n);
+    m_channels.resize(kRecord * n);
     for (size_t i = 0; i < n; ++i) {
         const double v = m_scale > 0 ? lo + double(i) / m_scale : lo;
         const Rgba c = tf.evaluate(v);
@@ -46,9 +46,9 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
         tstar[i] = linear_rgb_to_luv(rgb * c.a);  // thesis eq. 3.1
         const double tau = -std::log1p(-std::min(double(c.a), 0.999));
         const Vec3d luv = linear_rgb_to_luv(seen(tau, rgb * tau));
-        const double channel[kChannels] = {tstar[i].x, tstar[i].y, tstar[i].z, tau,   tau * c.r,
-                                           tau * c.g,  tau * c.b,  luv.x,      luv.y, luv.z};
-        for (size_t k = 0; k < kChannels; ++k) m_channels[k * n + i] = float(channel[k]);
+        const double record[kRecord] = {tstar[i].x, tstar[i].y, tstar[i].z, tau, tau * c.r, tau * c.g,
+                                        tau * c.b,  0.0,        luv.x,      luv.y, luv.z,   0.0};
+        for (size_t k = 0; k < kRecord; ++k) m_channels[kRecord * i + k] = float(record[k]);
     }
     // The perturbation rows in float, from T* over an index range wide enough for every
     // shifted read: e[c][y + off] is T*'s channel c at entry y, clamped to the ends, so that
@@ -62,8 +62,8 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
             e[c][y] = float(c == 0 ? tstar[i].x : c == 1 ? tstar[i].y : tstar[i].z);
         }
     }
-    m_perturbation.resize(size_t(kPerturbationRows) * stride());
-    for (int k = 0; k < kPerturbationRows; ++k) {
+    m_perturbation.resize(kPerturbationRows * stride());
+    for (size_t k = 0; k < kPerturbationRows; ++k) {
         const double shift = std::exp2(0.5 * k);
         const size_t whole = size_t(shift);
         const float f = float(shift - double(whole));
@@ -71,7 +71,7 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
         // x − shift between x − whole − 1 and x − whole (weight f on the lower), or on x − whole.
         const size_t below = f > 0 ? whole + 1 : whole;
         const float g = f > 0 ? 1.0f - f : 0.0f;
-        float* row = m_perturbation.data() + size_t(k) * stride();
+        float* row = m_perturbation.data() + k * stride();
         // Entry x = j − pad sits at y = j − pad + off.
         const float* t[3];
         for (size_t c = 0; c < 3; ++c) t[c] = e[c].data() + (off - kPerturbationPad);
@@ -91,11 +91,11 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
 PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
                                                            const PerturbationRow (&rows)[3]) const {
     HistogramTerms out;
-    // Written as loops over the eight segments with the table reads gathered apart, so that
-    // the compiler vectorizes the arithmetic (it is most of a selection after a TF change).
+    // Each segment's record is read as three 4-float batches (T* and τ, τ·rgb, the seen
+    // colour), so the sums over the segments run over four channels at once.
+    using Quad = xsimd::make_sized_batch_t<float, 4>;
     const size_t n = m_entries;
-    const float* chan[kChannels];
-    for (size_t c = 0; c < kChannels; ++c) chan[c] = m_channels.data() + c * n;
+    const float* record = m_channels.data();
     const float top = float(n - 1), last = float(stride() - 1);
     const float base = float((double(m.min) - m_lo) * m_scale);
     const float step = float((double(m.max) - double(m.min)) / 8.0 * m_scale);
@@ -111,36 +111,37 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
         slot[i] = int(index(x + pad));
         h[i] = float(m.histogram[i]);
     }
-    // At the mean: T* (channels 0–2) and the colour seen through it (7–9), interpolated.
-    float mean[kChannels];
+    // At the mean, interpolated: T* (and τ, unused) and the colour seen through it.
+    Quad mean, mean_seen;
     {
         const float c = entry(float((double(m.mean) - m_lo) * m_scale));
-        const int k = std::min(int(c), int(n) - 2);
-        for (size_t ch : {0, 1, 2, 7, 8, 9})
-            mean[ch] = chan[ch][k] + (c - float(k)) * (chan[ch][k + 1] - chan[ch][k]);
+        const size_t k = size_t(std::min(int(c), int(n) - 2));
+        const Quad f(c - float(k));
+        const float* r = record + kRecord * k;
+        const Quad t0 = Quad::load_unaligned(r), t1 = Quad::load_unaligned(r + kRecord);
+        const Quad s0 = Quad::load_unaligned(r + 8), s1 = Quad::load_unaligned(r + kRecord + 8);
+        mean = t0 + f * (t1 - t0);
+        mean_seen = s0 + f * (s1 - s0);
     }
-    out.mean_seen = Vec3d(mean[7], mean[8], mean[9]);
-    float absorbed[4] = {};
-    for (int ch = 3; ch < 7; ++ch) {
-        float acc = 0;
-        for (int i = 0; i < 8; ++i) acc += h[i] * chan[ch][at[i]];
-        absorbed[ch - 3] = acc;
+    Quad tstar_tau(0.0f), emission(0.0f), spread(0.0f);
+    for (int i = 0; i < 8; ++i) {
+        const float* r = record + kRecord * size_t(at[i]);
+        const Quad w(h[i]), t = Quad::load_unaligned(r), d = t - mean;
+        tstar_tau += w * t;
+        emission += w * Quad::load_unaligned(r + 4);
+        spread += w * (d * d);
     }
-    out.extinction = absorbed[0];
-    out.emission = Vec3d(absorbed[1], absorbed[2], absorbed[3]);
+    alignas(16) float lanes[3][4];
+    tstar_tau.store_aligned(lanes[0]);
+    emission.store_aligned(lanes[1]);
+    spread.store_aligned(lanes[2]);
+    out.extinction = lanes[0][3];
+    out.emission = Vec3d(lanes[1][0], lanes[1][1], lanes[1][2]);
+    out.spread = double(lanes[2][0] + lanes[2][1] + lanes[2][2]);
+    alignas(16) float seen_lanes[4];
+    mean_seen.store_aligned(seen_lanes);
+    out.mean_seen = Vec3d(seen_lanes[0], seen_lanes[1], seen_lanes[2]);
     for (int i = 0; i < 8; ++i) out.count += h[i];
-    float sum[8] = {};
-    for (int ch = 0; ch < 3; ++ch) {
-        float a[8];
-        for (int i = 0; i < 8; ++i) a[i] = chan[ch][at[i]];
-        for (int i = 0; i < 8; ++i) {
-            const float d = a[i] - mean[ch];
-            sum[i] += d * d;
-        }
-    }
-    float total = 0;
-    for (int i = 0; i < 8; ++i) total += h[i] * sum[i];
-    out.spread = double(total);
     for (int j = 0; j < 3; ++j) {
         float acc = 0;
         for (int i = 0; i < 8; ++i) acc += h[i] * rows[j].at(size_t(slot[i]));

@@ -251,17 +251,20 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
             const TfTables& t = tf_tables(tf, block_depth_mm(fvb));
             // Classes first, from min and max alone; then the varying blocks' significance
             // in batches (block_significance works across the blocks of a batch at once).
-            std::vector<uint32_t>& varying = cache.varying;
+            // Listed into a buffer kept at nb entries (resizing the list itself to nb on every
+            // call would zero-fill it), then copied.
+            static thread_local std::vector<uint32_t> listed;
+            listed.resize(nb);
             const std::span<const BlockMeta> meta = fvb.metas();
-            varying.resize(nb);
             size_t count = 0;
             for (size_t b = 0; b < nb; ++b) {
                 const BlockClass c = t.bins->classify(meta[b].min, meta[b].max);
                 cache.klass[b] = c;
-                varying[count] = uint32_t(b);  // kept only when varying
+                listed[count] = uint32_t(b);  // kept only when varying
                 count += c == BlockClass::Varying;
             }
-            varying.resize(count);
+            std::vector<uint32_t>& varying = cache.varying;
+            varying.assign(listed.begin(), listed.begin() + long(count));
             cache.flat = size_t(std::count(cache.klass.begin(), cache.klass.end(), BlockClass::Flat));
             cache.empty = nb - varying.size() - cache.flat;
             cache.rate.resize(varying.size());

@@ -62,7 +62,7 @@ class PerceptualTf {
         half_octaves = half_octaves < kLast ? half_octaves : kLast;
         const int k = int(half_octaves);
         return {m_perturbation.data() + size_t(k) * stride(), small ? t * t : 1.0, half_octaves - float(k),
-                k < kPerturbationRows - 1 ? stride() : 0};
+                k < int(kPerturbationRows) - 1 ? stride() : 0};
     }
     /// Over a block's simplified histogram (segment midpoints x_i, counts h_i, each read at
     /// its nearest entry: the same report figures as interpolating, and fewer reads), in float:
@@ -85,21 +85,22 @@ class PerceptualTf {
         return tau > 1e-9 ? emission * ((1.0 - std::exp(-tau * m_depth_steps)) / tau) : emission * m_depth_steps;
     }
 
-  private:
     /// Rows of the perturbation table: shifts 2^(k/2) entries, k = 0 … 20 (one entry to 1024,
     /// the selection's whole table; larger errors use the last row). Each row runs
     /// kPerturbationPad entries past both ends of the TF's span, so that values beyond it see
     /// their true perturbation (0 once v ± e stays outside).
-    static constexpr int kPerturbationRows = 21;
-    static constexpr size_t kChannels = 10;
+    static constexpr size_t kPerturbationRows = 21;
+
+  private:
+    static constexpr size_t kRecord = 12;  ///< floats per entry in m_channels
     static constexpr size_t kPerturbationPad = 1024;
     size_t stride() const { return m_entries + 2 * kPerturbationPad; }
 
     double m_lo, m_scale;
     double m_depth_steps = 16.0;  ///< a block's depth in reference steps
     size_t m_entries;
-    /// Per entry: T*'s L*, u*, v*, then τ and τ·rgb, then the L*u*v* of seen(τ, τ·rgb), as
-    /// ten float arrays.
+    /// Per entry a record of 12 floats: T*'s L*, u*, v* and τ; τ·rgb and a 0; the L*u*v* of
+    /// seen(τ, τ·rgb) and a 0.
     std::vector<float> m_channels;
     std::vector<float> m_perturbation;  ///< rows of the entries and a pad past each end
 };
