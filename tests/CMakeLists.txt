@@ -15,6 +15,7 @@ add_executable(fathom_tests
   render/compare_test.cpp
   render/reference_renderer_test.cpp
   render/lod_test.cpp
+  render/lod_significance_test.cpp
   render/interblock_test.cpp
   render/fast_renderer_test.cpp
   render/ray_kernel_test.cpp
