@@ -91,8 +91,8 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
 PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
                                                            const PerturbationRow (&rows)[3]) const {
     HistogramTerms out;
-    // Each segment's record is read as three 4-float batches (T* and τ, τ·rgb, the seen
-    // colour), so the sums over the segments run over four channels at once.
+    // Each segment's record is read as two 4-float batches (T* and τ; τ·rgb), so the sums
+    // over the segments run over four channels at once; the seen colour is read at the mean.
     using Quad = xsimd::make_sized_batch_t<float, 4>;
     const size_t n = m_entries;
     const float* record = m_channels.data();
