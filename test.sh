@@ -19,7 +19,16 @@ cmake --build build/sanitize -j "$jobs"
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$(pwd)/.ci/lsan.supp}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
-(cd build/sanitize && ctest --output-on-failure -j "$jobs")
+log=build/sanitize/ctest-output.log
+if ! (cd build/sanitize && ctest --output-on-failure -j "$jobs") 2>&1 | tee "$log"; then
+  # LeakSanitizer's own stop-the-world tracer now and then crashes at a process's exit
+  # ("Tracer caught signal 11 ... LeakSanitizer has encountered a fatal error"; upstream
+  # google/sanitizers#1353). That is not a finding, so when it is in the log the failed tests
+  # run once more; any real failure fails again.
+  grep -q "LeakSanitizer has encountered a fatal error" "$log" || exit 1
+  echo "LeakSanitizer's tracer crashed (google/sanitizers#1353): rerunning the failed tests once"
+  (cd build/sanitize && ctest --output-on-failure --rerun-failed)
+fi
 
 echo "== Fuzz smoke pass of the .fvb reader (libFuzzer) =="
 tests/fuzz/run_smoke.sh build/release/cli/fathom "${FATHOM_FUZZ_RUNS:-20000}"
