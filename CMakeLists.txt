@@ -19,7 +19,8 @@ add_library(fathom_warnings INTERFACE)
 target_compile_options(fathom_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter)
 
 add_library(fathom_opt INTERFACE)
-# No -march / -m<isa> here: ISA-specific kernels get their flags per source file.
+# No ISA flags here or on any target: only the per-ISA kernel files get them, each through
+# set_source_files_properties in its library's CMakeLists.txt.
 target_compile_options(fathom_opt INTERFACE -fno-math-errno)
 if(FATHOM_SANITIZE)
   target_compile_options(fathom_opt INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer

@@ -219,6 +219,13 @@ void block_significance(const BlockMeta* const* metas, size_t count, const Perce
     // Each lane is one block: the table reads per block (histogram_terms), then the rest in
     // SIMD across blocks, whose square roots, exponential and cube root would otherwise
     // wait on each other block by block.
+    // √(coefficients left out at λ = 2, 4, 8 / those left out at 1): a(λ)'s share of s(1)
+    // is this times the ratio of the stored detail RMS.
+    float kept[3];
+    for (int j = 0; j < 3; ++j) {
+        const double left = kBlockLevels[j + 1];
+        kept[j] = float(std::sqrt((kBlockVoxels - left * left * left) / (kBlockVoxels - 1.0)));
+    }
     for (size_t first = 0; first < count; first += W) {
         const size_t lanes = std::min(W, count - first);
         alignas(64) float spread[W] = {}, voxels[W] = {}, extinction[W] = {}, emission[3][W] = {},
@@ -274,10 +281,8 @@ void block_significance(const BlockMeta* const* metas, size_t count, const Perce
         const FloatBatch inv_rms1 = 1.0f / xsimd::select(detail, rms1, FloatBatch(1.0f));
         FloatBatch s[5] = {s0, s0, s0, s0, FloatBatch(0.0f)};
         for (int j = 0; j < 3; ++j) {
-            const double left = kBlockLevels[j + 1];
-            const float kept = float(std::sqrt((kBlockVoxels - left * left * left) / (kBlockVoxels - 1.0)));
             const FloatBatch share =
-                xsimd::select(detail, s0 * (xsimd::abs(load(rms[j + 1])) * inv_rms1) * kept, FloatBatch(0.0f));
+                xsimd::select(detail, s0 * (xsimd::abs(load(rms[j + 1])) * inv_rms1) * kept[j], FloatBatch(0.0f));
             FloatBatch p = xsimd::sqrt(load(moved[j]) * load(factor[j]) * (1.0f / float(kBlockVoxels)));
             p = xsimd::select(xsimd::isfinite(p), p, FloatBatch(0.0f));
             s[j + 1] = xsimd::min(xsimd::sqrt(share * xsimd::min(share, p)), s[j]);

@@ -256,17 +256,18 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
             static thread_local std::vector<uint32_t> listed;
             listed.resize(nb);
             const std::span<const BlockMeta> meta = fvb.metas();
-            size_t count = 0;
+            size_t count = 0, flat = 0;
             for (size_t b = 0; b < nb; ++b) {
                 const BlockClass c = t.bins->classify(meta[b].min, meta[b].max);
                 cache.klass[b] = c;
                 listed[count] = uint32_t(b);  // kept only when varying
                 count += c == BlockClass::Varying;
+                flat += c == BlockClass::Flat;
             }
             std::vector<uint32_t>& varying = cache.varying;
             varying.assign(listed.begin(), listed.begin() + long(count));
-            cache.flat = size_t(std::count(cache.klass.begin(), cache.klass.end(), BlockClass::Flat));
-            cache.empty = nb - varying.size() - cache.flat;
+            cache.flat = flat;
+            cache.empty = nb - count - flat;
             cache.rate.resize(varying.size());
             cache.key.resize(varying.size());
             constexpr size_t kBatch = 16;

@@ -77,21 +77,20 @@ class PerceptualTf {
         Vec3d mean_seen;             ///< L*u*v* of seen(τ(mean), τ(mean)·rgb(mean))
     };
     HistogramTerms histogram_terms(const BlockMeta& meta, const PerturbationRow (&rows)[3]) const;
-    /// The linear colour a ray composites over a block's depth through a medium of extinction
-    /// τ (per reference step) and emission τ·rgb, over black.
     /// A block's depth in reference steps.
     double depth_steps() const { return m_depth_steps; }
+    /// The linear colour a ray composites over a block's depth through a medium of extinction
+    /// τ (per reference step) and emission τ·rgb, over black.
     Vec3d seen(double tau, const Vec3d& emission) const {
         return tau > 1e-9 ? emission * ((1.0 - std::exp(-tau * m_depth_steps)) / tau) : emission * m_depth_steps;
     }
 
+  private:
     /// Rows of the perturbation table: shifts 2^(k/2) entries, k = 0 … 20 (one entry to 1024,
     /// the selection's whole table; larger errors use the last row). Each row runs
     /// kPerturbationPad entries past both ends of the TF's span, so that values beyond it see
     /// their true perturbation (0 once v ± e stays outside).
     static constexpr size_t kPerturbationRows = 21;
-
-  private:
     static constexpr size_t kRecord = 12;  ///< floats per entry in m_channels
     static constexpr size_t kPerturbationPad = 1024;
     size_t stride() const { return m_entries + 2 * kPerturbationPad; }
