@@ -14,6 +14,7 @@
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
+#include <vector>
 
 namespace fathom {
 
@@ -46,6 +47,7 @@ struct FvbReader::Impl {
     std::string modality, units;
     const BlockEntry* table = nullptr;
     const BlockMeta* meta = nullptr;
+    std::vector<std::array<float, 2>> ranges;  ///< per block {min, max}
     const uint8_t* streams = nullptr;
     uint64_t serial = 0;
 
@@ -153,6 +155,7 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
     m.table = reinterpret_cast<const BlockEntry*>(m.map + h.table_offset);
     m.meta = reinterpret_cast<const BlockMeta*>(m.map + h.meta_offset);
     m.streams = m.map + h.streams_offset;
+    m.ranges.resize(h.block_count);
     for (size_t b = 0; b < h.block_count; ++b) {
         const BlockEntry& e = m.table[b];
         bool ok = e.offset <= h.streams_bytes && e.ends[4] <= h.streams_bytes - e.offset &&
@@ -163,6 +166,7 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
              md.min <= md.max && md.voxels >= 1 && md.voxels <= 4096;
         FATHOM_THROW_IF(!ok, CorruptData,
                         "%s: block %zu: its table entry or metadata is inconsistent", f, b);
+        m.ranges[b] = {md.min, md.max};
     }
     m.modality = fixed_string(h.modality, sizeof h.modality);
     m.units = fixed_string(h.units, sizeof h.units);
@@ -184,6 +188,7 @@ size_t FvbReader::block_count() const { return size_t(m_impl->h.block_count); }
 uint64_t FvbReader::serial() const { return m_impl->serial; }
 const BlockMeta& FvbReader::meta(size_t b) const { return m_impl->meta[b]; }
 std::span<const BlockMeta> FvbReader::metas() const { return {m_impl->meta, block_count()}; }
+std::span<const std::array<float, 2>> FvbReader::value_ranges() const { return m_impl->ranges; }
 const BlockEntry& FvbReader::entry(size_t b) const { return m_impl->table[b]; }
 size_t FvbReader::stream_bytes() const { return size_t(m_impl->h.streams_bytes); }
 size_t FvbReader::file_bytes() const { return m_impl->size; }

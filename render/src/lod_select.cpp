@@ -255,10 +255,10 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
             // call would zero-fill it), then copied.
             static thread_local std::vector<uint32_t> listed;
             listed.resize(nb);
-            const std::span<const BlockMeta> meta = fvb.metas();
+            const std::span<const std::array<float, 2>> range = fvb.value_ranges();
             size_t count = 0, flat = 0;
             for (size_t b = 0; b < nb; ++b) {
-                const BlockClass c = t.bins->classify(meta[b].min, meta[b].max);
+                const BlockClass c = t.bins->classify(range[b][0], range[b][1]);
                 cache.klass[b] = c;
                 listed[count] = uint32_t(b);  // kept only when varying
                 count += c == BlockClass::Varying;

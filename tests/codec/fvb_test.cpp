@@ -161,6 +161,10 @@ TEST(Fvb, MetadataMatchesDecodedVoxels) {
         ASSERT_EQ(m.voxels, vals.size()) << "block " << b;
         EXPECT_FLOAT_EQ(m.min, float(lo));
         EXPECT_FLOAT_EQ(m.max, float(hi));
+        // The packed value ranges the LOD classification reads are the same numbers.
+        ASSERT_EQ(r.value_ranges().size(), r.block_count());
+        EXPECT_FLOAT_EQ(r.value_ranges()[b][0], float(lo)) << "block " << b;
+        EXPECT_FLOAT_EQ(r.value_ranges()[b][1], float(hi)) << "block " << b;
         EXPECT_NEAR(m.mean, sum / double(vals.size()), 1e-3 * std::max(1.0, std::abs(sum / double(vals.size()))));
         uint32_t total = 0;
         for (uint16_t c : m.histogram) total += c;

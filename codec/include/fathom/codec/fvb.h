@@ -8,6 +8,7 @@
 #include <fathom/core/volume.h>
 #include <fathom/core/volume_io.h>
 
+#include <array>
 #include <functional>
 #include <memory>
 #include <span>
@@ -112,6 +113,10 @@ class FvbReader {
     const BlockMeta& meta(size_t b) const;
     /// Every block's metadata, in block order (what meta(b) reads), for passes over all blocks.
     std::span<const BlockMeta> metas() const;
+    /// Every block's {min, max}, in block order, packed apart from the rest of its metadata:
+    /// a pass that needs only the value ranges (the LOD classification) reads a tenth of the
+    /// bytes. Built when the file is opened.
+    std::span<const std::array<float, 2>> value_ranges() const;
     const BlockEntry& entry(size_t b) const;
     size_t stream_bytes() const;
     size_t file_bytes() const;
