@@ -150,6 +150,126 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
     return out;
 }
 
+namespace {
+
+using Quad = xsimd::make_sized_batch_t<float, 4>;
+
+/// Rows become columns: a, b, c, d hold lanes 0–3 of four records; afterwards a holds their
+/// first channels, b their second, and so on.
+void transpose(Quad& a, Quad& b, Quad& c, Quad& d) {
+    using Pair = xsimd::make_sized_batch_t<double, 2>;
+    auto low = [](const Quad& x, const Quad& y) {
+        return xsimd::bitwise_cast<Quad>(xsimd::zip_lo(xsimd::bitwise_cast<Pair>(x), xsimd::bitwise_cast<Pair>(y)));
+    };
+    auto high = [](const Quad& x, const Quad& y) {
+        return xsimd::bitwise_cast<Quad>(xsimd::zip_hi(xsimd::bitwise_cast<Pair>(x), xsimd::bitwise_cast<Pair>(y)));
+    };
+    const Quad t0 = xsimd::zip_lo(a, b), t1 = xsimd::zip_hi(a, b), t2 = xsimd::zip_lo(c, d), t3 = xsimd::zip_hi(c, d);
+    a = low(t0, t2);
+    b = high(t0, t2);
+    c = low(t1, t3);
+    d = high(t1, t3);
+}
+
+/// Clamped to [0, top] as histogram_terms clamps: a < b ? a : b is b for NaN.
+Quad clamped(const Quad& x, float top) {
+    const Quad c = xsimd::select(x < Quad(top), x, Quad(top));
+    return xsimd::select(c > Quad(0.0f), c, Quad(0.0f));
+}
+
+}  // namespace
+
+void PerceptualTf::histogram_lanes(const BlockMeta* const (&metas)[4], HistogramLanes& out) const {
+    // histogram_terms' operations, each on four blocks at once; only the table reads go lane
+    // by lane (records read whole and transposed, perturbation values one by one).
+    const size_t n = m_entries;
+    const float* record = m_channels.data();
+    const float* table = m_perturbation.data();
+    const float top = float(n - 1), last = float(stride() - 1);
+    const float pad = float(kPerturbationPad) + 0.5f;
+    alignas(16) float base[4], step[4], mean_at[4], upper[3][4];
+    int32_t lower_row[3][4], upper_row[3][4];  // offsets in m_perturbation (< 2^21)
+    for (int l = 0; l < 4; ++l) {
+        const BlockMeta& m = *metas[l];
+        base[l] = float((double(m.min) - m_lo) * m_scale);
+        step[l] = float((double(m.max) - double(m.min)) / 8.0 * m_scale);
+        mean_at[l] = float((double(m.mean) - m_lo) * m_scale);
+        for (int j = 0; j < 3; ++j) {
+            const PerturbationRow row = perturbation_row(m.error_rms[j + 1]);
+            lower_row[j][l] = int32_t(row.values - table);
+            upper_row[j][l] = int32_t(row.values - table + row.next);
+            upper[j][l] = row.upper;
+            out.factor[j][l] = float(row.factor);
+        }
+    }
+    auto load = [](const float* p) { return Quad::load_aligned(p); };
+    auto at_record = [&](int32_t k, size_t offset) { return Quad::load_unaligned(record + kRecord * size_t(k) + offset); };
+    // At the mean, interpolated: T* and the colour seen through it.
+    Quad mean[4], mean_seen[4];
+    {
+        const Quad c = clamped(load(mean_at), top);
+        // min(int(c), n − 2) as int(min(c, n − 2)): c is whole-number safe and ≥ 0.
+        const auto k = xsimd::to_int(xsimd::min(c, Quad(float(n - 2))));
+        const Quad f = c - xsimd::to_float(k);
+        alignas(16) int32_t at[4];
+        k.store_aligned(at);
+        Quad t0[4], t1[4], s0[4], s1[4];
+        for (int l = 0; l < 4; ++l) {
+            t0[l] = at_record(at[l], 0);
+            t1[l] = at_record(at[l], kRecord);
+            s0[l] = at_record(at[l], 8);
+            s1[l] = at_record(at[l], kRecord + 8);
+        }
+        transpose(t0[0], t0[1], t0[2], t0[3]);
+        transpose(t1[0], t1[1], t1[2], t1[3]);
+        transpose(s0[0], s0[1], s0[2], s0[3]);
+        transpose(s1[0], s1[1], s1[2], s1[3]);
+        for (int c4 = 0; c4 < 4; ++c4) {
+            mean[c4] = t0[c4] + f * (t1[c4] - t0[c4]);
+            mean_seen[c4] = s0[c4] + f * (s1[c4] - s0[c4]);
+        }
+    }
+    const Quad first = load(base), width = load(step);
+    Quad spread[3] = {Quad(0.0f), Quad(0.0f), Quad(0.0f)}, emission[3] = {Quad(0.0f), Quad(0.0f), Quad(0.0f)};
+    Quad moved[3] = {Quad(0.0f), Quad(0.0f), Quad(0.0f)}, extinction(0.0f), count(0.0f);
+    for (int i = 0; i < 8; ++i) {
+        const Quad x = first + (float(i) + 0.5f) * width;
+        alignas(16) int32_t at[4], slot[4];
+        xsimd::to_int(clamped(x + 0.5f, top)).store_aligned(at);  // nearest entry
+        xsimd::to_int(clamped(x + pad, last)).store_aligned(slot);
+        const Quad h{float(metas[0]->histogram[i]), float(metas[1]->histogram[i]), float(metas[2]->histogram[i]),
+                     float(metas[3]->histogram[i])};
+        Quad t[4], e[4];
+        for (int l = 0; l < 4; ++l) {
+            t[l] = at_record(at[l], 0);
+            e[l] = at_record(at[l], 4);
+        }
+        transpose(t[0], t[1], t[2], t[3]);  // L*, u*, v*, τ
+        transpose(e[0], e[1], e[2], e[3]);  // τ·r, τ·g, τ·b, 0
+        extinction += h * t[3];
+        for (int c = 0; c < 3; ++c) {
+            emission[c] += h * e[c];
+            const Quad d = t[c] - mean[c];
+            spread[c] += h * (d * d);
+        }
+        for (int j = 0; j < 3; ++j) {
+            auto value = [&](const int32_t(&row)[3][4], int l) { return table[row[j][l] + slot[l]]; };
+            const Quad v{value(lower_row, 0), value(lower_row, 1), value(lower_row, 2), value(lower_row, 3)};
+            const Quad w{value(upper_row, 0), value(upper_row, 1), value(upper_row, 2), value(upper_row, 3)};
+            moved[j] += h * (v + load(upper[j]) * (w - v));
+        }
+        count += h;
+    }
+    ((spread[0] + spread[1]) + spread[2]).store_aligned(out.spread);
+    extinction.store_aligned(out.extinction);
+    count.store_aligned(out.count);
+    for (int c = 0; c < 3; ++c) {
+        moved[c].store_aligned(out.moved[c]);
+        emission[c].store_aligned(out.emission[c]);
+        mean_seen[c].store_aligned(out.mean_seen[c]);
+    }
+}
+
 size_t parse_budget(const std::string& text) {
     size_t used = 0;
     double v = 0;
@@ -184,23 +304,21 @@ std::pair<double, double> tf_span(const TransferFunction& tf) {
 
 namespace {
 
-using FloatBatch = xsimd::batch<float>;  // the baseline build's SIMD (SSE2 on x86-64)
-
 /// CIELUV of linear RGB, lane by lane (linear_rgb_to_luv in float).
-std::array<FloatBatch, 3> luv_of(const FloatBatch& r, const FloatBatch& g, const FloatBatch& b) {
+std::array<Quad, 3> luv_of(const Quad& r, const Quad& g, const Quad& b) {
     using namespace cie;
     auto row = [&](int i) {
         return float(k_rgb_to_xyz(i, 0)) * r + float(k_rgb_to_xyz(i, 1)) * g + float(k_rgb_to_xyz(i, 2)) * b;
     };
-    const FloatBatch x = row(0), y = row(1), z = row(2);
-    const FloatBatch yr = y * float(1.0 / k_yn);
-    const FloatBatch l =
+    const Quad x = row(0), y = row(1), z = row(2);
+    const Quad yr = y * float(1.0 / k_yn);
+    const Quad l =
         xsimd::select(yr > float(k_epsilon), 116.0f * xsimd::cbrt(yr) - 16.0f, float(k_kappa) * yr);
-    const FloatBatch d = x + 15.0f * y + 3.0f * z;
+    const Quad d = x + 15.0f * y + 3.0f * z;
     const auto black = d == 0.0f;  // no chromaticity; u* = v* = 0
-    const FloatBatch inv_d = 1.0f / xsimd::select(black, FloatBatch(1.0f), d);
-    const FloatBatch u = xsimd::select(black, FloatBatch(0.0f), 13.0f * l * (4.0f * x * inv_d - float(k_un)));
-    const FloatBatch v = xsimd::select(black, FloatBatch(0.0f), 13.0f * l * (9.0f * y * inv_d - float(k_vn)));
+    const Quad inv_d = 1.0f / xsimd::select(black, Quad(1.0f), d);
+    const Quad u = xsimd::select(black, Quad(0.0f), 13.0f * l * (4.0f * x * inv_d - float(k_un)));
+    const Quad v = xsimd::select(black, Quad(0.0f), 13.0f * l * (9.0f * y * inv_d - float(k_vn)));
     return {l, u, v};
 }
 
@@ -215,10 +333,9 @@ std::array<double, 5> block_significance(const BlockMeta& m, const PerceptualTf&
 
 void block_significance(const BlockMeta* const* metas, size_t count, const PerceptualTf& tstar,
                         std::array<double, 5>* out) {
-    constexpr size_t W = FloatBatch::size;
-    // Each lane is one block: the table reads per block (histogram_terms), then the rest in
-    // SIMD across blocks, whose square roots, exponential and cube root would otherwise
-    // wait on each other block by block.
+    // Each lane is one block: the table reads lane by lane (histogram_lanes), everything
+    // else in SIMD across four blocks, whose square roots, exponential and cube root would
+    // otherwise wait on each other block by block.
     // √(coefficients left out at λ = 2, 4, 8 / those left out at 1): a(λ)'s share of s(1)
     // is this times the ratio of the stored detail RMS.
     float kept[3];
@@ -226,65 +343,53 @@ void block_significance(const BlockMeta* const* metas, size_t count, const Perce
         const double left = kBlockLevels[j + 1];
         kept[j] = float(std::sqrt((kBlockVoxels - left * left * left) / (kBlockVoxels - 1.0)));
     }
+    constexpr size_t W = 4;
     for (size_t first = 0; first < count; first += W) {
         const size_t lanes = std::min(W, count - first);
-        alignas(64) float spread[W] = {}, voxels[W] = {}, extinction[W] = {}, emission[3][W] = {},
-                          mean_seen[3][W] = {}, moved[3][W] = {}, factor[3][W] = {}, rms[4][W] = {};
-        for (size_t l = 0; l < lanes; ++l) {
-            const BlockMeta& m = *metas[first + l];
-            // thesis eq. 3.2: distortion of replacing the block by its mean, from the
-            // simplified histogram (segment midpoints x_i, voxel counts h_i·w); in the same
-            // pass, the distortion of every voxel moved by ± each level's RMS error
-            // (PerceptualTf::perturbation). ΔE² directly: only its square sums.
-            PerceptualTf::PerturbationRow row[3];
-            for (int j = 0; j < 3; ++j) row[j] = tstar.perturbation_row(m.error_rms[j + 1]);
-            const PerceptualTf::HistogramTerms t = tstar.histogram_terms(m, row);
-            spread[l] = float(t.spread);
-            voxels[l] = float(t.count);
-            extinction[l] = float(t.extinction);
-            for (int c = 0; c < 3; ++c) {
-                emission[c][l] = float(t.emission[c]);
-                mean_seen[c][l] = float(t.mean_seen[c]);
-                moved[c][l] = float(t.moved[c]);
-                factor[c][l] = float(row[c].factor);
-            }
-            for (int i = 0; i < 4; ++i) rms[i][l] = m.detail_rms[i];
-        }
-        auto load = [](const float* p) { return FloatBatch::load_aligned(p); };
-        FloatBatch s0 = xsimd::sqrt(load(spread) * (1.0f / float(kBlockVoxels)));
+        // A partial batch repeats its last block in the spare lanes, whose results are dropped.
+        const BlockMeta* group[W];
+        for (size_t l = 0; l < W; ++l) group[l] = metas[first + std::min(l, lanes - 1)];
+        PerceptualTf::HistogramLanes t;
+        tstar.histogram_lanes(group, t);
+        // The detail RMS at 1, 2, 4, 8: one record per block, transposed.
+        Quad rms[4];
+        for (size_t l = 0; l < W; ++l) rms[l] = Quad::load_unaligned(group[l]->detail_rms);
+        transpose(rms[0], rms[1], rms[2], rms[3]);
+        auto load = [](const float* p) { return Quad::load_aligned(p); };
+        Quad s0 = xsimd::sqrt(load(t.spread) * (1.0f / float(kBlockVoxels)));
         // What a ray through the block sees (beyond eq. 3.2): the block's composited colour
         // over a path of block_depth_mm through a fine mixture of its histogram (mean
         // extinction and emission), against the same through its mean. A sheet thinner than
         // the block, such as a body bag or a cortex, covers the block's whole footprint in
         // the image though it holds few of its voxels; the voxel average under-weights it.
-        const FloatBatch n = load(voxels);
+        const Quad n = load(t.count);
         const auto filled = n > 0.0f;
-        const FloatBatch inv_n = 1.0f / xsimd::select(filled, n, FloatBatch(1.0f));
-        const FloatBatch tau = load(extinction) * inv_n;
+        const Quad inv_n = 1.0f / xsimd::select(filled, n, Quad(1.0f));
+        const Quad tau = load(t.extinction) * inv_n;
         const float depth = float(tstar.depth_steps());
         // (1 − e^(−τ·depth)) / τ, the path's emission weight; depth as τ → 0.
         const auto clear = tau > 1e-9f;
-        const FloatBatch path = xsimd::select(
-            clear, -xsimd::expm1(-tau * depth) / xsimd::select(clear, tau, FloatBatch(1.0f)), FloatBatch(depth));
-        const auto luv = luv_of(load(emission[0]) * inv_n * path, load(emission[1]) * inv_n * path,
-                                load(emission[2]) * inv_n * path);
-        FloatBatch seen2(0.0f);
+        const Quad path = xsimd::select(
+            clear, -xsimd::expm1(-tau * depth) / xsimd::select(clear, tau, Quad(1.0f)), Quad(depth));
+        const auto luv = luv_of(load(t.emission[0]) * inv_n * path, load(t.emission[1]) * inv_n * path,
+                                load(t.emission[2]) * inv_n * path);
+        Quad seen2(0.0f);
         for (int c = 0; c < 3; ++c) {
-            const FloatBatch d = luv[size_t(c)] - load(mean_seen[c]);
+            const Quad d = luv[size_t(c)] - load(t.mean_seen[c]);
             seen2 += d * d;
         }
         s0 = xsimd::select(filled, xsimd::max(s0, xsimd::sqrt(seen2)), s0);
         // Levels 2, 4, 8: the share a(λ) of s(1) by the square root of the detail energy they
         // drop (RMS² × the coefficients left out), weighed against the perturbation p(λ).
-        const FloatBatch rms1 = xsimd::abs(load(rms[0]));
+        const Quad rms1 = xsimd::abs(rms[0]);
         const auto detail = rms1 > 0.0f;
-        const FloatBatch inv_rms1 = 1.0f / xsimd::select(detail, rms1, FloatBatch(1.0f));
-        FloatBatch s[5] = {s0, s0, s0, s0, FloatBatch(0.0f)};
+        const Quad inv_rms1 = 1.0f / xsimd::select(detail, rms1, Quad(1.0f));
+        Quad s[5] = {s0, s0, s0, s0, Quad(0.0f)};
         for (int j = 0; j < 3; ++j) {
-            const FloatBatch share =
-                xsimd::select(detail, s0 * (xsimd::abs(load(rms[j + 1])) * inv_rms1) * kept[j], FloatBatch(0.0f));
-            FloatBatch p = xsimd::sqrt(load(moved[j]) * load(factor[j]) * (1.0f / float(kBlockVoxels)));
-            p = xsimd::select(xsimd::isfinite(p), p, FloatBatch(0.0f));
+            const Quad share =
+                xsimd::select(detail, s0 * (xsimd::abs(rms[j + 1]) * inv_rms1) * kept[j], Quad(0.0f));
+            Quad p = xsimd::sqrt(load(t.moved[j]) * load(t.factor[j]) * (1.0f / float(kBlockVoxels)));
+            p = xsimd::select(xsimd::isfinite(p), p, Quad(0.0f));
             s[j + 1] = xsimd::min(xsimd::sqrt(share * xsimd::min(share, p)), s[j]);
         }
         alignas(64) float lane[5][W];

@@ -83,4 +83,43 @@ TEST(LodSignificance, BatchesMatchOneBlockAtATimeAndTheFormulaInDouble) {
     EXPECT_GT(compared, 300u);
 }
 
+TEST(LodSignificance, HistogramLanesAreTheOneBlockSumsBitForBit) {
+    const std::string path = test::packed_phantom({64, 56, 160}, {7.5, 7.5, 12},
+                                                  test::scratch_dir("lod_significance") + "/lanes.fvb");
+    const FvbReader r(path);
+    size_t compared = 0;
+    for (const char* preset : {"bone", "skin", "bodybag"}) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        const auto [lo, hi] = tf_span(tf);
+        const PerceptualTf tstar(tf, lo, hi, 1024, 40.0);
+        std::vector<const BlockMeta*> metas;
+        for (size_t b = 0; b < r.block_count(); ++b)
+            if (r.meta(b).max > r.meta(b).min) metas.push_back(&r.meta(b));
+        // Blocks in lanes 0–3 in a rotating order, so every block meets every lane.
+        for (size_t first = 0; first + 4 <= metas.size(); ++first) {
+            const BlockMeta* group[4];
+            for (size_t l = 0; l < 4; ++l) group[l] = metas[first + (l + first) % 4];
+            PerceptualTf::HistogramLanes lanes;
+            tstar.histogram_lanes(group, lanes);
+            for (size_t l = 0; l < 4; ++l) {
+                const BlockMeta& m = *group[l];
+                PerceptualTf::PerturbationRow row[3];
+                for (int j = 0; j < 3; ++j) row[j] = tstar.perturbation_row(m.error_rms[j + 1]);
+                const PerceptualTf::HistogramTerms t = tstar.histogram_terms(m, row);
+                ASSERT_EQ(lanes.spread[l], float(t.spread)) << preset << " lane " << l;
+                ASSERT_EQ(lanes.count[l], float(t.count));
+                ASSERT_EQ(lanes.extinction[l], float(t.extinction));
+                for (int c = 0; c < 3; ++c) {
+                    ASSERT_EQ(lanes.moved[c][l], float(t.moved[c])) << preset << " row " << c;
+                    ASSERT_EQ(lanes.factor[c][l], float(row[c].factor));
+                    ASSERT_EQ(lanes.emission[c][l], float(t.emission[c]));
+                    ASSERT_EQ(lanes.mean_seen[c][l], float(t.mean_seen[c]));
+                }
+                ++compared;
+            }
+        }
+    }
+    EXPECT_GT(compared, 1000u);
+}
+
 }  // namespace fathom

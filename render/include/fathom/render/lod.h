@@ -77,6 +77,19 @@ class PerceptualTf {
         Vec3d mean_seen;             ///< L*u*v* of seen(τ(mean), τ(mean)·rgb(mean))
     };
     HistogramTerms histogram_terms(const BlockMeta& meta, const PerturbationRow (&rows)[3]) const;
+    /// histogram_terms for four blocks at once, lane l for *metas[l] with the rows of its
+    /// error_rms[1 … 3], in SIMD across the blocks. Bit for bit what histogram_terms gives:
+    /// the same float operations in the same order, lane by lane.
+    struct HistogramLanes {
+        alignas(16) float spread[4];
+        alignas(16) float moved[3][4];
+        alignas(16) float factor[3][4];  ///< rows[j].factor
+        alignas(16) float count[4];
+        alignas(16) float extinction[4];
+        alignas(16) float emission[3][4];
+        alignas(16) float mean_seen[3][4];
+    };
+    void histogram_lanes(const BlockMeta* const (&metas)[4], HistogramLanes& out) const;
     /// A block's depth in reference steps.
     double depth_steps() const { return m_depth_steps; }
     /// The linear colour a ray composites over a block's depth through a medium of extinction
