@@ -158,13 +158,17 @@ using Quad = xsimd::make_sized_batch_t<float, 4>;
 /// first channels, b their second, and so on.
 void transpose(Quad& a, Quad& b, Quad& c, Quad& d) {
     using Pair = xsimd::make_sized_batch_t<double, 2>;
+    // The low (or high) halves of x and y, as 64-bit pairs.
     auto low = [](const Quad& x, const Quad& y) {
-        return xsimd::bitwise_cast<Quad>(xsimd::zip_lo(xsimd::bitwise_cast<Pair>(x), xsimd::bitwise_cast<Pair>(y)));
+        const Pair p = xsimd::zip_lo(xsimd::bitwise_cast<Pair>(x), xsimd::bitwise_cast<Pair>(y));
+        return xsimd::bitwise_cast<Quad>(p);
     };
     auto high = [](const Quad& x, const Quad& y) {
-        return xsimd::bitwise_cast<Quad>(xsimd::zip_hi(xsimd::bitwise_cast<Pair>(x), xsimd::bitwise_cast<Pair>(y)));
+        const Pair p = xsimd::zip_hi(xsimd::bitwise_cast<Pair>(x), xsimd::bitwise_cast<Pair>(y));
+        return xsimd::bitwise_cast<Quad>(p);
     };
-    const Quad t0 = xsimd::zip_lo(a, b), t1 = xsimd::zip_hi(a, b), t2 = xsimd::zip_lo(c, d), t3 = xsimd::zip_hi(c, d);
+    const Quad t0 = xsimd::zip_lo(a, b), t1 = xsimd::zip_hi(a, b);
+    const Quad t2 = xsimd::zip_lo(c, d), t3 = xsimd::zip_hi(c, d);
     a = low(t0, t2);
     b = high(t0, t2);
     c = low(t1, t3);
@@ -203,12 +207,14 @@ void PerceptualTf::histogram_lanes(const BlockMeta* const (&metas)[4], Histogram
         }
     }
     auto load = [](const float* p) { return Quad::load_aligned(p); };
-    auto at_record = [&](int32_t k, size_t offset) { return Quad::load_unaligned(record + kRecord * size_t(k) + offset); };
-    // At the mean, interpolated: T* and the colour seen through it.
-    Quad mean[4], mean_seen[4];
+    auto at_record = [&](int32_t k, size_t offset) {
+        return Quad::load_unaligned(record + kRecord * size_t(k) + offset);
+    };
+    // At the mean, interpolated: T* and the colour seen through it (τ is not needed there).
+    Quad mean[3], mean_seen[3];
     {
         const Quad c = clamped(load(mean_at), top);
-        // min(int(c), n − 2) as int(min(c, n − 2)): c is whole-number safe and ≥ 0.
+        // histogram_terms' min(int(c), n − 2) as int(min(c, n − 2)): the same for c ≥ 0.
         const auto k = xsimd::to_int(xsimd::min(c, Quad(float(n - 2))));
         const Quad f = c - xsimd::to_float(k);
         alignas(16) int32_t at[4];
@@ -224,21 +230,22 @@ void PerceptualTf::histogram_lanes(const BlockMeta* const (&metas)[4], Histogram
         transpose(t1[0], t1[1], t1[2], t1[3]);
         transpose(s0[0], s0[1], s0[2], s0[3]);
         transpose(s1[0], s1[1], s1[2], s1[3]);
-        for (int c4 = 0; c4 < 4; ++c4) {
-            mean[c4] = t0[c4] + f * (t1[c4] - t0[c4]);
-            mean_seen[c4] = s0[c4] + f * (s1[c4] - s0[c4]);
+        for (int c = 0; c < 3; ++c) {
+            mean[c] = t0[c] + f * (t1[c] - t0[c]);
+            mean_seen[c] = s0[c] + f * (s1[c] - s0[c]);
         }
     }
     const Quad first = load(base), width = load(step);
-    Quad spread[3] = {Quad(0.0f), Quad(0.0f), Quad(0.0f)}, emission[3] = {Quad(0.0f), Quad(0.0f), Quad(0.0f)};
-    Quad moved[3] = {Quad(0.0f), Quad(0.0f), Quad(0.0f)}, extinction(0.0f), count(0.0f);
+    const Quad zero(0.0f);
+    Quad spread[3] = {zero, zero, zero}, emission[3] = {zero, zero, zero}, moved[3] = {zero, zero, zero};
+    Quad extinction = zero, count = zero;
     for (int i = 0; i < 8; ++i) {
         const Quad x = first + (float(i) + 0.5f) * width;
         alignas(16) int32_t at[4], slot[4];
         xsimd::to_int(clamped(x + 0.5f, top)).store_aligned(at);  // nearest entry
         xsimd::to_int(clamped(x + pad, last)).store_aligned(slot);
-        const Quad h{float(metas[0]->histogram[i]), float(metas[1]->histogram[i]), float(metas[2]->histogram[i]),
-                     float(metas[3]->histogram[i])};
+        const Quad h{float(metas[0]->histogram[i]), float(metas[1]->histogram[i]),
+                     float(metas[2]->histogram[i]), float(metas[3]->histogram[i])};
         Quad t[4], e[4];
         for (int l = 0; l < 4; ++l) {
             t[l] = at_record(at[l], 0);
@@ -253,9 +260,13 @@ void PerceptualTf::histogram_lanes(const BlockMeta* const (&metas)[4], Histogram
             spread[c] += h * (d * d);
         }
         for (int j = 0; j < 3; ++j) {
-            auto value = [&](const int32_t(&row)[3][4], int l) { return table[row[j][l] + slot[l]]; };
-            const Quad v{value(lower_row, 0), value(lower_row, 1), value(lower_row, 2), value(lower_row, 3)};
-            const Quad w{value(upper_row, 0), value(upper_row, 1), value(upper_row, 2), value(upper_row, 3)};
+            auto value = [&](const int32_t(&row)[3][4], int l) {
+                return table[row[j][l] + slot[l]];
+            };
+            const Quad v{value(lower_row, 0), value(lower_row, 1), value(lower_row, 2),
+                         value(lower_row, 3)};
+            const Quad w{value(upper_row, 0), value(upper_row, 1), value(upper_row, 2),
+                         value(upper_row, 3)};
             moved[j] += h * (v + load(upper[j]) * (w - v));
         }
         count += h;
@@ -349,6 +360,10 @@ void block_significance(const BlockMeta* const* metas, size_t count, const Perce
         // A partial batch repeats its last block in the spare lanes, whose results are dropped.
         const BlockMeta* group[W];
         for (size_t l = 0; l < W; ++l) group[l] = metas[first + std::min(l, lanes - 1)];
+        // thesis eq. 3.2: distortion of replacing the block by its mean, from the simplified
+        // histogram (segment midpoints x_i, voxel counts h_i·w); in the same pass, the
+        // distortion of every voxel moved by ± each level's RMS error (PerceptualTf::
+        // perturbation_row). ΔE² directly: only its square sums.
         PerceptualTf::HistogramLanes t;
         tstar.histogram_lanes(group, t);
         // The detail RMS at 1, 2, 4, 8: one record per block, transposed.

@@ -78,8 +78,9 @@ class PerceptualTf {
     };
     HistogramTerms histogram_terms(const BlockMeta& meta, const PerturbationRow (&rows)[3]) const;
     /// histogram_terms for four blocks at once, lane l for *metas[l] with the rows of its
-    /// error_rms[1 … 3], in SIMD across the blocks. Bit for bit what histogram_terms gives:
-    /// the same float operations in the same order, lane by lane.
+    /// error_rms[1 … 3], in SIMD across the blocks: what block_significance uses. Bit for bit
+    /// what histogram_terms gives (the same float operations in the same order, lane by lane),
+    /// which stays as the readable one-block form the tests compare against.
     struct HistogramLanes {
         alignas(16) float spread[4];
         alignas(16) float moved[3][4];
