@@ -354,6 +354,9 @@ void block_significance(const BlockMeta* const* metas, size_t count, const Perce
         const double left = kBlockLevels[j + 1];
         kept[j] = float(std::sqrt((kBlockVoxels - left * left * left) / (kBlockVoxels - 1.0)));
     }
+    // 1/√λ for λ = 2, 4, 8: the RMS of the mean of λ independent errors of equal RMS.
+    float ray_average[3];
+    for (int j = 0; j < 3; ++j) ray_average[j] = float(1.0 / std::sqrt(double(kBlockLevels[j + 1])));
     constexpr size_t W = 4;
     for (size_t first = 0; first < count; first += W) {
         const size_t lanes = std::min(W, count - first);
@@ -407,6 +410,9 @@ void block_significance(const BlockMeta* const* metas, size_t count, const Perce
             p = xsimd::select(xsimd::isfinite(p), p, Quad(0.0f));
             s[j + 1] = xsimd::min(xsimd::sqrt(share * xsimd::min(share, p)), s[j]);
         }
+        // What a ray sees of what is left out at λ = 2, 4, 8: that error varies over 16/λ
+        // voxels, so a ray through the block's 16 averages about λ independent pieces of it.
+        for (int j = 1; j < 4; ++j) s[j] = s[j] * ray_average[j - 1];
         alignas(64) float lane[5][W];
         for (int i = 0; i < 5; ++i) s[i].store_aligned(lane[i]);
         for (size_t l = 0; l < lanes; ++l)

@@ -38,6 +38,7 @@ std::array<double, 5> significance_in_double(const BlockMeta& m, const Perceptua
         if (!std::isfinite(p)) p = 0;
         s[size_t(j + 1)] = std::min(std::sqrt(share * std::min(share, p)), s[size_t(j)]);
     }
+    for (size_t li = 1; li < 4; ++li) s[li] /= std::sqrt(double(kBlockLevels[li]));  // a ray's average
     return s;
 }
 

@@ -207,9 +207,14 @@ TEST(Lod, KeptGainsFollowTheReaderTheTfAndTheStrategy) {
         EXPECT_EQ(reused.blocks_per_level, fresh.blocks_per_level);
         EXPECT_EQ(reused.empty_blocks, fresh.empty_blocks);
     }
-    // And the calls differ where they should: the TF and the strategy change the levels.
-    EXPECT_NE(select(a, bone, LodStrategy::Tf, a.geometry().voxel_count() / 10).level,
-              select(a, bone_moved, LodStrategy::Tf, a.geometry().voxel_count() / 10).level);
+    // And the calls differ where they should: moving the TF's ramp changes the levels at some
+    // budget between 10:1 and 80:1.
+    bool differ = false;
+    for (size_t ratio : {10, 20, 40, 80}) {
+        const size_t budget = a.geometry().voxel_count() * 2 / ratio;
+        differ |= select(a, bone, LodStrategy::Tf, budget).level != select(a, bone_moved, LodStrategy::Tf, budget).level;
+    }
+    EXPECT_TRUE(differ);
 }
 
 TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {

@@ -152,10 +152,12 @@ std::pair<double, double> tf_span(const TransferFunction& tf);
 /// histogram and through its mean: thin sheets (a body bag, a cortex) hold few voxels but
 /// cover the block's footprint in the image. For the intermediate levels, a share a(λ) of
 /// s(1) in proportion to the square root of the detail energy they drop (the stored
-/// per-level detail RMS) is weighed against the
-/// distortion p(λ) of every voxel moved by ± the level's stored RMS reconstruction error,
-/// seen through T* over the block's histogram: s(λ) = √(a · min(a, p)), made non-increasing.
-/// (Figures for both refinements from the speed-versus-error report are in BENCHMARKS.md.)
+/// per-level detail RMS) is weighed against the distortion p(λ) of every voxel moved by ±
+/// the level's stored RMS reconstruction error, seen through T* over the block's histogram:
+/// √(a · min(a, p)), made non-increasing. What a ray sees of that is less: the error left at
+/// λ varies over 16/λ voxels, so a ray through the block averages about λ independent pieces
+/// of it, and s(λ) = √(a · min(a, p)) / √λ. (Figures for each refinement from the
+/// speed-versus-error report are in BENCHMARKS.md.)
 std::array<double, 5> block_significance(const BlockMeta& meta, const PerceptualTf& tstar);
 /// The same for `count` blocks at once, out[i] for *metas[i] (in float, SIMD across blocks:
 /// each block's values are what the one-block form gives).
