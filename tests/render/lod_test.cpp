@@ -340,7 +340,7 @@ TEST(Lod, TfBeatsRecEAndUniOnPhantom) {
     const Volume v = make_body_phantom(spec);
     const std::string fvb = test::scratch_dir("p") + "/p.fvb";
     pack_volume(v, fvb);
-    for (const char* preset : {"bone", "skin"})
+    for (const char* preset : {"bone", "skin", "bodybag"})
         for (double ratio : {10.0, 30.0}) {
             const auto e = strategy_errors(v, fvb, TransferFunction::preset(preset), ratio);
             EXPECT_LT(e[0], e[1]) << preset << " " << ratio << ":1 tf " << e[0] << " rece " << e[1];
@@ -353,7 +353,7 @@ TEST(Lod, TfBeatsRecEAndUniOnRealCt) {
     const Volume v = read_volume(path);
     const std::string fvb = test::scratch_dir("ct") + "/ct.fvb";
     pack_volume(v, fvb);
-    for (const char* preset : {"bone", "skin"})
+    for (const char* preset : {"bone", "skin", "bodybag"})
         for (double ratio : {10.0, 30.0}) {
             const auto e = strategy_errors(v, fvb, TransferFunction::preset(preset), ratio);
             EXPECT_LT(e[0], e[1]) << preset << " " << ratio << ":1 tf " << e[0] << " rece " << e[1];
