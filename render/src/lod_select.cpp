@@ -32,6 +32,7 @@ class TfBins {
             // A run continues while consecutive bins are constant and equal to each other.
             if (i > 0 && !(constant && constant_before && tf.constant_over(a - w, b))) ++run;
             m_bin[size_t(i)] = visible << kVisibleShift | run << kRunShift | uint32_t(constant) << 1 | uint32_t(seen);
+            if (seen && m_first_visible == size_t(kBins)) m_first_visible = size_t(i);
             visible += seen;
             constant_before = constant;
         }
@@ -46,7 +47,8 @@ class TfBins {
         return empty ? BlockClass::Empty : flat ? BlockClass::Flat : BlockClass::Varying;
     }
 
-  private:
+    /// The first bin where the TF is visible (kBins when none is).
+    size_t first_visible() const { return m_first_visible; }
     size_t bin(double v) const {
         // Clamped before the conversion, so that values far outside stay in range; NaN fails
         // the first test and lands in bin 0.
@@ -55,6 +57,8 @@ class TfBins {
         x = x < double(kBins - 1) ? x : double(kBins - 1);
         return size_t(x);
     }
+
+  private:
     // Per bin, one word: the visible bins before it (bits 18–31), its run of equal constant
     // bins (bits 2–17), constant (bit 1), visible (bit 0). Two reads classify a block.
     static constexpr int kBins = 4096;
@@ -63,6 +67,7 @@ class TfBins {
     static_assert(kBins < (1 << 14) && kBins <= 0xffff);
     double m_lo, m_scale;
     std::vector<uint32_t> m_bin;
+    size_t m_first_visible = kBins;
 };
 
 /// View-dependent factors for the upgrades of a block to levels 2, 4, 8 and 16: 0 outside
@@ -179,6 +184,41 @@ const TfTables& tf_tables(const TransferFunction& tf, double depth_mm) {
     return cache;
 }
 
+/// The reader's blocks in ascending order of the larger end of their value range (NaN ends
+/// left out; a block with none first), kept per reader: a TF that is transparent below some
+/// bin makes every block before the first whose larger end reaches that bin empty.
+struct RangeOrder {
+    uint64_t reader = 0;
+    std::vector<uint32_t> block;
+    std::vector<float> top;  ///< the larger end, in that order
+};
+RangeOrder& range_order_cache() {
+    static thread_local RangeOrder cache;
+    return cache;
+}
+bool range_order_kept(const FvbReader& fvb) { return range_order_cache().reader == fvb.serial(); }
+const RangeOrder& range_order(const FvbReader& fvb) {
+    RangeOrder& cache = range_order_cache();
+    if (cache.reader == fvb.serial()) return cache;
+    const std::span<const std::array<float, 2>> range = fvb.value_ranges();
+    auto top = [](const std::array<float, 2>& r) {
+        const float a = std::isnan(r[0]) ? -std::numeric_limits<float>::infinity() : r[0];
+        const float b = std::isnan(r[1]) ? -std::numeric_limits<float>::infinity() : r[1];
+        return a > b ? a : b;
+    };
+    std::vector<std::pair<float, uint32_t>> sorted(range.size());
+    for (size_t b = 0; b < range.size(); ++b) sorted[b] = {top(range[b]), uint32_t(b)};
+    std::sort(sorted.begin(), sorted.end());
+    cache.block.resize(range.size());
+    cache.top.resize(range.size());
+    for (size_t i = 0; i < range.size(); ++i) {
+        cache.top[i] = sorted[i].first;
+        cache.block[i] = sorted[i].second;
+    }
+    cache.reader = fvb.serial();
+    return cache;
+}
+
 /// A block's decoded bytes at each level index (1, 2, 4, 8, 16 voxels a side).
 std::array<size_t, 5> level_bytes(const FvbReader& fvb) {
     const size_t bpv = voxel_bytes(fvb.stored_type());
@@ -227,6 +267,10 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
         step_bytes[i] = bytes[i + 1] - bytes[i];
         per_byte[i] = 1.0 / double(step_bytes[i]);
     }
+    // A TF change on the reader of the last call, rather than its first selection (which may
+    // be the only one, as in a one-frame render): the pass below may then sort the reader's
+    // blocks once, so that this and later changes skip the blocks below the TF.
+    const bool tf_change = cache.reader == fvb.serial();
     cache.reader = 0;  // invalid until built
     cache.klass.assign(nb, BlockClass::Varying);
     cache.empty = cache.flat = 0;
@@ -256,14 +300,34 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
             static thread_local std::vector<uint32_t> listed;
             listed.resize(nb);
             const std::span<const std::array<float, 2>> range = fvb.value_ranges();
-            size_t count = 0, flat = 0;
-            for (size_t b = 0; b < nb; ++b) {
-                const BlockClass c = t.bins->classify(range[b][0], range[b][1]);
-                cache.klass[b] = c;
-                listed[count] = uint32_t(b);  // kept only when varying
-                count += c == BlockClass::Varying;
-                flat += c == BlockClass::Flat;
+            // Only blocks whose range reaches the TF's first visible bin can be anything but
+            // empty; they are marked in a bitmap and classified in ascending order. (On a
+            // reader's first selection every block is marked: no sorting for one frame.)
+            static thread_local std::vector<uint64_t> marked;
+            if (tf_change || range_order_kept(fvb)) {
+                const RangeOrder& order = range_order(fvb);
+                const size_t first = t.bins->first_visible();
+                const size_t skip = size_t(
+                    std::partition_point(order.top.begin(), order.top.end(),
+                                         [&](float v) { return t.bins->bin(v) < first; }) -
+                    order.top.begin());
+                marked.assign((nb + 63) / 64, 0);
+                for (size_t i = skip; i < nb; ++i) marked[order.block[i] >> 6] |= uint64_t(1) << (order.block[i] & 63);
+            } else {
+                marked.assign((nb + 63) / 64, ~uint64_t(0));
+                if (nb % 64) marked.back() = (uint64_t(1) << (nb % 64)) - 1;
             }
+            std::fill(cache.klass.begin(), cache.klass.end(), BlockClass::Empty);
+            size_t count = 0, flat = 0;
+            for (size_t w = 0; w < marked.size(); ++w)
+                for (uint64_t bits = marked[w]; bits; bits &= bits - 1) {
+                    const size_t b = w * 64 + size_t(std::countr_zero(bits));
+                    const BlockClass c = t.bins->classify(range[b][0], range[b][1]);
+                    cache.klass[b] = c;
+                    listed[count] = uint32_t(b);  // kept only when varying
+                    count += c == BlockClass::Varying;
+                    flat += c == BlockClass::Flat;
+                }
             std::vector<uint32_t>& varying = cache.varying;
             varying.assign(listed.begin(), listed.begin() + long(count));
             cache.flat = flat;

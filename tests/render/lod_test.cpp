@@ -89,6 +89,39 @@ TEST(Lod, PoolNeverExceedsTheBudgetOverRandomTfsAndCameras) {
     }
 }
 
+TEST(Lod, ClassesAreConservativeForAnyTf) {
+    // Empty only where the TF is transparent over the block's whole value range, flat only
+    // where it is constant there (the exact tests), for TFs whose first visible value falls
+    // anywhere in the data's range, so that the pass which skips the blocks wholly below it
+    // is checked at every cut.
+    const FvbReader r(body().path);
+    std::mt19937 rng(5);
+    size_t skipped = 0;
+    for (int i = 0; i < 40; ++i) {
+        const double w = 1 + double(rng() % 400);
+        // Every other TF starts just below some block's max, so that the block's max lands
+        // in the TF's first visible bin: the edge of the skipped set.
+        const BlockMeta& edge = r.meta(rng() % r.block_count());
+        const double a = i % 2 ? edge.max - 1e-4 * w : -1100 + double(rng() % 2600);
+        std::vector<TfPoint> points{{a, {1, 0.8, 0.6}, 0.0}, {a + w, {1, 1, 1}, 0.1 + double(rng() % 90) / 100}};
+        if (i % 3 == 0) points.push_back({a + w + double(rng() % 300), {1, 1, 1}, 0.0});  // a band
+        const TransferFunction tf(points);
+        const LodSelection sel = select(r, tf, LodStrategy::Tf, size_t(1) << 30);
+        for (size_t b = 0; b < r.block_count(); ++b) {
+            const BlockMeta& m = r.meta(b);
+            if (sel.klass[b] == BlockClass::Empty) {
+                ASSERT_TRUE(tf.transparent_over(m.min, m.max)) << "TF " << i << " block " << b;
+                skipped += m.max < a;
+            }
+            if (sel.klass[b] == BlockClass::Flat) ASSERT_TRUE(tf.constant_over(m.min, m.max)) << "TF " << i << " block " << b;
+        }
+        size_t empty = 0;
+        for (BlockClass c : sel.klass) empty += c == BlockClass::Empty;
+        EXPECT_EQ(empty, sel.empty_blocks);
+    }
+    EXPECT_GT(skipped, 0u);
+}
+
 TEST(Lod, EmptyBlocksAreNeverDecoded) {
     const FvbReader r(body().path);
     BlockPool pool(r);
