@@ -113,7 +113,9 @@ TEST(Lod, ClassesAreConservativeForAnyTf) {
                 ASSERT_TRUE(tf.transparent_over(m.min, m.max)) << "TF " << i << " block " << b;
                 skipped += m.max < a;
             }
-            if (sel.klass[b] == BlockClass::Flat) ASSERT_TRUE(tf.constant_over(m.min, m.max)) << "TF " << i << " block " << b;
+            if (sel.klass[b] == BlockClass::Flat) {
+                ASSERT_TRUE(tf.constant_over(m.min, m.max)) << "TF " << i << " block " << b;
+            }
         }
         size_t empty = 0;
         for (BlockClass c : sel.klass) empty += c == BlockClass::Empty;
