@@ -192,13 +192,8 @@ struct RangeOrder {
     std::vector<uint32_t> block;
     std::vector<float> top;  ///< the larger end, in that order
 };
-RangeOrder& range_order_cache() {
-    static thread_local RangeOrder cache;
-    return cache;
-}
-bool range_order_kept(const FvbReader& fvb) { return range_order_cache().reader == fvb.serial(); }
 const RangeOrder& range_order(const FvbReader& fvb) {
-    RangeOrder& cache = range_order_cache();
+    static thread_local RangeOrder cache;
     if (cache.reader == fvb.serial()) return cache;
     const std::span<const std::array<float, 2>> range = fvb.value_ranges();
     auto top = [](const std::array<float, 2>& r) {
@@ -272,7 +267,8 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
     // blocks once, so that this and later changes skip the blocks below the TF.
     const bool tf_change = cache.reader == fvb.serial();
     cache.reader = 0;  // invalid until built
-    cache.klass.assign(nb, BlockClass::Varying);
+    // By the TF, a block is empty unless the classification below says otherwise.
+    cache.klass.assign(nb, by_tf ? BlockClass::Empty : BlockClass::Varying);
     cache.empty = cache.flat = 0;
     cache.varying.clear();
     if (strategy != LodStrategy::Uni) {
@@ -304,7 +300,7 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
             // empty; they are marked in a bitmap and classified in ascending order. (On a
             // reader's first selection every block is marked: no sorting for one frame.)
             static thread_local std::vector<uint64_t> marked;
-            if (tf_change || range_order_kept(fvb)) {
+            if (tf_change) {
                 const RangeOrder& order = range_order(fvb);
                 const size_t first = t.bins->first_visible();
                 const size_t skip = size_t(
@@ -317,7 +313,6 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
                 marked.assign((nb + 63) / 64, ~uint64_t(0));
                 if (nb % 64) marked.back() = (uint64_t(1) << (nb % 64)) - 1;
             }
-            std::fill(cache.klass.begin(), cache.klass.end(), BlockClass::Empty);
             size_t count = 0, flat = 0;
             for (size_t w = 0; w < marked.size(); ++w)
                 for (uint64_t bits = marked[w]; bits; bits &= bits - 1) {

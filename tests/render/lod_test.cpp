@@ -96,7 +96,7 @@ TEST(Lod, ClassesAreConservativeForAnyTf) {
     // is checked at every cut.
     const FvbReader r(body().path);
     std::mt19937 rng(5);
-    size_t skipped = 0;
+    size_t below = 0;  // empty blocks wholly below the TF's first point
     for (int i = 0; i < 40; ++i) {
         const double w = 1 + double(rng() % 400);
         // Every other TF starts just below some block's max, so that the block's max lands
@@ -111,7 +111,7 @@ TEST(Lod, ClassesAreConservativeForAnyTf) {
             const BlockMeta& m = r.meta(b);
             if (sel.klass[b] == BlockClass::Empty) {
                 ASSERT_TRUE(tf.transparent_over(m.min, m.max)) << "TF " << i << " block " << b;
-                skipped += m.max < a;
+                below += m.max < a;
             }
             if (sel.klass[b] == BlockClass::Flat) {
                 ASSERT_TRUE(tf.constant_over(m.min, m.max)) << "TF " << i << " block " << b;
@@ -121,7 +121,7 @@ TEST(Lod, ClassesAreConservativeForAnyTf) {
         for (BlockClass c : sel.klass) empty += c == BlockClass::Empty;
         EXPECT_EQ(empty, sel.empty_blocks);
     }
-    EXPECT_GT(skipped, 0u);
+    EXPECT_GT(below, 0u);
 }
 
 TEST(Lod, EmptyBlocksAreNeverDecoded) {
