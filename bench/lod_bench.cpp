@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
+#include <vector>
 
 namespace {
 
@@ -53,6 +54,34 @@ BENCHMARK_CAPTURE(BM_SelectLod, skin_tf, "skin", fathom::LodStrategy::Tf)->Unit(
 BENCHMARK_CAPTURE(BM_SelectLod, bodybag_tf, "bodybag", fathom::LodStrategy::Tf)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_SelectLod, skin_rece, "skin", fathom::LodStrategy::RecE)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_SelectLod, skin_uni, "skin", fathom::LodStrategy::Uni)->Unit(benchmark::kMillisecond);
+
+/// A frame of an orbit with the view-dependent selection (LodOptions::camera, 1024²): the
+/// camera moves 10° a frame at an unchanged TF, so the view term (and, with occlusion, the
+/// transmittance in front of every block) is worked out again every frame.
+void BM_SelectLodView(benchmark::State& state, const char* preset, bool occlusion) {
+    const fathom::FvbReader& r = fvb();
+    const fathom::TransferFunction tf = fathom::TransferFunction::preset(preset);
+    fathom::ThreadLimit one(1);
+    std::vector<fathom::Camera> orbit;
+    for (int i = 0; i < 36; ++i) orbit.push_back(fathom::Camera::orbit(r.geometry(), 10.0 * i, 0));
+    fathom::LodOptions o;
+    o.budget_bytes = r.geometry().voxel_count() * 2 / 30;  // 30:1
+    o.width = o.height = 1024;
+    o.occlusion = occlusion;
+    fathom::LodSelection sel;
+    size_t frame = 0;
+    for (auto _ : state) {
+        o.camera = &orbit[frame++ % orbit.size()];
+        fathom::select_lod(r, tf, o, sel);
+        benchmark::DoNotOptimize(sel.level.data());
+    }
+    state.SetItemsProcessed(int64_t(state.iterations() * r.block_count()));
+}
+BENCHMARK_CAPTURE(BM_SelectLodView, bone, "bone", true)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SelectLodView, skin, "skin", true)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SelectLodView, bodybag, "bodybag", true)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SelectLodView, skin_no_occlusion, "skin", false)
+    ->Unit(benchmark::kMillisecond);
 
 /// The same after every TF change: the TF's tables (T*, its perturbation table, the
 /// visibility bins) are rebuilt on each call, as on the first frame of a new TF. The TF

@@ -45,7 +45,7 @@ Command add_bench(CLI::App& app) {
         InputOptions input;
         int views = 0, repeats = 0, threads = 0;
         double elevation = 0;
-        bool quick = false, shade = false, no_fixed = false;
+        bool quick = false, shade = false, no_fixed = false, view_lod = false;
     };
     auto o = std::make_shared<Opts>();
     CLI::App* bench = app.add_subcommand("bench", "Benchmarks that need whole scans");
@@ -76,6 +76,8 @@ Command add_bench(CLI::App& app) {
     sub->add_flag("--shade", o->shade, "Gradient Blinn-Phong shading");
     sub->add_flag("--no-fixed-step-baseline", o->no_fixed,
                   "Leave out the fixed-step baseline (tf strategy, max interpolation)");
+    sub->add_flag("--view-lod", o->view_lod,
+                  "Select the levels per view (as render --view-lod) instead of once per orbit");
     sub->add_option("--threads", o->threads, "Worker threads (default: all cores)")
         ->check(CLI::Range(0, 4096));
     return {bench, [o, sub]() {
@@ -108,6 +110,7 @@ Command add_bench(CLI::App& app) {
                 r.step = StepSize::parse(o->step);
                 r.shade = o->shade;
                 r.fixed_step_baseline = !o->no_fixed;
+                r.view_lod = o->view_lod;
                 r.validate();  // bad arguments are refused before any loading
 
                 ThreadLimit limit(o->threads);

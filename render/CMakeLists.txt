@@ -3,6 +3,7 @@ add_library(fathom_render
   src/compare.cpp
   src/lod.cpp
   src/lod_select.cpp
+  src/lod_occlusion.cpp
   src/block_pool.cpp
   src/interblock.cpp
   src/isa.cpp

@@ -150,6 +150,22 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
     return out;
 }
 
+float PerceptualTf::transmittance(const BlockMeta& m) const {
+    const float top = float(m_entries - 1);
+    const float base = float((double(m.min) - m_lo) * m_scale);
+    const float step = float((double(m.max) - double(m.min)) / 8.0 * m_scale);
+    double sum = 0, count = 0;
+    for (int i = 0; i < 8; ++i) {
+        float x = base + (float(i) + 0.5f) * step + 0.5f;  // nearest entry, clamped (NaN to 0)
+        x = x < top ? x : top;
+        x = x > 0.0f ? x : 0.0f;
+        const double h = m.histogram[i];
+        sum += h * std::exp(-double(m_channels[kRecord * size_t(x) + 3]) * m_depth_steps);
+        count += h;
+    }
+    return count > 0 ? float(sum / count) : 1.0f;
+}
+
 namespace {
 
 using Quad = xsimd::make_sized_batch_t<float, 4>;

@@ -1,5 +1,7 @@
 // LOD selection (thesis §3.1.2): each block's class and per-upgrade significance gains,
 // kept per reader and TF, then per frame the greedy upgrade queue under the budget.
+#include "lod_occlusion_local.h"
+
 #include <fathom/core/error.h>
 #include <fathom/render/lod.h>
 
@@ -99,7 +101,11 @@ class ViewTerm {
         std::array<double, 4> w{1, 1, 1, 1};
         if (!m_on) return w;
         const VolumeGeometry& g = m_fvb.geometry();
-        const Vec3i org = m_fvb.grid().origin(b), ext = m_fvb.grid().extent(b);
+        // One coord() (two divisions) for both: origin() and extent() would take three.
+        const BlockGrid& grid = m_fvb.grid();
+        const Vec3i c = grid.coord(b), org{c.x * 16, c.y * 16, c.z * 16};
+        const Vec3i ext{std::min(16, grid.dims.x - org.x), std::min(16, grid.dims.y - org.y),
+                        std::min(16, grid.dims.z - org.z)};
         const Vec3d centre = g.index_to_patient(Vec3d(org.x, org.y, org.z) +
                                                 Vec3d(ext.x - 1, ext.y - 1, ext.z - 1) * 0.5);
         const double radius = 0.5 * length(Vec3d(ext.x, ext.y, ext.z) * g.spacing);
@@ -240,6 +246,7 @@ struct BlockGains {
     std::vector<std::array<float, 4>> key;   ///< per varying block: the keys without a view term
     std::vector<uint64_t> bucket_bytes;      ///< bytes of those keys' steps per key bucket
     size_t empty = 0, flat = 0;
+    uint64_t build = 0;  ///< changes at every rebuild (for what is derived from the classes)
 };
 
 /// A block's queue keys: a step enters the queue only once the one before it is applied, so
@@ -363,6 +370,8 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
     cache.strategy = strategy;
     cache.points = by_tf ? tf.points() : std::vector<TfPoint>{};
     cache.reader = fvb.serial();
+    static thread_local uint64_t builds = 0;
+    cache.build = ++builds;
     return cache;
 }
 
@@ -454,6 +463,12 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
             view_keys.resize(g.varying.size());
             view_bucket_bytes.assign(kKeyBuckets, 0);
             const ViewTerm view_term(fvb, o);
+            static thread_local std::vector<float> visibility;
+            const bool occlusion =
+                o.occlusion && o.strategy == LodStrategy::Tf && o.width > 0 && o.height > 0;
+            if (occlusion)
+                block_visibility(fvb, g.klass, g.build, *tf_tables(tf, block_depth_mm(fvb)).tstar,
+                                 tf.reference_step_mm(), *o.camera, o.width, o.height, visibility);
             for (size_t v = 0; v < g.varying.size(); ++v) {
                 const size_t b = g.varying[v];
                 std::array<float, 4>& k = view_keys[v];
@@ -462,7 +477,9 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
                     k = {-1, -1, -1, -1};
                     continue;
                 }
-                for (int i = 0; i < 4; ++i) k[size_t(i)] = float(view[size_t(i)]) * g.rate[v][size_t(i)];
+                const float seen = occlusion ? visibility[b] : 1.0f;
+                for (int i = 0; i < 4; ++i)
+                    k[size_t(i)] = float(view[size_t(i)]) * seen * g.rate[v][size_t(i)];
                 chain_keys(k);
                 for (int i = 0; i < 4; ++i) view_bucket_bytes[key_bucket(k[size_t(i)])] += bytes[i + 1] - bytes[i];
             }

@@ -225,6 +225,44 @@ TEST(Report, ContactSheetHoldsEveryTfAtTheSheetRatio) {
     }
 }
 
+TEST(Report, ViewLodSelectsPerViewWithinTheBudget) {
+    const std::string dir = test::scratch_dir("report_view");
+    PhantomSpec spec;
+    spec.dims = {56, 48, 120};
+    spec.spacing = {8, 8, 15};
+    const std::string fvb_path = dir + "/body.fvb";
+    pack_volume(make_body_phantom(spec), fvb_path);
+    const FvbReader fvb(fvb_path);
+    report::ReportOptions o;
+    o.tfs = {"skin"};
+    o.ratios = {1, 10};
+    o.strategies = {LodStrategy::Tf, LodStrategy::Uni};
+    o.interps = {InterblockMode::Nearest, InterblockMode::Max};
+    o.sizes = {40};
+    o.views = 4;
+    o.repeats = 1;
+    o.fixed_step_baseline = false;
+    o.view_lod = true;
+    const report::ReportResult res = report::run_report(fvb, o);
+    // 4 references, then per strategy and ratio 4 views × 2 interpolations.
+    ASSERT_EQ(res.rows.size(), 4u + 2 * 2 * 4 * 2);
+    const double budget = 56.0 * 48 * 120 * 2 / 10;
+    std::set<std::pair<std::string, int>> selected;  // (strategy, view) with its own selection
+    for (const report::ReportRow& r : res.rows) {
+        if (r.renderer != "fast") continue;
+        // At 1:1 one selection serves the orbit; the oracle's agreement as in ValuesAreSane.
+        if (r.ratio == 1) {
+            if (r.interp == "nearest") {
+                EXPECT_LT(r.delta_e_rms, 0.5) << r.strategy;
+            }
+            continue;
+        }
+        EXPECT_LE(double(r.resident_bytes), budget) << r.strategy << " view " << r.view;
+        if (r.select_ms > 0) selected.insert({r.strategy, r.view});
+    }
+    EXPECT_EQ(selected.size(), 2u * 4);  // every view of every strategy selected its levels
+}
+
 TEST(Report, BadOptionsAreRefusedByName) {
     const auto refused = [](const std::function<void(report::ReportOptions&)>& change,
                             const std::string& field) {

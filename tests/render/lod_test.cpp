@@ -26,15 +26,18 @@ struct Packed {
     std::string path;
 };
 
+/// A body phantom of these dimensions and spacing, packed into scratch folder `dir`.
+Packed packed_phantom(Vec3i dims, Vec3d spacing, const std::string& dir) {
+    PhantomSpec spec;
+    spec.dims = dims;
+    spec.spacing = spacing;
+    Packed r{make_body_phantom(spec), test::scratch_dir(dir) + "/body.fvb"};
+    pack_volume(r.volume, r.path);
+    return r;
+}
+
 const Packed& body() {
-    static const Packed p = [] {
-        PhantomSpec spec;
-        spec.dims = {64, 56, 160};
-        spec.spacing = {7.5, 7.5, 12};
-        Packed r{make_body_phantom(spec), test::scratch_dir("lod") + "/body.fvb"};
-        pack_volume(r.volume, r.path);
-        return r;
-    }();
+    static const Packed p = packed_phantom({64, 56, 160}, {7.5, 7.5, 12}, "lod");
     return p;
 }
 
@@ -336,6 +339,58 @@ TEST(Lod, ViewTermSparesBlocksOutsideTheView) {
     EXPECT_GT(outside, 0u);
 }
 
+TEST(Lod, OcclusionSparesBlocksBehindAnOpaqueWall) {
+    // Along y (the anterior view looks from −y): tissue, an opaque wall, the same tissue
+    // again, air. Seen from the front the second layer is hidden, from the back the first.
+    VolumeGeometry g;
+    g.dims = {64, 64, 32};
+    Volume v(g, VoxelType::Int16);
+    std::mt19937 rng(3);
+    for (int k = 0; k < 32; ++k)
+        for (int j = 0; j < 64; ++j)
+            for (int i = 0; i < 64; ++i) {
+                const int layer = j / 16;
+                const double tissue = 100 + 25 * std::sin(0.7 * i + 0.3 * k) + double(rng() % 80);
+                v.set_physical(v.index(i, j, k), layer == 1 ? 2000 : layer == 3 ? -1000 : tissue);
+            }
+    const std::string path = test::scratch_dir("wall") + "/wall.fvb";
+    pack_volume(v, path);
+    const FvbReader r(path);
+    const TransferFunction tf(
+        {{0, {1, 0.7, 0.6}, 0.0}, {250, {1, 0.9, 0.8}, 0.3}, {1500, {1, 1, 1}, 1.0}});
+    LodOptions o;
+    // 24 non-empty blocks at one voxel, and one tissue layer's 8 blocks at 16³: room for
+    // one layer, not both.
+    o.budget_bytes = 24 * 2 + 8 * (16 * 16 * 16 - 1) * 2;
+    auto layer_levels = [&](const LodSelection& sel, int layer) {
+        size_t upgraded = 0, blocks = 0;
+        for (size_t b = 0; b < r.block_count(); ++b)
+            if (r.grid().coord(b).y == layer) {
+                ++blocks;
+                upgraded += sel.level[b] > 1;
+            }
+        EXPECT_EQ(blocks, 8u);
+        return upgraded;
+    };
+    const LodSelection plain = select_lod(r, tf, o);
+    EXPECT_GT(layer_levels(plain, 0), 0u);  // without a camera both layers earn levels
+    EXPECT_GT(layer_levels(plain, 2), 0u);
+    for (const double azimuth : {0.0, 180.0}) {
+        const Camera cam = Camera::orbit(r.geometry(), azimuth, 0);
+        o.camera = &cam;
+        o.width = o.height = 128;
+        const LodSelection seen = select_lod(r, tf, o);
+        EXPECT_LE(seen.resident_bytes, o.budget_bytes);
+        const int front = azimuth == 0 ? 0 : 2, back = 2 - front;
+        EXPECT_EQ(layer_levels(seen, back), 0u) << "azimuth " << azimuth;
+        EXPECT_EQ(layer_levels(seen, front), 8u) << "azimuth " << azimuth;
+        o.occlusion = false;  // the same camera without the occlusion term: both again
+        const LodSelection unoccluded = select_lod(r, tf, o);
+        EXPECT_GT(layer_levels(unoccluded, back), 0u) << "azimuth " << azimuth;
+        o.occlusion = true;
+    }
+}
+
 TEST(Lod, TooSmallBudgetSaysWhatWouldWork) {
     const FvbReader r(body().path);
     try {
@@ -348,6 +403,12 @@ TEST(Lod, TooSmallBudgetSaysWhatWouldWork) {
 }
 
 namespace {
+/// A 128×128×320 body phantom (3.6×3.6×6 mm), packed once.
+const Packed& torso() {
+    static const Packed p = packed_phantom({128, 128, 320}, {3.6, 3.6, 6}, "p");
+    return p;
+}
+
 /// ΔE_RMS of each strategy against full resolution at a data-reduction ratio.
 std::array<double, 3> strategy_errors(const Volume& vol, const std::string& fvb_path,
                                       const TransferFunction& tf, double ratio) {
@@ -369,18 +430,41 @@ std::array<double, 3> strategy_errors(const Volume& vol, const std::string& fvb_
 }  // namespace
 
 TEST(Lod, TfBeatsRecEAndUniOnPhantom) {
-    PhantomSpec spec;
-    spec.dims = {128, 128, 320};
-    spec.spacing = {3.6, 3.6, 6};
-    const Volume v = make_body_phantom(spec);
-    const std::string fvb = test::scratch_dir("p") + "/p.fvb";
-    pack_volume(v, fvb);
     for (const char* preset : {"bone", "skin", "bodybag"})
         for (double ratio : {10.0, 30.0}) {
-            const auto e = strategy_errors(v, fvb, TransferFunction::preset(preset), ratio);
+            const auto e = strategy_errors(torso().volume, torso().path,
+                                           TransferFunction::preset(preset), ratio);
             EXPECT_LT(e[0], e[1]) << preset << " " << ratio << ":1 tf " << e[0] << " rece " << e[1];
             EXPECT_LT(e[0], e[2]) << preset << " " << ratio << ":1 tf " << e[0] << " uni " << e[2];
         }
+}
+
+TEST(Lod, OcclusionLowersTheErrorOfOpaqueSurfaces) {
+    // Skin and the body bag hide most of the body behind them: the budget the hidden blocks
+    // no longer take goes to the surface the view shows. (When written: skin ΔE_RMS 8.60
+    // with the term against 9.76 without, bodybag 3.50 against 4.41; at least 5 % is asked.)
+    const Volume& v = torso().volume;
+    const FvbReader r(torso().path);
+    const Camera cam = Camera::orbit(r.geometry(), 20, 10);
+    RenderSettings s = settings(96, 96);
+    s.step = {1.0, true};
+    for (const char* preset : {"skin", "bodybag"}) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        const Image full = render_reference(v, tf, cam, s);
+        LodOptions o;
+        o.budget_bytes = v.voxel_count() * 2 / 30;
+        o.camera = &cam;
+        o.width = o.height = 96;
+        double e[2];
+        for (int occluded = 0; occluded < 2; ++occluded) {
+            o.occlusion = occluded == 1;
+            BlockPool pool(r);
+            pool.apply(select_lod(r, tf, o));
+            e[occluded] = compare_images(render_reference(pool, tf, cam, s), full).delta_e_rms;
+        }
+        EXPECT_LT(e[1], 0.95 * e[0])
+            << preset << ": with occlusion " << e[1] << ", without " << e[0];
+    }
 }
 
 TEST(Lod, TfBeatsRecEAndUniOnRealCt) {

@@ -241,9 +241,20 @@ ReportResult run_report(const FvbReader& fvb, const ReportOptions& o) {
                 LodOptions lo;
                 lo.strategy = strategy;
                 lo.budget_bytes = ratio <= 1 ? size_t(1) << 60 : size_t(double(full_bytes) / ratio);
-                const LodSelection sel = select_lod(fvb, tf, lo);
-                const BlockPool::Update up = pool.apply(sel);
+                // Without the view term one selection serves the whole orbit; with it (and a
+                // budget) every view and size selects its own.
+                const bool per_view = o.view_lod && ratio > 1;
+                LodSelection sel;
+                BlockPool::Update up;
                 bool first_frame = true;
+                auto select = [&](const Camera* cam, int size) {
+                    lo.camera = cam;
+                    lo.width = lo.height = size;
+                    select_lod(fvb, tf, lo, sel);
+                    up = pool.apply(sel);
+                    first_frame = true;
+                };
+                if (!per_view) select(nullptr, 0);
                 struct Variant {
                     InterblockMode interp;
                     bool per_block_step;
@@ -252,48 +263,55 @@ ReportResult run_report(const FvbReader& fvb, const ReportOptions& o) {
                 for (InterblockMode m : o.interps) variants.push_back({m, true});
                 if (o.fixed_step_baseline && strategy == LodStrategy::Tf)
                     variants.push_back({InterblockMode::Max, false});
-                // Views innermost: the renderer's tables depend on the interpolation, so each
-                // variant builds them once for the whole orbit.
-                for (int size : o.sizes)
-                    for (const Variant& var : variants)
+                auto frame = [&](int size, const Variant& var, int v) {
+                    const Image& ref = refs[{tf_name, size, v}];
+                    const Camera cam = camera(v);
+                    const RenderSettings s = settings(size);
+                    ReportRow row = frame_row(tf_name, v, size);
+                    row.renderer = "fast";
+                    row.strategy = lod_strategy_name(strategy);
+                    row.ratio = ratio;
+                    row.interp = interblock_mode_name(var.interp);
+                    row.step = var.per_block_step ? "per-block" : "fixed";
+                    row.budget_bytes = ratio <= 1 ? 0 : lo.budget_bytes;
+                    row.resident_bytes = pool.resident_bytes();
+                    if (first_frame) {
+                        row.voxels_decoded = up.voxels_decoded;
+                        row.decode_ms = up.decode_ms;
+                        row.select_ms = sel.select_ms;
+                        first_frame = false;
+                    }
+                    FastOptions fo;
+                    fo.interp = var.interp;
+                    fo.per_block_step = var.per_block_step;
+                    RenderStats stats;
+                    time_frames(o.repeats, row, stats,
+                                [&] { renderer.render_into(img, tf, cam, s, fo, &stats); });
+                    ImageDiff diff = score(row, img, ref);
+                    res.rows.push_back(row);
+                    if (sheet_ready && v == 0 && size == sheet_size && ratio == res.sheet_ratio &&
+                        var.per_block_step && var.interp == sheet_interp) {
+                        sheet.strategies.push_back(row.strategy);
+                        sheet.images.push_back(img);
+                        sheet.diffs.push_back(std::move(diff));
+                    }
+                    tick();
+                };
+                if (per_view) {
+                    // Each view's selection, then its variants.
+                    for (int size : o.sizes)
                         for (int v = 0; v < o.views; ++v) {
-                            const Image& ref = refs[{tf_name, size, v}];
                             const Camera cam = camera(v);
-                            const RenderSettings s = settings(size);
-                            {
-                                ReportRow row = frame_row(tf_name, v, size);
-                                row.renderer = "fast";
-                                row.strategy = lod_strategy_name(strategy);
-                                row.ratio = ratio;
-                                row.interp = interblock_mode_name(var.interp);
-                                row.step = var.per_block_step ? "per-block" : "fixed";
-                                row.budget_bytes = ratio <= 1 ? 0 : lo.budget_bytes;
-                                row.resident_bytes = pool.resident_bytes();
-                                if (first_frame) {
-                                    row.voxels_decoded = up.voxels_decoded;
-                                    row.decode_ms = up.decode_ms;
-                                    row.select_ms = sel.select_ms;
-                                    first_frame = false;
-                                }
-                                FastOptions fo;
-                                fo.interp = var.interp;
-                                fo.per_block_step = var.per_block_step;
-                                RenderStats stats;
-                                time_frames(o.repeats, row, stats, [&] {
-                                    renderer.render_into(img, tf, cam, s, fo, &stats);
-                                });
-                                ImageDiff diff = score(row, img, ref);
-                                res.rows.push_back(row);
-                                if (sheet_ready && v == 0 && size == sheet_size &&
-                                    ratio == res.sheet_ratio && var.per_block_step &&
-                                    var.interp == sheet_interp) {
-                                    sheet.strategies.push_back(row.strategy);
-                                    sheet.images.push_back(img);
-                                    sheet.diffs.push_back(std::move(diff));
-                                }
-                                tick();
-                            }
+                            select(&cam, size);
+                            for (const Variant& var : variants) frame(size, var, v);
                         }
+                } else {
+                    // Views innermost: the renderer's tables depend on the interpolation, so
+                    // each variant builds them once for the whole orbit.
+                    for (int size : o.sizes)
+                        for (const Variant& var : variants)
+                            for (int v = 0; v < o.views; ++v) frame(size, var, v);
+                }
             }
         }
         res.sheet.push_back(std::move(sheet));

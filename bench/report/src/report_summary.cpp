@@ -57,6 +57,12 @@ std::string summary_markdown(const ReportResult& res, const ReportOptions& o,
         "(the pool carries over from the previous combination; the TFs visit the ratios "
         "alternately up and down, each ratio holding tf, rece, uni in turn), so only the first "
         "frame of a combination decodes.\n";
+    if (o.view_lod)
+        md +=
+            "- View-dependent selection (`--view-lod`): below 1:1 every view and size selects its "
+            "own levels, with upgrades finer than a pixel down-weighted, blocks outside the view "
+            "left at one voxel and, for `tf`, each block's upgrades scaled by the transmittance "
+            "in front of it; `voxels_decoded` is then that view's decode.\n";
     md +=
         "- TFs: bodybag, skin and bone are the thesis's autopsy presets; low-opacity is skin "
         "with every α × 0.2; high-opacity is opaque bone (α 0 at 150 HU to 1 at 500 HU).\n\n";

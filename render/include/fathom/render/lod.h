@@ -91,6 +91,13 @@ class PerceptualTf {
         alignas(16) float mean_seen[3][4];
     };
     void histogram_lanes(const BlockMeta* const (&metas)[4], HistogramLanes& out) const;
+    /// The share of a ray's light that crosses a block's depth (depth_steps), from its
+    /// simplified histogram (each segment at its nearest entry) as if each segment's voxels
+    /// formed their own columns along the ray: Σ h_i·e^(−τ_i·depth) / Σ h_i. That is the
+    /// most a block with this histogram can let through on average (a fine mixture lets
+    /// through e^(−τ̄·depth), less), so a thin opaque sheet or a rib hides only the share
+    /// of the block it fills.
+    float transmittance(const BlockMeta& meta) const;
     /// A block's depth in reference steps.
     double depth_steps() const { return m_depth_steps; }
     /// The linear colour a ray composites over a block's depth through a medium of extinction
@@ -129,6 +136,10 @@ struct LodOptions {
     /// entirely outside the view frustum get no upgrades at all.
     const Camera* camera = nullptr;
     int width = 0, height = 0;  ///< image size for the view-dependent weighting
+    /// With a camera and the tf strategy, also scale each block's upgrades by the
+    /// transmittance in front of it along the view (what PerceptualTf::transmittance lets
+    /// through the blocks before it): what the TF hides needs no resolution.
+    bool occlusion = true;
 };
 
 /// The chosen level of every block, and what it costs.

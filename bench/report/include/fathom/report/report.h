@@ -43,6 +43,9 @@ struct ReportOptions {
     /// Also render the `tf` strategy with `max` interpolation at a fixed step (no step × 16/n
     /// in coarse blocks): the fixed-step baseline.
     bool fixed_step_baseline = true;
+    /// Select the levels per view and size (LodOptions::camera: the pixel-size, frustum and,
+    /// for `tf`, occlusion terms) instead of once for the whole orbit.
+    bool view_lod = false;
     double sheet_ratio = 30;  ///< ratio shown in the contact sheet (the nearest one rendered)
     /// Called after every render with (renders done, renders in all).
     std::function<void(size_t, size_t)> progress;
