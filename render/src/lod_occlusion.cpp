@@ -10,8 +10,8 @@ namespace fathom {
 namespace {
 
 /// What a ray needs of a block and leaves there, in one place (one cache line a visit):
-/// its extinction per mm (negative: empty, neither occluding nor scored), and the sum of the
-/// transmittances in front of it and the count of the rays that met it.
+/// its extinction per mm (negative: empty, neither occluding nor scored), the sum over the
+/// rays that met it of the mean transmittance along their paths through it, and their count.
 struct BlockLight {
     float tau;
     float seen;
@@ -66,13 +66,15 @@ void march(const Ray& r, const VolumeGeometry& g, const BlockGrid& grid,
     for (;;) {
         const double tn = std::min(std::min(nx, ny), std::min(nz, t1));
         if (block->tau >= 0) {
-            block->seen += float(transmittance);
+            // The block's voxels lie along the whole path through it, each seen through what
+            // lies in front of it: the mean of the transmittance over the path, T·(1 − e^−d)/d
+            // for an optical depth d. Below 1e-4 nothing behind is worth a byte; the ray still
+            // counts the blocks it passes, so that they are known to be hidden, not unseen.
+            const double depth = double(block->tau) * (tn - t);
+            const double after = transmittance > 1e-4 ? transmittance * std::exp(-depth) : 0.0;
+            block->seen += float(depth > 1e-9 ? (transmittance - after) / depth : transmittance);
             ++block->rays;
-            // Below 1e-4 nothing behind is worth a byte; the ray still counts the blocks it
-            // passes, so that they are known to be hidden rather than unseen.
-            transmittance = transmittance > 1e-4
-                                ? transmittance * std::exp(-double(block->tau) * (tn - t))
-                                : 0.0;
+            transmittance = after;
         }
         t = tn;
         if (t >= t1) break;

@@ -8,7 +8,8 @@
 
 namespace fathom {
 
-/// Per block, the mean transmittance in front of it along the view's rays: a coarse grid of
+/// Per block, the mean transmittance along the view's rays through it (what lies in front of
+/// each point of their paths in it, the block's own share included): a coarse grid of
 /// them (one per block's projected width, never more than the image's pixels) marched
 /// through the block grid, each block letting through per mm what PerceptualTf::transmittance
 /// says crosses its depth. An error in a block reaches the image scaled by that

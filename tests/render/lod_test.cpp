@@ -441,8 +441,8 @@ TEST(Lod, TfBeatsRecEAndUniOnPhantom) {
 
 TEST(Lod, OcclusionLowersTheErrorOfOpaqueSurfaces) {
     // Skin and the body bag hide most of the body behind them: the budget the hidden blocks
-    // no longer take goes to the surface the view shows. (When written: skin ΔE_RMS 8.60
-    // with the term against 9.76 without, bodybag 3.50 against 4.41; at least 5 % is asked.)
+    // no longer take goes to the surface the view shows. (When written: skin ΔE_RMS 8.66
+    // with the term against 9.76 without, bodybag 3.46 against 4.41; at least 5 % is asked.)
     const Volume& v = torso().volume;
     const FvbReader r(torso().path);
     const Camera cam = Camera::orbit(r.geometry(), 20, 10);

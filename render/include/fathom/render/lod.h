@@ -136,9 +136,10 @@ struct LodOptions {
     /// entirely outside the view frustum get no upgrades at all.
     const Camera* camera = nullptr;
     int width = 0, height = 0;  ///< image size for the view-dependent weighting
-    /// With a camera and the tf strategy, also scale each block's upgrades by the
-    /// transmittance in front of it along the view (what PerceptualTf::transmittance lets
-    /// through the blocks before it): what the TF hides needs no resolution.
+    /// With a camera and the tf strategy, also scale each block's upgrades by the mean
+    /// transmittance along the view's rays through it (what PerceptualTf::transmittance lets
+    /// through the blocks before each point, and the block itself): what the TF hides needs
+    /// no resolution.
     bool occlusion = true;
 };
 
