@@ -93,8 +93,9 @@ Command add_render(CLI::App& app) {
                   "Fast renderer: keep the base step in every block instead of step x 16/n in a "
                   "block at level n");
     sub->add_flag("--view-lod", o->view_lod,
-                  "With --budget: down-weight upgrades finer than a pixel and skip blocks outside "
-                  "the view");
+                  "With --budget: select the levels for this view: down-weight upgrades finer "
+                  "than a pixel, skip blocks outside the view and (--lod tf) weigh each block by "
+                  "the light that reaches it past what the TF makes opaque");
     sub->add_option("--frames", o->frames,
                     "Render a camera orbit, e.g. orbit:36, reusing the block pool between frames; "
                     "images are written as OUT_000.png, OUT_001.png, ...");

@@ -275,6 +275,25 @@ TEST(Cli, PackInfoUnpackRenderFvb) {
     EXPECT_EQ(c["delta_e_max"], 0.0);
 }
 
+TEST(Cli, ViewLodSelectsEveryFrameOfAnOrbitWithinTheBudget) {
+    const std::string dir = scratch_dir("view_lod");
+    const std::string fvb = dir + "/body.fvb";
+    ASSERT_EQ(run_fathom("pack '" + small_phantom() + "' -o '" + fvb + "'").exit_code, 0);
+    const auto r = run_fathom("render '" + fvb + "' --tf skin --budget 120KiB --view-lod --frames orbit:3 "
+                              "--size 64x64 -o '" + dir + "/f.png' --stats '" + dir + "/s.json'");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    const auto j = nlohmann::json::parse(test::read_file(dir + "/s.json"));
+    ASSERT_EQ(j["frames"].size(), 3u);
+    size_t later_decodes = 0;  // the view moved, so the levels did
+    for (size_t f = 0; f < 3; ++f) {
+        const auto& frame = j["frames"][f];
+        EXPECT_LE(frame["resident_bytes"].get<double>(), 120.0 * 1024) << "frame " << f;
+        if (f > 0) later_decodes += frame["blocks_decoded"].get<size_t>();
+        EXPECT_TRUE(fs::exists(dir + "/f_00" + std::to_string(f) + ".png"));
+    }
+    EXPECT_GT(later_decodes, 0u);
+}
+
 TEST(Cli, DamagedFvbExitsThree) {
     const std::string dir = scratch_dir("fvb");
     const std::string fvb = dir + "/body.fvb";
