@@ -46,8 +46,9 @@ PerceptualTf::PerceptualTf(const TransferFunction& tf, double lo, double hi, int
         tstar[i] = linear_rgb_to_luv(rgb * c.a);  // thesis eq. 3.1
         const double tau = -std::log1p(-std::min(double(c.a), 0.999));
         const Vec3d luv = linear_rgb_to_luv(seen(tau, rgb * tau));
-        const double record[kRecord] = {tstar[i].x, tstar[i].y, tstar[i].z, tau, tau * c.r, tau * c.g,
-                                        tau * c.b,  0.0,        luv.x,      luv.y, luv.z,   0.0};
+        const double record[kRecord] = {tstar[i].x, tstar[i].y, tstar[i].z, tau,
+                                        tau * c.r,  tau * c.g,  tau * c.b,  std::exp(-tau * m_depth_steps),
+                                        luv.x,      luv.y,      luv.z,      0.0};
         for (size_t k = 0; k < kRecord; ++k) m_channels[kRecord * i + k] = float(record[k]);
     }
     // The perturbation rows in float, from T* over an index range wide enough for every
@@ -160,7 +161,7 @@ float PerceptualTf::transmittance(const BlockMeta& m) const {
         x = x < top ? x : top;
         x = x > 0.0f ? x : 0.0f;
         const double h = m.histogram[i];
-        sum += h * std::exp(-double(m_channels[kRecord * size_t(x) + 3]) * m_depth_steps);
+        sum += h * double(m_channels[kRecord * size_t(x) + 7]);  // e^(−τ·depth)
         count += h;
     }
     return count > 0 ? float(sum / count) : 1.0f;
@@ -268,7 +269,7 @@ void PerceptualTf::histogram_lanes(const BlockMeta* const (&metas)[4], Histogram
             e[l] = at_record(at[l], 4);
         }
         transpose(t[0], t[1], t[2], t[3]);  // L*, u*, v*, τ
-        transpose(e[0], e[1], e[2], e[3]);  // τ·r, τ·g, τ·b, 0
+        transpose(e[0], e[1], e[2], e[3]);  // τ·r, τ·g, τ·b (and e^(−τ·depth), unused here)
         extinction += h * t[3];
         for (int c = 0; c < 3; ++c) {
             emission[c] += h * e[c];

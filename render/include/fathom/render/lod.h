@@ -119,8 +119,8 @@ class PerceptualTf {
     double m_lo, m_scale;
     double m_depth_steps = 16.0;  ///< a block's depth in reference steps
     size_t m_entries;
-    /// Per entry a record of 12 floats: T*'s L*, u*, v* and τ; τ·rgb and a 0; the L*u*v* of
-    /// seen(τ, τ·rgb) and a 0.
+    /// Per entry a record of 12 floats: T*'s L*, u*, v* and τ; τ·rgb and e^(−τ·depth_steps)
+    /// (what crosses a block's depth); the L*u*v* of seen(τ, τ·rgb) and a 0.
     std::vector<float> m_channels;
     std::vector<float> m_perturbation;  ///< rows of the entries and a pad past each end
 };
