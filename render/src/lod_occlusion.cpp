@@ -19,8 +19,8 @@ struct BlockLight {
 };
 
 /// Marches one ray through the block grid (block b covers [b, b + 1) in u = (index + ½)/16),
-/// adding the transmittance in front of each non-empty block it enters to its seen and
-/// counting the ray.
+/// adding the mean transmittance along its path through each non-empty block it enters to the
+/// block's seen and counting the ray there.
 void march(const Ray& r, const VolumeGeometry& g, const BlockGrid& grid,
            std::vector<BlockLight>& light) {
     const Vec3d o = g.patient_to_index(r.origin);
