@@ -22,11 +22,6 @@ BlockGrid::BlockGrid(Vec3i voxel_dims) : dims(voxel_dims) {
     for (int a = 0; a < 3; ++a) blocks[a] = (voxel_dims[a] + kBlockSize - 1) / kBlockSize;
 }
 
-Vec3i BlockGrid::extent(size_t b) const {
-    const Vec3i o = origin(b);
-    return {std::min(16, dims.x - o.x), std::min(16, dims.y - o.y), std::min(16, dims.z - o.z)};
-}
-
 bool is_fvb_file(const std::string& path) {
     char m[8] = {};
     FILE* f = std::fopen(path.c_str(), "rb");

@@ -98,24 +98,19 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
     const size_t n = m_entries;
     const float* record = m_channels.data();
     const float top = float(n - 1), last = float(stride() - 1);
-    const float base = float((double(m.min) - m_lo) * m_scale);
-    const float step = float((double(m.max) - double(m.min)) / 8.0 * m_scale);
     const float pad = float(kPerturbationPad) + 0.5f;
-    // Clamped so that NaN lands on an end: a < b ? a : b is b for NaN.
-    auto entry = [&](float x) { const float c = x < top ? x : top; return c > 0.0f ? c : 0.0f; };
-    auto index = [&](float x) { const float c = x < last ? x : last; return c > 0.0f ? c : 0.0f; };
-    float h[8];
+    float h[8], x[8];
     int at[8], slot[8];
+    segment_positions(m, x);
     for (int i = 0; i < 8; ++i) {
-        const float x = base + (float(i) + 0.5f) * step;
-        at[i] = int(entry(x + 0.5f));  // nearest entry
-        slot[i] = int(index(x + pad));
+        at[i] = int(clamp_entry(x[i] + 0.5f, top));  // nearest entry
+        slot[i] = int(clamp_entry(x[i] + pad, last));
         h[i] = float(m.histogram[i]);
     }
     // At the mean, interpolated: T* (and τ, unused) and the colour seen through it.
     Quad mean, mean_seen;
     {
-        const float c = entry(float((double(m.mean) - m_lo) * m_scale));
+        const float c = clamp_entry(float((double(m.mean) - m_lo) * m_scale), top);
         const size_t k = size_t(std::min(int(c), int(n) - 2));
         const Quad f(c - float(k));
         const float* r = record + kRecord * k;
@@ -153,15 +148,13 @@ PerceptualTf::HistogramTerms PerceptualTf::histogram_terms(const BlockMeta& m,
 
 float PerceptualTf::transmittance(const BlockMeta& m) const {
     const float top = float(m_entries - 1);
-    const float base = float((double(m.min) - m_lo) * m_scale);
-    const float step = float((double(m.max) - double(m.min)) / 8.0 * m_scale);
+    float x[8];
+    segment_positions(m, x);
     double sum = 0, count = 0;
     for (int i = 0; i < 8; ++i) {
-        float x = base + (float(i) + 0.5f) * step + 0.5f;  // nearest entry, clamped (NaN to 0)
-        x = x < top ? x : top;
-        x = x > 0.0f ? x : 0.0f;
+        const size_t at = size_t(clamp_entry(x[i] + 0.5f, top));  // nearest entry
         const double h = m.histogram[i];
-        sum += h * double(m_channels[kRecord * size_t(x) + 7]);  // e^(−τ·depth)
+        sum += h * double(m_channels[kRecord * at + 7]);  // e^(−τ·depth)
         count += h;
     }
     return count > 0 ? float(sum / count) : 1.0f;
@@ -192,7 +185,7 @@ void transpose(Quad& a, Quad& b, Quad& c, Quad& d) {
     d = high(t1, t3);
 }
 
-/// Clamped to [0, top] as histogram_terms clamps: a < b ? a : b is b for NaN.
+/// PerceptualTf::clamp_entry lane by lane: a < b ? a : b is b for NaN.
 Quad clamped(const Quad& x, float top) {
     const Quad c = xsimd::select(x < Quad(top), x, Quad(top));
     return xsimd::select(c > Quad(0.0f), c, Quad(0.0f));

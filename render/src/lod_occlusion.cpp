@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 namespace fathom {
 
@@ -123,7 +124,7 @@ void block_visibility(const FvbReader& fvb, const std::vector<BlockClass>& klass
     const double block_mm = 16.0 * g.min_spacing();
     const double view_mm = camera.perspective
                                ? 2.0 * length(camera.target - camera.eye) *
-                                     std::tan(0.5 * camera.fov_deg * 3.14159265358979323846 / 180.0)
+                                     std::tan(0.5 * camera.fov_deg * std::numbers::pi / 180.0)
                                : camera.view_height_mm;
     const int h = std::clamp(int(std::ceil(view_mm / block_mm)), 1, std::max(1, height));
     const int w = std::clamp(int(std::lround(double(h) * width / std::max(1, height))), 1,

@@ -101,11 +101,9 @@ class ViewTerm {
         std::array<double, 4> w{1, 1, 1, 1};
         if (!m_on) return w;
         const VolumeGeometry& g = m_fvb.geometry();
-        // One coord() (two divisions) for both: origin() and extent() would take three.
-        const BlockGrid& grid = m_fvb.grid();
-        const Vec3i c = grid.coord(b), org{c.x * 16, c.y * 16, c.z * 16};
-        const Vec3i ext{std::min(16, grid.dims.x - org.x), std::min(16, grid.dims.y - org.y),
-                        std::min(16, grid.dims.z - org.z)};
+        // One coord() (two divisions) for both: origin(b) and extent(b) would take two each.
+        const Vec3i c = m_fvb.grid().coord(b), org{c.x * 16, c.y * 16, c.z * 16},
+                    ext = m_fvb.grid().extent(c);
         const Vec3d centre = g.index_to_patient(Vec3d(org.x, org.y, org.z) +
                                                 Vec3d(ext.x - 1, ext.y - 1, ext.z - 1) * 0.5);
         const double radius = 0.5 * length(Vec3d(ext.x, ext.y, ext.z) * g.spacing);

@@ -8,6 +8,7 @@
 #include <fathom/core/volume.h>
 #include <fathom/core/volume_io.h>
 
+#include <algorithm>
 #include <array>
 #include <functional>
 #include <memory>
@@ -32,7 +33,12 @@ struct BlockGrid {
     /// First voxel of block b.
     Vec3i origin(size_t b) const { const Vec3i c = coord(b); return {c.x * 16, c.y * 16, c.z * 16}; }
     /// True extent of block b (16 except at the far edges).
-    Vec3i extent(size_t b) const;
+    Vec3i extent(size_t b) const { return extent(coord(b)); }
+    /// The same for the block at grid coordinates c.
+    Vec3i extent(const Vec3i& c) const {
+        return {std::min(16, dims.x - 16 * c.x), std::min(16, dims.y - 16 * c.y),
+                std::min(16, dims.z - 16 * c.z)};
+    }
 };
 
 /// Per-block figures the LOD selector reads without touching voxels. Physical units.

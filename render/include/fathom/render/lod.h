@@ -115,6 +115,17 @@ class PerceptualTf {
     static constexpr size_t kRecord = 12;  ///< floats per entry in m_channels
     static constexpr size_t kPerturbationPad = 1024;
     size_t stride() const { return m_entries + 2 * kPerturbationPad; }
+    /// The midpoints of a block's eight histogram segments, in entries (not clamped).
+    void segment_positions(const BlockMeta& m, float (&x)[8]) const {
+        const float base = float((double(m.min) - m_lo) * m_scale);
+        const float step = float((double(m.max) - double(m.min)) / 8.0 * m_scale);
+        for (int i = 0; i < 8; ++i) x[i] = base + (float(i) + 0.5f) * step;
+    }
+    /// x clamped to [0, top]; NaN lands on an end (a < b ? a : b is b for NaN).
+    static float clamp_entry(float x, float top) {
+        const float c = x < top ? x : top;
+        return c > 0.0f ? c : 0.0f;
+    }
 
     double m_lo, m_scale;
     double m_depth_steps = 16.0;  ///< a block's depth in reference steps
