@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <numbers>
 #include <optional>
 
 namespace fathom {
@@ -72,13 +73,33 @@ class TfBins {
     size_t m_first_visible = kBins;
 };
 
+/// A block's bounding sphere in patient mm, for the view term.
+struct BlockSphere {
+    Vec3d centre;
+    double radius;
+};
+
+/// The bounding spheres of `blocks`, in their order.
+void block_spheres(const FvbReader& fvb, const std::vector<uint32_t>& blocks,
+                   std::vector<BlockSphere>& out) {
+    const VolumeGeometry& g = fvb.geometry();
+    out.resize(blocks.size());
+    for (size_t i = 0; i < blocks.size(); ++i) {
+        const Vec3i c = fvb.grid().coord(blocks[i]), ext = fvb.grid().extent(c);
+        const Vec3d centre = g.index_to_patient(Vec3d(c.x * 16, c.y * 16, c.z * 16) +
+                                                Vec3d(ext.x - 1, ext.y - 1, ext.z - 1) * 0.5);
+        out[i] = {centre, 0.5 * length(Vec3d(ext.x, ext.y, ext.z) * g.spacing)};
+    }
+}
+
 /// View-dependent factors for the upgrades of a block to levels 2, 4, 8 and 16: 0 outside
 /// the frustum, (voxel/pixel)² where an upgrade's voxels project below a pixel, else 1. The
-/// camera's frame is worked out once per selection, not per block.
+/// camera's frame, and for orthographic views the pixel factors, are worked out once per
+/// selection, not per block; the blocks' spheres once per set of varying blocks.
 class ViewTerm {
   public:
     ViewTerm(const FvbReader& fvb, const LodOptions& o)
-        : m_fvb(fvb), m_on(o.camera && o.width > 0 && o.height > 0) {
+        : m_on(o.camera && o.width > 0 && o.height > 0) {
         if (!m_on) return;
         const Camera& cam = *o.camera;
         m_eye = cam.eye;
@@ -88,49 +109,45 @@ class ViewTerm {
         m_aspect = double(o.width) / double(o.height);
         m_perspective = cam.perspective;
         m_height = o.height;
-        if (cam.perspective) {
-            m_tan = std::tan(0.5 * cam.fov_deg * 3.14159265358979323846 / 180.0);
-        } else {
-            m_half_h = 0.5 * cam.view_height_mm;
-            m_pixel_mm = cam.view_height_mm / o.height;
-        }
         const Vec3d sp = fvb.geometry().spacing;
         m_spacing = std::max({sp.x, sp.y, sp.z});
+        if (cam.perspective) {
+            m_tan = std::tan(0.5 * cam.fov_deg * std::numbers::pi / 180.0);
+        } else {
+            m_half_h = 0.5 * cam.view_height_mm;
+            m_pixel = pixel_weights(cam.view_height_mm / o.height);
+        }
     }
-    std::array<double, 4> weights(size_t b) const {
-        std::array<double, 4> w{1, 1, 1, 1};
-        if (!m_on) return w;
-        const VolumeGeometry& g = m_fvb.geometry();
-        // One coord() (two divisions) for both: origin(b) and extent(b) would take two each.
-        const Vec3i c = m_fvb.grid().coord(b), org{c.x * 16, c.y * 16, c.z * 16},
-                    ext = m_fvb.grid().extent(c);
-        const Vec3d centre = g.index_to_patient(Vec3d(org.x, org.y, org.z) +
-                                                Vec3d(ext.x - 1, ext.y - 1, ext.z - 1) * 0.5);
-        const double radius = 0.5 * length(Vec3d(ext.x, ext.y, ext.z) * g.spacing);
-        const Vec3d d = centre - m_eye;
-        double half_h = m_half_h, pixel_mm = m_pixel_mm;
+    std::array<double, 4> weights(const BlockSphere& sphere) const {
+        if (!m_on) return {1, 1, 1, 1};
+        const double radius = sphere.radius;
+        const Vec3d d = sphere.centre - m_eye;
+        double half_h = m_half_h;
         if (m_perspective) {
             const double depth = dot(d, m_fwd);
             if (depth + radius <= 0) return {0, 0, 0, 0};  // behind the eye
             half_h = std::max(depth, 1e-6) * m_tan;
-            pixel_mm = 2.0 * half_h / m_height;
         }
         if (std::abs(dot(d, m_up)) > half_h + radius ||
             std::abs(dot(d, m_right)) > half_h * m_aspect + radius)
             return {0, 0, 0, 0};  // outside the frustum
+        return m_perspective ? pixel_weights(2.0 * half_h / m_height) : m_pixel;
+    }
+
+  private:
+    std::array<double, 4> pixel_weights(double pixel_mm) const {
+        std::array<double, 4> w{1, 1, 1, 1};
         for (int i = 0; i < 4; ++i) {
             const double voxel_mm = m_spacing * 16.0 / kBlockLevels[i + 1];
             if (voxel_mm < pixel_mm) w[size_t(i)] = (voxel_mm / pixel_mm) * (voxel_mm / pixel_mm);
         }
         return w;
     }
-
-  private:
-    const FvbReader& m_fvb;
     bool m_on;
     bool m_perspective = false;
     Vec3d m_eye, m_fwd, m_right, m_up;
-    double m_aspect = 1, m_tan = 0, m_half_h = 0, m_pixel_mm = 0, m_spacing = 0;
+    double m_aspect = 1, m_tan = 0, m_half_h = 0, m_spacing = 0;
+    std::array<double, 4> m_pixel{1, 1, 1, 1};
     int m_height = 1;
 };
 
@@ -461,6 +478,12 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
             view_keys.resize(g.varying.size());
             view_bucket_bytes.assign(kKeyBuckets, 0);
             const ViewTerm view_term(fvb, o);
+            static thread_local std::vector<BlockSphere> spheres;
+            static thread_local uint64_t spheres_build = 0;
+            if (spheres_build != g.build) {
+                block_spheres(fvb, g.varying, spheres);
+                spheres_build = g.build;
+            }
             static thread_local std::vector<float> visibility;
             const bool occlusion =
                 o.occlusion && o.strategy == LodStrategy::Tf && o.width > 0 && o.height > 0;
@@ -470,7 +493,7 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
             for (size_t v = 0; v < g.varying.size(); ++v) {
                 const size_t b = g.varying[v];
                 std::array<float, 4>& k = view_keys[v];
-                const std::array<double, 4> view = view_term.weights(b);
+                const std::array<double, 4> view = view_term.weights(spheres[v]);
                 if (view[0] == 0) {  // outside the view frustum: no upgrades
                     k = {-1, -1, -1, -1};
                     continue;

@@ -339,6 +339,42 @@ TEST(Lod, ViewTermSparesBlocksOutsideTheView) {
     EXPECT_GT(outside, 0u);
 }
 
+TEST(Lod, PerspectiveViewTermSparesBlocksBehindTheEye) {
+    // The eye inside the body, looking towards the head: the blocks wholly behind it get no
+    // upgrades, those ahead do, with the occlusion term's rays fanning out from the eye.
+    const FvbReader r(body().path);
+    const TransferFunction tf = TransferFunction::preset("skin");
+    Camera cam;
+    cam.eye = r.geometry().centre();
+    cam.target = cam.eye + Vec3d(0, 0, 100);
+    cam.up = {0, 1, 0};
+    cam.perspective = true;
+    cam.fov_deg = 60;
+    LodOptions o;
+    o.budget_bytes = size_t(1) << 30;  // room for everything: only the weights matter
+    o.camera = &cam;
+    o.width = o.height = 64;
+    const LodSelection sel = select_lod(r, tf, o);
+    EXPECT_LE(sel.resident_bytes, o.budget_bytes);
+    const Vec3d fwd = normalize(cam.target - cam.eye);
+    size_t behind = 0, ahead = 0;
+    for (size_t b = 0; b < r.block_count(); ++b) {
+        if (sel.level[b] == 0) continue;
+        const Vec3i org = r.grid().origin(b);
+        const Vec3d c = r.geometry().index_to_patient(Vec3d(org.x + 7.5, org.y + 7.5, org.z + 7.5));
+        const double radius = 0.5 * length(Vec3d(16, 16, 16) * r.geometry().spacing);
+        const double depth = dot(c - cam.eye, fwd);
+        if (depth + radius < 0) {
+            EXPECT_EQ(sel.level[b], 1) << "block " << b << " lies behind the eye";
+            ++behind;
+        } else if (depth > radius && sel.level[b] > 1) {
+            ++ahead;
+        }
+    }
+    EXPECT_GT(behind, 0u);
+    EXPECT_GT(ahead, 0u);
+}
+
 TEST(Lod, OcclusionSparesBlocksBehindAnOpaqueWall) {
     // Along y (the anterior view looks from −y): tissue, an opaque wall, the same tissue
     // again, air. Seen from the front the second layer is hidden, from the back the first.
