@@ -91,7 +91,8 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
     // A block that is not resident (empty under the TF) is never sampled: inside it the value
     // is its mean, which the TF makes transparent. Nor does it take part in its neighbours'
     // blends: a resident block keeps its own samples up to a face it shares with one.
-    if (pool.level(hb) == 0) return pool.mean(hb);
+    const int home_level = pool.level(hb);
+    if (home_level == 0) return pool.mean(hb);
     // The 2×2×2 blocks around p on the dual grid (block centres at 16k + 7.5): within one dual
     // cell the set of blocks and their pairings stay fixed, so every weight below moves
     // continuously with p; cells change only at block centres, deep inside a sample boundary,
@@ -104,6 +105,30 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
         lo[a] = std::clamp(c, 0, g.blocks[a] - 1);
         if (!two[a] && c + 1 >= g.blocks[a]) lo[a] = g.blocks[a] - 1;
     }
+    // Where every block of the dual cell is at the home block's level, every pair below has
+    // the home block's δ; farther than that from each face, every mode then gives the home
+    // block weight 1 and the others 0 (edge_weight clamps to exactly 0 or 1), and the blend
+    // would return sample_block(hb) bit for bit: answer that directly. In a full-resolution
+    // pool (the references' pool) that is most samples.
+    bool interior = true;
+    for (int a = 0; a < 3 && interior; ++a) {
+        if (!two[a]) continue;
+        const double x = p[a] - ((lo[a] + 1) * 16.0 - 0.5);  // from the face between the pair
+        interior = home[a] == lo[a] ? x <= -interblock_delta_high(home_level)
+                                    : x >= interblock_delta_low(home_level);
+    }
+    for (int corner = 1; corner < 8 && interior; ++corner) {
+        int c[3];
+        bool skip = false;
+        for (int a = 0; a < 3; ++a) {
+            const int bit = (corner >> a) & 1;
+            skip = skip || (bit && !two[a]);
+            c[a] = lo[a] + bit;
+        }
+        interior = skip || pool.level(g.index(c[0], c[1], c[2])) == home_level;
+    }
+    if (interior && pool.level(g.index(lo[0], lo[1], lo[2])) == home_level)
+        return sample_block(pool, hb, local);
     double sum = 0, wsum = 0;
     for (int corner = 0; corner < 8; ++corner) {
         int c[3];
