@@ -69,6 +69,18 @@ double edge_weight(InterblockMode mode, double x, double da, double db) {
     }
 }
 
+/// Grid coordinates of corner `corner` of the dual cell at lo (bit a set: lo[a] + 1 along axis
+/// a); false for a corner past the grid, along an axis without a pair.
+bool dual_corner(const int (&lo)[3], const bool (&two)[3], int corner, int (&c)[3]) {
+    bool inside = true;
+    for (int a = 0; a < 3; ++a) {
+        const int bit = (corner >> a) & 1;
+        inside = inside && (!bit || two[a]);
+        c[a] = lo[a] + bit;
+    }
+    return inside;
+}
+
 }  // namespace
 
 double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMode mode) {
@@ -105,6 +117,8 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
         lo[a] = std::clamp(c, 0, g.blocks[a] - 1);
         if (!two[a] && c + 1 >= g.blocks[a]) lo[a] = g.blocks[a] - 1;
     }
+    double from_face[3];  // p from the face between the pair along each axis
+    for (int a = 0; a < 3; ++a) from_face[a] = p[a] - ((lo[a] + 1) * 16.0 - 0.5);
     // Where every block of the dual cell is at the home block's level, every pair below has
     // the home block's δ; farther than that from each face, every mode then gives the home
     // block weight 1 and the others 0 (edge_weight clamps to exactly 0 or 1), and the blend
@@ -113,32 +127,20 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
     bool interior = true;
     for (int a = 0; a < 3 && interior; ++a) {
         if (!two[a]) continue;
-        const double x = p[a] - ((lo[a] + 1) * 16.0 - 0.5);  // from the face between the pair
-        interior = home[a] == lo[a] ? x <= -interblock_delta_high(home_level)
-                                    : x >= interblock_delta_low(home_level);
+        interior = home[a] == lo[a] ? from_face[a] <= -interblock_delta_high(home_level)
+                                    : from_face[a] >= interblock_delta_low(home_level);
     }
-    for (int corner = 1; corner < 8 && interior; ++corner) {
+    for (int corner = 0; corner < 8 && interior; ++corner) {
         int c[3];
-        bool skip = false;
-        for (int a = 0; a < 3; ++a) {
-            const int bit = (corner >> a) & 1;
-            skip = skip || (bit && !two[a]);
-            c[a] = lo[a] + bit;
-        }
-        interior = skip || pool.level(g.index(c[0], c[1], c[2])) == home_level;
+        if (dual_corner(lo, two, corner, c))
+            interior = pool.level(g.index(c[0], c[1], c[2])) == home_level;
     }
-    if (interior && pool.level(g.index(lo[0], lo[1], lo[2])) == home_level)
-        return sample_block(pool, hb, local);
+    if (interior) return sample_block(pool, hb, local);
     double sum = 0, wsum = 0;
     for (int corner = 0; corner < 8; ++corner) {
         int c[3];
-        bool skip = false;
-        for (int a = 0; a < 3; ++a) {
-            const int bit = (corner >> a) & 1;
-            if (bit && !two[a]) skip = true;
-            c[a] = lo[a] + bit;
-        }
-        if (skip || pool.level(g.index(c[0], c[1], c[2])) == 0) continue;
+        if (!dual_corner(lo, two, corner, c) || pool.level(g.index(c[0], c[1], c[2])) == 0)
+            continue;
         double w = 1;
         for (int a = 0; a < 3 && w > 0; ++a) {
             if (!two[a]) continue;
@@ -148,9 +150,8 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
             cb[a] = lo[a] + 1;
             const int la = pool.level(g.index(ca[0], ca[1], ca[2]));
             const int lb = pool.level(g.index(cb[0], cb[1], cb[2]));
-            const double x = p[a] - ((lo[a] + 1) * 16.0 - 0.5);  // from the face between them
-            const double e =
-                edge_weight(mode, x, interblock_delta_high(la), interblock_delta_low(lb));
+            const double e = edge_weight(mode, from_face[a], interblock_delta_high(la),
+                                         interblock_delta_low(lb));
             w *= ((corner >> a) & 1) ? e : 1.0 - e;
         }
         if (w <= 0) continue;
