@@ -168,6 +168,9 @@ Command add_render(CLI::App& app) {
                         cam.eye = parse_vec3(o->eye, "--eye");
                         cam.target = parse_vec3(o->target, "--target");
                         cam.up = parse_vec3(o->up, "--up");
+                        FATHOM_THROW_IF(length(cam.target - cam.eye) < 1e-9, InvalidArgument,
+                                        "--eye and --target: they are the same point; give a "
+                                        "target away from the eye");
                         FATHOM_THROW_IF(length(cross(cam.target - cam.eye, cam.up)) < 1e-9,
                                         InvalidArgument,
                                         "--eye, --target and --up: the view direction must not be "

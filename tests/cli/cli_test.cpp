@@ -53,6 +53,10 @@ TEST(Cli, UsageErrorsExitTwo) {
     EXPECT_EQ(run_fathom("render '" + p + "' -o '" + out + "' --size 10by10").exit_code, 2);
     EXPECT_EQ(run_fathom("render '" + p + "' -o '" + out + "' --step -1").exit_code, 2);
     EXPECT_EQ(run_fathom("render '" + p + "' -o '" + out + "' --tf nosuchpreset").exit_code, 2);
+    const auto same_point =
+        run_fathom("render '" + p + "' -o '" + out + "' --eye 1,2,3 --target 1,2,3");
+    EXPECT_EQ(same_point.exit_code, 2);
+    EXPECT_NE(same_point.out.find("same point"), std::string::npos) << same_point.out;
     EXPECT_EQ(run_fathom("phantom --dims 0,4,4 -o '" + out + ".nrrd'").exit_code, 2);
     EXPECT_FALSE(fs::exists(out));
 }
