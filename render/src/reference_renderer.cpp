@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 namespace fathom {
 
@@ -62,6 +63,22 @@ template <class T> struct TrilinearSampler {
 
     double fetch(int i, int j, int k) const { return double(data[size_t(k) * sxy + size_t(j) * sx + size_t(i)]); }
 
+    double operator()(const Vec3d& p) const {
+        return trilinear([this](int i, int j, int k) { return fetch(i, j, k); }, p, {nx, ny, nz});
+    }
+};
+
+/// TrilinearSampler over a pool that holds every block at level 16: the voxel (i, j, k)
+/// read in place from its block's slot.
+template <class T>
+struct PoolVoxelSampler {
+    const std::vector<const T*>& blocks;  ///< per block, its 16³ stored samples
+    size_t bx, bxy;                       ///< blocks per row, per slice
+    int nx, ny, nz;
+    double fetch(int i, int j, int k) const {
+        const T* b = blocks[size_t(k >> 4) * bxy + size_t(j >> 4) * bx + size_t(i >> 4)];
+        return double(b[(size_t(k & 15) << 8) | (size_t(j & 15) << 4) | size_t(i & 15)]);
+    }
     double operator()(const Vec3d& p) const {
         return trilinear([this](int i, int j, int k) { return fetch(i, j, k); }, p, {nx, ny, nz});
     }
@@ -230,6 +247,43 @@ Image render_reference(const Volume& volume, const TransferFunction& tf, const C
                                           size_t(g.dims.x) * size_t(g.dims.y)};
         return render_with(sampler, g, volume.rescale, tf, camera, settings, stats, depth);
     });
+}
+
+Image render_reference_full(const BlockPool& pool, const TransferFunction& tf, const Camera& camera,
+                            const RenderSettings& settings, RenderStats* stats,
+                            std::vector<double>* depth) {
+    const FvbReader& fvb = pool.fvb();
+    const VolumeGeometry& g = fvb.geometry();
+    const BlockGrid& grid = pool.grid();
+    for (size_t b = 0; b < grid.count(); ++b)
+        FATHOM_THROW_IF(pool.level(b) != 16, InvalidArgument,
+                        "%s: block %zu is at level %d; the full-resolution reference needs every "
+                        "block at 16 (an unlimited budget with --lod uni)",
+                        fvb.path().c_str(), b, pool.level(b));
+    auto render = [&](auto tag) {
+        using T = decltype(tag);
+        std::vector<const T*> blocks(grid.count());
+        for (size_t b = 0; b < blocks.size(); ++b)
+            blocks[b] = static_cast<const T*>(pool.block_samples(b));
+        const PoolVoxelSampler<T> sampler{blocks,
+                                          size_t(grid.blocks.x),
+                                          size_t(grid.blocks.x) * size_t(grid.blocks.y),
+                                          g.dims.x,
+                                          g.dims.y,
+                                          g.dims.z};
+        return render_with(sampler, g, pool.rescale(), tf, camera, settings, stats, depth);
+    };
+    switch (fvb.stored_type()) {
+        case VoxelType::UInt8:
+            return render(uint8_t{});
+        case VoxelType::UInt16:
+            return render(uint16_t{});
+        case VoxelType::Int16:
+            return render(int16_t{});
+        default:
+            FATHOM_THROW(Unsupported, "%s: stored voxel type %d has no integer samples",
+                         fvb.path().c_str(), int(fvb.stored_type()));
+    }
 }
 
 Image render_reference(const BlockPool& pool, const TransferFunction& tf, const Camera& camera,

@@ -201,6 +201,38 @@ TEST(Lod, UnlimitedBudgetMatchesFullResolution) {
     }
 }
 
+TEST(Lod, FullResolutionReferenceReadsThePoolInPlace) {
+    // 64 × 56 × 160: the y edge blocks hold 8 of 16 rows, the rest is padding.
+    const FvbReader r(body().path);
+    BlockPool pool(r);
+    pool.apply(select(r, TransferFunction::preset("bone"), LodStrategy::Uni, size_t(1) << 32));
+    for (const char* preset : {"bone", "skin"}) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        for (int azimuth : {0, 35, 90}) {
+            const Camera cam = Camera::orbit(r.geometry(), azimuth, 20);
+            const Image full = render_reference(body().volume, tf, cam, settings(48, 96));
+            const Image in_place = render_reference_full(pool, tf, cam, settings(48, 96));
+            // The same voxels through the same interpolation: the same floats.
+            ASSERT_EQ(in_place.rgba, full.rgba) << preset << " azimuth " << azimuth;
+            // And what the interblock sampler makes of the same pool.
+            EXPECT_EQ(compare_images(render_reference(pool, tf, cam, settings(48, 96)), in_place)
+                          .delta_e_max,
+                      0.0)
+                << preset << " azimuth " << azimuth;
+        }
+    }
+    // A pool with a block below 16 (tf culls the empty ones) is refused, naming a block.
+    const TransferFunction bone = TransferFunction::preset("bone");
+    pool.apply(select(r, bone, LodStrategy::Tf, size_t(1) << 32));
+    try {
+        render_reference_full(pool, bone, Camera::orbit(r.geometry(), 0, 0), settings(8, 8));
+        FAIL() << "a culled pool was rendered as full resolution";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
+        EXPECT_NE(std::string(e.what()).find("block"), std::string::npos) << e.what();
+    }
+}
+
 TEST(Lod, SelectionIsDeterministic) {
     const FvbReader r(body().path);
     const TransferFunction tf = TransferFunction::preset("skin");

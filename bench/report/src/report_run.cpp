@@ -122,13 +122,6 @@ ImageDiff score(ReportRow& row, const Image& img, const Image& ref) {
     return d;
 }
 
-/// Ratios in the order the i-th TF visits them: alternately ascending and descending.
-std::vector<double> snake(const ReportOptions& o, size_t index) {
-    std::vector<double> ratios = detail::sorted_ratios(o);
-    if (index % 2) std::reverse(ratios.begin(), ratios.end());
-    return ratios;
-}
-
 }  // namespace
 
 ReportResult run_report(const FvbReader& fvb, const ReportOptions& o) {
@@ -213,7 +206,7 @@ ReportResult run_report(const FvbReader& fvb, const ReportOptions& o) {
                     RenderStats stats;
                     Image ref;
                     time_frames(o.reference_repeats, row, stats, [&] {
-                        ref = render_reference(pool, tf, camera(v), settings(size), &stats);
+                        ref = render_reference_full(pool, tf, camera(v), settings(size), &stats);
                     });
                     refs[{tf_name, size, v}] = std::move(ref);
                     res.rows.push_back(row);
@@ -221,100 +214,139 @@ ReportResult run_report(const FvbReader& fvb, const ReportOptions& o) {
                 }
         }
     }
-    // Then the fast renderer. TFs visit the ratios alternately up and down, so the pool
-    // passes through full resolution (the costly decode) as rarely as possible.
+    // Then the fast renderer, ordered so that the pool decodes as little as it can: the
+    // pool changes only when the selection does, and only rece and uni at any ratio, or tf
+    // at full resolution, leave it close to where it was.
+    //  1. rece and uni at 1:1 hold every block, as the references' pool does: no decoding.
+    //  2. tf at 1:1 for each TF drops what that TF hides, and decodes only what the TF
+    //     before it hid and this one shows.
+    //  3. rece and uni below 1:1 do not depend on the TF: one selection serves every TF.
+    //  4. tf below 1:1, each TF visiting the ratios alternately down and up.
+    std::vector<SheetEntry> sheets(o.tfs.size());
+    std::vector<TransferFunction> tfs;
     for (size_t ti = 0; ti < o.tfs.size(); ++ti) {
-        const std::string& tf_name = o.tfs[ti];
-        const TransferFunction tf = report_tf(tf_name);
-        SheetEntry sheet;
-        sheet.tf = tf_name;
-        sheet.reference = refs[{tf_name, sheet_size, 0}];
-
-        for (double ratio : snake(o, ti)) {
-            // At full resolution rece and uni hold every block, as the references' pool does:
-            // a TF that starts there renders them before tf drops its empty blocks.
-            std::vector<LodStrategy> order = o.strategies;
-            if (ratio <= 1 && ti % 2 == 0)
-                std::stable_partition(order.begin(), order.end(),
-                                      [](LodStrategy st) { return st != LodStrategy::Tf; });
-            for (const LodStrategy strategy : order) {
-                LodOptions lo;
-                lo.strategy = strategy;
-                lo.budget_bytes = ratio <= 1 ? size_t(1) << 60 : size_t(double(full_bytes) / ratio);
-                // Without the view term one selection serves the whole orbit; with it (and a
-                // budget) every view and size selects its own.
-                const bool per_view = o.view_lod && ratio > 1;
-                LodSelection sel;
-                BlockPool::Update up;
-                bool first_frame = true;
-                auto select = [&](const Camera* cam, int size) {
-                    lo.camera = cam;
-                    lo.width = lo.height = size;
-                    select_lod(fvb, tf, lo, sel);
-                    up = pool.apply(sel);
-                    first_frame = true;
-                };
-                if (!per_view) select(nullptr, 0);
-                struct Variant {
-                    InterblockMode interp;
-                    bool per_block_step;
-                };
-                std::vector<Variant> variants;
-                for (InterblockMode m : o.interps) variants.push_back({m, true});
-                if (o.fixed_step_baseline && strategy == LodStrategy::Tf)
-                    variants.push_back({InterblockMode::Max, false});
-                auto frame = [&](int size, const Variant& var, int v) {
-                    const Image& ref = refs[{tf_name, size, v}];
-                    const Camera cam = camera(v);
-                    const RenderSettings s = settings(size);
-                    ReportRow row = frame_row(tf_name, v, size);
-                    row.renderer = "fast";
-                    row.strategy = lod_strategy_name(strategy);
-                    row.ratio = ratio;
-                    row.interp = interblock_mode_name(var.interp);
-                    row.step = var.per_block_step ? "per-block" : "fixed";
-                    row.budget_bytes = ratio <= 1 ? 0 : lo.budget_bytes;
-                    row.resident_bytes = pool.resident_bytes();
-                    if (first_frame) {
-                        row.voxels_decoded = up.voxels_decoded;
-                        row.decode_ms = up.decode_ms;
-                        row.select_ms = sel.select_ms;
-                        first_frame = false;
-                    }
-                    FastOptions fo;
-                    fo.interp = var.interp;
-                    fo.per_block_step = var.per_block_step;
-                    RenderStats stats;
-                    time_frames(o.repeats, row, stats,
-                                [&] { renderer.render_into(img, tf, cam, s, fo, &stats); });
-                    ImageDiff diff = score(row, img, ref);
-                    res.rows.push_back(row);
-                    if (sheet_ready && v == 0 && size == sheet_size && ratio == res.sheet_ratio &&
-                        var.per_block_step && var.interp == sheet_interp) {
-                        sheet.strategies.push_back(row.strategy);
-                        sheet.images.push_back(img);
-                        sheet.diffs.push_back(std::move(diff));
-                    }
-                    tick();
-                };
-                if (per_view) {
-                    // Each view's selection, then its variants.
-                    for (int size : o.sizes)
-                        for (int v = 0; v < o.views; ++v) {
-                            const Camera cam = camera(v);
-                            select(&cam, size);
-                            for (const Variant& var : variants) frame(size, var, v);
-                        }
-                } else {
-                    // Views innermost: the renderer's tables depend on the interpolation, so
-                    // each variant builds them once for the whole orbit.
-                    for (int size : o.sizes)
-                        for (const Variant& var : variants)
-                            for (int v = 0; v < o.views; ++v) frame(size, var, v);
-                }
+        tfs.push_back(report_tf(o.tfs[ti]));
+        sheets[ti].tf = o.tfs[ti];
+        sheets[ti].reference = refs[{o.tfs[ti], sheet_size, 0}];
+    }
+    // Renders every row of one strategy and ratio for the TFs `which` (indices into o.tfs).
+    const auto run = [&](LodStrategy strategy, double ratio, const std::vector<size_t>& which) {
+        LodOptions lo;
+        lo.strategy = strategy;
+        lo.budget_bytes = ratio <= 1 ? size_t(1) << 60 : size_t(double(full_bytes) / ratio);
+        // Without the view term one selection serves the whole orbit; with it (and a budget)
+        // every view and size selects its own.
+        const bool per_view = o.view_lod && ratio > 1;
+        LodSelection sel;
+        BlockPool::Update up;
+        bool first_frame = true;
+        // The selection reads the TF only for the tf strategy (which runs one TF at a time).
+        auto select = [&](const Camera* cam, int size) {
+            lo.camera = cam;
+            lo.width = lo.height = size;
+            select_lod(fvb, tfs[which.front()], lo, sel);
+            up = pool.apply(sel);
+            first_frame = true;
+        };
+        if (!per_view) select(nullptr, 0);
+        struct Variant {
+            InterblockMode interp;
+            bool per_block_step;
+        };
+        std::vector<Variant> variants;
+        for (InterblockMode m : o.interps) variants.push_back({m, true});
+        if (o.fixed_step_baseline && strategy == LodStrategy::Tf)
+            variants.push_back({InterblockMode::Max, false});
+        auto frame = [&](size_t ti, int size, const Variant& var, int v) {
+            const std::string& tf_name = o.tfs[ti];
+            const Image& ref = refs[{tf_name, size, v}];
+            const Camera cam = camera(v);
+            const RenderSettings s = settings(size);
+            ReportRow row = frame_row(tf_name, v, size);
+            row.renderer = "fast";
+            row.strategy = lod_strategy_name(strategy);
+            row.ratio = ratio;
+            row.interp = interblock_mode_name(var.interp);
+            row.step = var.per_block_step ? "per-block" : "fixed";
+            row.budget_bytes = ratio <= 1 ? 0 : lo.budget_bytes;
+            row.resident_bytes = pool.resident_bytes();
+            if (first_frame) {
+                row.voxels_decoded = up.voxels_decoded;
+                row.decode_ms = up.decode_ms;
+                row.select_ms = sel.select_ms;
+                first_frame = false;
             }
+            FastOptions fo;
+            fo.interp = var.interp;
+            fo.per_block_step = var.per_block_step;
+            RenderStats stats;
+            time_frames(o.repeats, row, stats,
+                        [&] { renderer.render_into(img, tfs[ti], cam, s, fo, &stats); });
+            ImageDiff diff = score(row, img, ref);
+            res.rows.push_back(row);
+            if (sheet_ready && v == 0 && size == sheet_size && ratio == res.sheet_ratio &&
+                var.per_block_step && var.interp == sheet_interp) {
+                sheets[ti].strategies.push_back(row.strategy);
+                sheets[ti].images.push_back(img);
+                sheets[ti].diffs.push_back(std::move(diff));
+            }
+            tick();
+        };
+        if (per_view) {
+            // Each view's selection, then its TFs and variants.
+            for (int size : o.sizes)
+                for (int v = 0; v < o.views; ++v) {
+                    const Camera cam = camera(v);
+                    select(&cam, size);
+                    for (size_t ti : which)
+                        for (const Variant& var : variants) frame(ti, size, var, v);
+                }
+        } else {
+            // Views innermost: the renderer's tables depend on the TF and the interpolation,
+            // so each pair builds them once for the whole orbit.
+            for (size_t ti : which)
+                for (int size : o.sizes)
+                    for (const Variant& var : variants)
+                        for (int v = 0; v < o.views; ++v) frame(ti, size, var, v);
         }
-        res.sheet.push_back(std::move(sheet));
+    };
+    const auto wants = [&](LodStrategy st) {
+        return std::find(o.strategies.begin(), o.strategies.end(), st) != o.strategies.end();
+    };
+    std::vector<size_t> every_tf(o.tfs.size());
+    for (size_t ti = 0; ti < every_tf.size(); ++ti) every_tf[ti] = ti;
+    std::vector<double> reduced;  // the ratios below full resolution, ascending
+    for (double ratio : ratios)
+        if (ratio > 1) reduced.push_back(ratio);
+    const bool full = ratios.front() <= 1;
+    const LodStrategy baselines[] = {LodStrategy::RecE, LodStrategy::Uni};
+    if (full)
+        for (const LodStrategy st : baselines)
+            if (wants(st)) run(st, 1, every_tf);
+    if (full && wants(LodStrategy::Tf))
+        for (size_t ti = 0; ti < o.tfs.size(); ++ti) run(LodStrategy::Tf, 1, {ti});
+    for (double ratio : reduced)
+        for (const LodStrategy st : baselines)
+            if (wants(st)) run(st, ratio, every_tf);
+    if (wants(LodStrategy::Tf))
+        for (size_t ti = 0; ti < o.tfs.size(); ++ti) {
+            std::vector<double> order = reduced;
+            if (ti % 2) std::reverse(order.begin(), order.end());
+            for (double ratio : order) run(LodStrategy::Tf, ratio, {ti});
+        }
+    // The sheet's columns in the order the strategies were asked for.
+    for (SheetEntry& e : sheets) {
+        SheetEntry sorted;
+        sorted.tf = e.tf;
+        sorted.reference = std::move(e.reference);
+        for (const LodStrategy st : o.strategies)
+            for (size_t i = 0; i < e.strategies.size(); ++i)
+                if (e.strategies[i] == lod_strategy_name(st)) {
+                    sorted.strategies.push_back(e.strategies[i]);
+                    sorted.images.push_back(std::move(e.images[i]));
+                    sorted.diffs.push_back(std::move(e.diffs[i]));
+                }
+        res.sheet.push_back(std::move(sorted));
     }
     res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return res;

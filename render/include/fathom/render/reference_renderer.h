@@ -68,4 +68,13 @@ Image render_reference(const BlockPool& pool, const TransferFunction& tf, const 
                        std::vector<double>* depth = nullptr,
                        InterblockMode interp = InterblockMode::Nearest);
 
+/// render_reference on the full volume, for a pool that holds every block at level 16: the
+/// voxels are read in place from the pool's blocks (no second copy of the volume) and
+/// interpolated as render_reference(volume) does, without the interblock sampler's work per
+/// sample, so the image is render_reference(volume)'s and, at level 16, the pool overload's.
+/// InvalidArgument names the first block at another level.
+Image render_reference_full(const BlockPool& pool, const TransferFunction& tf, const Camera& camera,
+                            const RenderSettings& settings, RenderStats* stats = nullptr,
+                            std::vector<double>* depth = nullptr);
+
 }  // namespace fathom
