@@ -28,6 +28,7 @@ struct DualCellLanes {
     alignas(64) float face[3][W];   ///< the face between the cell's blocks: 16(lo + 1) − 0.5
     alignas(64) float level[8][W];  ///< per corner block; 0 = not resident
     alignas(64) float inv_f[8][W], last[8][3][W], org[8][3][W];
+    alignas(64) float uniform_last[3][W];  ///< uniform_last when the cell is uniform
     const void* samples[8][W];
     DualCellLanes() {
         std::memset(static_cast<void*>(this), 0, sizeof *this);  // idle lanes compute on zeros
@@ -41,6 +42,17 @@ template <int W>
 void copy_cell(const DualCell& dc, const float cell[3], DualCellLanes<W>& C, int l) {
     for (int a = 0; a < 3; ++a) C.cell[a][l] = cell[a];
     C.full[l] = dc.full ? 1.0f : 0.0f;
+    if (dc.uniform) {  // what uniform_lanes reads, no more
+        const KernelBlock& e = *dc.blk[0];
+        C.level[0][l] = float(e.level);
+        C.inv_f[0][l] = e.inv_f;
+        for (int a = 0; a < 3; ++a) {
+            C.uniform_last[a][l] = float(uniform_last(dc, a));
+            C.org[0][a][l] = float(dc.lo[a] * 16);
+        }
+        for (int corner = 0; corner < 8; ++corner) C.samples[corner][l] = dc.blk[corner]->samples;
+        return;
+    }
     for (int a = 0; a < 3; ++a) {
         C.face[a][l] = float(dc.lo[a] + 1) * 16.0f - 0.5f;
         for (int pair = 0; pair < 4; ++pair) {
@@ -58,6 +70,60 @@ void copy_cell(const DualCell& dc, const float cell[3], DualCellLanes<W>& C, int
             C.last[corner][a][l] = float(e.last[a]);
             C.org[corner][a][l] = float((dc.lo[a] + ((corner >> a) & 1)) * 16);
         }
+    }
+}
+
+/// uniform_value for the lanes of `bits` (whose cells in C are uniform) at positions p, in
+/// value[l]: its operations in its order, the sample coordinates in SIMD and only the loads
+/// per lane.
+template <class L, class T, int W>
+void uniform_lanes(const DualCellLanes<W>& C, const float (&p)[3][W], uint32_t bits, float* value) {
+    using F = decltype(L::set(0.0f));
+    const F zero = L::set(0.0f), one = L::set(1.0f);
+    alignas(64) int32_t block[8][W], offset[8][W];  // per corner: which cell block, which sample
+    Corners<T, W> cell{};                           // lanes outside `bits` blend zeros
+    for (int i = 0; i < W; i += L::size) {
+        const F n = L::load(&C.level[0][i]), inv_f = L::load(&C.inv_f[0][i]);
+        const F origin = L::sel(n == one, L::set(7.5f), zero);
+        F lo[3], hi[3], lo_up[3],
+            hi_up[3];  // each axis's two sample indices, and in the upper block?
+        for (int a = 0; a < 3; ++a) {
+            const F last = L::load(&C.uniform_last[a][i]);
+            const F x = L::min(
+                L::max((L::load(&p[a][i]) - L::load(&C.org[0][a][i]) - origin) * inv_f, zero),
+                last);
+            const F i0 = L::floor(x);
+            const auto at_last = i0 >= last;
+            const F j0 = L::sel(at_last, last, i0), j1 = L::sel(at_last, last, i0 + one);
+            L::store(&cell.f[a][i], L::sel(at_last, zero, x - i0));
+            lo_up[a] = L::sel(j0 >= n, one, zero);
+            hi_up[a] = L::sel(j1 >= n, one, zero);
+            lo[a] = j0 - lo_up[a] * n;
+            hi[a] = j1 - hi_up[a] * n;
+        }
+        for (int corner = 0; corner < 8; ++corner) {
+            F c[3], up[3];
+            for (int a = 0; a < 3; ++a) {
+                const bool upper = (corner >> a) & 1;
+                c[a] = upper ? hi[a] : lo[a];
+                up[a] = upper ? hi_up[a] : lo_up[a];
+            }
+            // Offsets below n³ ≤ 512 and block bits below 8: exact in float.
+            L::store_int(&offset[corner][i], (c[2] * n + c[1]) * n + c[0]);
+            L::store_int(&block[corner][i], up[0] + up[1] * L::set(2.0f) + up[2] * L::set(4.0f));
+        }
+    }
+    for (uint32_t left = bits; left; left &= left - 1) {
+        const int l = __builtin_ctz(left);
+        for (int corner = 0; corner < 8; ++corner)
+            cell.c[corner][l] =
+                float(static_cast<const T*>(C.samples[block[corner][l]][l])[offset[corner][l]]);
+    }
+    alignas(64) float out[W];
+    for (int i = 0; i < W; i += L::size) L::store(out + i, trilinear_at<L>(cell, i));
+    for (uint32_t left = bits; left; left &= left - 1) {
+        const int l = __builtin_ctz(left);
+        value[l] = out[l];
     }
 }
 
@@ -81,7 +147,7 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
         }
         L::store(changed + i, L::sel(moved, L::set(1.0f), L::set(0.0f)));
     }
-    uint32_t simd_bits = 0;
+    uint32_t simd_bits = 0, uniform_bits = 0;
     for (uint32_t left = bits; left; left &= left - 1) {
         const int l = __builtin_ctz(left);
         const DeferredLane& d = lanes[l];
@@ -94,8 +160,12 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
             value[l] = interblock_value<T>(s, d.p, d.home, &dual[l]);
             continue;
         }
-        simd_bits |= 1u << l;
+        if (dual[l].uniform)
+            uniform_bits |= 1u << l;
+        else
+            simd_bits |= 1u << l;
     }
+    if (uniform_bits) uniform_lanes<L, T, W>(C, p, uniform_bits, value);
     if (!simd_bits) return;
 
     const F zero = L::set(0.0f), one = L::set(1.0f);

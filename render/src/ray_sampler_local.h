@@ -5,10 +5,11 @@
 // FATHOM_KERNEL_NS (see there).
 #include "ray_scene_local.h"
 
+#include <x86intrin.h>
+#include <array>
 #include <cstdint>
 #include <cstring>
 #include <type_traits>
-#include <x86intrin.h>
 
 #ifdef FATHOM_KERNEL_ARCH
 #include <xsimd/xsimd.hpp>
@@ -271,6 +272,9 @@ struct DualCell {
     int lo[3];
     bool two[3];
     bool full;  ///< every block at level 16 or not resident
+    /// With max interpolation, the level n < 16 when every block is resident at n (else 0):
+    /// the blend is then exactly trilinear over the blocks' common sample grid (uniform_value).
+    uint8_t uniform;
     const KernelBlock* blk[8];
     /// Per axis and pair, the edge weight as a clamped line, e = clamp(m + x · (x < 0 ? k_lo :
     /// k_hi), 0, 1), from δ_high of the lower block and δ_low of the upper (edge_line). An axis
@@ -296,6 +300,29 @@ inline void edge_line(int mode, float da, float db, float& k_lo, float& k_hi, fl
     }
 }
 
+/// edge_line for every pair of levels (index 0 for level 0, else 1 + log2 level) under one
+/// mode, worked out once: a dual cell's twelve pairs then cost lookups, not divisions.
+struct EdgeLines {
+    float k_lo[6][6], k_hi[6][6], m[6][6];
+};
+inline const EdgeLines& edge_lines(int mode) {
+    static const auto tables = [] {
+        std::array<EdgeLines, 4> t{};
+        for (int mode = 0; mode <= 3; ++mode)  // 0 (nearest) gets max's, as edge_line gives
+            for (int a = 0; a < 6; ++a)
+                for (int b = 0; b < 6; ++b) {
+                    const int la = a ? 1 << (a - 1) : 0, lb = b ? 1 << (b - 1) : 0;
+                    edge_line(mode, delta_high(la), delta_low(lb), t[size_t(mode)].k_lo[a][b],
+                              t[size_t(mode)].k_hi[a][b], t[size_t(mode)].m[a][b]);
+                }
+        return t;
+    }();
+    return tables[size_t(mode & 3)];
+}
+inline int level_slot(int level) {
+    return level ? __builtin_ctz(unsigned(level)) + 1 : 0;
+}
+
 /// The dual cell around clamped index position p, in `dc` (kept when p is still in the cell
 /// dc holds). Returns true when it changed.
 inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& dc) {
@@ -315,25 +342,81 @@ inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& d
         dc.lo[a] = lo[a];
         dc.two[a] = two[a];
     }
+    bool same = s.interp == 3;
     for (int corner = 0; corner < 8; ++corner) {
         const int c[3] = {lo[0] + (two[0] ? corner & 1 : 0), lo[1] + (two[1] ? (corner >> 1) & 1 : 0),
                           lo[2] + (two[2] ? (corner >> 2) & 1 : 0)};
         dc.blk[corner] = &block_at(s, c[0], c[1], c[2]);
         dc.full = dc.full && (dc.blk[corner]->level == 16 || dc.blk[corner]->level == 0);
+        same = same && dc.blk[corner]->level == dc.blk[0]->level;
     }
+    const int n = dc.blk[0]->level;
+    dc.uniform = same && n > 0 && n < 16 ? uint8_t(n) : 0;
+    if (dc.uniform) return true;  // uniform_value needs no edge lines
+    const EdgeLines& lines = edge_lines(s.interp);
     for (int a = 0; a < 3; ++a) {
         const int u = (a + 1) % 3, v = (a + 2) % 3;
         for (int pair = 0; pair < 4; ++pair) {
             const int corner = ((pair & 1) << u) | (((pair >> 1) & 1) << v);
             if (two[a]) {
-                edge_line(s.interp, delta_high(dc.blk[corner]->level), delta_low(dc.blk[corner | (1 << a)]->level),
-                          dc.k_lo[a][pair], dc.k_hi[a][pair], dc.m[a][pair]);
+                const int la = level_slot(dc.blk[corner]->level),
+                          lb = level_slot(dc.blk[corner | (1 << a)]->level);
+                dc.k_lo[a][pair] = lines.k_lo[la][lb];
+                dc.k_hi[a][pair] = lines.k_hi[la][lb];
+                dc.m[a][pair] = lines.m[la][lb];
             } else {
                 dc.k_lo[a][pair] = dc.k_hi[a][pair] = dc.m[a][pair] = 0;
             }
         }
     }
     return true;
+}
+
+/// Max interpolation in a dual cell whose blocks are all resident at one level n < 16
+/// (dc.uniform): trilinear over their common sample grid. Along each axis the blocks'
+/// samples lie every f = 16/n voxels (sample j of block b on voxel 16b + j·f; the one sample
+/// of a level-1 block, by its δ of 8, at its centre 16b + 7.5), and the max edge weight rises
+/// linearly from the last sample of the lower block to the first of the upper, where each
+/// block's clamped value stays at its boundary sample. The dual-grid blend is therefore the
+/// linear interpolation between those two samples along every axis that crosses a face, and
+/// the block's own trilinear one along the others: one trilinear sample over the grid, from
+/// eight samples instead of eight blocks' trilinear samples. Equal to interblock_value's
+/// general blend up to float rounding.
+/// The last sample coordinate of a uniform cell on axis a, counted from the lower block's
+/// first sample over its one or two blocks: 2n − 1 at most, less what the last block's true
+/// extent cuts.
+inline int uniform_last(const DualCell& dc, int a) {
+    return dc.two[a] ? dc.uniform + dc.blk[1 << a]->last[a] : dc.blk[0]->last[a];
+}
+
+template <class T>
+float uniform_value(const float p[3], const DualCell& dc) {
+    const int n = dc.uniform;
+    const float inv_f = float(n) * 0.0625f, origin = n == 1 ? 7.5f : 0.0f;
+    int i0[3], i1[3];
+    float f[3];
+    for (int a = 0; a < 3; ++a) {
+        const int last = uniform_last(dc, a);
+        const float x = fclamp((p[a] - float(dc.lo[a] * 16) - origin) * inv_f, 0.0f, float(last));
+        i0[a] = int(x);
+        if (i0[a] >= last) {
+            i0[a] = i1[a] = last;
+            f[a] = 0;
+        } else {
+            i1[a] = i0[a] + 1;
+            f[a] = x - float(i0[a]);
+        }
+    }
+    float c[8];
+    for (int corner = 0; corner < 8; ++corner) {
+        const int i = corner & 1 ? i1[0] : i0[0], j = corner & 2 ? i1[1] : i0[1],
+                  k = corner & 4 ? i1[2] : i0[2];
+        // Sample index i on an axis is in the upper block when i ≥ n.
+        const int b = int(i >= n) | int(j >= n) << 1 | int(k >= n) << 2;
+        const int x = i - (i >= n ? n : 0), y = j - (j >= n ? n : 0), z = k - (k >= n ? n : 0);
+        c[corner] = float(static_cast<const T*>(dc.blk[b]->samples)[(z * n + y) * n + x]);
+    }
+    return trilinear(c, f);
 }
 
 /// Interblock interpolation at clamped index position p (thesis §3.1.4): the dual-grid
@@ -372,6 +455,7 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
         }
         if (wsum > 0) return sum / wsum;
     }
+    if (dc.uniform) return uniform_value<T>(p, dc);
     // Edge weights of the upper block of each pair along each axis; the pair index is the
     // corner's bits on the other two axes. An axis with one block has weight 0 for its upper
     // corners, so they drop out.

@@ -131,3 +131,30 @@ TEST(RayKernel, SamplerIsTheInterblockFunction) {
 }
 
 }  // namespace fathom
+
+namespace fathom {
+
+TEST(RayKernel, UniformLevelCellsAreTheInterblockFunction) {
+    // Every block at one level: each dual cell takes uniform_value (one trilinear sample over
+    // the blocks' common sample grid), which must be the general max blend (the reference's,
+    // in double) up to float rounding, on a volume whose y and z edge blocks are cut short.
+    const FvbReader r(test::packed_phantom({40, 36, 50}, {8, 8, 8},
+                                           test::scratch_dir("kernel") + "/uniform.fvb"));
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> ux(-1, 40), uy(-1, 36), uz(-1, 50);
+    for (int level : {1, 2, 4, 8}) {
+        BlockPool pool(r);
+        pool.apply(test::fixed_levels(r, [&](size_t) { return level; }));
+        const KernelView sample(r, pool, InterblockMode::Max);
+        double worst = 0;
+        for (int i = 0; i < 20000; ++i) {
+            const float px = float(ux(rng)), py = float(uy(rng)), pz = float(uz(rng));
+            const double want = sample_interblock(pool, Vec3d{px, py, pz}, InterblockMode::Max);
+            worst = std::max(worst, std::abs(sample(px, py, pz) - want));
+            ASSERT_EQ(sample(px, py, pz), sample.one_by_one(px, py, pz)) << "level " << level;
+        }
+        EXPECT_LT(worst, 0.05) << "level " << level;
+    }
+}
+
+}  // namespace fathom
