@@ -205,6 +205,9 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
             const F n = L::load(&C.level[corner][i]);
             const auto use = (wc > zero) & (n > zero) & (L::load(on + i) != zero);
             L::store(&w[corner][i], L::sel(use, wc, zero));
+            // A corner that no lane of the batch weighs (most samples blend across one face,
+            // so two of the eight corners) needs no cell.
+            if (!L::any(use)) continue;
             // The corner block's own clamped trilinear cell (block_corners).
             F c0[3], next[3];
             const F inv_f = L::load(&C.inv_f[corner][i]);
