@@ -49,14 +49,16 @@ std::string summary_markdown(const ReportResult& res, const ReportOptions& o,
           std::to_string(o.reference_repeats) + " per reference view.\n";
     md +=
         "- Reference: the reference renderer (scalar, double precision) on a pool holding every "
-        "block at full resolution, empty ones included, which is rendering the full volume, at "
-        "the same base step. Every ΔE and SSIM is against it, per view and size.\n";
+        "block at full resolution, empty ones included, its voxels read in place and "
+        "interpolated as over the full volume (the same image as rendering the volume), at the "
+        "same base step. Every ΔE and SSIM is against it, per view and size.\n";
     md +=
         "- Budget at ratio R: the volume's voxel bytes / R. Ratio 1 has no budget. "
         "`voxels_decoded` counts the voxels decoded before a frame in the report's order "
-        "(the pool carries over from the previous combination; the TFs visit the ratios "
-        "alternately up and down, each ratio holding tf, rece, uni in turn), so only the first "
-        "frame of a combination decodes.\n";
+        "(the pool carries over from the previous combination: rece and uni at 1:1 on the "
+        "references' pool, tf at 1:1 for each TF, rece and uni below 1:1 once for all TFs, as "
+        "their selections do not read the TF, then tf for each TF with the ratios alternately "
+        "up and down), so only the first frame after a selection decodes.\n";
     if (o.view_lod)
         md +=
             "- View-dependent selection (`--view-lod`): below 1:1 every view and size selects its "
