@@ -116,6 +116,10 @@ TEST(FastRenderer, AgreesWithTheOracleForEveryStoredType) {
                                             render_reference(p.volume, tf, cam, s));
         EXPECT_LT(df.delta_e_rms, 0.5) << voxel_type_name(type);
         EXPECT_EQ(df.delta_e6, 0.0) << voxel_type_name(type);
+        // The reference read in place from the full pool (the report's) is the volume's image.
+        EXPECT_EQ(render_reference_full(*full, tf, cam, s).rgba,
+                  render_reference(p.volume, tf, cam, s).rgba)
+            << voxel_type_name(type);
         BlockPool mixed(r);
         mixed.apply(mixed_levels(r, {1, 2, 4, 8, 16, 16}));
         for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Max}) {
