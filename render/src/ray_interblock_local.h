@@ -24,6 +24,7 @@ template <int W>
 struct DualCellLanes {
     alignas(64) float cell[3][W];  ///< floor((p − 7.5)/16) of the cell lane l holds
     alignas(64) float full[W];     ///< 1 when that cell is wholly at 16 or not resident
+    alignas(64) float uniform[W];  ///< 1 when that cell is uniform (DualCell::uniform)
     alignas(64) float m[3][4][W], k_lo[3][4][W], k_hi[3][4][W];  ///< edge lines (DualCell)
     alignas(64) float face[3][W];   ///< the face between the cell's blocks: 16(lo + 1) − 0.5
     alignas(64) float level[8][W];  ///< per corner block; 0 = not resident
@@ -42,6 +43,7 @@ template <int W>
 void copy_cell(const DualCell& dc, const float cell[3], DualCellLanes<W>& C, int l) {
     for (int a = 0; a < 3; ++a) C.cell[a][l] = cell[a];
     C.full[l] = dc.full ? 1.0f : 0.0f;
+    C.uniform[l] = dc.uniform ? 1.0f : 0.0f;
     if (dc.uniform) {  // what uniform_lanes reads, no more
         const KernelBlock& e = *dc.blk[0];
         C.level[0][l] = float(e.level);
@@ -160,7 +162,9 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
             value[l] = interblock_value<T>(s, d.p, d.home, &dual[l]);
             continue;
         }
-        if (dual[l].uniform)
+        // By the copy, which is this position's cell: the lane's DualCell may since have
+        // served another of its positions (fetch_lane, gradient samples).
+        if (C.uniform[l] != 0)
             uniform_bits |= 1u << l;
         else
             simd_bits |= 1u << l;

@@ -158,3 +158,44 @@ TEST(RayKernel, UniformLevelCellsAreTheInterblockFunction) {
 }
 
 }  // namespace fathom
+
+namespace fathom {
+
+TEST(RayKernel, InterblockLanesFollowTheirCopyOfTheCell) {
+    // A lane's DualCell may serve another of its positions between two blends (fetch_lane,
+    // gradient samples) while its struct-of-arrays copy still holds the cell of the next one.
+    // The blend must take the path of that cell: uniform (z blocks 0 and 1 at level 4) or
+    // general (z blocks 1 and 2 at levels 4 and 8), whatever the DualCell last held.
+    const FvbReader r(
+        test::packed_phantom({40, 36, 50}, {8, 8, 8}, test::scratch_dir("kernel") + "/stale.fvb"));
+    BlockPool pool(r);
+    pool.apply(test::fixed_levels(r, [&](size_t b) { return r.grid().coord(b).z >= 2 ? 8 : 4; }));
+    const KernelView view(r, pool, InterblockMode::Max);
+    namespace k = detail::kernel_test;
+    const float uniform_p[3] = {15.8f, 15.9f, 15.7f}, mixed_p[3] = {15.8f, 15.9f, 31.7f};
+    for (const auto& [first, other] :
+         {std::pair{uniform_p, mixed_p}, std::pair{mixed_p, uniform_p}}) {
+        k::DualCell dual[1];
+        dual[0].invalidate();
+        k::DualCellLanes<1> cells;
+        k::DeferredLane lane[1];
+        auto blend = [&](const float* p) {
+            for (int a = 0; a < 3; ++a) {
+                lane[0].p[a] = p[a];
+                lane[0].home[a] = int(p[a]) / 16;
+            }
+            float value = 0;
+            k::interblock_lanes<k::ScalarLanes, int16_t, 1>(view.scene, lane, 1u, dual, cells,
+                                                            &value);
+            return value;
+        };
+        const double want =
+            sample_interblock(pool, Vec3d{first[0], first[1], first[2]}, InterblockMode::Max);
+        EXPECT_NEAR(blend(first), want, 0.05);
+        k::update_dual_cell(view.scene, other,
+                            dual[0]);  // the DualCell moves on; the copy does not
+        EXPECT_NEAR(blend(first), want, 0.05) << "after the lane's DualCell held another cell";
+    }
+}
+
+}  // namespace fathom
