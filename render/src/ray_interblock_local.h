@@ -87,8 +87,9 @@ void uniform_lanes(const DualCellLanes<W>& C, const float (&p)[3][W], uint32_t b
     for (int i = 0; i < W; i += L::size) {
         const F n = L::load(&C.level[0][i]), inv_f = L::load(&C.inv_f[0][i]);
         const F origin = L::sel(n == one, L::set(7.5f), zero);
-        F lo[3], hi[3], lo_up[3],
-            hi_up[3];  // each axis's two sample indices, and in the upper block?
+        // Per axis, the two sample indices within their blocks, and whether each lies in
+        // the upper block (1) or the lower (0).
+        F lo[3], hi[3], lo_up[3], hi_up[3];
         for (int a = 0; a < 3; ++a) {
             const F last = L::load(&C.uniform_last[a][i]);
             const F x = L::min(
