@@ -372,6 +372,13 @@ inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& d
     return true;
 }
 
+/// The last sample coordinate of a uniform cell on axis a, counted from the lower block's
+/// first sample over its one or two blocks: 2n − 1 at most, less what the last block's true
+/// extent cuts.
+inline int uniform_last(const DualCell& dc, int a) {
+    return dc.two[a] ? dc.uniform + dc.blk[1 << a]->last[a] : dc.blk[0]->last[a];
+}
+
 /// Max interpolation in a dual cell whose blocks are all resident at one level n < 16
 /// (dc.uniform): trilinear over their common sample grid. Along each axis the blocks'
 /// samples lie every f = 16/n voxels (sample j of block b on voxel 16b + j·f; the one sample
@@ -382,13 +389,6 @@ inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& d
 /// the block's own trilinear one along the others: one trilinear sample over the grid, from
 /// eight samples instead of eight blocks' trilinear samples. Equal to interblock_value's
 /// general blend up to float rounding.
-/// The last sample coordinate of a uniform cell on axis a, counted from the lower block's
-/// first sample over its one or two blocks: 2n − 1 at most, less what the last block's true
-/// extent cuts.
-inline int uniform_last(const DualCell& dc, int a) {
-    return dc.two[a] ? dc.uniform + dc.blk[1 << a]->last[a] : dc.blk[0]->last[a];
-}
-
 template <class T>
 float uniform_value(const float p[3], const DualCell& dc) {
     const int n = dc.uniform;
