@@ -13,12 +13,39 @@ BlockPool::BlockPool(const FvbReader& fvb)
     : m_fvb(fvb), m_grid(fvb.grid()), m_bpv(voxel_bytes(fvb.stored_type())), m_rescale(fvb.rescale()),
       m_level(fvb.block_count(), 0), m_slot(fvb.block_count(), 0), m_mean(fvb.block_count()) {
     for (size_t b = 0; b < fvb.block_count(); ++b) m_mean[b] = fvb.meta(b).mean;
+    for (int n : kBlockLevels) m_slab.emplace_back(size_t(n) * n * n * m_bpv);
 }
 
 size_t BlockPool::resident_bytes() const {
     size_t s = 0;
-    for (const auto& slab : m_slab) s += slab.capacity();
+    for (const auto& slab : m_slab) s += slab.bytes();
     return s;
+}
+
+BlockPool::Slab::Slab(size_t slot_bytes)
+    : m_slot_bytes(slot_bytes),
+      m_chunk_slots(std::max<size_t>(1, (size_t(256) << 10) / slot_bytes)) {}
+
+void BlockPool::Slab::resize(size_t n) {
+    // Exactly `bytes` allocated for chunk c, its first min(old, new) bytes kept.
+    const auto fit = [](std::vector<uint8_t>& chunk, size_t bytes) {
+        if (chunk.size() == bytes && chunk.capacity() == bytes) return;
+        std::vector<uint8_t> exact;
+        exact.reserve(bytes);
+        exact.assign(chunk.begin(), chunk.begin() + long(std::min(bytes, chunk.size())));
+        exact.resize(bytes);
+        chunk.swap(exact);
+    };
+    const size_t chunks = (n + m_chunk_slots - 1) / m_chunk_slots;
+    m_chunks.resize(chunks);
+    for (size_t c = 0; c < chunks; ++c) {
+        const size_t in_chunk = std::min(m_chunk_slots, n - c * m_chunk_slots);
+        // Only the old and the new last chunk can be partly filled.
+        if (m_chunks[c].size() != in_chunk * m_slot_bytes || c + 1 == chunks)
+            fit(m_chunks[c], in_chunk * m_slot_bytes);
+    }
+    m_chunks.shrink_to_fit();
+    m_slots = n;
 }
 
 namespace {
@@ -59,8 +86,7 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
     // Owner of every slot, so a slot can be moved when its class shrinks.
     std::array<std::vector<uint32_t>, 5> owner;
     for (int li = 0; li < 5; ++li) {
-        const size_t n = size_t(kBlockLevels[li]);
-        owner[size_t(li)].assign(m_slab[size_t(li)].size() / (n * n * n * m_bpv), UINT32_MAX);
+        owner[size_t(li)].assign(m_slab[size_t(li)].slots(), UINT32_MAX);
     }
     for (size_t b = 0; b < nb; ++b)
         if (m_level[b] && m_level[b] == sel.level[b]) owner[size_t(level_index(m_level[b]))][m_slot[b]] = uint32_t(b);
@@ -93,8 +119,7 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
                     while (used > 0 && own[used - 1] == UINT32_MAX) --used;
                     if (holes[h] >= used) break;
                     const uint32_t moved = own[used - 1];
-                    std::memcpy(slab.data() + size_t(holes[h]) * slot_bytes,
-                                slab.data() + (used - 1) * slot_bytes, slot_bytes);
+                    std::memcpy(slab.slot(holes[h]), slab.slot(used - 1), slot_bytes);
                     own[holes[h]] = moved;
                     m_slot[moved] = holes[h];
                     own[used - 1] = UINT32_MAX;
@@ -102,16 +127,11 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
                 }
                 while (used > 0 && own[used - 1] == UINT32_MAX) --used;
                 own.resize(used);
-                slab.resize(used * slot_bytes);
-                slab.shrink_to_fit();
+                slab.resize(used);
             } else if (en.size() > reuse) {
                 const size_t first = own.size();
                 const size_t grow = en.size() - reuse;
-                std::vector<uint8_t> bigger;
-                bigger.reserve((first + grow) * slot_bytes);
-                bigger.assign(slab.begin(), slab.end());
-                bigger.resize((first + grow) * slot_bytes);
-                slab.swap(bigger);
+                slab.resize(first + grow);
                 own.resize(first + grow, UINT32_MAX);
                 for (size_t i = 0; i < grow; ++i) {
                     const uint32_t b = en[reuse + i];
@@ -139,7 +159,6 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
             for (size_t i = i0; i < i1; ++i) {
                 const size_t b = to_decode[i];
                 const int n = m_level[b], li = level_index(n);
-                const size_t bytes = size_t(n) * n * n * m_bpv;
                 if (sel.klass[b] == BlockClass::Flat && n == 1) {
                     // One voxel holding the mean, which lies in [min, max] where the TF is constant
                     // (the 5/3 DC coefficient need not).
@@ -147,7 +166,7 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
                 } else {
                     m_fvb.decode(b, n, c);
                 }
-                uint8_t* dst = m_slab[size_t(li)].data() + size_t(m_slot[b]) * bytes;
+                uint8_t* dst = m_slab[size_t(li)].slot(m_slot[b]);
                 switch (type) {
                 case VoxelType::UInt8: store<uint8_t>(c, n, dst); break;
                 case VoxelType::Int16: store<int16_t>(c, n, dst); break;
@@ -186,13 +205,13 @@ double BlockPool::voxel(int i, int j, int k) const {
 const void* BlockPool::block_samples(size_t b) const {
     const int n = m_level[b];
     if (n == 0) return nullptr;
-    return m_slab[size_t(level_index(n))].data() + size_t(m_slot[b]) * size_t(n) * n * n * m_bpv;
+    return m_slab[size_t(level_index(n))].slot(m_slot[b]);
 }
 
 double BlockPool::sample(size_t b, int x, int y, int z) const {
     const int n = m_level[b];
-    const size_t idx = size_t(m_slot[b]) * size_t(n) * n * n + size_t((z * n + y) * n + x);
-    const uint8_t* slab = m_slab[size_t(level_index(n))].data();
+    const size_t idx = size_t((z * n + y) * n + x);
+    const uint8_t* slab = m_slab[size_t(level_index(n))].slot(m_slot[b]);
     double s;
     switch (m_bpv) {
     case 1: s = slab[idx]; break;

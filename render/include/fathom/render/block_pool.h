@@ -25,8 +25,9 @@ class BlockPool {
     /// Makes the pool hold `selection`: decodes only the blocks whose level changed, in
     /// parallel; unchanged blocks keep their samples and, mostly, their slots. Blocks entering
     /// a size class reuse the slots others left; a class that shrinks is compacted and cut
-    /// before any class grows, so resident bytes end at selection.resident_bytes ≤ its budget
-    /// (a growing class is briefly copied once while it grows).
+    /// before any class grows, so resident bytes end at selection.resident_bytes ≤ its budget.
+    /// Classes grow and shrink by chunks, so no resident slot is copied to make room (at most
+    /// one class's last chunk, ≤ 256 KiB, is briefly held twice).
     Update apply(const LodSelection& selection);
 
     const FvbReader& fvb() const { return m_fvb; }
@@ -55,6 +56,28 @@ class BlockPool {
     uint64_t generation() const { return m_generation; }
 
   private:
+    /// One size class's slots, in chunks of about 256 KiB. Every chunk is full but the last,
+    /// which holds exactly the slots in use, so allocated bytes are the slots' bytes; resizing
+    /// moves at most the last chunk, never the others.
+    class Slab {
+      public:
+        explicit Slab(size_t slot_bytes);
+        uint8_t* slot(size_t s) {
+            return m_chunks[s / m_chunk_slots].data() + (s % m_chunk_slots) * m_slot_bytes;
+        }
+        const uint8_t* slot(size_t s) const {
+            return m_chunks[s / m_chunk_slots].data() + (s % m_chunk_slots) * m_slot_bytes;
+        }
+        size_t slots() const { return m_slots; }
+        size_t bytes() const { return m_slots * m_slot_bytes; }
+        /// Keeps the first min(slots(), n) slots' contents; new slots are zero.
+        void resize(size_t n);
+
+      private:
+        size_t m_slot_bytes, m_chunk_slots, m_slots = 0;
+        std::vector<std::vector<uint8_t>> m_chunks;
+    };
+
     const FvbReader& m_fvb;
     BlockGrid m_grid;
     size_t m_bpv;
@@ -62,7 +85,7 @@ class BlockPool {
     std::vector<uint8_t> m_level;
     std::vector<uint32_t> m_slot;
     std::vector<float> m_mean;  ///< physical block means, for non-resident blocks
-    std::array<std::vector<uint8_t>, 5> m_slab;  ///< per level: slots of n³ stored values
+    std::vector<Slab> m_slab;   ///< per level (1, 2, 4, 8, 16): slots of n³ stored values
     size_t m_decode_calls = 0;
     uint64_t m_generation = 0;
 };
