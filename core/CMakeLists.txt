@@ -12,6 +12,7 @@ add_library(fathom_core
   src/phantom.cpp
   src/histogram.cpp
   src/isa.cpp
+  src/huge_pages.cpp
   src/text_file.cpp
 )
 target_include_directories(fathom_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

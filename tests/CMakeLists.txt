@@ -10,6 +10,7 @@ add_executable(fathom_tests
   core/camera_test.cpp
   core/data_test.cpp
   core/parallel_test.cpp
+  core/huge_pages_test.cpp
   codec/wavelet_test.cpp
   codec/fvb_test.cpp
   render/compare_test.cpp

@@ -1,4 +1,5 @@
 #include <fathom/core/error.h>
+#include <fathom/core/huge_pages.h>
 #include <fathom/core/parallel.h>
 #include <fathom/render/block_pool.h>
 
@@ -22,27 +23,33 @@ size_t BlockPool::resident_bytes() const {
     return s;
 }
 
+BlockPool::Slab::Chunk::Chunk(size_t n) : data(static_cast<uint8_t*>(huge_alloc(n))), bytes(n) {}
+
+BlockPool::Slab::Chunk& BlockPool::Slab::Chunk::operator=(Chunk&& o) noexcept {
+    std::swap(data, o.data);
+    std::swap(bytes, o.bytes);
+    return *this;
+}
+
+BlockPool::Slab::Chunk::~Chunk() {
+    huge_free(data, bytes);
+}
+
 BlockPool::Slab::Slab(size_t slot_bytes)
-    : m_slot_bytes(slot_bytes),
-      m_chunk_slots(std::max<size_t>(1, (size_t(256) << 10) / slot_bytes)) {}
+    : m_slot_bytes(slot_bytes), m_chunk_slots(std::max<size_t>(1, kHugePageBytes / slot_bytes)) {}
 
 void BlockPool::Slab::resize(size_t n) {
-    // Exactly `bytes` allocated for chunk c, its first min(old, new) bytes kept.
-    const auto fit = [](std::vector<uint8_t>& chunk, size_t bytes) {
-        if (chunk.size() == bytes && chunk.capacity() == bytes) return;
-        std::vector<uint8_t> exact;
-        exact.reserve(bytes);
-        exact.assign(chunk.begin(), chunk.begin() + long(std::min(bytes, chunk.size())));
-        exact.resize(bytes);
-        chunk.swap(exact);
-    };
     const size_t chunks = (n + m_chunk_slots - 1) / m_chunk_slots;
     m_chunks.resize(chunks);
     for (size_t c = 0; c < chunks; ++c) {
-        const size_t in_chunk = std::min(m_chunk_slots, n - c * m_chunk_slots);
-        // Only the old and the new last chunk can be partly filled.
-        if (m_chunks[c].size() != in_chunk * m_slot_bytes || c + 1 == chunks)
-            fit(m_chunks[c], in_chunk * m_slot_bytes);
+        // Only the old and the new last chunk can be partly filled: reallocate those whose
+        // size differs, keeping their first bytes.
+        const size_t want = std::min(m_chunk_slots, n - c * m_chunk_slots) * m_slot_bytes;
+        if (m_chunks[c].bytes == want) continue;
+        Chunk exact(want);
+        if (m_chunks[c].data)
+            std::memcpy(exact.data, m_chunks[c].data, std::min(want, m_chunks[c].bytes));
+        m_chunks[c] = std::move(exact);
     }
     m_chunks.shrink_to_fit();
     m_slots = n;

@@ -78,11 +78,12 @@ EmbreeSkip::~EmbreeSkip() {
     if (m_device) rtcReleaseDevice(static_cast<RTCDevice>(m_device));
 }
 
-void EmbreeSkip::build(const std::vector<KernelBlock>& blocks, const int blocks_dim[3], const int dims[3]) {
+void EmbreeSkip::build(const KernelBlock* blocks, size_t count, const int blocks_dim[3],
+                       const int dims[3]) {
     m_prim_block.clear();
     m_boxes.clear();
     const size_t nx = size_t(blocks_dim[0]), nxy = nx * size_t(blocks_dim[1]);
-    for (size_t b = 0; b < blocks.size(); ++b) {
+    for (size_t b = 0; b < count; ++b) {
         if (!blocks[b].needed) continue;
         const int c[3] = {int(b % nx), int((b / nx) % size_t(blocks_dim[1])), int(b / nxy)};
         m_prim_block.push_back(uint32_t(b));

@@ -15,7 +15,7 @@ class EmbreeSkip {
     EmbreeSkip(const EmbreeSkip&) = delete;
     EmbreeSkip& operator=(const EmbreeSkip&) = delete;
     /// Rebuilds the BVH over the needed blocks (index-space boxes clipped to the volume).
-    void build(const std::vector<KernelBlock>& blocks, const int blocks_dim[3], const int dims[3]);
+    void build(const KernelBlock* blocks, size_t count, const int blocks_dim[3], const int dims[3]);
     /// The committed scene (RTCScene) and, per primitive, its block index.
     void* scene() const { return m_scene; }
     const uint32_t* prim_block() const { return m_prim_block.data(); }

@@ -99,7 +99,7 @@ struct FastRenderer::Impl {
     const BlockPool& pool;
     std::unique_ptr<detail::EmbreeSkip> embree;
     bool embree_valid = false;
-    std::vector<KernelBlock> blocks;
+    detail::KernelBlockTable blocks;
     std::vector<float> tf_table;
     KernelScene scene;
     // What the cached tables were built for.
@@ -197,58 +197,65 @@ void fast_depths(const BlockPool& pool, InterblockMode mode, const Vec3i& c, dou
 
 }  // namespace
 
-std::vector<KernelBlock> build_kernel_blocks(const BlockPool& pool, InterblockMode interp) {
+void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlockTable& blocks) {
     const BlockGrid& g = pool.grid();
     const size_t nb = g.count();
-    std::vector<KernelBlock> blocks(nb);
+    blocks.resize(nb);
     const Rescale& rs = pool.rescale();
     const bool nearest = interp == InterblockMode::Nearest;
-    for (size_t b = 0; b < nb; ++b) {
-        KernelBlock& e = blocks[b];
-        const int n = pool.level(b);
-        e.level = uint8_t(n);
-        e.samples = pool.block_samples(b);
-        e.mean_stored = float(rs.to_stored(pool.mean(b)));
-        const int f = n ? 16 / n : 16;
-        e.inv_f = 1.0f / float(f);
-        e.shift = uint8_t(log2i(f));
-        const Vec3i ext = g.extent(b), c = g.coord(b);
-        for (int a = 0; a < 3; ++a) {
-            e.last[a] = uint8_t(n ? (ext[a] + f - 1) / f - 1 : 0);
-            if (nearest) {
-                // Coarse blocks clamp to their own samples; full-resolution blocks read their
-                // neighbours' voxels across a face (the pooled reference's nearest-block access).
-                e.fast_lo[a] = n == 16 && c[a] > 0 ? 0.0f : -kInf;
-                e.fast_hi[a] = n == 16 && c[a] + 1 < g.blocks[a] ? 15.0f : kInf;
-            } else if (n == 0) {
-                e.fast_lo[a] = -kInf;  // not resident: its mean everywhere, no blending
-                e.fast_hi[a] = kInf;
-            }
-        }
-        if (!nearest && n != 0) {
-            double depth[3][2];
-            fast_depths(pool, interp, c, depth);
+    parallel_for(0, nb, 4096, [&](size_t b0, size_t b1) {
+        for (size_t b = b0; b < b1; ++b) {
+            KernelBlock& e = blocks[b];
+            e = KernelBlock{};
+            const int n = pool.level(b);
+            e.level = uint8_t(n);
+            e.samples = pool.block_samples(b);
+            e.mean_stored = float(rs.to_stored(pool.mean(b)));
+            const int f = n ? 16 / n : 16;
+            e.inv_f = 1.0f / float(f);
+            e.shift = uint8_t(log2i(f));
+            const Vec3i ext = g.extent(b), c = g.coord(b);
             for (int a = 0; a < 3; ++a) {
-                e.fast_lo[a] = c[a] > 0 ? -0.5f + float(depth[a][0]) : -kInf;
-                e.fast_hi[a] = c[a] + 1 < g.blocks[a] ? 15.5f - float(depth[a][1]) : kInf;
+                e.last[a] = uint8_t(n ? (ext[a] + f - 1) / f - 1 : 0);
+                if (nearest) {
+                    // Coarse blocks clamp to their own samples; full-resolution blocks read their
+                    // neighbours' voxels across a face (the pooled reference's nearest-block
+                    // access).
+                    e.fast_lo[a] = n == 16 && c[a] > 0 ? 0.0f : -kInf;
+                    e.fast_hi[a] = n == 16 && c[a] + 1 < g.blocks[a] ? 15.0f : kInf;
+                } else if (n == 0) {
+                    e.fast_lo[a] = -kInf;  // not resident: its mean everywhere, no blending
+                    e.fast_hi[a] = kInf;
+                }
+            }
+            if (!nearest && n != 0) {
+                double depth[3][2];
+                fast_depths(pool, interp, c, depth);
+                for (int a = 0; a < 3; ++a) {
+                    e.fast_lo[a] = c[a] > 0 ? -0.5f + float(depth[a][0]) : -kInf;
+                    e.fast_hi[a] = c[a] + 1 < g.blocks[a] ? 15.5f - float(depth[a][1]) : kInf;
+                }
             }
         }
-    }
-    for (size_t b = 0; b < nb; ++b) {
-        if (blocks[b].level != 16) continue;
-        const Vec3i c = g.coord(b);
-        bool full = true;
-        for (int dk = -1; dk <= 1 && full; ++dk)
-            for (int dj = -1; dj <= 1 && full; ++dj)
-                for (int di = -1; di <= 1 && full; ++di) {
-                    const int x = c.x + di, y = c.y + dj, z = c.z + dk;
-                    if (x < 0 || y < 0 || z < 0 || x >= g.blocks.x || y >= g.blocks.y || z >= g.blocks.z) continue;
-                    const int level = blocks[g.index(x, y, z)].level;
-                    full = level == 16 || level == 0;
-                }
-        blocks[b].full_neighbourhood = uint8_t(full);
-    }
-    return blocks;
+    });
+    parallel_for(0, nb, 4096, [&](size_t b0, size_t b1) {
+        for (size_t b = b0; b < b1; ++b) {
+            if (blocks[b].level != 16) continue;
+            const Vec3i c = g.coord(b);
+            bool full = true;
+            for (int dk = -1; dk <= 1 && full; ++dk)
+                for (int dj = -1; dj <= 1 && full; ++dj)
+                    for (int di = -1; di <= 1 && full; ++di) {
+                        const int x = c.x + di, y = c.y + dj, z = c.z + dk;
+                        if (x < 0 || y < 0 || z < 0 || x >= g.blocks.x || y >= g.blocks.y ||
+                            z >= g.blocks.z)
+                            continue;
+                        const int level = blocks[g.index(x, y, z)].level;
+                        full = level == 16 || level == 0;
+                    }
+            blocks[b].full_neighbourhood = uint8_t(full);
+        }
+    });
 }
 
 std::vector<std::array<float, 2>> block_sample_ranges(const BlockPool& pool) {
@@ -282,9 +289,9 @@ std::vector<std::array<float, 2>> block_sample_ranges(const BlockPool& pool) {
     return ranges;
 }
 
-void mark_needed_blocks(std::vector<KernelBlock>& blocks, const BlockPool& pool,
-                        const std::vector<std::array<float, 2>>& ranges,
-                        const TransferFunction& tf, bool mip, bool per_block_step) {
+void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool,
+                        const std::vector<std::array<float, 2>>& ranges, const TransferFunction& tf,
+                        bool mip, bool per_block_step) {
     // Rays sample the resident blocks only: a block that is not resident stands for its mean
     // and takes no part in its neighbours' blends, so it is transparent unless its mean is
     // visible (possible only for a pool filled by hand, not by select_lod). MIP needs them all.
@@ -292,60 +299,87 @@ void mark_needed_blocks(std::vector<KernelBlock>& blocks, const BlockPool& pool,
     // transparent: samples there blend (convexly) its own samples and its resident
     // neighbours', so their joint range bounds them. RecE and Uni pools hold many such blocks.
     const BlockGrid& grid = pool.grid();
-    for (int k = 0; k < grid.blocks.z; ++k)
-        for (int j = 0; j < grid.blocks.y; ++j)
-            for (int i = 0; i < grid.blocks.x; ++i) {
-                const size_t b = grid.index(i, j, k);
-                KernelBlock& e = blocks[b];
-                e.step_table = uint8_t(per_block_step ? log2i(16 / std::max(1, int(e.level))) : 0);
-                if (mip) {
-                    e.needed = 1;
-                    continue;
+    parallel_for(0, size_t(grid.blocks.z), 4, [&](size_t k0, size_t k1) {
+        for (int k = int(k0); k < int(k1); ++k)
+            for (int j = 0; j < grid.blocks.y; ++j)
+                for (int i = 0; i < grid.blocks.x; ++i) {
+                    const size_t b = grid.index(i, j, k);
+                    KernelBlock& e = blocks[b];
+                    e.step_table =
+                        uint8_t(per_block_step ? log2i(16 / std::max(1, int(e.level))) : 0);
+                    if (mip) {
+                        e.needed = 1;
+                        continue;
+                    }
+                    if (e.level == 0) {
+                        e.needed = uint8_t(!tf.transparent_over(pool.mean(b), pool.mean(b)));
+                        continue;
+                    }
+                    float lo = ranges[b][0], hi = ranges[b][1];
+                    for (int dk = -1; dk <= 1; ++dk)
+                        for (int dj = -1; dj <= 1; ++dj)
+                            for (int di = -1; di <= 1; ++di) {
+                                const int x = i + di, y = j + dj, z = k + dk;
+                                if (x < 0 || y < 0 || z < 0 || x >= grid.blocks.x ||
+                                    y >= grid.blocks.y || z >= grid.blocks.z)
+                                    continue;
+                                const auto& r = ranges[grid.index(x, y, z)];
+                                lo = std::min(lo, r[0]);
+                                hi = std::max(hi, r[1]);
+                            }
+                    e.needed = uint8_t(!tf.transparent_over(lo, hi));
                 }
-                if (e.level == 0) {
-                    e.needed = uint8_t(!tf.transparent_over(pool.mean(b), pool.mean(b)));
-                    continue;
-                }
-                float lo = ranges[b][0], hi = ranges[b][1];
-                for (int dk = -1; dk <= 1; ++dk)
-                    for (int dj = -1; dj <= 1; ++dj)
-                        for (int di = -1; di <= 1; ++di) {
-                            const int x = i + di, y = j + dj, z = k + dk;
-                            if (x < 0 || y < 0 || z < 0 || x >= grid.blocks.x ||
-                                y >= grid.blocks.y || z >= grid.blocks.z)
-                                continue;
-                            const auto& r = ranges[grid.index(x, y, z)];
-                            lo = std::min(lo, r[0]);
-                            hi = std::max(hi, r[1]);
-                        }
-                e.needed = uint8_t(!tf.transparent_over(lo, hi));
-            }
-    // Chebyshev distance to the nearest needed block: a two-pass chamfer over the 26
-    // neighbours with unit weights is exact for L∞.
+    });
     const BlockGrid& g = pool.grid();
-    const int nx = g.blocks.x, ny = g.blocks.y, nz = g.blocks.z;
-    for (KernelBlock& e : blocks) e.empty_run = e.needed ? 0 : 255;
+    std::vector<uint8_t> run(blocks.size());
+    for (size_t b = 0; b < blocks.size(); ++b) run[b] = blocks[b].needed ? 0 : 255;
+    chebyshev_runs(run, g.blocks.x, g.blocks.y, g.blocks.z);
+    for (size_t b = 0; b < blocks.size(); ++b) blocks[b].empty_run = run[b];
+}
+
+void chebyshev_runs(std::vector<uint8_t>& run, int nx, int ny, int nz) {
+    // The two-pass chamfer over the 26 neighbours with unit weights, which is exact for L∞.
+    // Each pass visits the grid in its order; a block takes the 13 neighbours visited before
+    // it. Those in the rows already passed (the previous row, and three rows of the previous
+    // slice) are taken for a whole row at once, then the row is scanned along itself.
+    const auto up = [](uint8_t v) { return uint8_t(std::min(int(v) + 1, 255)); };
+    const auto row_at = [&](int j, int k) {
+        return &run[(size_t(k) * size_t(ny) + size_t(j)) * size_t(nx)];
+    };
+    std::vector<uint8_t> nearest(static_cast<size_t>(nx));
     for (int pass = 0; pass < 2; ++pass) {
         const int dir = pass == 0 ? 1 : -1;
         for (int kk = 0; kk < nz; ++kk)
-            for (int jj = 0; jj < ny; ++jj)
-                for (int ii = 0; ii < nx; ++ii) {
-                    const int i = dir > 0 ? ii : nx - 1 - ii, j = dir > 0 ? jj : ny - 1 - jj,
-                              k = dir > 0 ? kk : nz - 1 - kk;
-                    KernelBlock& e = blocks[g.index(i, j, k)];
-                    if (e.empty_run == 0) continue;
-                    int best = e.empty_run;
-                    // The 13 neighbours already visited in this pass's order.
-                    for (int dk = -1; dk <= 0; ++dk)
-                        for (int dj = -1; dj <= 1; ++dj)
-                            for (int di = -1; di <= 1; ++di) {
-                                if (dk == 0 && (dj > 0 || (dj == 0 && di >= 0))) continue;
-                                const int x = i + dir * di, y = j + dir * dj, z = k + dir * dk;
-                                if (x < 0 || y < 0 || z < 0 || x >= nx || y >= ny || z >= nz) continue;
-                                best = std::min(best, blocks[g.index(x, y, z)].empty_run + 1);
-                            }
-                    e.empty_run = uint8_t(std::min(best, 255));
+            for (int jj = 0; jj < ny; ++jj) {
+                const int j = dir > 0 ? jj : ny - 1 - jj, k = dir > 0 ? kk : nz - 1 - kk;
+                uint8_t* row = row_at(j, k);
+                const uint8_t* passed[4];
+                int count = 0;
+                if (j - dir >= 0 && j - dir < ny) passed[count++] = row_at(j - dir, k);
+                if (k - dir >= 0 && k - dir < nz)
+                    for (int y = j - 1; y <= j + 1; ++y)
+                        if (y >= 0 && y < ny) passed[count++] = row_at(y, k - dir);
+                std::copy(row, row + nx, nearest.begin());
+                uint8_t* near = nearest.data();
+                for (int r = 0; r < count; ++r) {
+                    const uint8_t* p = passed[r];
+                    if (nx == 1) {
+                        near[0] = std::min(near[0], up(p[0]));
+                        continue;
+                    }
+                    near[0] = std::min(near[0], up(std::min(p[0], p[1])));
+                    for (int i = 1; i + 1 < nx; ++i)
+                        near[i] =
+                            std::min(near[i], up(std::min(p[i - 1], std::min(p[i], p[i + 1]))));
+                    near[nx - 1] = std::min(near[nx - 1], up(std::min(p[nx - 2], p[nx - 1])));
                 }
+                for (int ii = 0; ii < nx; ++ii) {
+                    const int i = dir > 0 ? ii : nx - 1 - ii, before = i - dir;
+                    uint8_t v = nearest[size_t(i)];
+                    if (before >= 0 && before < nx) v = std::min(v, up(row[before]));
+                    row[i] = v;
+                }
+            }
     }
 }
 
@@ -408,7 +442,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
         ranges_generation = pool.generation();
     }
     if (blocks_generation != pool.generation() || blocks_interp != int(o.interp)) {
-        blocks = detail::build_kernel_blocks(pool, o.interp);
+        detail::build_kernel_blocks(pool, o.interp, blocks);
         blocks_generation = pool.generation();
         blocks_interp = int(o.interp);
         rebuilt = true;
@@ -471,7 +505,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     if (sc.embree && !embree_valid) {
         // The BVH follows the needed blocks: rebuilt when the TF or the LOD changes only.
         if (!embree) embree = std::make_unique<detail::EmbreeSkip>();
-        embree->build(blocks, sc.blocks_dim, sc.dims);
+        embree->build(blocks.data(), blocks.size(), sc.blocks_dim, sc.dims);
         embree_valid = true;
     }
     sc.embree_scene = sc.embree ? embree->scene() : nullptr;

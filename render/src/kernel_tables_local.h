@@ -2,6 +2,7 @@
 // Building the kernels' block table from a pool (not included by the per-ISA kernel files).
 #include "ray_scene_local.h"
 
+#include <fathom/core/huge_pages.h>
 #include <fathom/core/transfer_function.h>
 #include <fathom/render/block_pool.h>
 #include <fathom/render/interblock.h>
@@ -11,16 +12,25 @@
 
 namespace fathom::detail {
 
-/// The block table of a pool for an interpolation mode (levels, samples, fast ranges).
-std::vector<KernelBlock> build_kernel_blocks(const BlockPool& pool, InterblockMode interp);
+/// The block table, one entry per block of the grid (12 MB for the full-body phantom, in huge
+/// pages so that it faults in quickly; see huge_pages.h).
+using KernelBlockTable = std::vector<KernelBlock, HugePageAllocator<KernelBlock>>;
+
+/// Fills `blocks` with the block table of a pool for an interpolation mode (levels, samples,
+/// fast ranges), reusing its memory; in parallel, the same table for any thread count.
+void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlockTable& blocks);
 /// Physical {min, max} of each resident block's decoded samples (a coarse level's
 /// approximation may leave the block's metadata range); {+inf, -inf} when not resident.
 std::vector<std::array<float, 2>> block_sample_ranges(const BlockPool& pool);
 /// Sets each block's `needed` flag and step table for a TF (every block is needed for MIP).
 /// A resident block is needed unless the TF is transparent over the sample range of it and
 /// its resident neighbours, which bounds every value a sample inside it can take.
-void mark_needed_blocks(std::vector<KernelBlock>& blocks, const BlockPool& pool,
-                        const std::vector<std::array<float, 2>>& ranges,
-                        const TransferFunction& tf, bool mip, bool per_block_step);
+void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool,
+                        const std::vector<std::array<float, 2>>& ranges, const TransferFunction& tf,
+                        bool mip, bool per_block_step);
+/// On entry run[b] is 0 for the blocks rays must sample and 255 for the others, over an
+/// nx × ny × nz grid (x fastest); on return, each block's Chebyshev distance in blocks to the
+/// nearest 0, capped at 255 (KernelBlock::empty_run).
+void chebyshev_runs(std::vector<uint8_t>& run, int nx, int ny, int nz);
 
 }  // namespace fathom::detail

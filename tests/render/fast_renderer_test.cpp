@@ -261,8 +261,8 @@ TEST(FastRenderer, PartialPacketsMatchTheScalarPath) {
                 const std::vector<float> got = fr.trace(rays, tf, s, o);
                 ASSERT_EQ(got.size(), want.size());
                 Image a(count, 1), b(count, 1);
-                a.rgba = got;
-                b.rgba = want;
+                a.rgba.assign(got.begin(), got.end());
+                b.rgba.assign(want.begin(), want.end());
                 EXPECT_LT(compare_images(a, b).delta_e_max, 0.5) << isa_name(isa) << " W=" << w << " lanes " << count;
                 for (size_t i = 3; i < got.size(); i += 4) EXPECT_NEAR(got[i], want[i], 2e-3);
             }
@@ -282,7 +282,7 @@ TEST(FastRenderer, ImageIsBitIdenticalForAnyThreadCount) {
     for (int threads : {1, 2, 7}) {
         ThreadLimit limit(threads);
         const Image img = fr.render(tf, cam, s, fast(InterblockMode::Max, true));
-        if (first.empty()) first = img.rgba;
+        if (first.empty()) first.assign(img.rgba.begin(), img.rgba.end());
         ASSERT_EQ(img.rgba.size(), first.size());
         EXPECT_EQ(std::memcmp(img.rgba.data(), first.data(), first.size() * sizeof(float)), 0)
             << threads << " threads";

@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -21,10 +22,10 @@ namespace {
 
 /// A kernel scene over a pool, as the fast renderer builds it.
 struct KernelView {
-    std::vector<detail::KernelBlock> blocks;
+    detail::KernelBlockTable blocks;
     detail::KernelScene scene;
-    KernelView(const FvbReader& r, const BlockPool& pool, InterblockMode mode)
-        : blocks(detail::build_kernel_blocks(pool, mode)) {
+    KernelView(const FvbReader& r, const BlockPool& pool, InterblockMode mode) {
+        detail::build_kernel_blocks(pool, mode, blocks);
         scene.blocks = blocks.data();
         for (int a = 0; a < 3; ++a) {
             scene.blocks_dim[a] = r.grid().blocks[a];
@@ -195,6 +196,46 @@ TEST(RayKernel, InterblockLanesFollowTheirCopyOfTheCell) {
         k::update_dual_cell(view.scene, other,
                             dual[0]);  // the DualCell moves on; the copy does not
         EXPECT_NEAR(blend(first), want, 0.05) << "after the lane's DualCell held another cell";
+    }
+}
+
+TEST(RayKernel, EmptyRunsAreChebyshevDistancesToTheNearestNeededBlock) {
+    // Against the definition: the largest per-axis block distance to the nearest needed block,
+    // capped at 255. Grids one block thin, longer than the cap, with no needed block at all,
+    // and random ones.
+    std::mt19937 rng(5);
+    struct Case {
+        int nx, ny, nz;
+        double density;
+    };
+    for (const Case c :
+         {Case{1, 1, 1, 0.0}, Case{1, 1, 1, 1.0}, Case{300, 1, 1, 0.0}, Case{300, 1, 2, 0.002},
+          Case{1, 7, 9, 0.1}, Case{2, 3, 1, 0.3}, Case{9, 8, 7, 0.0}, Case{9, 8, 7, 0.01},
+          Case{32, 32, 40, 0.002}, Case{17, 5, 23, 0.05}, Case{6, 6, 6, 0.5}}) {
+        const size_t n = size_t(c.nx) * size_t(c.ny) * size_t(c.nz);
+        std::vector<uint8_t> run(n);
+        std::vector<int> needed;
+        for (size_t b = 0; b < n; ++b) {
+            const bool need = std::uniform_real_distribution<double>(0, 1)(rng) < c.density;
+            run[b] = need ? 0 : 255;
+            if (need) needed.push_back(int(b));
+        }
+        if (c.nx == 300 && c.nz == 1) {
+            run[0] = 0;  // distances past the cap along one row
+            needed.push_back(0);
+        }
+        detail::chebyshev_runs(run, c.nx, c.ny, c.nz);
+        for (size_t b = 0; b < n; ++b) {
+            const int x = int(b) % c.nx, y = int(b) / c.nx % c.ny, z = int(b) / (c.nx * c.ny);
+            int want = 255;
+            for (int q : needed) {
+                const int qx = q % c.nx, qy = q / c.nx % c.ny, qz = q / (c.nx * c.ny);
+                want = std::min(want,
+                                std::max({std::abs(x - qx), std::abs(y - qy), std::abs(z - qz)}));
+            }
+            ASSERT_EQ(int(run[b]), want)
+                << c.nx << "x" << c.ny << "x" << c.nz << " block " << x << "," << y << "," << z;
+        }
     }
 }
 

@@ -1,5 +1,6 @@
 #pragma once
 /// RGBA float images and their files (OpenImageIO).
+#include <fathom/core/huge_pages.h>
 #include <fathom/core/math.h>
 
 #include <string>
@@ -12,7 +13,8 @@ namespace fathom {
 struct Image {
     int width = 0;
     int height = 0;
-    std::vector<float> rgba;  ///< 4 floats per pixel, linear
+    /// 4 floats per pixel, linear (huge pages: a 1024² frame is 16 MiB of fresh memory)
+    std::vector<float, HugePageAllocator<float>> rgba;
 
     Image() = default;
     Image(int w, int h) : width(w), height(h), rgba(size_t(w) * size_t(h) * 4, 0.0f) {}

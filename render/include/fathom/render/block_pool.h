@@ -27,7 +27,7 @@ class BlockPool {
     /// a size class reuse the slots others left; a class that shrinks is compacted and cut
     /// before any class grows, so resident bytes end at selection.resident_bytes ≤ its budget.
     /// Classes grow and shrink by chunks, so no resident slot is copied to make room (at most
-    /// one class's last chunk, ≤ 256 KiB, is briefly held twice).
+    /// one class's last chunk, ≤ 2 MiB, is briefly held twice).
     Update apply(const LodSelection& selection);
 
     const FvbReader& fvb() const { return m_fvb; }
@@ -56,17 +56,17 @@ class BlockPool {
     uint64_t generation() const { return m_generation; }
 
   private:
-    /// One size class's slots, in chunks of about 256 KiB. Every chunk is full but the last,
-    /// which holds exactly the slots in use, so allocated bytes are the slots' bytes; resizing
-    /// moves at most the last chunk, never the others.
+    /// One size class's slots, in chunks of 2 MiB (huge pages where the kernel offers them).
+    /// Every chunk is full but the last, which holds exactly the slots in use, so allocated
+    /// bytes are the slots' bytes; resizing moves at most the last chunk, never the others.
     class Slab {
       public:
         explicit Slab(size_t slot_bytes);
         uint8_t* slot(size_t s) {
-            return m_chunks[s / m_chunk_slots].data() + (s % m_chunk_slots) * m_slot_bytes;
+            return m_chunks[s / m_chunk_slots].data + (s % m_chunk_slots) * m_slot_bytes;
         }
         const uint8_t* slot(size_t s) const {
-            return m_chunks[s / m_chunk_slots].data() + (s % m_chunk_slots) * m_slot_bytes;
+            return m_chunks[s / m_chunk_slots].data + (s % m_chunk_slots) * m_slot_bytes;
         }
         size_t slots() const { return m_slots; }
         size_t bytes() const { return m_slots * m_slot_bytes; }
@@ -74,8 +74,19 @@ class BlockPool {
         void resize(size_t n);
 
       private:
+        struct Chunk {
+            uint8_t* data = nullptr;
+            size_t bytes = 0;
+            Chunk() = default;
+            explicit Chunk(size_t n);
+            Chunk(Chunk&& o) noexcept : data(o.data), bytes(o.bytes) {
+                o.data = nullptr, o.bytes = 0;
+            }
+            Chunk& operator=(Chunk&& o) noexcept;
+            ~Chunk();
+        };
         size_t m_slot_bytes, m_chunk_slots, m_slots = 0;
-        std::vector<std::vector<uint8_t>> m_chunks;
+        std::vector<Chunk> m_chunks;
     };
 
     const FvbReader& m_fvb;

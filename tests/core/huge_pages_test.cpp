@@ -1,0 +1,36 @@
+#include <fathom/core/huge_pages.h>
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <vector>
+
+namespace fathom {
+
+TEST(HugePages, AllocationsAreZeroedAlignedAndWritableAtEverySize) {
+    for (size_t bytes : {size_t(0), size_t(1), size_t(4095), kHugePageBytes - 1, kHugePageBytes,
+                         kHugePageBytes + 1, 3 * kHugePageBytes + 12345}) {
+        auto* p = static_cast<uint8_t*>(huge_alloc(bytes));
+        ASSERT_NE(p, nullptr) << bytes;
+        EXPECT_EQ(reinterpret_cast<uintptr_t>(p) % 64, 0u) << bytes;
+        if (bytes >= kHugePageBytes)
+            EXPECT_EQ(reinterpret_cast<uintptr_t>(p) % kHugePageBytes, 0u) << bytes;
+        size_t nonzero = 0;
+        for (size_t i = 0; i < bytes; ++i) nonzero += p[i] != 0;
+        EXPECT_EQ(nonzero, 0u) << bytes;
+        for (size_t i = 0; i < bytes; ++i) p[i] = uint8_t(i * 7);
+        for (size_t i = 0; i < bytes; i += 4093) ASSERT_EQ(p[i], uint8_t(i * 7)) << bytes;
+        huge_free(p, bytes);
+    }
+}
+
+TEST(HugePages, VectorsKeepTheirContentsAcrossGrowth) {
+    std::vector<float, HugePageAllocator<float>> v;
+    for (int i = 0; i < 2000000; ++i) v.push_back(float(i));  // crosses the huge-page size
+    for (int i = 0; i < 2000000; i += 999) ASSERT_EQ(v[size_t(i)], float(i));
+    v.resize(10);
+    v.shrink_to_fit();
+    EXPECT_EQ(v.back(), 9.0f);
+}
+
+}  // namespace fathom
