@@ -13,8 +13,9 @@ TEST(HugePages, AllocationsAreZeroedAlignedAndWritableAtEverySize) {
         auto* p = static_cast<uint8_t*>(huge_alloc(bytes));
         ASSERT_NE(p, nullptr) << bytes;
         EXPECT_EQ(reinterpret_cast<uintptr_t>(p) % 64, 0u) << bytes;
-        if (bytes >= kHugePageBytes)
+        if (bytes >= kHugePageBytes) {
             EXPECT_EQ(reinterpret_cast<uintptr_t>(p) % kHugePageBytes, 0u) << bytes;
+        }
         size_t nonzero = 0;
         for (size_t i = 0; i < bytes; ++i) nonzero += p[i] != 0;
         EXPECT_EQ(nonzero, 0u) << bytes;
