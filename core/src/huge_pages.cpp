@@ -17,6 +17,7 @@ constexpr size_t kSmallAlign = 64;
 }  // namespace
 
 void* huge_alloc(size_t bytes) {
+    if (bytes > (size_t(-1) >> 1)) throw std::bad_alloc();  // so the rounding below cannot wrap
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
     if (bytes >= kHugePageBytes) {
         // Map one huge page more than needed and trim both ends, so the buffer starts on a

@@ -3,16 +3,23 @@
 #include <fathom/core/parallel.h>
 #include <fathom/render/block_pool.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <algorithm>
+#include <cmath>
 #include <cstring>
 
 namespace fathom {
 
 BlockPool::BlockPool(const FvbReader& fvb)
-    : m_fvb(fvb), m_grid(fvb.grid()), m_bpv(voxel_bytes(fvb.stored_type())), m_rescale(fvb.rescale()),
-      m_level(fvb.block_count(), 0), m_slot(fvb.block_count(), 0), m_mean(fvb.block_count()) {
+    : m_fvb(fvb),
+      m_grid(fvb.grid()),
+      m_bpv(voxel_bytes(fvb.stored_type())),
+      m_rescale(fvb.rescale()),
+      m_level(fvb.block_count(), 0),
+      m_slot(fvb.block_count(), 0),
+      m_mean(fvb.block_count()),
+      m_range(fvb.block_count(), {INFINITY, -INFINITY}) {
     for (size_t b = 0; b < fvb.block_count(); ++b) m_mean[b] = fvb.meta(b).mean;
     for (int n : kBlockLevels) m_slab.emplace_back(size_t(n) * n * n * m_bpv);
 }
@@ -56,14 +63,22 @@ void BlockPool::Slab::resize(size_t n) {
 }
 
 namespace {
-template <class T> void store(const int32_t* c, int n, uint8_t* dst) {
+/// Stores the n³ decoded values as T (clamped to its range); returns their stored {min, max}.
+template <class T>
+std::array<int32_t, 2> store(const int32_t* c, int n, uint8_t* dst) {
     T* out = reinterpret_cast<T*>(dst);
+    int32_t lo = INT32_MAX, hi = INT32_MIN;
     for (int z = 0; z < n; ++z)
         for (int y = 0; y < n; ++y)
-            for (int x = 0; x < n; ++x)
-                out[(z * n + y) * n + x] = T(std::clamp<int32_t>(c[(z * 16 + y) * 16 + x],
-                                                                 std::numeric_limits<T>::min(),
-                                                                 std::numeric_limits<T>::max()));
+            for (int x = 0; x < n; ++x) {
+                const int32_t v =
+                    std::clamp<int32_t>(c[(z * 16 + y) * 16 + x], std::numeric_limits<T>::min(),
+                                        std::numeric_limits<T>::max());
+                out[(z * n + y) * n + x] = T(v);
+                lo = std::min(lo, v);
+                hi = std::max(hi, v);
+            }
+    return {lo, hi};
 }
 }  // namespace
 
@@ -149,7 +164,10 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
             }
         }
     }
-    for (size_t b = 0; b < nb; ++b) m_level[b] = sel.level[b];
+    for (size_t b = 0; b < nb; ++b) {
+        if (sel.level[b] == 0) m_range[b] = {INFINITY, -INFINITY};
+        m_level[b] = sel.level[b];
+    }
 
     const VoxelType type = m_fvb.stored_type();
     std::atomic<size_t> voxels{0};
@@ -174,11 +192,21 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
                     m_fvb.decode(b, n, c);
                 }
                 uint8_t* dst = m_slab[size_t(li)].slot(m_slot[b]);
+                std::array<int32_t, 2> r;
                 switch (type) {
-                case VoxelType::UInt8: store<uint8_t>(c, n, dst); break;
-                case VoxelType::Int16: store<int16_t>(c, n, dst); break;
-                default: store<uint16_t>(c, n, dst); break;
+                    case VoxelType::UInt8:
+                        r = store<uint8_t>(c, n, dst);
+                        break;
+                    case VoxelType::Int16:
+                        r = store<int16_t>(c, n, dst);
+                        break;
+                    default:
+                        r = store<uint16_t>(c, n, dst);
+                        break;
                 }
+                const double lo = m_rescale.to_physical(double(r[0])),
+                             hi = m_rescale.to_physical(double(r[1]));
+                m_range[b] = {float(std::min(lo, hi)), float(std::max(lo, hi))};
                 local += size_t(n) * n * n;
             }
             voxels += local;

@@ -104,8 +104,6 @@ struct FastRenderer::Impl {
     KernelScene scene;
     // What the cached tables were built for.
     uint64_t blocks_generation = UINT64_MAX;
-    std::vector<std::array<float, 2>> ranges;  ///< per block, for mark_needed_blocks
-    uint64_t ranges_generation = UINT64_MAX;
     int blocks_interp = -1;
     bool needed_valid = false, needed_per_block_step = false, needed_mip = false;
     std::vector<TfPoint> tf_points;
@@ -258,39 +256,7 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
     });
 }
 
-std::vector<std::array<float, 2>> block_sample_ranges(const BlockPool& pool) {
-    const size_t nb = pool.grid().count();
-    std::vector<std::array<float, 2>> ranges(nb, {INFINITY, -INFINITY});
-    const VoxelType vt = pool.fvb().stored_type();
-    const Rescale rs = pool.rescale();
-    parallel_for(0, nb, 256, [&](size_t b0, size_t b1) {
-        for (size_t b = b0; b < b1; ++b) {
-            const int n = pool.level(b);
-            if (n == 0) continue;
-            const size_t count = size_t(n) * size_t(n) * size_t(n);
-            const auto scan = [&](const auto* v) {
-                auto lo = v[0], hi = v[0];
-                for (size_t i = 1; i < count; ++i) {
-                    lo = std::min(lo, v[i]);
-                    hi = std::max(hi, v[i]);
-                }
-                const double a = rs.to_physical(double(lo)), c = rs.to_physical(double(hi));
-                ranges[b] = {float(std::min(a, c)), float(std::max(a, c))};
-            };
-            const void* p = pool.block_samples(b);
-            if (vt == VoxelType::UInt8)
-                scan(static_cast<const uint8_t*>(p));
-            else if (vt == VoxelType::Int16)
-                scan(static_cast<const int16_t*>(p));
-            else
-                scan(static_cast<const uint16_t*>(p));
-        }
-    });
-    return ranges;
-}
-
-void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool,
-                        const std::vector<std::array<float, 2>>& ranges, const TransferFunction& tf,
+void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool, const TransferFunction& tf,
                         bool mip, bool per_block_step) {
     // Rays sample the resident blocks only: a block that is not resident stands for its mean
     // and takes no part in its neighbours' blends, so it is transparent unless its mean is
@@ -299,6 +265,7 @@ void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool,
     // transparent: samples there blend (convexly) its own samples and its resident
     // neighbours', so their joint range bounds them. RecE and Uni pools hold many such blocks.
     const BlockGrid& grid = pool.grid();
+    const auto& ranges = pool.sample_ranges();
     parallel_for(0, size_t(grid.blocks.z), 4, [&](size_t k0, size_t k1) {
         for (int k = int(k0); k < int(k1); ++k)
             for (int j = 0; j < grid.blocks.y; ++j)
@@ -437,10 +404,6 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     const double step_mm = s.step.resolve_mm(g);
     const bool mip = s.mode == RenderMode::Mip;
     bool rebuilt = false;
-    if (ranges_generation != pool.generation()) {
-        ranges = detail::block_sample_ranges(pool);
-        ranges_generation = pool.generation();
-    }
     if (blocks_generation != pool.generation() || blocks_interp != int(o.interp)) {
         detail::build_kernel_blocks(pool, o.interp, blocks);
         blocks_generation = pool.generation();
@@ -457,7 +420,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     if (!same_tf) build_tf(tf, step_mm);
     if (rebuilt || !same_tf || !needed_valid || needed_per_block_step != o.per_block_step ||
         needed_mip != mip) {
-        detail::mark_needed_blocks(blocks, pool, ranges, tf, mip, o.per_block_step);
+        detail::mark_needed_blocks(blocks, pool, tf, mip, o.per_block_step);
         needed_box();
         embree_valid = false;
         needed_valid = true;

@@ -19,14 +19,11 @@ using KernelBlockTable = std::vector<KernelBlock, HugePageAllocator<KernelBlock>
 /// Fills `blocks` with the block table of a pool for an interpolation mode (levels, samples,
 /// fast ranges), reusing its memory; in parallel, the same table for any thread count.
 void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlockTable& blocks);
-/// Physical {min, max} of each resident block's decoded samples (a coarse level's
-/// approximation may leave the block's metadata range); {+inf, -inf} when not resident.
-std::vector<std::array<float, 2>> block_sample_ranges(const BlockPool& pool);
 /// Sets each block's `needed` flag and step table for a TF (every block is needed for MIP).
-/// A resident block is needed unless the TF is transparent over the sample range of it and
-/// its resident neighbours, which bounds every value a sample inside it can take.
-void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool,
-                        const std::vector<std::array<float, 2>>& ranges, const TransferFunction& tf,
+/// A resident block is needed unless the TF is transparent over the sample range
+/// (BlockPool::sample_ranges) of it and its resident neighbours, which bounds every value a
+/// sample inside it can take.
+void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool, const TransferFunction& tf,
                         bool mip, bool per_block_step);
 /// On entry run[b] is 0 for the blocks rays must sample and 255 for the others, over an
 /// nx × ny × nz grid (x fastest); on return, each block's Chebyshev distance in blocks to the

@@ -25,6 +25,12 @@ TEST(HugePages, AllocationsAreZeroedAlignedAndWritableAtEverySize) {
     }
 }
 
+TEST(HugePages, ImpossibleSizesThrowInsteadOfWrapping) {
+    EXPECT_THROW(huge_alloc(size_t(-1)), std::bad_alloc);
+    EXPECT_THROW(huge_alloc(size_t(-1) - kHugePageBytes), std::bad_alloc);
+    EXPECT_THROW(HugePageAllocator<double>().allocate(size_t(-1) / 4), std::bad_alloc);
+}
+
 TEST(HugePages, VectorsKeepTheirContentsAcrossGrowth) {
     std::vector<float, HugePageAllocator<float>> v;
     for (int i = 0; i < 2000000; ++i) v.push_back(float(i));  // crosses the huge-page size

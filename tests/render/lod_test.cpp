@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <queue>
 #include <random>
 #include <thread>
@@ -77,6 +78,22 @@ TEST(Lod, PoolNeverExceedsTheBudgetOverRandomTfsAndCameras) {
         pool.apply(sel);
         ASSERT_LE(pool.resident_bytes(), budget) << "step " << i;
         ASSERT_EQ(pool.resident_bytes(), sel.resident_bytes);
+        // Each block's kept sample range is the range of the samples it holds now.
+        ASSERT_EQ(r.stored_type(), VoxelType::Int16);
+        for (size_t b = 0; b < r.block_count(); ++b) {
+            const auto range = pool.sample_ranges()[b];
+            const int n = pool.level(b);
+            if (n == 0) {
+                ASSERT_TRUE(range[0] > range[1]) << "block " << b << " step " << i;
+                continue;
+            }
+            const auto* v = static_cast<const int16_t*>(pool.block_samples(b));
+            const auto [lo, hi] = std::minmax_element(v, v + n * n * n);
+            ASSERT_EQ(range[0], float(pool.rescale().to_physical(*lo)))
+                << "block " << b << " step " << i;
+            ASSERT_EQ(range[1], float(pool.rescale().to_physical(*hi)))
+                << "block " << b << " step " << i;
+        }
         if (i % 5 == 0) {  // a frame from a random camera stays finite
             const Image img = render_reference(pool, tf, Camera::orbit(r.geometry(), rng() % 360, 0), settings(16, 16));
             for (float v : img.rgba) ASSERT_TRUE(std::isfinite(v));

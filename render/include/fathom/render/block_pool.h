@@ -45,6 +45,10 @@ class BlockPool {
     double sample(size_t b, int x, int y, int z) const;
     /// Physical mean of block b (what a non-resident block stands for).
     double mean(size_t b) const { return m_mean[b]; }
+    /// Per block, the physical {min, max} of its resident samples as decoded (a coarse level's
+    /// approximation may leave the block's metadata range), kept by apply() as it decodes;
+    /// {+inf, −inf} when the block is not resident.
+    const std::vector<std::array<float, 2>>& sample_ranges() const { return m_range; }
     const BlockGrid& grid() const { return m_grid; }
     /// Stored samples of resident block b (level³ values of the .fvb's stored type, x fastest);
     /// null when b is not resident. Valid until the next apply().
@@ -96,6 +100,7 @@ class BlockPool {
     std::vector<uint8_t> m_level;
     std::vector<uint32_t> m_slot;
     std::vector<float> m_mean;  ///< physical block means, for non-resident blocks
+    std::vector<std::array<float, 2>> m_range;  ///< see sample_ranges()
     std::vector<Slab> m_slab;   ///< per level (1, 2, 4, 8, 16): slots of n³ stored values
     size_t m_decode_calls = 0;
     uint64_t m_generation = 0;
