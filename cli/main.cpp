@@ -44,7 +44,12 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "fathom %s: error: %s\n", c.app->get_name().c_str(), e.what());
             return exit_code_for(e);
         } catch (const std::bad_alloc&) {
-            std::fprintf(stderr, "fathom %s: error: out of memory\n", c.app->get_name().c_str());
+            // What the user can lower: the pool and the frame, where the command has them.
+            const std::string name = c.app->get_name();
+            const char* hint = name == "render" || name == "bench"
+                                   ? "lower --budget or --size, or free memory"
+                                   : "free memory and run it again";
+            std::fprintf(stderr, "fathom %s: error: out of memory; %s\n", name.c_str(), hint);
             return kFailure;
         } catch (const std::exception& e) {
             std::fprintf(stderr, "fathom %s: error: %s\n", c.app->get_name().c_str(), e.what());
