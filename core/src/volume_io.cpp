@@ -134,23 +134,47 @@ Volume store_narrowed(const std::string& source, const VolumeGeometry& g, const 
     return vol;
 }
 
-/// Rebuilds stored integers from rescaled floats when slope/intercept undo exactly.
+/// Rebuilds stored integers from rescaled floats when slope/intercept undo exactly, into the
+/// narrowest integer type that holds them (as store_narrowed picks it); otherwise the floats.
 Volume from_physical_floats(const std::string& source, const VolumeGeometry& g,
                             const float* physical, Rescale rescale) {
     const size_t n = g.voxel_count();
     if (rescale.slope != 0 && std::isfinite(rescale.slope) && std::isfinite(rescale.intercept) &&
         !(rescale.slope == 1 && rescale.intercept == 0)) {
-        std::vector<float> stored(n);
+        const auto stored = [&](size_t i) {
+            return std::nearbyint(rescale.to_stored(physical[i]));
+        };
         bool exact = true;
+        double lo = n ? std::numeric_limits<double>::infinity() : 0.0, hi = n ? -lo : 0.0;
         for (size_t i = 0; i < n && exact; ++i) {
-            const double s = std::nearbyint(rescale.to_stored(physical[i]));
-            const double back = rescale.to_physical(s);
+            const double s = stored(i), back = rescale.to_physical(s);
             exact = std::abs(back - physical[i]) <= 1e-4 * std::max(1.0, std::abs(back));
-            stored[i] = float(s);
+            lo = std::min(lo, s);
+            hi = std::max(hi, s);
         }
         if (exact) {
-            Volume v = store_narrowed(source, g, stored.data(), rescale, false);
-            if (v.type() != VoxelType::Float32) return v;
+            // One pass checked and ranged them; a second writes them, with no buffer between.
+            const bool u8 = lo >= 0 && hi <= 255, i16 = lo >= -32768 && hi <= 32767,
+                       u16 = lo >= 0 && hi <= 65535;
+            if (u8 || i16 || u16) {
+                Volume vol(g,
+                           u8    ? VoxelType::UInt8
+                           : i16 ? VoxelType::Int16
+                                 : VoxelType::UInt16,
+                           source);
+                vol.rescale = rescale;
+                const auto fill = [&](auto* dst) {
+                    using D = std::remove_pointer_t<decltype(dst)>;
+                    for (size_t i = 0; i < n; ++i) dst[i] = D(stored(i));
+                };
+                if (u8)
+                    fill(vol.data<uint8_t>());
+                else if (i16)
+                    fill(vol.data<int16_t>());
+                else
+                    fill(vol.data<uint16_t>());
+                return vol;
+            }
         }
     }
     return store_narrowed(source, g, physical, Rescale{}, false);

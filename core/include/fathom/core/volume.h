@@ -1,6 +1,7 @@
 #pragma once
 /// A scalar volume in patient space: stored integers (or floats) plus the linear rescale
 /// that maps them to physical units (HU for CT).
+#include <fathom/core/huge_pages.h>
 #include <fathom/core/math.h>
 
 #include <cstddef>
@@ -101,7 +102,7 @@ class Volume {
   private:
     VolumeGeometry m_geometry;
     VoxelType m_type = VoxelType::Int16;
-    std::vector<std::byte> m_data;
+    std::vector<std::byte, HugePageAllocator<std::byte>> m_data;  ///< huge pages: volumes are large
 };
 
 /// Calls f(const T* voxels) with the volume's stored type.
