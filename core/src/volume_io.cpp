@@ -91,6 +91,42 @@ void check_allocation(const std::string& source, const VolumeGeometry& g, size_t
                     source.c_str(), g.dims.x, g.dims.y, g.dims.z, file_bytes_bound);
 }
 
+/// The narrowest integer voxel type that holds every integer in [lo, hi]; Float32 when none.
+VoxelType narrowest_integer_type(double lo, double hi) {
+    if (lo >= 0 && hi <= 255) return VoxelType::UInt8;
+    if (lo >= -32768 && hi <= 32767) return VoxelType::Int16;
+    if (lo >= 0 && hi <= 65535) return VoxelType::UInt16;
+    return VoxelType::Float32;
+}
+
+/// A volume of `type` with `rescale` whose voxel i holds value(i), converted to the type.
+template <class Value>
+Volume filled_volume(const std::string& source, const VolumeGeometry& g, VoxelType type,
+                     Rescale rescale, const Value& value) {
+    const size_t n = g.voxel_count();
+    Volume vol(g, type, source);
+    vol.rescale = rescale;
+    auto fill = [&](auto* dst) {
+        using D = std::remove_pointer_t<decltype(dst)>;
+        for (size_t i = 0; i < n; ++i) dst[i] = D(value(i));
+    };
+    switch (type) {
+        case VoxelType::UInt8:
+            fill(vol.data<uint8_t>());
+            break;
+        case VoxelType::Int16:
+            fill(vol.data<int16_t>());
+            break;
+        case VoxelType::UInt16:
+            fill(vol.data<uint16_t>());
+            break;
+        case VoxelType::Float32:
+            fill(vol.data<float>());
+            break;
+    }
+    return vol;
+}
+
 /// Stores `values` (physical = slope*stored + intercept, stored possibly fractional) in the
 /// narrowest of the four voxel types that holds them exactly, else float32.
 template <class T>
@@ -108,34 +144,16 @@ Volume store_narrowed(const std::string& source, const VolumeGeometry& g, const 
         if (!std::is_integral_v<T> && integral && v != std::nearbyint(v)) integral = false;
     }
     if (n == 0) lo = hi = 0;
-    VoxelType type = VoxelType::Float32;
-    if (integral) {
-        if (lo >= 0 && hi <= 255) type = VoxelType::UInt8;
-        else if (lo >= -32768 && hi <= 32767) type = VoxelType::Int16;
-        else if (lo >= 0 && hi <= 65535) type = VoxelType::UInt16;
-        else
-            FATHOM_THROW_IF(refuse_inexact, Unsupported,
-                            "%s: integer voxels span %.0f..%.0f, which fits none of uint8, "
-                            "int16 or uint16; rescale the data to 16 bits first",
-                            source.c_str(), lo, hi);
-    }
-    Volume vol(g, type, source);
-    vol.rescale = rescale;
-    auto fill = [&](auto* dst) {
-        using D = std::remove_pointer_t<decltype(dst)>;
-        for (size_t i = 0; i < n; ++i) dst[i] = D(src[i]);
-    };
-    switch (type) {
-    case VoxelType::UInt8: fill(vol.data<uint8_t>()); break;
-    case VoxelType::Int16: fill(vol.data<int16_t>()); break;
-    case VoxelType::UInt16: fill(vol.data<uint16_t>()); break;
-    case VoxelType::Float32: fill(vol.data<float>()); break;
-    }
-    return vol;
+    const VoxelType type = integral ? narrowest_integer_type(lo, hi) : VoxelType::Float32;
+    FATHOM_THROW_IF(integral && type == VoxelType::Float32 && refuse_inexact, Unsupported,
+                    "%s: integer voxels span %.0f..%.0f, which fits none of uint8, "
+                    "int16 or uint16; rescale the data to 16 bits first",
+                    source.c_str(), lo, hi);
+    return filled_volume(source, g, type, rescale, [&](size_t i) { return src[i]; });
 }
 
 /// Rebuilds stored integers from rescaled floats when slope/intercept undo exactly, into the
-/// narrowest integer type that holds them (as store_narrowed picks it); otherwise the floats.
+/// narrowest integer type that holds them; otherwise keeps the floats.
 Volume from_physical_floats(const std::string& source, const VolumeGeometry& g,
                             const float* physical, Rescale rescale) {
     const size_t n = g.voxel_count();
@@ -144,6 +162,8 @@ Volume from_physical_floats(const std::string& source, const VolumeGeometry& g,
         const auto stored = [&](size_t i) {
             return std::nearbyint(rescale.to_stored(physical[i]));
         };
+        // One pass checks and ranges the stored values; filled_volume computes them again as
+        // it writes, so no volume-sized buffer sits between.
         bool exact = true;
         double lo = n ? std::numeric_limits<double>::infinity() : 0.0, hi = n ? -lo : 0.0;
         for (size_t i = 0; i < n && exact; ++i) {
@@ -152,30 +172,8 @@ Volume from_physical_floats(const std::string& source, const VolumeGeometry& g,
             lo = std::min(lo, s);
             hi = std::max(hi, s);
         }
-        if (exact) {
-            // One pass checked and ranged them; a second writes them, with no buffer between.
-            const bool u8 = lo >= 0 && hi <= 255, i16 = lo >= -32768 && hi <= 32767,
-                       u16 = lo >= 0 && hi <= 65535;
-            if (u8 || i16 || u16) {
-                Volume vol(g,
-                           u8    ? VoxelType::UInt8
-                           : i16 ? VoxelType::Int16
-                                 : VoxelType::UInt16,
-                           source);
-                vol.rescale = rescale;
-                const auto fill = [&](auto* dst) {
-                    using D = std::remove_pointer_t<decltype(dst)>;
-                    for (size_t i = 0; i < n; ++i) dst[i] = D(stored(i));
-                };
-                if (u8)
-                    fill(vol.data<uint8_t>());
-                else if (i16)
-                    fill(vol.data<int16_t>());
-                else
-                    fill(vol.data<uint16_t>());
-                return vol;
-            }
-        }
+        const VoxelType type = exact ? narrowest_integer_type(lo, hi) : VoxelType::Float32;
+        if (type != VoxelType::Float32) return filled_volume(source, g, type, rescale, stored);
     }
     return store_narrowed(source, g, physical, Rescale{}, false);
 }
