@@ -6,7 +6,9 @@
 namespace fathom::detail {
 
 inline constexpr char kFvbMagic[8] = {'F', 'V', 'B', '1', '\r', '\n', 0x1a, '\n'};
-inline constexpr uint32_t kFvbVersion = 2;  // 2: the 8³ and 16³ steps in three streams
+// 2: the 8³ and 16³ steps in three streams; 3: the block table and metadata compressed into
+// one block index (fvb_index_local.h)
+inline constexpr uint32_t kFvbVersion = 3;
 
 struct FvbHeader {
     char magic[8];
@@ -28,9 +30,9 @@ struct FvbHeader {
     char units[16];
     uint64_t block_count;
     uint64_t streams_offset, streams_bytes;
-    uint64_t table_offset, table_bytes;
-    uint64_t meta_offset, meta_bytes;
-    uint32_t table_crc, meta_crc;
+    uint64_t index_offset, index_bytes;  // the block index, after the streams
+    uint64_t reserved_offsets[2];
+    uint32_t index_crc, reserved_crc;
     uint8_t pad[512 - 292];
     uint32_t header_crc;  // CRC-32C of the preceding 508 bytes (every checksum is CRC-32C)
 };

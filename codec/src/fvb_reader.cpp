@@ -1,6 +1,7 @@
 // The memory-mapped .fvb reader. Everything read from the file is checked before use.
 #include "crc32c_local.h"
 #include "fvb_format_local.h"
+#include "fvb_index_local.h"
 
 #include <fathom/codec/fvb.h>
 #include <fathom/core/error.h>
@@ -40,8 +41,8 @@ struct FvbReader::Impl {
     VolumeGeometry geometry;
     BlockGrid grid;
     std::string modality, units;
-    const BlockEntry* table = nullptr;
-    const BlockMeta* meta = nullptr;
+    std::vector<BlockEntry> table;  ///< from the block index
+    std::vector<BlockMeta> meta;
     std::vector<std::array<float, 2>> ranges;  ///< per block {min, max}
     const uint8_t* streams = nullptr;
     uint64_t serial = 0;
@@ -139,28 +140,30 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
                         (unsigned long long)expect);
     };
     check_section("streams section", h.streams_offset, h.streams_bytes, 0);
-    check_section("block table", h.table_offset, h.table_bytes, h.block_count * sizeof(BlockEntry));
-    check_section("metadata section", h.meta_offset, h.meta_bytes, h.block_count * sizeof(BlockMeta));
-    FATHOM_THROW_IF(h.table_offset % alignof(BlockEntry) != 0 || h.meta_offset % alignof(BlockMeta) != 0,
-                    CorruptData, "%s: header: section offsets are misaligned", f);
-    FATHOM_THROW_IF(kVerifyChecksums && crc(m.map + h.table_offset, h.table_bytes) != h.table_crc, CorruptData,
-                    "%s: block table: checksum mismatch; the table is damaged", f);
-    FATHOM_THROW_IF(kVerifyChecksums && crc(m.map + h.meta_offset, h.meta_bytes) != h.meta_crc, CorruptData,
-                    "%s: metadata section: checksum mismatch; the metadata is damaged", f);
-    m.table = reinterpret_cast<const BlockEntry*>(m.map + h.table_offset);
-    m.meta = reinterpret_cast<const BlockMeta*>(m.map + h.meta_offset);
+    check_section("block index", h.index_offset, h.index_bytes, 0);
+    // Every block's stream has at least 4 bytes: this bounds what the index may claim.
+    FATHOM_THROW_IF(
+        h.block_count > h.streams_bytes / 4, CorruptData,
+        "%s: header: field block_count is %llu, more than the %llu-byte streams section can hold",
+        f, (unsigned long long)h.block_count, (unsigned long long)h.streams_bytes);
+    FATHOM_THROW_IF(h.index_offset < h.streams_offset + h.streams_bytes, CorruptData,
+                    "%s: header: the block index overlaps the streams section", f);
+    FATHOM_THROW_IF(kVerifyChecksums && crc(m.map + h.index_offset, h.index_bytes) != h.index_crc,
+                    CorruptData, "%s: block index: checksum mismatch; the index is damaged", f);
+    detail::unpack_index(m.map + h.index_offset, h.index_bytes, m.grid, h.streams_bytes, m.table,
+                         m.meta, f);
     m.streams = m.map + h.streams_offset;
     m.ranges.resize(h.block_count);
     for (size_t b = 0; b < h.block_count; ++b) {
         const BlockEntry& e = m.table[b];
-        bool ok = e.offset <= h.streams_bytes && e.ends[4] <= h.streams_bytes - e.offset &&
-                  e.ends[0] >= 4 && e.ends[4] <= (1u << 16) && e.qstep >= 1 && e.qstep <= 65536;
+        bool ok = e.ends[0] >= 4 && e.ends[4] <= (1u << 16) && e.qstep >= 1 && e.qstep <= 65536;
         for (int i = 1; i < 5 && ok; ++i) ok = e.ends[size_t(i)] >= e.ends[size_t(i - 1)];
         const BlockMeta& md = m.meta[b];
         ok = ok && std::isfinite(md.min) && std::isfinite(md.max) && std::isfinite(md.mean) &&
              md.min <= md.max && md.voxels >= 1 && md.voxels <= 4096;
         FATHOM_THROW_IF(!ok, CorruptData,
-                        "%s: block %zu: its table entry or metadata is inconsistent", f, b);
+                        "%s: block index: block %zu: its table entry or metadata is inconsistent",
+                        f, b);
         m.ranges[b] = {md.min, md.max};
     }
     m.modality = fixed_string(h.modality, sizeof h.modality);
@@ -182,7 +185,9 @@ double FvbReader::float_scale() const { return m_impl->h.float_scale; }
 size_t FvbReader::block_count() const { return size_t(m_impl->h.block_count); }
 uint64_t FvbReader::serial() const { return m_impl->serial; }
 const BlockMeta& FvbReader::meta(size_t b) const { return m_impl->meta[b]; }
-std::span<const BlockMeta> FvbReader::metas() const { return {m_impl->meta, block_count()}; }
+std::span<const BlockMeta> FvbReader::metas() const {
+    return m_impl->meta;
+}
 std::span<const std::array<float, 2>> FvbReader::value_ranges() const { return m_impl->ranges; }
 const BlockEntry& FvbReader::entry(size_t b) const { return m_impl->table[b]; }
 size_t FvbReader::stream_bytes() const { return size_t(m_impl->h.streams_bytes); }

@@ -1,7 +1,8 @@
 // Packing: stream the input through z-slabs of 16 slices, code the slab's blocks in
-// parallel, append their streams, and write the block table and metadata at the end.
+// parallel, append their streams, and write the block index (table and metadata) at the end.
 #include "crc32c_local.h"
 #include "fvb_format_local.h"
+#include "fvb_index_local.h"
 
 #include <fathom/codec/fvb.h>
 #include <fathom/core/error.h>
@@ -330,25 +331,14 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
     }
     FATHOM_THROW_IF(!out, Io, "%s: write failed (disk full?)", out_path.c_str());
 
-    // Table and metadata after the streams, aligned to 8 bytes.
-    auto pad_to_8 = [&](uint64_t pos) {
-        static const char zeros[8] = {};
-        const uint64_t pad = (8 - pos % 8) % 8;
-        out.write(zeros, std::streamsize(pad));
-        return pos + pad;
-    };
+    // The block index after the streams.
     h.streams_offset = sizeof h;
     h.streams_bytes = stream_pos;
-    uint64_t pos = pad_to_8(sizeof h + stream_pos);
-    h.table_offset = pos;
-    h.table_bytes = table.size() * sizeof(BlockEntry);
-    out.write(reinterpret_cast<const char*>(table.data()), std::streamsize(h.table_bytes));
-    pos += h.table_bytes;
-    h.meta_offset = pos;
-    h.meta_bytes = meta.size() * sizeof(BlockMeta);
-    out.write(reinterpret_cast<const char*>(meta.data()), std::streamsize(h.meta_bytes));
-    h.table_crc = crc(reinterpret_cast<const uint8_t*>(table.data()), h.table_bytes);
-    h.meta_crc = crc(reinterpret_cast<const uint8_t*>(meta.data()), h.meta_bytes);
+    const std::vector<uint8_t> index = detail::pack_index(table, meta);
+    h.index_offset = sizeof h + stream_pos;
+    h.index_bytes = index.size();
+    h.index_crc = crc(index.data(), index.size());
+    out.write(reinterpret_cast<const char*>(index.data()), std::streamsize(index.size()));
 
     std::memcpy(h.magic, detail::kFvbMagic, 8);
     h.version = detail::kFvbVersion;
@@ -387,6 +377,10 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
     return stats;
 }
 
+/// What a block's share of the compressed block index is taken to be when aiming at a ratio
+/// (lossy files; measured on LIDC and the phantoms, BENCHMARKS.md).
+constexpr double kIndexBytesPerBlock = 64;
+
 /// The error limit (stored units) whose packed size best meets `ratio`, estimated from
 /// every block of a sample of block rows coded at each quantizer step.
 double limit_for_ratio(SlabSource& src, double ratio) {
@@ -424,7 +418,7 @@ double limit_for_ratio(SlabSource& src, double ratio) {
         });
     }
     const double scale = double(grid.count()) / double(curves.size());
-    const double overhead = double(grid.count()) * double(sizeof(BlockEntry) + sizeof(BlockMeta)) + 512;
+    const double overhead = double(grid.count()) * kIndexBytesPerBlock + 512;
     const double target = double(g.voxel_count() * voxel_bytes(src.original)) / ratio;
     auto predicted = [&](double limit) {
         double total = 0;

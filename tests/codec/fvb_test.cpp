@@ -1,5 +1,6 @@
 // The .fvb container: exact lossless round-trips, level decodes, lossy targets, metadata,
 // and a clear error for every damaged file.
+#include "../../codec/src/fvb_index_local.h"
 #include "test_util.h"
 
 #include <fathom/codec/fvb.h>
@@ -12,6 +13,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <random>
 
 namespace fathom {
 
@@ -204,16 +206,18 @@ TEST(Fvb, DamagedFilesAreRefusedByName) {
     expect_corrupt(variant("trunc_header", good.substr(0, 100)), "header");
     expect_corrupt(variant("trunc_streams", good.substr(0, 2000)), "outside the file");
     expect_corrupt(variant("trunc_end", good.substr(0, good.size() - 10)), "outside the file");
-    // Bit flips: header field, table, metadata, and one block's stream.
+    // Bit flips: header field, the block index (its chunk sizes and its last chunk), and one
+    // block's stream.
     std::string flip = good;
     flip[20] ^= 0x40;  // dims
     expect_corrupt(variant("flip_header", flip), "header");
+    const size_t index_offset = 512 + r.stream_bytes();
     flip = good;
-    flip[size_t(good.size() - r.block_count() * sizeof(BlockMeta) - 30)] ^= 0x01;
-    expect_corrupt(variant("flip_table", flip), "block table");
+    flip[index_offset + 5] ^= 0x01;
+    expect_corrupt(variant("flip_index_sizes", flip), "block index");
     flip = good;
     flip[good.size() - 7] ^= 0x10;
-    expect_corrupt(variant("flip_meta", flip), "metadata");
+    expect_corrupt(variant("flip_index_chunk", flip), "block index");
     flip = good;
     const size_t victim = r.block_count() / 2;
     flip[size_t(512 + r.entry(victim).offset + r.entry(victim).ends[4] - 1)] ^= 0x08;
@@ -230,6 +234,81 @@ TEST(Fvb, DamagedFilesAreRefusedByName) {
     }
     // The input file is never modified by reading.
     EXPECT_EQ(read_file(dir + "/v.fvb"), good);
+}
+
+TEST(FvbIndex, RoundTripsEveryFieldOverSeveralChunks) {
+    // 17 × 16 × 16 blocks: two chunks, the second partly filled; edge blocks of 5 voxels.
+    const BlockGrid grid({16 * 16 + 5, 16 * 16, 16 * 15 + 5});
+    const size_t n = grid.count();
+    ASSERT_GT(n, detail::kIndexChunkBlocks);
+    std::mt19937 rng(7);
+    std::vector<BlockEntry> table(n);
+    std::vector<BlockMeta> meta(n);
+    uint64_t offset = 0;
+    for (size_t b = 0; b < n; ++b) {
+        BlockEntry& e = table[b];
+        e.offset = offset;
+        uint32_t end = 0;
+        for (size_t i = 0; i < 5; ++i) {
+            end += 4 + rng() % 3000;
+            e.ends[i] = end;
+            e.crc[i] = uint32_t(rng());
+        }
+        offset += end;
+        e.qstep = 1 + rng() % 40;
+        BlockMeta& m = meta[b];
+        m.min = float(int(rng() % 4000) - 2000);
+        m.max = m.min + float(rng() % 3000);
+        m.mean = m.min + 0.37f * (m.max - m.min);
+        for (auto& h : m.histogram) h = uint16_t(rng() % 513);
+        for (int i = 0; i < 4; ++i) {
+            m.detail_rms[i] = float(rng()) * 1e-6f;
+            m.error_max[i] = float(rng() % 900);
+            m.error_rms[i] = float(rng()) * 3e-7f;
+        }
+        const Vec3i ext = grid.extent(b);
+        m.voxels = uint16_t(ext.x * ext.y * ext.z);
+    }
+    const std::vector<uint8_t> packed = detail::pack_index(table, meta);
+    std::vector<BlockEntry> t2;
+    std::vector<BlockMeta> m2;
+    detail::unpack_index(packed.data(), packed.size(), grid, offset, t2, m2, "x.fvb");
+    ASSERT_EQ(t2.size(), n);
+    ASSERT_EQ(m2.size(), n);
+    for (size_t b = 0; b < n; ++b) {
+        ASSERT_EQ(std::memcmp(&t2[b], &table[b], sizeof(BlockEntry)), 0) << "table entry " << b;
+        ASSERT_EQ(std::memcmp(&m2[b], &meta[b], sizeof(BlockMeta)), 0) << "metadata " << b;
+    }
+    // Damage: a wrong stream total, a cut section, a flipped byte inside a chunk.
+    auto expect_refused = [&](const std::vector<uint8_t>& bytes, uint64_t streams,
+                              const char* what) {
+        try {
+            detail::unpack_index(bytes.data(), bytes.size(), grid, streams, t2, m2, "x.fvb");
+            ADD_FAILURE() << what << ": not refused";
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ErrorCode::CorruptData) << what;
+            EXPECT_NE(std::string(e.what()).find("x.fvb: block index"), std::string::npos)
+                << e.what();
+        }
+    };
+    expect_refused(packed, offset + 1, "stream total");
+    expect_refused(std::vector<uint8_t>(packed.begin(), packed.end() - 9), offset, "truncated");
+    std::vector<uint8_t> flip = packed;
+    flip[packed.size() / 2] ^= 0x20;
+    expect_refused(flip, offset, "flipped");
+    expect_refused(std::vector<uint8_t>(packed.begin(), packed.begin() + 3), offset,
+                   "no chunk count");
+}
+
+TEST(FvbIndex, IsSmallerThanItsRecords) {
+    // The point of compressing it: on a phantom the index takes under 60 % of the 136 bytes per
+    // block that the uncompressed table and metadata took (format 2).
+    const std::string path = scratch_dir("fvb_index") + "/v.fvb";
+    pack_volume(small_body({96, 80, 120}), path);
+    const FvbReader r(path);
+    const double per_block =
+        double(r.file_bytes() - 512 - r.stream_bytes()) / double(r.block_count());
+    EXPECT_LT(per_block, 0.6 * double(sizeof(BlockEntry) + sizeof(BlockMeta))) << per_block;
 }
 
 TEST(Fvb, LosslessRoundTripOnRealScans) {
