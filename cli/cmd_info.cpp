@@ -44,6 +44,8 @@ int fvb_info(const std::string& path, bool json) {
         hi = std::max(hi, double(m.max));
     }
     const double ratio = double(raw) / double(r.file_bytes());
+    const size_t index_bytes =
+        r.file_bytes() - 512 - r.stream_bytes();  // after the header and streams
     if (json) {
         nlohmann::json j;
         j["file"] = path;
@@ -54,6 +56,7 @@ int fvb_info(const std::string& path, bool json) {
         j["ratio"] = ratio;
         j["raw_bytes"] = raw;
         j["file_bytes"] = r.file_bytes();
+        j["index_bytes"] = index_bytes;
         j["physical_range"] = {lo, hi};
         for (int i = 0; i < 5; ++i) {
             nlohmann::json l = {{"level", kBlockLevels[i]}, {"bytes", level_bytes[i]}};
@@ -73,6 +76,8 @@ int fvb_info(const std::string& path, bool json) {
     std::printf("input         %s, %s %s, value range %g..%g\n", voxel_type_name(r.original_type()),
                 r.modality().c_str(), r.units().c_str(), lo, hi);
     std::printf("ratio         %.3f:1 (%zu raw bytes, %zu file bytes)\n", ratio, raw, r.file_bytes());
+    std::printf("index         %zu bytes, %.1f per block (block table and metadata, compressed)\n",
+                index_bytes, double(index_bytes) / double(r.block_count()));
     std::printf("level   bytes (cumulative)   ratio     max error   RMS error\n");
     for (int i = 0; i < 5; ++i) {
         std::printf("%5d   %18.0f   %7.2f", kBlockLevels[i], level_bytes[i], double(raw) / level_bytes[i]);

@@ -258,6 +258,9 @@ TEST(Cli, PackInfoUnpackRenderFvb) {
     EXPECT_GT(j["ratio"].get<double>(), 1.0);
     ASSERT_EQ(j["levels"].size(), 5u);
     EXPECT_LT(j["levels"][0]["bytes"].get<double>(), j["levels"][4]["bytes"].get<double>());
+    // The block index is reported, and compressed: below the 136 bytes per block of its records.
+    EXPECT_GT(j["index_bytes"].get<double>(), 0.0);
+    EXPECT_LT(j["index_bytes"].get<double>(), 136.0 * j["blocks"].get<double>());
     // Unpacking at full resolution gives back the input's voxels.
     r = run_fathom("unpack '" + fvb + "' --level 16 -o '" + dir + "/back.nrrd'");
     ASSERT_EQ(r.exit_code, 0) << r.out;
