@@ -152,10 +152,12 @@ Volume store_narrowed(const std::string& source, const VolumeGeometry& g, const 
     return filled_volume(source, g, type, rescale, [&](size_t i) { return src[i]; });
 }
 
-/// Rebuilds stored integers from rescaled floats when slope/intercept undo exactly, into the
-/// narrowest integer type that holds them; otherwise keeps the floats.
-Volume from_physical_floats(const std::string& source, const VolumeGeometry& g,
-                            const float* physical, Rescale rescale) {
+/// Rebuilds stored integers from rescaled values (floats, or the integers a DICOM reader
+/// rescaled into) when slope/intercept undo exactly, into the narrowest integer type that holds
+/// them; otherwise keeps the values.
+template <class P>
+Volume from_physical(const std::string& source, const VolumeGeometry& g, const P* physical,
+                     Rescale rescale) {
     const size_t n = g.voxel_count();
     if (rescale.slope != 0 && std::isfinite(rescale.slope) && std::isfinite(rescale.intercept) &&
         !(rescale.slope == 1 && rescale.intercept == 0)) {
@@ -168,7 +170,7 @@ Volume from_physical_floats(const std::string& source, const VolumeGeometry& g,
         double lo = n ? std::numeric_limits<double>::infinity() : 0.0, hi = n ? -lo : 0.0;
         for (size_t i = 0; i < n && exact; ++i) {
             const double s = stored(i), back = rescale.to_physical(s);
-            exact = std::abs(back - physical[i]) <= 1e-4 * std::max(1.0, std::abs(back));
+            exact = std::abs(back - double(physical[i])) <= 1e-4 * std::max(1.0, std::abs(back));
             lo = std::min(lo, s);
             hi = std::max(hi, s);
         }
@@ -451,7 +453,7 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
             if (integer_on_disk && nifti->slope != 0 && std::isfinite(nifti->slope))
                 r = Rescale{nifti->slope, std::isfinite(nifti->intercept) ? nifti->intercept : 0.0};
         }
-        vol = from_physical_floats(path, g, f.data(), r);
+        vol = from_physical(path, g, f.data(), r);
         break;
     }
     default:
@@ -544,8 +546,11 @@ void gunzip_file(const fs::path& in, const fs::path& out) {
 }
 
 /// GDCM reads a slice with truncated pixel data without complaint; check each file's pixel
-/// data element holds a whole frame before the series reader runs.
-void check_dicom_files(const std::string& dir, const std::vector<std::string>& files) {
+/// data element holds a whole frame before the series reader runs. Returns whether every file
+/// has the same rescale intercept and slope (0028,1052 and 0028,1053, as written).
+bool check_dicom_files(const std::string& dir, const std::vector<std::string>& files) {
+    bool same_rescale = true;
+    std::string first_rescale;
     for (const std::string& f : files) {
         gdcm::Reader r;
         r.SetFileName(f.c_str());
@@ -581,7 +586,50 @@ void check_dicom_files(const std::string& dir, const std::vector<std::string>& f
                             "truncated",
                             dir.c_str(), name.c_str(), unsigned(bv->GetLength()), need);
         }
+        std::string rescale;
+        for (const uint16_t elem : {uint16_t(0x1052), uint16_t(0x1053)}) {
+            const gdcm::Tag tag(0x0028, elem);
+            const gdcm::ByteValue* bv =
+                ds.FindDataElement(tag) ? ds.GetDataElement(tag).GetByteValue() : nullptr;
+            rescale +=
+                (bv ? std::string(bv->GetPointer(), bv->GetLength()) : std::string("-")) + "|";
+        }
+        if (&f == &files.front()) first_rescale = rescale;
+        same_rescale = same_rescale && rescale == first_rescale;
     }
+    return same_rescale;
+}
+
+/// The series read by ITK into pixels of type P (what GDCM rescaled them into, or float), as a
+/// volume of the stored integers where the rescale undoes exactly.
+template <class P>
+Volume read_series_as(const std::string& dir, const std::string& uid,
+                      const std::vector<std::string>& files, itk::GDCMImageIO* io) {
+    using ImageType = itk::Image<P, 3>;
+    auto reader = itk::ImageSeriesReader<ImageType>::New();
+    reader->SetImageIO(io);
+    reader->SetFileNames(files);
+    try {
+        reader->Update();
+    } catch (const itk::ExceptionObject& e) {
+        FATHOM_THROW(CorruptData, "%s: cannot read DICOM series %s: %s", dir.c_str(), uid.c_str(),
+                     itk_reason(e).c_str());
+    }
+    ImageType* img = reader->GetOutput();
+    const auto size = img->GetLargestPossibleRegion().GetSize();
+    VolumeGeometry g;
+    for (int a = 0; a < 3; ++a) {
+        g.dims[a] = int(size[unsigned(a)]);
+        g.spacing[a] = img->GetSpacing()[unsigned(a)];
+        g.origin[a] = img->GetOrigin()[unsigned(a)];
+    }
+    if (g.dims.z == 1 && !(g.spacing.z > 0)) g.spacing.z = 1;
+    const auto& d = img->GetDirection();
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) g.direction(r, c) = d[unsigned(r)][unsigned(c)];
+    g.validate(dir);
+    return from_physical(dir, g, img->GetBufferPointer(),
+                         Rescale{io->GetRescaleSlope(), io->GetRescaleIntercept()});
 }
 
 Volume read_dicom_series(const std::string& dir, const std::string& series_uid) {
@@ -641,41 +689,39 @@ Volume read_dicom_series(const std::string& dir, const std::string& series_uid) 
     FATHOM_THROW_IF(files.empty(), CorruptData, "%s: series %s has no files", dir.c_str(),
                     uid.c_str());
 
-    check_dicom_files(dir, files);
+    const bool same_rescale = check_dicom_files(dir, files);
 
-    using ImageType = itk::Image<float, 3>;
     auto io = itk::GDCMImageIO::New();
-    auto reader = itk::ImageSeriesReader<ImageType>::New();
-    reader->SetImageIO(io);
-    reader->SetFileNames(files);
+    IOComponent type = IOComponent::FLOAT;
     try {
         // Check the geometry from the first slice before committing memory to the series.
         io->SetFileName(files.front());
         io->ReadImageInformation();
         VolumeGeometry g0;
         g0.dims = {int(io->GetDimensions(0)), int(io->GetDimensions(1)), int(files.size())};
+        // GDCM rescales into an integer type where slope and intercept allow, else into
+        // doubles. Read the integers as they are (half the memory of floats, no conversion)
+        // when every slice shares the first one's rescale; otherwise as floats.
+        if (same_rescale && io->GetNumberOfComponents() == 1) type = io->GetComponentType();
         check_allocation(dir, g0, 4, 0);
-        reader->Update();
     } catch (const itk::ExceptionObject& e) {
         FATHOM_THROW(CorruptData, "%s: cannot read DICOM series %s: %s", dir.c_str(),
                         uid.c_str(), itk_reason(e).c_str());
     }
-    ImageType* img = reader->GetOutput();
-    const auto size = img->GetLargestPossibleRegion().GetSize();
-    VolumeGeometry g;
-    for (int a = 0; a < 3; ++a) {
-        g.dims[a] = int(size[unsigned(a)]);
-        g.spacing[a] = img->GetSpacing()[unsigned(a)];
-        g.origin[a] = img->GetOrigin()[unsigned(a)];
-    }
-    if (g.dims.z == 1 && !(g.spacing.z > 0)) g.spacing.z = 1;
-    const auto& d = img->GetDirection();
-    for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) g.direction(r, c) = d[unsigned(r)][unsigned(c)];
-    g.validate(dir);
-
-    Rescale rescale{io->GetRescaleSlope(), io->GetRescaleIntercept()};
-    Volume vol = from_physical_floats(dir, g, img->GetBufferPointer(), rescale);
+    Volume vol = [&] {
+        switch (type) {
+            case IOComponent::UCHAR:
+                return read_series_as<uint8_t>(dir, uid, files, io);
+            case IOComponent::CHAR:
+                return read_series_as<int8_t>(dir, uid, files, io);
+            case IOComponent::USHORT:
+                return read_series_as<uint16_t>(dir, uid, files, io);
+            case IOComponent::SHORT:
+                return read_series_as<int16_t>(dir, uid, files, io);
+            default:
+                return read_series_as<float>(dir, uid, files, io);
+        }
+    }();
     std::string modality;
     io->GetValueFromTag("0008|0060", modality);
     while (!modality.empty() && modality.back() == ' ') modality.pop_back();

@@ -281,4 +281,49 @@ TEST(BadInput, DicomTruncatedSlice) {
     }
 }
 
+TEST(VolumeIo, DicomSliceWithItsOwnRescaleKeepsItsValues) {
+    // Series whose slices share one rescale are read in GDCM's integer output type; one slice
+    // with another slope (here 0.5, so its values are not integers) must send the series down
+    // the float path, where every slice is rescaled by its own tags.
+    FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
+    const std::string dir = scratch_dir("lidc_rescale");
+    int edited = 0;
+    for (const auto& e : std::filesystem::directory_iterator(lidc)) {
+        if (e.path().extension() != ".dcm") continue;
+        std::string bytes = read_file(e.path().string());
+        if (!edited) {
+            // RescaleSlope (0028,1053), implicit VR: tag, 4-byte length 2, value "1 ".
+            const std::string slope(
+                "\x28\x00\x53\x10\x02\x00\x00\x00"
+                "1 ",
+                10);
+            const size_t at = bytes.find(slope);
+            ASSERT_NE(at, std::string::npos) << "no RescaleSlope of 1 in " << e.path();
+            bytes.replace(at + 8, 2, ".5");
+            edited = 1;
+        }
+        write_file(dir + "/" + e.path().filename().string(), bytes);
+    }
+    const Volume a = read_volume(lidc), b = read_volume(dir);
+    ASSERT_EQ(a.dims(), b.dims());
+    const size_t slice = size_t(a.dims().x) * size_t(a.dims().y);
+    const double intercept = -1000;  // LIDC's RescaleIntercept
+    int changed = 0;
+    for (int z = 0; z < a.dims().z; ++z) {
+        bool same = true;
+        for (size_t i = 0; i < slice && same; ++i)
+            same = a.rescale.to_physical(a.stored(size_t(z) * slice + i)) ==
+                   b.rescale.to_physical(b.stored(size_t(z) * slice + i));
+        if (same) continue;
+        ++changed;
+        for (size_t i = 0; i < slice; ++i) {
+            const size_t v = size_t(z) * slice + i;
+            const double raw = a.rescale.to_physical(a.stored(v)) - intercept;
+            ASSERT_NEAR(b.rescale.to_physical(b.stored(v)), 0.5 * raw + intercept, 1e-3)
+                << "slice " << z << " voxel " << i;
+        }
+    }
+    EXPECT_EQ(changed, 1);
+}
+
 }  // namespace fathom
