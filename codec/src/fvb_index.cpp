@@ -51,38 +51,55 @@ size_t chunk_count(size_t blocks) {
 
 }  // namespace
 
-std::vector<uint8_t> pack_index(std::span<const BlockEntry> table,
-                                std::span<const BlockMeta> meta) {
-    const size_t blocks = table.size(), chunks = chunk_count(blocks);
-    std::vector<std::vector<uint8_t>> packed(chunks);
-    std::atomic<bool> failed{false};
-    parallel_for(0, chunks, 1, [&](size_t c0, size_t c1) {
-        std::vector<uint8_t> rec(kRecordBytes), plain;
-        for (size_t c = c0; c < c1; ++c) {
-            const size_t first = c * kIndexChunkBlocks,
-                         n = std::min(kIndexChunkBlocks, blocks - first);
-            plain.assign(n * kRecordBytes, 0);
-            for (size_t i = 0; i < n; ++i) {
-                put_record(table[first + i], meta[first + i], rec.data());
-                for (size_t j = 0; j < kRecordBytes; ++j) plain[j * n + i] = rec[j];
-            }
-            uLongf len = compressBound(uLong(plain.size()));
-            packed[c].resize(len);
-            if (compress2(packed[c].data(), &len, plain.data(), uLong(plain.size()), 9) != Z_OK)
-                failed = true;
-            packed[c].resize(len);
-        }
-    });
-    FATHOM_THROW_IF(failed, Io, "block index: zlib could not compress it (out of memory?)");
-    std::vector<uint8_t> out(4 + 4 * chunks);
-    const uint32_t count = uint32_t(chunks);
+IndexBuilder::IndexBuilder(size_t blocks) : m_blocks(blocks) {
+    m_chunks.reserve(chunk_count(blocks));
+    m_records.reserve(std::min(blocks, kIndexChunkBlocks) * kRecordBytes);
+}
+
+void IndexBuilder::add(const BlockEntry& e, const BlockMeta& m) {
+    FATHOM_THROW_IF(m_added >= m_blocks, InvalidArgument,
+                    "block index: more blocks than the %zu expected", m_blocks);
+    const size_t at = m_records.size();
+    m_records.resize(at + kRecordBytes);
+    put_record(e, m, m_records.data() + at);
+    if (++m_added % kIndexChunkBlocks == 0 || m_added == m_blocks) flush();
+}
+
+void IndexBuilder::flush() {
+    const size_t n = m_records.size() / kRecordBytes;
+    std::vector<uint8_t> plain(m_records.size());
+    for (size_t i = 0; i < n; ++i)
+        for (size_t j = 0; j < kRecordBytes; ++j)
+            plain[j * n + i] = m_records[i * kRecordBytes + j];
+    uLongf len = compressBound(uLong(plain.size()));
+    std::vector<uint8_t> packed(len);
+    FATHOM_THROW_IF(compress2(packed.data(), &len, plain.data(), uLong(plain.size()), 6) != Z_OK,
+                    Io, "block index: zlib could not compress it (out of memory?)");
+    packed.resize(len);
+    m_chunks.push_back(std::move(packed));
+    m_records.clear();
+}
+
+std::vector<uint8_t> IndexBuilder::finish() {
+    FATHOM_THROW_IF(m_added != m_blocks, InvalidArgument,
+                    "block index: %zu of its %zu blocks were added", m_added, m_blocks);
+    std::vector<uint8_t> out(4 + 4 * m_chunks.size());
+    const uint32_t count = uint32_t(m_chunks.size());
     std::memcpy(out.data(), &count, 4);
-    for (size_t c = 0; c < chunks; ++c) {
-        const uint32_t len = uint32_t(packed[c].size());
+    for (size_t c = 0; c < m_chunks.size(); ++c) {
+        const uint32_t len = uint32_t(m_chunks[c].size());
         std::memcpy(out.data() + 4 + 4 * c, &len, 4);
-        out.insert(out.end(), packed[c].begin(), packed[c].end());
+        out.insert(out.end(), m_chunks[c].begin(), m_chunks[c].end());
+        std::vector<uint8_t>().swap(m_chunks[c]);
     }
     return out;
+}
+
+std::vector<uint8_t> pack_index(std::span<const BlockEntry> table,
+                                std::span<const BlockMeta> meta) {
+    IndexBuilder index(table.size());
+    for (size_t b = 0; b < table.size(); ++b) index.add(table[b], meta[b]);
+    return index.finish();
 }
 
 void unpack_index(const uint8_t* data, size_t bytes, const BlockGrid& grid, uint64_t streams_bytes,

@@ -21,6 +21,24 @@ namespace fathom::detail {
 
 inline constexpr size_t kIndexChunkBlocks = 4096;
 
+/// Builds the index section block by block, compressing each chunk as soon as it is full, so
+/// a writer holds the raw records of one chunk and the compressed bytes of the others (about
+/// half of what the raw records of every block would take).
+class IndexBuilder {
+  public:
+    explicit IndexBuilder(size_t blocks);
+    /// The next block's entry and metadata (blocks in order; their streams in that order).
+    void add(const BlockEntry& e, const BlockMeta& m);
+    /// The whole section, once every block is added.
+    std::vector<uint8_t> finish();
+
+  private:
+    void flush();
+    size_t m_blocks, m_added = 0;
+    std::vector<uint8_t> m_records;  ///< the current chunk's records, one after another
+    std::vector<std::vector<uint8_t>> m_chunks;
+};
+
 /// The index section of these blocks (streams in block order).
 std::vector<uint8_t> pack_index(std::span<const BlockEntry> table, std::span<const BlockMeta> meta);
 

@@ -283,8 +283,7 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
     detail::FvbHeader h{};
     out.write(reinterpret_cast<const char*>(&h), sizeof h);
 
-    std::vector<BlockEntry> table(grid.count());
-    std::vector<BlockMeta> meta(grid.count());
+    detail::IndexBuilder index(grid.count());
     const size_t slab_voxels = size_t(g.dims.x) * size_t(g.dims.y) * S;
     std::vector<int32_t> slab(slab_voxels);
     const size_t row_blocks = size_t(grid.blocks.x) * size_t(grid.blocks.y);
@@ -307,8 +306,7 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
         size_t buffered = slab.size() * sizeof(int32_t);
         for (size_t r = 0; r < row_blocks; ++r) {
             const CodedBlock& cb = coded[r];
-            const size_t b = size_t(bz) * row_blocks + r;
-            BlockEntry& e = table[b];
+            BlockEntry e;
             e.offset = stream_pos;
             e.ends = cb.ends;
             e.qstep = cb.qstep;
@@ -320,7 +318,7 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
                 running = detail::crc32c(cb.bytes.data() + from, cb.ends[size_t(i)] - from, running);
                 e.crc[i] = running;
             }
-            meta[b] = cb.meta;
+            index.add(e, cb.meta);
             out.write(reinterpret_cast<const char*>(cb.bytes.data()), std::streamsize(cb.bytes.size()));
             stream_pos += cb.bytes.size();
             buffered += cb.bytes.capacity();
@@ -334,11 +332,12 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
     // The block index after the streams.
     h.streams_offset = sizeof h;
     h.streams_bytes = stream_pos;
-    const std::vector<uint8_t> index = detail::pack_index(table, meta);
+    const std::vector<uint8_t> index_bytes = index.finish();
     h.index_offset = sizeof h + stream_pos;
-    h.index_bytes = index.size();
-    h.index_crc = crc(index.data(), index.size());
-    out.write(reinterpret_cast<const char*>(index.data()), std::streamsize(index.size()));
+    h.index_bytes = index_bytes.size();
+    h.index_crc = crc(index_bytes.data(), index_bytes.size());
+    out.write(reinterpret_cast<const char*>(index_bytes.data()),
+              std::streamsize(index_bytes.size()));
 
     std::memcpy(h.magic, detail::kFvbMagic, 8);
     h.version = detail::kFvbVersion;
