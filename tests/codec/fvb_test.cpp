@@ -298,6 +298,13 @@ TEST(FvbIndex, RoundTripsEveryFieldOverSeveralChunks) {
     expect_refused(flip, offset, "flipped");
     expect_refused(std::vector<uint8_t>(packed.begin(), packed.begin() + 3), offset,
                    "no chunk count");
+    // A writer that adds fewer or more blocks than it announced is stopped.
+    detail::IndexBuilder two(2);
+    two.add(table[0], meta[0]);
+    EXPECT_THROW(two.finish(), Error);
+    two.add(table[1], meta[1]);
+    EXPECT_THROW(two.add(table[2], meta[2]), Error);
+    EXPECT_FALSE(two.finish().empty());
 }
 
 TEST(FvbIndex, IsSmallerThanItsRecords) {
