@@ -6,6 +6,8 @@
 
 #include <fathom/codec/block_codec.h>
 
+#include <algorithm>
+#include <bit>
 #include <cstring>
 
 namespace fathom {
@@ -20,7 +22,18 @@ int level_index(int n) {
 
 void quantize_details(int32_t* c, int qstep) {
     if (qstep <= 1) return;
-    for (int i = 1; i < kBlockVoxels; ++i) c[i] = dequantize(quantize(c[i], qstep), qstep);
+    int step[5];
+    for (int li = 1; li < 5; ++li) step[li] = level_step(qstep, li);
+    for (int z = 0; z < S; ++z)
+        for (int y = 0; y < S; ++y)
+            for (int x = 0; x < S; ++x) {
+                // Mallat layout: the detail level of a coefficient is the bit width of its
+                // largest coordinate (1 for the 2³ step … 4 for the 16³ step; 0 is the DC).
+                const int li = int(std::bit_width(unsigned(std::max({x, y, z}))));
+                if (li == 0) continue;
+                int32_t& v = c[(z * S + y) * S + x];
+                v = dequantize(quantize(v, step[li]), step[li]);
+            }
 }
 
 LevelEnds encode_block(const int32_t* voxels, int qstep, std::vector<uint8_t>& out) {
@@ -36,7 +49,7 @@ namespace {
 /// every coefficient's zigzag magnitude, Rice-coded with k from its causal neighbours' class;
 /// in lossy streams, rows after zero rows carry a zero-row flag first (ZeroRows).
 void encode_unit(BitWriter& w, AdaptiveRice& rice, PaddedSubband& zz, const int32_t* c,
-                 const CodingUnit& unit, int h, int qstep) {
+                 const CodingUnit& unit, int h, int qstep, int q) {
     int ox, oy, oz;
     octant_origin(unit.octant, h, ox, oy, oz);
     oz += unit.z0;
@@ -45,7 +58,7 @@ void encode_unit(BitWriter& w, AdaptiveRice& rice, PaddedSubband& zz, const int3
     for (int z = 0; z < unit.depth; ++z)
         for (int y = 0; y < h; ++y)
             for (int x = 0; x < h; ++x) {
-                const int32_t v = quantize(c[((oz + z) * S + oy + y) * S + ox + x], qstep);
+                const int32_t v = quantize(c[((oz + z) * S + oy + y) * S + ox + x], q);
                 zz.at(x, y, z) = zigzag(v);
                 all_zero = all_zero && v == 0;
             }
@@ -107,7 +120,7 @@ LevelEnds encode_coefficients(const int32_t* c, int qstep, std::vector<uint8_t>&
             BitWriter w(part[st]);
             rice.reset();
             for (int i = st; i < units; i += streams)
-                encode_unit(w, rice, zz, c, unit[i], h, qstep);
+                encode_unit(w, rice, zz, c, unit[i], h, qstep, level_step(qstep, li));
             w.align();
         }
         for (int st = 0; st + 1 < streams; ++st) {  // ≤ 3.5 subbands × 512 × 7 bytes: fits a u16

@@ -165,7 +165,7 @@ inline bool decode_levels(const uint8_t* data, const LevelEnds& ends, int qstep,
         const uint8_t* from = data + ends[size_t(li - 1)];
         const uint8_t* to = data + ends[size_t(li)];
         const bool ok = qstep == 1 ? decode_level_any<true>(li, from, to, qstep, c)
-                                   : decode_level_any<false>(li, from, to, qstep, c);
+                                   : decode_level_any<false>(li, from, to, level_step(qstep, li), c);
         if (!ok) return false;
     }
     return true;

@@ -125,6 +125,18 @@ inline int32_t dequantize(int32_t m, int q) {
     const int32_t r = std::abs(m) * q + q / 2;
     return m < 0 ? -r : r;
 }
+/// The quantizer step of detail level li (1 … 4: the steps to 2³ … 16³) in a block of step q:
+/// q at the finest level and q / 1.837 per coarser one, 1.837 = √(1.5³) being the 5/3
+/// synthesis gain of one 3-D level, so that each level's quantization adds about the same
+/// error per coefficient to the decoded voxels (as JPEG 2000 weights its subbands). At least 1,
+/// and 1 everywhere for q = 1 (lossless).
+inline int level_step(int q, int li) {
+    static constexpr int64_t kScale[5] = {0, 10570, 19418, 35673, 65536};  // 2^16 / 1.837^(4 − li)
+    if (q <= 1) return 1;
+    const int64_t s = (int64_t(q) * kScale[li] + 32768) >> 16;
+    return s < 1 ? 1 : int(s);
+}
+
 /// The same for untrusted input: false when the value would pass the coefficient limit.
 inline bool dequantize_checked(int32_t m, int q, int32_t& out) {
     const int64_t r = q <= 1 || m == 0 ? int64_t(std::abs(m)) : int64_t(std::abs(m)) * q + q / 2;

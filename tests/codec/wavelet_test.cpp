@@ -118,6 +118,35 @@ TEST(BlockCodec, QuantizationBoundsTheError) {
     }
 }
 
+TEST(BlockCodec, LossyDecodeIsTheQuantizedWaveletAtEveryLevel) {
+    // The writer's error figures come from quantize_details; the decoder must reconstruct the
+    // same coefficients, level by level, for every kind of block and step.
+    std::mt19937 rng(11);
+    for (int kind : {0, 5, 6}) {
+        const auto a = block_of(kind, rng);
+        for (int q : {2, 3, 7, 40, 1000}) {
+            std::vector<int32_t> c(a);
+            wavelet_forward_53(c.data());
+            std::vector<uint8_t> s;
+            const LevelEnds e = encode_coefficients(c.data(), q, s);
+            quantize_details(c.data(), q);
+            for (int n : {1, 2, 4, 8, 16}) {
+                std::vector<int32_t> want(c), got(kBlockVoxels);
+                wavelet_inverse_53(want.data(), n);
+                ASSERT_TRUE(decode_block(s.data(), e, q, n, got.data()))
+                    << kind << " q " << q << " n " << n;
+                for (int z = 0; z < n; ++z)
+                    for (int y = 0; y < n; ++y)
+                        for (int x = 0; x < n; ++x) {
+                            const int i = (z * 16 + y) * 16 + x;
+                            ASSERT_EQ(got[size_t(i)], want[size_t(i)])
+                                << kind << " q " << q << " n " << n;
+                        }
+            }
+        }
+    }
+}
+
 TEST(BlockCodec, GarbageNeverCrashes) {
     std::mt19937 rng(9);
     std::vector<int32_t> out(kBlockVoxels);
