@@ -548,10 +548,11 @@ void gunzip_file(const fs::path& in, const fs::path& out) {
 
 /// GDCM reads a slice with truncated pixel data without complaint; check each file's pixel
 /// data element holds a whole frame before the series reader runs. Returns whether every file
-/// has the same rescale intercept and slope (0028,1052 and 0028,1053, as written).
+/// has the same pixel format and rescale (BitsAllocated, BitsStored, PixelRepresentation,
+/// RescaleIntercept and RescaleSlope, as written), so that GDCM rescales each into one type.
 bool check_dicom_files(const std::string& dir, const std::vector<std::string>& files) {
-    bool same_rescale = true;
-    std::string first_rescale;
+    bool same = true;
+    std::string first;
     for (const std::string& f : files) {
         gdcm::Reader r;
         r.SetFileName(f.c_str());
@@ -587,18 +588,19 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
                             "truncated",
                             dir.c_str(), name.c_str(), unsigned(bv->GetLength()), need);
         }
-        std::string rescale;
+        std::string format = std::to_string(bits) + "|" + std::to_string(us(0x0101)) + "|" +
+                             std::to_string(us(0x0103)) + "|";
         for (const uint16_t elem : {uint16_t(0x1052), uint16_t(0x1053)}) {
             const gdcm::Tag tag(0x0028, elem);
             const gdcm::ByteValue* bv =
                 ds.FindDataElement(tag) ? ds.GetDataElement(tag).GetByteValue() : nullptr;
-            rescale +=
+            format +=
                 (bv ? std::string(bv->GetPointer(), bv->GetLength()) : std::string("-")) + "|";
         }
-        if (&f == &files.front()) first_rescale = rescale;
-        same_rescale = same_rescale && rescale == first_rescale;
+        if (&f == &files.front()) first = format;
+        same = same && format == first;
     }
-    return same_rescale;
+    return same;
 }
 
 /// The series read by ITK into pixels of type P (what GDCM rescaled them into, or float), as a
@@ -713,7 +715,7 @@ Volume read_dicom_series(const std::string& dir, const std::string& series_uid) 
     FATHOM_THROW_IF(files.empty(), CorruptData, "%s: series %s has no files", dir.c_str(),
                     uid.c_str());
 
-    const bool same_rescale = check_dicom_files(dir, files);
+    const bool same_format = check_dicom_files(dir, files);
 
     auto io = itk::GDCMImageIO::New();
     IOComponent type = IOComponent::FLOAT;
@@ -725,8 +727,8 @@ Volume read_dicom_series(const std::string& dir, const std::string& series_uid) 
         g0.dims = {int(io->GetDimensions(0)), int(io->GetDimensions(1)), int(files.size())};
         // GDCM rescales into an integer type where slope and intercept allow, else into
         // doubles. Read the integers as they are (half the memory of floats, no conversion)
-        // when every slice shares the first one's rescale; otherwise as floats.
-        if (same_rescale && io->GetNumberOfComponents() == 1) type = io->GetComponentType();
+        // when every slice shares the first one's pixel format and rescale; otherwise as floats.
+        if (same_format && io->GetNumberOfComponents() == 1) type = io->GetComponentType();
         check_allocation(dir, g0, 4, 0);
     } catch (const itk::ExceptionObject& e) {
         FATHOM_THROW(CorruptData, "%s: cannot read DICOM series %s: %s", dir.c_str(),
