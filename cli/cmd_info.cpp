@@ -44,8 +44,7 @@ int fvb_info(const std::string& path, bool json) {
         hi = std::max(hi, double(m.max));
     }
     const double ratio = double(raw) / double(r.file_bytes());
-    const size_t index_bytes =
-        r.file_bytes() - 512 - r.stream_bytes();  // after the header and streams
+    const size_t index_bytes = r.index_bytes();
     if (json) {
         nlohmann::json j;
         j["file"] = path;

@@ -191,6 +191,9 @@ std::span<const BlockMeta> FvbReader::metas() const {
 std::span<const std::array<float, 2>> FvbReader::value_ranges() const { return m_impl->ranges; }
 const BlockEntry& FvbReader::entry(size_t b) const { return m_impl->table[b]; }
 size_t FvbReader::stream_bytes() const { return size_t(m_impl->h.streams_bytes); }
+size_t FvbReader::index_bytes() const {
+    return size_t(m_impl->h.index_bytes);
+}
 size_t FvbReader::file_bytes() const { return m_impl->size; }
 
 void FvbReader::decode(size_t b, int n, int32_t* out) const {

@@ -107,24 +107,10 @@ Volume filled_volume(const std::string& source, const VolumeGeometry& g, VoxelTy
     const size_t n = g.voxel_count();
     Volume vol(g, type, source);
     vol.rescale = rescale;
-    auto fill = [&](auto* dst) {
+    visit_voxels(vol, [&](auto* dst) {
         using D = std::remove_pointer_t<decltype(dst)>;
         for (size_t i = 0; i < n; ++i) dst[i] = D(value(i));
-    };
-    switch (type) {
-        case VoxelType::UInt8:
-            fill(vol.data<uint8_t>());
-            break;
-        case VoxelType::Int16:
-            fill(vol.data<int16_t>());
-            break;
-        case VoxelType::UInt16:
-            fill(vol.data<uint16_t>());
-            break;
-        case VoxelType::Float32:
-            fill(vol.data<float>());
-            break;
-    }
+    });
     return vol;
 }
 

@@ -211,7 +211,7 @@ TEST(Fvb, DamagedFilesAreRefusedByName) {
     std::string flip = good;
     flip[20] ^= 0x40;  // dims
     expect_corrupt(variant("flip_header", flip), "header");
-    const size_t index_offset = 512 + r.stream_bytes();
+    const size_t index_offset = r.file_bytes() - r.index_bytes();  // the index ends the file
     flip = good;
     flip[index_offset + 5] ^= 0x01;
     expect_corrupt(variant("flip_index_sizes", flip), "block index");
@@ -313,8 +313,7 @@ TEST(FvbIndex, IsSmallerThanItsRecords) {
     const std::string path = scratch_dir("fvb_index") + "/v.fvb";
     pack_volume(small_body({96, 80, 120}), path);
     const FvbReader r(path);
-    const double per_block =
-        double(r.file_bytes() - 512 - r.stream_bytes()) / double(r.block_count());
+    const double per_block = double(r.index_bytes()) / double(r.block_count());
     EXPECT_LT(per_block, 0.6 * double(sizeof(BlockEntry) + sizeof(BlockMeta))) << per_block;
 }
 

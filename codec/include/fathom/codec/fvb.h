@@ -125,6 +125,7 @@ class FvbReader {
     std::span<const std::array<float, 2>> value_ranges() const;
     const BlockEntry& entry(size_t b) const;
     size_t stream_bytes() const;
+    size_t index_bytes() const;  ///< the compressed block index (table and metadata)
     size_t file_bytes() const;
 
     /// Decodes block b at resolution n into `out` (16³ ints, Mallat layout; the n³ corner

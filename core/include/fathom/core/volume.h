@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -105,13 +106,20 @@ class Volume {
     std::vector<std::byte, HugePageAllocator<std::byte>> m_data;  ///< huge pages: volumes are large
 };
 
-/// Calls f(const T* voxels) with the volume's stored type.
-template <class F> decltype(auto) visit_voxels(const Volume& v, F&& f) {
+/// Calls f(T* voxels) with the volume's stored type: const T* for a const volume, T* (to write
+/// them) for a mutable one.
+template <class V, class F>
+requires std::is_same_v<std::remove_const_t<V>, Volume>
+decltype(auto) visit_voxels(V& v, F&& f) {
     switch (v.type()) {
-    case VoxelType::UInt8: return f(v.data<uint8_t>());
-    case VoxelType::Int16: return f(v.data<int16_t>());
-    case VoxelType::UInt16: return f(v.data<uint16_t>());
-    default: return f(v.data<float>());
+        case VoxelType::UInt8:
+            return f(v.template data<uint8_t>());
+        case VoxelType::Int16:
+            return f(v.template data<int16_t>());
+        case VoxelType::UInt16:
+            return f(v.template data<uint16_t>());
+        default:
+            return f(v.template data<float>());
     }
 }
 
