@@ -66,7 +66,7 @@ void report(benchmark::State& state, const RenderStats& st, double ms_sum) {
     state.counters["ms"] = ms_sum / double(state.iterations());
 }
 
-void run_throughput(benchmark::State& state, Isa isa, int width, bool profile) {
+void run_throughput(benchmark::State& state, Isa isa, int width, bool profile, bool bricks = true) {
     if (!isa_supported(isa)) {
         state.SkipWithError("this CPU lacks the ISA");
         return;
@@ -80,6 +80,7 @@ void run_throughput(benchmark::State& state, Isa isa, int width, bool profile) {
     o.interp = InterblockMode::Nearest;
     o.per_block_step = false;
     o.profile = profile;
+    o.bricks = bricks;
     const Camera cam = Camera::orbit(s.fvb->geometry(), 30, 10, 1.0, false, 30, 0.5);
     RenderStats st;
     FastStats fs;
@@ -98,11 +99,15 @@ void run_throughput(benchmark::State& state, Isa isa, int width, bool profile) {
         state.counters["sample_phase_Msps"] = double(st.samples) / (fs.sample_ms * 1e3);
         state.counters["skip_ms"] = fs.skip_ms;
         state.counters["sample_ms"] = fs.sample_ms;
+        state.counters["brick_ms"] = fs.brick_ms;
+        state.counters["brick_builds"] = double(fs.brick_builds);
     }
 }
 void BM_Throughput(benchmark::State& state, Isa isa, int width) { run_throughput(state, isa, width, false); }
 /// The same with the kernel's phase clocks on (they cost a few %).
-void BM_ThroughputPhases(benchmark::State& state, Isa isa, int width) { run_throughput(state, isa, width, true); }
+void BM_ThroughputPhases(benchmark::State& state, Isa isa, int width, bool bricks = true) {
+    run_throughput(state, isa, width, true, bricks);
+}
 BENCHMARK_CAPTURE(BM_Throughput, scalar_w1, Isa::Scalar, 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, scalar_w8, Isa::Scalar, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, sse42_w8, Isa::Sse42, 8)->Unit(benchmark::kMillisecond);
@@ -113,6 +118,10 @@ BENCHMARK_CAPTURE(BM_Throughput, avx512_w16, Isa::Avx512, 16)->Unit(benchmark::k
 BENCHMARK_CAPTURE(BM_ThroughputPhases, scalar_w8, Isa::Scalar, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ThroughputPhases, avx2_w8, Isa::Avx2, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ThroughputPhases, avx512_w16, Isa::Avx512, 16)->Unit(benchmark::kMillisecond);
+// The face path instead of bricks at full-resolution faces (the baseline of the bricks).
+BENCHMARK_CAPTURE(BM_ThroughputPhases, avx512_w16_no_bricks, Isa::Avx512, 16, false)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ThroughputPhases, scalar_w1, Isa::Scalar, 1)->Unit(benchmark::kMillisecond);
 
 void BM_ThroughputReference(benchmark::State& state) {
     const Scene& s = throughput_scene();
@@ -167,8 +176,9 @@ const Image& reference_image(const char* preset, InterblockMode mode) {
 }
 
 /// width 0: the ISA's default; threads 0: all cores.
-void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMode mode, bool per_block_step,
-                      SkipMethod skip = SkipMethod::Dda, int width = 0, int threads = 0) {
+void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMode mode,
+                      bool per_block_step, SkipMethod skip = SkipMethod::Dda, int width = 0,
+                      int threads = 0, bool bricks = true) {
     const Scene& s = frame_scene(preset);
     ThreadLimit limit(threads);
     FastRenderer fr(*s.pool);
@@ -177,6 +187,7 @@ void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMod
     o.per_block_step = per_block_step;
     o.skip = skip;
     o.packet_width = width;
+    o.bricks = bricks;
     const Camera cam = Camera::orbit(s.fvb->geometry(), 0, 0);
     RenderStats st;
     FastStats fs;
@@ -190,6 +201,9 @@ void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMod
     state.counters["threads"] = st.threads;
     state.counters["width"] = fs.packet_width;
     state.counters["lane_utilization"] = fs.lane_utilization;
+    state.counters["brick_builds"] = double(fs.brick_builds);
+    state.counters["interblock_share"] =
+        double(fs.slow_samples) / double(std::max<uint64_t>(1, st.samples));
     if (std::getenv("FATHOM_BENCH_REFERENCE")) {
         const ImageDiff d = compare_images(img, reference_image(preset, per_block_step ? InterblockMode::Max : mode));
         state.counters["dE_rms_vs_ref"] = d.delta_e_rms;
@@ -208,6 +222,18 @@ BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_nearest, "skin", InterblockMode::Neares
 BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max_embree, "skin", InterblockMode::Max, true, SkipMethod::Embree)->Unit(benchmark::kMillisecond)->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max, "bodybag", InterblockMode::Max, true)->Unit(benchmark::kMillisecond)->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_nearest, "bodybag", InterblockMode::Nearest, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_no_bricks, "bone", InterblockMode::Max, true,
+                  SkipMethod::Dda, 0, 0, false)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max_no_bricks, "skin", InterblockMode::Max, true,
+                  SkipMethod::Dda, 0, 0, false)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max_no_bricks, "bodybag", InterblockMode::Max, true,
+                  SkipMethod::Dda, 0, 0, false)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max_embree, "bodybag", InterblockMode::Max, true, SkipMethod::Embree)->Unit(benchmark::kMillisecond)->MinTime(2);
 
 /// The reference renderer on the same pool and settings (fixed step, max interpolation).

@@ -34,7 +34,8 @@ Command add_render(CLI::App& app) {
         InputOptions input;
         int threads = 0;
         double azimuth = 0, elevation = 0, zoom = 1, perspective = 0, early = 0.99;
-        bool shade = false, mip = false, reference = false, view_lod = false, fixed_step = false;
+        bool shade = false, mip = false, reference = false, view_lod = false, fixed_step = false,
+             no_bricks = false;
     };
     auto o = std::make_shared<Opts>();
     CLI::App* sub = app.add_subcommand("render", "Render a volume with a transfer function");
@@ -92,6 +93,10 @@ Command add_render(CLI::App& app) {
     sub->add_flag("--fixed-step", o->fixed_step,
                   "Fast renderer: keep the base step in every block instead of step x 16/n in a "
                   "block at level n");
+    sub->add_flag("--no-bricks", o->no_bricks,
+                  "Fast renderer: sample near the faces of full-resolution blocks through the "
+                  "face path instead of per-thread bricks (copies with a one-voxel apron); the "
+                  "same image, for A/B timing");
     sub->add_flag("--view-lod", o->view_lod,
                   "With --budget: select the levels for this view: down-weight upgrades finer "
                   "than a pixel, skip blocks outside the view and (--lod tf) weigh each block by "
@@ -132,6 +137,7 @@ Command add_render(CLI::App& app) {
                 FastOptions fo;
                 fo.interp = interp;
                 fo.per_block_step = !o->fixed_step;
+                fo.bricks = !o->no_bricks;
                 fo.skip = parse_skip_method(o->skip);
                 fo.profile = !o->stats.empty();
                 // A bad FATHOM_ISA or FATHOM_PACKET_WIDTH is refused before any work.
@@ -224,6 +230,9 @@ Command add_render(CLI::App& app) {
                             fj["lane_utilization"] = fs.lane_utilization;
                             fj["blocks_visited"] = fs.blocks_visited;
                             fj["interblock_samples"] = fs.slow_samples;
+                            fj["bricks"] = fo.bricks;
+                            fj["brick_builds"] = fs.brick_builds;
+                            fj["brick_ms"] = fs.brick_ms;
                             fj["skip_ms"] = fs.skip_ms;
                             fj["sample_ms"] = fs.sample_ms;
                             fj["shade_ms"] = fs.shade_ms;

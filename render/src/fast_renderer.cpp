@@ -1,3 +1,4 @@
+#include "brick_cache_local.h"
 #include "embree_skip_local.h"
 #include "kernel_tables_local.h"
 
@@ -8,6 +9,7 @@
 #include <x86intrin.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -104,6 +106,7 @@ struct FastRenderer::Impl {
     KernelScene scene;
     // What the cached tables were built for.
     uint64_t blocks_generation = UINT64_MAX;
+    uint64_t brick_epoch = 0;  ///< this table's bricks (brick_cache_local.h); new on each rebuild
     int blocks_interp = -1;
     bool needed_valid = false, needed_per_block_step = false, needed_mip = false;
     std::vector<TfPoint> tf_points;
@@ -252,6 +255,31 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
                         full = level == 16 || level == 0;
                     }
             blocks[b].full_neighbourhood = uint8_t(full);
+            // A side opens for bricks when the nine blocks across it are at level 16 (every
+            // cell there is trilinear over the voxel grid in every mode), or for nearest-block
+            // access also not resident (their mean, as face_lanes reads it).
+            uint8_t open = 0;
+            for (int a = 0; a < 3; ++a)
+                for (int side = 0; side < 2; ++side) {
+                    Vec3i q = c;
+                    q[a] += side ? 1 : -1;
+                    if (q[a] < 0 || q[a] >= g.blocks[a]) continue;
+                    const int u = (a + 1) % 3, v = (a + 2) % 3;
+                    bool all = true;
+                    for (int du = -1; du <= 1 && all; ++du)
+                        for (int dv = -1; dv <= 1 && all; ++dv) {
+                            Vec3i r = q;
+                            r[u] += du;
+                            r[v] += dv;
+                            if (r[u] < 0 || r[v] < 0 || r[u] >= g.blocks[u] || r[v] >= g.blocks[v])
+                                continue;
+                            const int level = blocks[g.index(r.x, r.y, r.z)].level;
+                            // Nearest-block access reads a non-resident block's mean there.
+                            all = level == 16 || (nearest && level == 0);
+                        }
+                    if (all) open |= detail::brick_side(a, side == 1);
+                }
+            blocks[b].brick_open = open;
         }
     });
 }
@@ -406,6 +434,9 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     bool rebuilt = false;
     if (blocks_generation != pool.generation() || blocks_interp != int(o.interp)) {
         detail::build_kernel_blocks(pool, o.interp, blocks);
+        // Bricks built from the previous table are stale now, in every thread's cache.
+        static std::atomic<uint64_t> epochs{0};
+        brick_epoch = ++epochs;
         blocks_generation = pool.generation();
         blocks_interp = int(o.interp);
         rebuilt = true;
@@ -464,6 +495,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     sc.specular = float(s.specular);
     sc.shininess = float(s.shininess);
     sc.profile = o.profile;
+    sc.brick_epoch = o.bricks ? brick_epoch : 0;
     sc.embree = o.skip == SkipMethod::Embree;
     if (sc.embree && !embree_valid) {
         // The BVH follows the needed blocks: rebuilt when the TF or the LOD changes only.
@@ -495,8 +527,13 @@ void fill_stats(const KernelCounters& n, const Frame& fr, double wall_ms, int th
     fs->lane_utilization = n.packet_steps ? double(n.lane_steps) / double(n.packet_steps) : 0.0;
     fs->samples_per_second_per_core =
         wall_ms > 0 ? double(n.samples) / (wall_ms * 1e-3 * std::max(1, threads)) : 0.0;
-    fs->skip_ms = cycles_per_ms > 0 ? double(n.skip_cycles) / cycles_per_ms : 0.0;
-    fs->sample_ms = cycles_per_ms > 0 ? double(n.sample_cycles) / cycles_per_ms : 0.0;
+    // Building bricks is sampling work done when a lane enters a block: it counts in the
+    // sample phase, not in the skip phase whose clock it ran under.
+    fs->skip_ms = cycles_per_ms > 0 ? double(n.skip_cycles - n.brick_cycles) / cycles_per_ms : 0.0;
+    fs->sample_ms =
+        cycles_per_ms > 0 ? double(n.sample_cycles + n.brick_cycles) / cycles_per_ms : 0.0;
+    fs->brick_ms = cycles_per_ms > 0 ? double(n.brick_cycles) / cycles_per_ms : 0.0;
+    fs->brick_builds = n.brick_builds;
     fs->shade_ms = cycles_per_ms > 0 ? double(n.shade_cycles) / cycles_per_ms : 0.0;
     fs->prepare_ms = fr.prepare_ms;
 }

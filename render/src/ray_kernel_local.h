@@ -127,8 +127,8 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
         mask_bits |= L::bits(ok) << i;
         // In the lane's block and the volume: where fetch_lane would find that block again.
         auto in = ok;
-        // Samples per row: n = 16 · (n / 16), exact.
-        const auto n = L::load(P.blk_inv_f + i) * L::set(16.0f);
+        // Samples per row: the block's n, or a brick's.
+        const auto n = L::load(P.blk_row + i);
         decltype(L::set(0.0f)) c0[3], next[3];
         for (int a = 0; a < 3; ++a) {
             const auto x = L::load(pos[a] + i);
@@ -137,12 +137,13 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
             in = in & box & (x >= zero) & (x <= L::set(float(s.dims[a] - 1)));
             ok = ok & box & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i]));
             const auto last = L::load(&P.blk_last[a][i]);
-            const auto c = L::min(L::max(local * L::load(P.blk_inv_f + i), zero), last);
+            const auto c =
+                L::min(L::max(local * L::load(P.blk_inv_f + i), L::load(&P.blk_first[a][i])), last);
             c0[a] = L::floor(c);
             L::store(&k.f[a][i], c - c0[a]);
             next[a] = L::sel(c0[a] < last, one, zero);
         }
-        // Offsets below n³ ≤ 4096: exact in float.
+        // Offsets within ±18³: exact in float.
         L::store_int(base + i, (c0[2] * n + c0[1]) * n + c0[0]);
         L::store_int(dx + i, next[0]);
         L::store_int(dy + i, next[1] * n);
@@ -264,6 +265,8 @@ template <int W> void reset_lane(RayPacket<W>& P, int l) {
     P.t_exit_f[l] = 0;
     P.dual[l].invalidate();
     P.active[l] = 0;
+    if (P.blk_brick[l] >= 0) brick_release(P.blk_brick[l]);
+    P.blk_brick[l] = -1;
     P.org_x[l] = P.org_y[l] = P.org_z[l] = P.dir_x[l] = P.dir_y[l] = P.dir_z[l] = 0;
     P.view_x[l] = P.view_y[l] = P.view_z[l] = 0;
 }
@@ -351,7 +354,10 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
         for (uint32_t bits = started; bits; bits &= bits - 1) ++n.rays;
         return started;
     };
-    for (int l = 0; l < W; ++l) reset_lane(P, l);
+    for (int l = 0; l < W; ++l) {
+        P.blk_brick[l] = -1;
+        reset_lane(P, l);
+    }
     refill(W >= 32 ? ~0u : (1u << W) - 1u);
     if (prof) n.skip_cycles += cycles() - t_start;
     alignas(64) float px[W], py[W], pz[W], v[W], r[W], g[W], b[W], a[W], shade_mask[W];
@@ -455,6 +461,8 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
         }
         if (prof) n.skip_cycles += cycles() - t_start;
     }
+    for (int l = 0; l < W; ++l)
+        if (P.blk_brick[l] >= 0) brick_release(P.blk_brick[l]);
 }
 
 /// Traces `count` rays through one refilling packet of W lanes.

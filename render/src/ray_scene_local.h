@@ -27,6 +27,9 @@ struct KernelBlock {
     /// interpolation mode is then trilinear over the voxel grid (renormalized over resident
     /// voxels, or with the means for nearest-block access).
     uint8_t full_neighbourhood = 0;
+    /// Level-16 blocks: the sides (brick_side bits) whose nine neighbours across it are all at
+    /// level 16, where a brick's apron makes the fast path trilinear up to the face. 0: no brick.
+    uint8_t brick_open = 0;
 };
 
 /// TF tables: per step factor 2^k (k = 0..4) and one uncorrected (k = 5, for MIP), each
@@ -58,6 +61,8 @@ struct KernelScene {
     float ambient = 0.3f, diffuse = 0.7f, specular = 0.25f, shininess = 32;
     float background[3] = {0, 0, 0};
     bool profile = false;  ///< time the skip, sample and shade phases (TSC cycles)
+    /// Identifies the block table the bricks copy (brick_cache_local.h); 0: no bricks.
+    uint64_t brick_epoch = 0;
     /// The index-space box of the needed blocks (each spans [16c − 0.5, 16c + 15.5]); rays
     /// are clipped to it, so rays that pass beside everything visible cost one box test.
     /// Empty (lo > hi) when no block is needed.
@@ -77,7 +82,11 @@ struct KernelCounters {
     uint64_t blocks_visited = 0; ///< needed blocks entered by a lane
     uint64_t slow_samples = 0;   ///< samples that took the interblock (face) path
     uint64_t skip_cycles = 0, sample_cycles = 0, shade_cycles = 0;
+    uint64_t brick_builds = 0;  ///< bricks built (brick_cache_local.h)
+    uint64_t brick_cycles = 0;  ///< their cost, inside skip_cycles (profile)
     void add(const KernelCounters& o) {
+        brick_builds += o.brick_builds;
+        brick_cycles += o.brick_cycles;
         samples += o.samples; rays += o.rays; lane_steps += o.lane_steps;
         packet_steps += o.packet_steps; blocks_visited += o.blocks_visited;
         slow_samples += o.slow_samples; skip_cycles += o.skip_cycles;

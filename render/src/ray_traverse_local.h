@@ -2,6 +2,7 @@
 // Ray packets and their traversal of the block grid (per-lane 3-D DDA with leaps, or Embree
 // packet queries): part of the per-ISA kernel, included by ray_kernel_local.h under the
 // including file's FATHOM_KERNEL_NS (see there).
+#include "brick_cache_local.h"
 #include "ray_interblock_local.h"
 #include "ray_sampler_local.h"
 #include "ray_scene_local.h"
@@ -35,8 +36,11 @@ template <int W> struct RayPacket {
     alignas(64) float blk_org[3][W];   ///< index of the block's first voxel
     alignas(64) float blk_lo[3][W], blk_hi[3][W];  ///< fast range, local voxel coordinates
     alignas(64) float blk_last[3][W];  ///< last sample index per axis
+    alignas(64) float blk_first[3][W];  ///< lowest sample index per axis (−1: a brick's apron)
     alignas(64) float blk_inv_f[W];
+    alignas(64) float blk_row[W];  ///< samples per row of blk_samples (n, or kBrickRow)
     const void* blk_samples[W];
+    int blk_brick[W];  ///< the pinned brick (brick_acquire), or −1
     int blk_n[W];
     bool blk_full[W];  ///< level 16 with every neighbour at 16 or not resident
     DualCell dual[W];  ///< the dual cell each lane last blended in
@@ -167,13 +171,35 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
         for (int a = 0; a < 3; ++a) {
             P.blk_org[a][l] = float(P.cell[l][a] * 16);
             P.blk_last[a][l] = float(e.last[a]);
+            P.blk_first[a][l] = 0;
             // A block that is not resident (visible mean, hand-made pools only) takes the
             // position-based path.
             P.blk_lo[a][l] = e.level ? e.fast_lo[a] : 1e30f;
             P.blk_hi[a][l] = e.level ? e.fast_hi[a] : -1e30f;
         }
         P.blk_inv_f[l] = e.inv_f;
+        P.blk_row[l] = float(e.level);
         P.blk_samples[l] = e.samples;
+        if (P.blk_brick[l] >= 0) {
+            brick_release(P.blk_brick[l]);
+            P.blk_brick[l] = -1;
+        }
+        if (e.brick_open && s.brick_epoch) {
+            // Through the brick, the fast range reaches each open side's face: the cell there
+            // takes its upper (or lower) corners from the apron, the neighbour's voxels.
+            P.blk_brick[l] = brick_acquire(s, uint32_t(&e - s.blocks), &P.blk_samples[l], n);
+            P.blk_row[l] = float(kBrickRow);
+            for (int a = 0; a < 3; ++a) {
+                if (e.brick_open & brick_side(a, false)) {
+                    P.blk_first[a][l] = -1;
+                    P.blk_lo[a][l] = -0.5f;
+                }
+                if (e.brick_open & brick_side(a, true)) {
+                    P.blk_last[a][l] = 16;
+                    P.blk_hi[a][l] = 15.5f;
+                }
+            }
+        }
         P.blk_n[l] = e.level;
         P.blk_full[l] = e.full_neighbourhood != 0;
         ++n.blocks_visited;

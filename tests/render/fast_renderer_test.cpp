@@ -289,6 +289,46 @@ TEST(FastRenderer, ImageIsBitIdenticalForAnyThreadCount) {
     }
 }
 
+TEST(FastRenderer, BricksGiveTheFacePathImage) {
+    // Bricks (per-thread copies of full-resolution blocks with their neighbours' voxels as an
+    // apron) must change where a sample is computed, not what it is: the same image within
+    // float rounding (and, next to non-resident blocks with nearest-block access, a mean
+    // rounded to the stored type) as the face path, and the face path nearly unused where every
+    // block is at full resolution. Dimensions not multiples of 16 put bricks at cut edges.
+    const FvbReader r(body().path);
+    const TransferFunction tf = TransferFunction::preset("skin");
+    const auto full = full_pool(r);
+    BlockPool culled(r), mixed(r);
+    culled.apply(select(r, tf, LodStrategy::Tf, size_t(1) << 40));
+    mixed.apply(mixed_levels(r, {16, 16, 16, 8}));
+    const Camera cam = Camera::orbit(r.geometry(), 35, 25);
+    for (const BlockPool* pool : {full.get(), &culled, &mixed}) {
+        const char* name = pool == full.get() ? "full" : (pool == &culled ? "culled" : "mixed");
+        FastRenderer fr(*pool);
+        for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Max})
+            for (bool shade : {false, true}) {
+                RenderSettings s = settings(60, 72);
+                s.shade = shade;
+                FastOptions on = fast(mode), off = fast(mode);
+                off.bricks = false;
+                RenderStats st;
+                FastStats with, without;
+                const Image a = fr.render(tf, cam, s, on, &st, &with);
+                const Image b = fr.render(tf, cam, s, off, nullptr, &without);
+                const ImageDiff d = compare_images(a, b);
+                const std::string what =
+                    std::string(name) + " " + interblock_mode_name(mode) + (shade ? " shaded" : "");
+                EXPECT_LT(d.delta_e_max, 0.05) << what;
+                // (Bricks stay cached between frames of one pool, so a frame may build none.)
+                EXPECT_EQ(without.brick_builds, 0u) << what;
+                EXPECT_LT(with.slow_samples, without.slow_samples) << what;
+                if (pool == full.get() && !shade)
+                    // Only cells past the volume's own faces are left to the face path.
+                    EXPECT_LT(double(with.slow_samples), 0.02 * double(st.samples)) << what;
+            }
+    }
+}
+
 TEST(FastRenderer, MaxInterpolationRemovesSeams) {
     const FvbReader r(body().path);
     const TransferFunction tf = TransferFunction::preset("skin");

@@ -37,6 +37,11 @@ struct FastOptions {
     std::optional<Isa> isa;  ///< default: active_isa() (FATHOM_ISA or the best the CPU has)
     int packet_width = 0;    ///< rays per packet: 1 (scalar only), 8 or 16; 0: the ISA's default
     bool profile = false;    ///< time the skip, sample and shade phases (costs a few %)
+    /// Full-resolution blocks whose neighbours across a face are at full resolution too are
+    /// sampled through bricks: per-thread copies with a one-voxel apron (256 per thread, 3 MiB
+    /// of 16-bit samples), so the fast path reaches the faces. false: the face path there (the
+    /// same values up to float rounding; for A/B measurement).
+    bool bricks = true;
     double shade_alpha_threshold = 1e-3;  ///< samples with α below this are not shaded
 };
 
@@ -49,6 +54,8 @@ struct FastStats {
     double lane_utilization = 0;  ///< mean share of active lanes over packet steps
     double samples_per_second_per_core = 0;
     double skip_ms = 0, sample_ms = 0, shade_ms = 0;  ///< CPU ms summed over threads (profile)
+    uint64_t brick_builds = 0;  ///< full-resolution blocks copied with their apron (bricks)
+    double brick_ms = 0;        ///< their cost, part of sample_ms (profile)
     double prepare_ms = 0;  ///< rebuilding block and TF tables this frame (0 when cached)
 };
 

@@ -1,0 +1,191 @@
+#include "brick_cache_local.h"
+
+#include <fathom/core/error.h>
+
+#include <x86intrin.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <memory>
+#include <vector>
+
+namespace fathom::detail {
+
+namespace {
+
+/// Bricks per thread: far more than the lanes of a packet (at most 16 pinned at once), and
+/// about what a tile's rays cross together with its neighbours' (1.5 MiB of 16-bit bricks).
+constexpr int kBricks = 256;
+/// Slots of the block → brick hint table (a power of two).
+constexpr int kHints = 1024;
+/// Bytes per brick: 18³ samples of at most 2 bytes, rounded up to a cache line.
+constexpr size_t kBrickBytes = (size_t(kBrickSlab) * kBrickRow * 2 + 63) / 64 * 64;
+
+struct Brick {
+    uint32_t block = UINT32_MAX;  ///< the block it copies (UINT32_MAX: none)
+    uint32_t users = 0;           ///< pins by lanes now marching through it
+    bool recent = false;          ///< used since the clock hand last passed
+};
+
+/// One thread's bricks. Entries are valid for one scene epoch (a rebuild of the block table).
+struct BrickCache {
+    uint64_t epoch = 0;
+    std::unique_ptr<unsigned char[]> data;
+    Brick bricks[kBricks];
+    uint16_t hint[kHints] = {};
+    int hand = 0;
+
+    void reset(uint64_t e) {
+        if (!data) data.reset(new unsigned char[size_t(kBricks) * kBrickBytes]);
+        for (Brick& b : bricks) {
+            FATHOM_DCHECK(b.users == 0);
+            b = Brick{};
+        }
+        epoch = e;
+    }
+
+    /// A brick no lane holds, not used lately if there is one (the clock algorithm).
+    int victim() {
+        for (int tries = 0; tries < 2 * kBricks; ++tries) {
+            Brick& b = bricks[hand];
+            const int at = hand;
+            hand = (hand + 1) % kBricks;
+            if (b.users != 0) continue;
+            if (b.recent) {
+                b.recent = false;
+                continue;
+            }
+            return at;
+        }
+        FATHOM_CHECK(false);  // at most 16 pinned of kBricks
+        return 0;
+    }
+};
+
+thread_local BrickCache t_cache;
+
+uint32_t hint_of(uint32_t block) {
+    return (block * 2654435761u) >> (32 - 10);
+}
+static_assert(kHints == 1 << 10);
+
+/// Fills `out` (origin at voxel (0, 0, 0)) from block b and its neighbours across the open
+/// sides: a level-16 neighbour's voxels, or for nearest-block access a non-resident
+/// neighbour's mean (rounded to the stored type, as it stands in no other stored sample).
+template <class T>
+void build(const KernelScene& s, uint32_t b, T* out) {
+    const int bx = s.blocks_dim[0], by = s.blocks_dim[1], bz = s.blocks_dim[2];
+    const int c[3] = {int(b % uint32_t(bx)), int((b / uint32_t(bx)) % uint32_t(by)),
+                      int(b / (uint32_t(bx) * uint32_t(by)))};
+    const uint8_t open = s.blocks[b].brick_open;
+    // The 27 sources, [dz + 1][dy + 1][dx + 1]: samples, or a fill value where fill[] is set.
+    const T* src[3][3][3] = {};
+    T value[3][3][3] = {};
+    bool fill[3][3][3] = {};
+    for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                const int d[3] = {dx, dy, dz};
+                bool needed = true;
+                for (int a = 0; a < 3; ++a) {
+                    if (d[a] != 0 && !(open & brick_side(a, d[a] > 0))) needed = false;
+                    if (c[a] + d[a] < 0 || c[a] + d[a] >= s.blocks_dim[a]) needed = false;
+                }
+                if (!needed) continue;
+                const KernelBlock& e =
+                    s.blocks[(size_t(c[2] + dz) * size_t(by) + size_t(c[1] + dy)) * size_t(bx) +
+                             size_t(c[0] + dx)];
+                if (e.level == 16) {
+                    src[dz + 1][dy + 1][dx + 1] = static_cast<const T*>(e.samples);
+                } else if (e.level == 0 && s.interp == 0) {
+                    const float lo = float(std::numeric_limits<T>::min()),
+                                hi = float(std::numeric_limits<T>::max());
+                    value[dz + 1][dy + 1][dx + 1] =
+                        T(std::nearbyint(std::min(std::max(e.mean_stored, lo), hi)));
+                    fill[dz + 1][dy + 1][dx + 1] = true;
+                }
+            }
+    (void)bz;
+    // Every source line first, so that their misses overlap instead of each row waiting on
+    // its own (the x neighbours give one voxel per row, but all 128 lines of their block).
+    for (int dz = 0; dz < 3; ++dz)
+        for (int dy = 0; dy < 3; ++dy)
+            for (int dx = 0; dx < 3; ++dx) {
+                const T* q = src[dz][dy][dx];
+                if (!q) continue;
+                // Of a block across a y or z side only its facing row or slab is read.
+                const int z0 = dz == 0 ? 15 : 0, z1 = dz == 2 ? 0 : 15;
+                for (int z = z0; z <= z1; ++z) {
+                    if (dy == 1) {
+                        const char* slab = reinterpret_cast<const char*>(q + z * 256);
+                        for (size_t off = 0; off < 256 * sizeof(T); off += 64)
+                            __builtin_prefetch(slab + off);
+                    } else {
+                        __builtin_prefetch(q + z * 256 + (dy == 0 ? 15 : 0) * 16);
+                    }
+                }
+            }
+    const bool x_lo = open & brick_side(0, false), x_hi = open & brick_side(0, true);
+    for (int z = -1; z <= 16; ++z) {
+        const int dz = z < 0 ? 0 : (z > 15 ? 2 : 1), sz = z & 15;
+        if (dz != 1 && !(open & brick_side(2, dz == 2))) continue;
+        for (int y = -1; y <= 16; ++y) {
+            const int dy = y < 0 ? 0 : (y > 15 ? 2 : 1), sy = y & 15;
+            if (dy != 1 && !(open & brick_side(1, dy == 2))) continue;
+            T* row = out + z * kBrickSlab + y * kBrickRow;
+            const int at = sz * 256 + sy * 16;
+            if (const T* mid = src[dz][dy][1])
+                std::memcpy(row, mid + at, 16 * sizeof(T));
+            else if (fill[dz][dy][1])
+                std::fill_n(row, 16, value[dz][dy][1]);
+            if (x_lo) row[-1] = src[dz][dy][0] ? src[dz][dy][0][at + 15] : value[dz][dy][0];
+            if (x_hi) row[16] = src[dz][dy][2] ? src[dz][dy][2][at] : value[dz][dy][2];
+        }
+    }
+}
+
+}  // namespace
+
+int brick_acquire(const KernelScene& s, uint32_t block, const void** origin, KernelCounters& n) {
+    BrickCache& c = t_cache;
+    if (c.epoch != s.brick_epoch) c.reset(s.brick_epoch);
+    const uint32_t h = hint_of(block);
+    int id = c.hint[h];
+    if (c.bricks[id].block != block) {
+        const uint64_t t0 = s.profile ? __rdtsc() : 0;
+        id = c.victim();
+        unsigned char* at = c.data.get() + size_t(id) * kBrickBytes;
+        const size_t centre = size_t(kBrickSlab + kBrickRow + 1);
+        switch (s.stored_type) {
+            case 0:
+                build<uint8_t>(s, block, reinterpret_cast<uint8_t*>(at) + centre);
+                break;
+            case 1:
+                build<int16_t>(s, block, reinterpret_cast<int16_t*>(at) + centre);
+                break;
+            default:
+                build<uint16_t>(s, block, reinterpret_cast<uint16_t*>(at) + centre);
+                break;
+        }
+        c.bricks[id].block = block;
+        c.hint[h] = uint16_t(id);
+        ++n.brick_builds;
+        if (s.profile) n.brick_cycles += __rdtsc() - t0;
+    }
+    Brick& br = c.bricks[id];
+    ++br.users;
+    br.recent = true;
+    const size_t bytes = s.stored_type == 0 ? 1 : 2;
+    *origin = c.data.get() + size_t(id) * kBrickBytes + size_t(kBrickSlab + kBrickRow + 1) * bytes;
+    return id;
+}
+
+void brick_release(int id) {
+    Brick& b = t_cache.bricks[id];
+    FATHOM_DCHECK(b.users > 0);
+    --b.users;
+}
+
+}  // namespace fathom::detail
