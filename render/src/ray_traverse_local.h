@@ -190,14 +190,27 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
             P.blk_brick[l] = brick_acquire(s, uint32_t(&e - s.blocks), &P.blk_samples[l], n);
             P.blk_row[l] = float(kBrickRow);
             for (int a = 0; a < 3; ++a) {
-                if (e.brick_open & brick_side(a, false)) {
+                const bool lo = e.brick_open & brick_side(a, false),
+                           hi = e.brick_open & brick_side(a, true);
+                if (lo) {
                     P.blk_first[a][l] = -1;
                     P.blk_lo[a][l] = -0.5f;
                 }
-                if (e.brick_open & brick_side(a, true)) {
+                if (hi) {
                     P.blk_last[a][l] = 16;
                     P.blk_hi[a][l] = 15.5f;
                 }
+                // A band where the block clamps to its own samples because the neighbours
+                // across are not resident (the interblock modes renormalize over the others)
+                // would meet another axis's open band at their common edge, where the blocks
+                // across the open side take part; there the face path decides. The volume's
+                // own faces (unbounded ranges) clamp in both paths.
+                const bool other_open =
+                    e.brick_open & ~(brick_side(a, false) | brick_side(a, true));
+                if (other_open && !lo && P.blk_lo[a][l] < 0 && P.blk_lo[a][l] > -1)
+                    P.blk_lo[a][l] = 0;
+                if (other_open && !hi && P.blk_hi[a][l] > 15 && P.blk_hi[a][l] < 16)
+                    P.blk_hi[a][l] = 15;
             }
         }
         P.blk_n[l] = e.level;

@@ -298,12 +298,18 @@ TEST(FastRenderer, BricksGiveTheFacePathImage) {
     const FvbReader r(body().path);
     const TransferFunction tf = TransferFunction::preset("skin");
     const auto full = full_pool(r);
-    BlockPool culled(r), mixed(r);
+    BlockPool culled(r), mixed(r), holes(r);
     culled.apply(select(r, tf, LodStrategy::Tf, size_t(1) << 40));
     mixed.apply(mixed_levels(r, {16, 16, 16, 8}));
+    // Scattered blocks not resident: beside a brick's open side, the interblock modes
+    // renormalize over the resident corners, which no apron can stand for.
+    holes.apply(mixed_levels(r, {16, 16, 16, 16, 0}));
     const Camera cam = Camera::orbit(r.geometry(), 35, 25);
-    for (const BlockPool* pool : {full.get(), &culled, &mixed}) {
-        const char* name = pool == full.get() ? "full" : (pool == &culled ? "culled" : "mixed");
+    for (const BlockPool* pool : {full.get(), &culled, &mixed, &holes}) {
+        const char* name =
+            pool == full.get()
+                ? "full"
+                : (pool == &culled ? "culled" : (pool == &mixed ? "mixed" : "holes"));
         FastRenderer fr(*pool);
         for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Max})
             for (bool shade : {false, true}) {
