@@ -9,67 +9,35 @@
 #include <cstring>
 #include <limits>
 #include <memory>
-#include <vector>
 
 namespace fathom::detail {
 
 namespace {
 
-/// Bricks per thread: far more than the lanes of a packet (at most 16 pinned at once), and
-/// about what a tile's rays cross together with its neighbours' (1.5 MiB of 16-bit bricks).
-constexpr int kBricks = 256;
-/// Slots of the block → brick hint table (a power of two).
-constexpr int kHints = 1024;
-/// Bytes per brick: 18³ samples of at most 2 bytes, rounded up to a cache line.
-constexpr size_t kBrickBytes = (size_t(kBrickSlab) * kBrickRow * 2 + 63) / 64 * 64;
-
-struct Brick {
-    uint32_t block = UINT32_MAX;  ///< the block it copies (UINT32_MAX: none)
-    uint32_t users = 0;           ///< pins by lanes now marching through it
-    bool recent = false;          ///< used since the clock hand last passed
-};
-
-/// One thread's bricks. Entries are valid for one scene epoch (a rebuild of the block table).
-struct BrickCache {
-    uint64_t epoch = 0;
+/// Owns this thread's cache and its bricks' memory (freed when the thread ends).
+struct BrickHolder {
+    BrickCache cache;
     std::unique_ptr<unsigned char[]> data;
-    Brick bricks[kBricks];
-    uint16_t hint[kHints] = {};
-    int hand = 0;
-
-    void reset(uint64_t e) {
-        if (!data) data.reset(new unsigned char[size_t(kBricks) * kBrickBytes]);
-        for (Brick& b : bricks) {
-            FATHOM_DCHECK(b.users == 0);
-            b = Brick{};
-        }
-        epoch = e;
-    }
-
-    /// A brick no lane holds, not used lately if there is one (the clock algorithm).
-    int victim() {
-        for (int tries = 0; tries < 2 * kBricks; ++tries) {
-            Brick& b = bricks[hand];
-            const int at = hand;
-            hand = (hand + 1) % kBricks;
-            if (b.users != 0) continue;
-            if (b.recent) {
-                b.recent = false;
-                continue;
-            }
-            return at;
-        }
-        FATHOM_CHECK(false);  // at most 16 pinned of kBricks
-        return 0;
-    }
 };
 
-thread_local BrickCache t_cache;
+thread_local BrickHolder t_bricks;
 
-uint32_t hint_of(uint32_t block) {
-    return (block * 2654435761u) >> (32 - 10);
+/// A slot no lane holds, not used lately if there is one (the clock algorithm).
+int victim(BrickCache& c) {
+    for (int tries = 0; tries < 2 * kBricks; ++tries) {
+        BrickSlot& b = c.slots[c.hand];
+        const int at = c.hand;
+        c.hand = (c.hand + 1) % kBricks;
+        if (b.users != 0) continue;
+        if (b.recent) {
+            b.recent = 0;
+            continue;
+        }
+        return at;
+    }
+    FATHOM_CHECK(false);  // at most 16 of kBricks are pinned
+    return 0;
 }
-static_assert(kHints == 1 << 10);
 
 /// Fills `out` (origin at voxel (0, 0, 0)) from block b and its neighbours across the open
 /// sides: a level-16 neighbour's voxels, or for nearest-block access a non-resident
@@ -148,44 +116,43 @@ void build(const KernelScene& s, uint32_t b, T* out) {
 
 }  // namespace
 
-int brick_acquire(const KernelScene& s, uint32_t block, const void** origin, KernelCounters& n) {
-    BrickCache& c = t_cache;
-    if (c.epoch != s.brick_epoch) c.reset(s.brick_epoch);
-    const uint32_t h = hint_of(block);
-    int id = c.hint[h];
-    if (c.bricks[id].block != block) {
-        const uint64_t t0 = s.profile ? __rdtsc() : 0;
-        id = c.victim();
-        unsigned char* at = c.data.get() + size_t(id) * kBrickBytes;
-        const size_t centre = size_t(kBrickSlab + kBrickRow + 1);
-        switch (s.stored_type) {
-            case 0:
-                build<uint8_t>(s, block, reinterpret_cast<uint8_t*>(at) + centre);
-                break;
-            case 1:
-                build<int16_t>(s, block, reinterpret_cast<int16_t*>(at) + centre);
-                break;
-            default:
-                build<uint16_t>(s, block, reinterpret_cast<uint16_t*>(at) + centre);
-                break;
+BrickCache& thread_bricks(const KernelScene& s) {
+    BrickHolder& h = t_bricks;
+    BrickCache& c = h.cache;
+    if (c.epoch != s.brick_epoch) {
+        if (!h.data) {
+            h.data.reset(new unsigned char[size_t(kBricks) * kBrickBytes]);
+            c.data = h.data.get();
         }
-        c.bricks[id].block = block;
-        c.hint[h] = uint16_t(id);
-        ++n.brick_builds;
-        if (s.profile) n.brick_cycles += __rdtsc() - t0;
+        for (BrickSlot& b : c.slots) {
+            FATHOM_DCHECK(b.users == 0);
+            b = BrickSlot{};
+        }
+        c.epoch = s.brick_epoch;
     }
-    Brick& br = c.bricks[id];
-    ++br.users;
-    br.recent = true;
-    const size_t bytes = s.stored_type == 0 ? 1 : 2;
-    *origin = c.data.get() + size_t(id) * kBrickBytes + size_t(kBrickSlab + kBrickRow + 1) * bytes;
-    return id;
+    return c;
 }
 
-void brick_release(int id) {
-    Brick& b = t_cache.bricks[id];
-    FATHOM_DCHECK(b.users > 0);
-    --b.users;
+int brick_build(BrickCache& c, const KernelScene& s, uint32_t block, KernelCounters& n) {
+    const uint64_t t0 = s.profile ? __rdtsc() : 0;
+    const int id = victim(c);
+    unsigned char* at = c.data + size_t(id) * kBrickBytes;
+    switch (s.stored_type) {
+        case 0:
+            build<uint8_t>(s, block, reinterpret_cast<uint8_t*>(at) + kBrickCentre);
+            break;
+        case 1:
+            build<int16_t>(s, block, reinterpret_cast<int16_t*>(at) + kBrickCentre);
+            break;
+        default:
+            build<uint16_t>(s, block, reinterpret_cast<uint16_t*>(at) + kBrickCentre);
+            break;
+    }
+    c.slots[id].block = block;
+    c.hint[brick_hint(block)] = uint16_t(id);
+    ++n.brick_builds;
+    if (s.profile) n.brick_cycles += __rdtsc() - t0;
+    return id;
 }
 
 }  // namespace fathom::detail

@@ -1,29 +1,59 @@
 #pragma once
 // Bricks: per-thread copies of full-resolution blocks with a one-voxel apron from their
-// neighbours, so that the fast path samples all the way to a block's faces. Plain code (no
-// ISA flags); the kernels call it when a lane enters a block.
+// neighbours, so that the fast path samples all the way to a block's faces. Plain data and
+// out-of-line functions (no ISA flags); the kernels' inline lookup is in ray_traverse_local.h.
 #include "ray_scene_local.h"
 
+#include <cstddef>
 #include <cstdint>
 
 namespace fathom::detail {
 
 /// Samples per brick row and slab: 16 voxels and one apron voxel on each side.
 constexpr int kBrickRow = 18, kBrickSlab = kBrickRow * kBrickRow;
+/// Bricks per thread: far more than the lanes of a packet (at most 16 pinned at once), and
+/// enough for the blocks a tile's rays cross with its neighbours' (3 MiB of 16-bit bricks).
+constexpr int kBricks = 256;
+/// Slots of the block → brick hint table (a power of two, 2^kHintBits).
+constexpr int kHintBits = 10;
+/// Bytes per brick: 18³ samples of at most 2 bytes, rounded up to a cache line.
+constexpr size_t kBrickBytes = (size_t(kBrickSlab) * kBrickRow * 2 + 63) / 64 * 64;
+/// Offset of voxel (0, 0, 0) in a brick, in samples.
+constexpr size_t kBrickCentre = size_t(kBrickSlab + kBrickRow + 1);
 
 /// Bit of KernelBlock::brick_open for the side of axis a toward −1 (high = false) or +1.
 constexpr uint8_t brick_side(int a, bool high) {
     return uint8_t(1u << (2 * a + (high ? 1 : 0)));
 }
 
-/// The brick of block `block` (level 16, brick_open ≠ 0) in this thread's cache, built on a
-/// miss, and pinned until brick_release: *origin is its voxel (0, 0, 0), rows kBrickRow samples
-/// apart, slabs kBrickSlab; the apron holds the neighbours' voxels on the block's open sides
-/// (elsewhere it is never read). Returns the pin's id. A brick's content depends only on the
-/// pool, never on what the cache held before, so images do not depend on the thread that
-/// renders a tile. Counts builds (and, when profiling, their cycles) in n.
-int brick_acquire(const KernelScene& s, uint32_t block, const void** origin, KernelCounters& n);
-/// Unpins what brick_acquire returned.
-void brick_release(int id);
+/// Where block `block`'s brick may be: a hint only, checked against BrickSlot::block.
+constexpr uint32_t brick_hint(uint32_t block) {
+    return (block * 2654435761u) >> (32 - kHintBits);
+}
+
+struct BrickSlot {
+    uint32_t block = UINT32_MAX;  ///< the block it copies (UINT32_MAX: none)
+    uint32_t users = 0;           ///< pins by lanes now marching through it
+    uint32_t recent = 0;          ///< used since the clock hand last passed
+};
+
+/// One thread's bricks, valid for one scene epoch (a rebuild of the block table).
+struct BrickCache {
+    uint64_t epoch = 0;
+    unsigned char* data = nullptr;  ///< kBricks × kBrickBytes
+    int hand = 0;                   ///< the clock's next candidate
+    BrickSlot slots[kBricks];
+    uint16_t hint[size_t(1) << kHintBits] = {};
+};
+
+/// This thread's cache, emptied when it last served another epoch than s.brick_epoch
+/// (which must be non-zero). A brick's content depends only on the pool, never on what the
+/// cache held before, so images do not depend on the thread that renders a tile.
+BrickCache& thread_bricks(const KernelScene& s);
+/// Builds block `block`'s brick (level 16, brick_open ≠ 0) in a slot no lane holds and returns
+/// the slot: voxel (0, 0, 0) at kBrickCentre, rows kBrickRow samples apart, slabs kBrickSlab;
+/// the apron holds the neighbours' voxels on the block's open sides (elsewhere it is never
+/// read). Counts the build (and, when profiling, its cycles) in n.
+int brick_build(BrickCache& c, const KernelScene& s, uint32_t block, KernelCounters& n);
 
 }  // namespace fathom::detail

@@ -265,8 +265,7 @@ template <int W> void reset_lane(RayPacket<W>& P, int l) {
     P.t_exit_f[l] = 0;
     P.dual[l].invalidate();
     P.active[l] = 0;
-    if (P.blk_brick[l] >= 0) brick_release(P.blk_brick[l]);
-    P.blk_brick[l] = -1;
+    brick_release(P, l);
     P.org_x[l] = P.org_y[l] = P.org_z[l] = P.dir_x[l] = P.dir_y[l] = P.dir_z[l] = 0;
     P.view_x[l] = P.view_y[l] = P.view_z[l] = 0;
 }
@@ -354,6 +353,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
         for (uint32_t bits = started; bits; bits &= bits - 1) ++n.rays;
         return started;
     };
+    P.bricks = s.brick_epoch ? &thread_bricks(s) : nullptr;
     for (int l = 0; l < W; ++l) {
         P.blk_brick[l] = -1;
         reset_lane(P, l);
@@ -461,8 +461,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
         }
         if (prof) n.skip_cycles += cycles() - t_start;
     }
-    for (int l = 0; l < W; ++l)
-        if (P.blk_brick[l] >= 0) brick_release(P.blk_brick[l]);
+    for (int l = 0; l < W; ++l) brick_release(P, l);
 }
 
 /// Traces `count` rays through one refilling packet of W lanes.

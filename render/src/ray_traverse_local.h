@@ -40,7 +40,8 @@ template <int W> struct RayPacket {
     alignas(64) float blk_inv_f[W];
     alignas(64) float blk_row[W];  ///< samples per row of blk_samples (n, or kBrickRow)
     const void* blk_samples[W];
-    int blk_brick[W];  ///< the pinned brick (brick_acquire), or −1
+    int blk_brick[W];              ///< the pinned brick slot (brick_acquire), or −1
+    BrickCache* bricks = nullptr;  ///< this thread's, while the scene has bricks
     int blk_n[W];
     bool blk_full[W];  ///< level 16 with every neighbour at 16 or not resident
     DualCell dual[W];  ///< the dual cell each lane last blended in
@@ -80,6 +81,25 @@ inline bool clip_box(const double o[3], const double d[3], const double lo[3], c
 
 template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
                                   double t_exit, KernelCounters& n);
+
+/// Pins block `block`'s brick in c, building it on a miss; *origin is its voxel (0, 0, 0).
+inline int brick_acquire(BrickCache& c, const KernelScene& s, uint32_t block, const void** origin,
+                         KernelCounters& n) {
+    int id = c.hint[brick_hint(block)];
+    if (c.slots[id].block != block) id = brick_build(c, s, block, n);
+    ++c.slots[id].users;
+    c.slots[id].recent = 1;
+    *origin = c.data + size_t(id) * kBrickBytes + kBrickCentre * (s.stored_type == 0 ? 1 : 2);
+    return id;
+}
+
+/// Unpins lane l's brick, if it holds one.
+template <int W>
+void brick_release(RayPacket<W>& P, int l) {
+    if (P.blk_brick[l] < 0) return;
+    --P.bricks->slots[P.blk_brick[l]].users;
+    P.blk_brick[l] = -1;
+}
 
 /// The DDA state of lane l for the cell containing the ray at t (cell already chosen).
 template <int W> void set_cell_bounds(RayPacket<W>& P, int l) {
@@ -180,14 +200,12 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
         P.blk_inv_f[l] = e.inv_f;
         P.blk_row[l] = float(e.level);
         P.blk_samples[l] = e.samples;
-        if (P.blk_brick[l] >= 0) {
-            brick_release(P.blk_brick[l]);
-            P.blk_brick[l] = -1;
-        }
-        if (e.brick_open && s.brick_epoch) {
+        brick_release(P, l);
+        if (e.brick_open && P.bricks) {
             // Through the brick, the fast range reaches each open side's face: the cell there
             // takes its upper (or lower) corners from the apron, the neighbour's voxels.
-            P.blk_brick[l] = brick_acquire(s, uint32_t(&e - s.blocks), &P.blk_samples[l], n);
+            P.blk_brick[l] =
+                brick_acquire(*P.bricks, s, uint32_t(&e - s.blocks), &P.blk_samples[l], n);
             P.blk_row[l] = float(kBrickRow);
             for (int a = 0; a < 3; ++a) {
                 const bool lo = e.brick_open & brick_side(a, false),
