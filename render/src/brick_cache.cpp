@@ -39,15 +39,18 @@ int victim(BrickCache& c) {
     return 0;
 }
 
-/// Fills `out` (origin at voxel (0, 0, 0)) from block b and its neighbours across the open
-/// sides: a level-16 neighbour's voxels, or for nearest-block access a non-resident
-/// neighbour's mean (rounded to the stored type, as it stands in no other stored sample).
+/// Fills `out` (origin at sample (0, 0, 0)) from block b (level n) and its neighbours across
+/// the open sides: a neighbour's samples at the same level, or for nearest-block access at
+/// level 16 a non-resident neighbour's mean (rounded to the stored type, as it stands in no
+/// other stored sample). Rows are n + 2 samples apart.
 template <class T>
 void build(const KernelScene& s, uint32_t b, T* out) {
-    const int bx = s.blocks_dim[0], by = s.blocks_dim[1], bz = s.blocks_dim[2];
+    const int bx = s.blocks_dim[0], by = s.blocks_dim[1];
     const int c[3] = {int(b % uint32_t(bx)), int((b / uint32_t(bx)) % uint32_t(by)),
                       int(b / (uint32_t(bx) * uint32_t(by)))};
-    const uint8_t open = s.blocks[b].brick_open;
+    const KernelBlock& home = s.blocks[b];
+    const uint8_t open = home.brick_open;
+    const int n = home.level, row_len = n + 2, slab_len = row_len * row_len, nn = n * n;
     // The 27 sources, [dz + 1][dy + 1][dx + 1]: samples, or a fill value where fill[] is set.
     const T* src[3][3][3] = {};
     T value[3][3][3] = {};
@@ -65,7 +68,7 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                 const KernelBlock& e =
                     s.blocks[(size_t(c[2] + dz) * size_t(by) + size_t(c[1] + dy)) * size_t(bx) +
                              size_t(c[0] + dx)];
-                if (e.level == 16) {
+                if (e.level == n) {
                     src[dz + 1][dy + 1][dx + 1] = static_cast<const T*>(e.samples);
                 } else if (e.level == 0 && s.interp == 0) {
                     const float lo = float(std::numeric_limits<T>::min()),
@@ -75,41 +78,46 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                     fill[dz + 1][dy + 1][dx + 1] = true;
                 }
             }
-    (void)bz;
     // Every source line first, so that their misses overlap instead of each row waiting on
-    // its own (the x neighbours give one voxel per row, but all 128 lines of their block).
+    // its own (an x neighbour gives one sample per row, but every line of its block).
     for (int dz = 0; dz < 3; ++dz)
         for (int dy = 0; dy < 3; ++dy)
             for (int dx = 0; dx < 3; ++dx) {
                 const T* q = src[dz][dy][dx];
                 if (!q) continue;
                 // Of a block across a y or z side only its facing row or slab is read.
-                const int z0 = dz == 0 ? 15 : 0, z1 = dz == 2 ? 0 : 15;
+                const int z0 = dz == 0 ? n - 1 : 0, z1 = dz == 2 ? 0 : n - 1;
                 for (int z = z0; z <= z1; ++z) {
                     if (dy == 1) {
-                        const char* slab = reinterpret_cast<const char*>(q + z * 256);
-                        for (size_t off = 0; off < 256 * sizeof(T); off += 64)
+                        const char* slab = reinterpret_cast<const char*>(q + z * nn);
+                        for (size_t off = 0; off < size_t(nn) * sizeof(T); off += 64)
                             __builtin_prefetch(slab + off);
                     } else {
-                        __builtin_prefetch(q + z * 256 + (dy == 0 ? 15 : 0) * 16);
+                        __builtin_prefetch(q + z * nn + (dy == 0 ? n - 1 : 0) * n);
                     }
                 }
             }
     const bool x_lo = open & brick_side(0, false), x_hi = open & brick_side(0, true);
-    for (int z = -1; z <= 16; ++z) {
-        const int dz = z < 0 ? 0 : (z > 15 ? 2 : 1), sz = z & 15;
+    const auto source_of = [n](int i, int& side, int& at) {
+        side = i < 0 ? 0 : (i >= n ? 2 : 1);
+        at = i < 0 ? n - 1 : (i >= n ? 0 : i);
+    };
+    for (int z = -1; z <= n; ++z) {
+        int dz, sz;
+        source_of(z, dz, sz);
         if (dz != 1 && !(open & brick_side(2, dz == 2))) continue;
-        for (int y = -1; y <= 16; ++y) {
-            const int dy = y < 0 ? 0 : (y > 15 ? 2 : 1), sy = y & 15;
+        for (int y = -1; y <= n; ++y) {
+            int dy, sy;
+            source_of(y, dy, sy);
             if (dy != 1 && !(open & brick_side(1, dy == 2))) continue;
-            T* row = out + z * kBrickSlab + y * kBrickRow;
-            const int at = sz * 256 + sy * 16;
+            T* row = out + z * slab_len + y * row_len;
+            const int at = sz * nn + sy * n;
             if (const T* mid = src[dz][dy][1])
-                std::memcpy(row, mid + at, 16 * sizeof(T));
+                std::memcpy(row, mid + at, size_t(n) * sizeof(T));
             else if (fill[dz][dy][1])
-                std::fill_n(row, 16, value[dz][dy][1]);
-            if (x_lo) row[-1] = src[dz][dy][0] ? src[dz][dy][0][at + 15] : value[dz][dy][0];
-            if (x_hi) row[16] = src[dz][dy][2] ? src[dz][dy][2][at] : value[dz][dy][2];
+                std::fill_n(row, n, value[dz][dy][1]);
+            if (x_lo) row[-1] = src[dz][dy][0] ? src[dz][dy][0][at + n - 1] : value[dz][dy][0];
+            if (x_hi) row[n] = src[dz][dy][2] ? src[dz][dy][2][at] : value[dz][dy][2];
         }
     }
 }
@@ -137,15 +145,16 @@ int brick_build(BrickCache& c, const KernelScene& s, uint32_t block, KernelCount
     const uint64_t t0 = s.profile ? __rdtsc() : 0;
     const int id = victim(c);
     unsigned char* at = c.data + size_t(id) * kBrickBytes;
+    const size_t centre = brick_centre(s.blocks[block].level);
     switch (s.stored_type) {
         case 0:
-            build<uint8_t>(s, block, reinterpret_cast<uint8_t*>(at) + kBrickCentre);
+            build<uint8_t>(s, block, reinterpret_cast<uint8_t*>(at) + centre);
             break;
         case 1:
-            build<int16_t>(s, block, reinterpret_cast<int16_t*>(at) + kBrickCentre);
+            build<int16_t>(s, block, reinterpret_cast<int16_t*>(at) + centre);
             break;
         default:
-            build<uint16_t>(s, block, reinterpret_cast<uint16_t*>(at) + kBrickCentre);
+            build<uint16_t>(s, block, reinterpret_cast<uint16_t*>(at) + centre);
             break;
     }
     c.slots[id].block = block;

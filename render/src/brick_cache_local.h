@@ -9,7 +9,8 @@
 
 namespace fathom::detail {
 
-/// Samples per brick row and slab: 16 voxels and one apron voxel on each side.
+/// Samples per row of a level-16 brick (16 voxels and one apron voxel on each side), and of
+/// its slab; a level-n brick has rows of n + 2.
 constexpr int kBrickRow = 18, kBrickSlab = kBrickRow * kBrickRow;
 /// Bricks per thread: far more than the lanes of a packet (at most 16 pinned at once), and
 /// enough for the blocks a tile's rays cross with its neighbours' (3 MiB of 16-bit bricks).
@@ -18,8 +19,10 @@ constexpr int kBricks = 256;
 constexpr int kHintBits = 10;
 /// Bytes per brick: 18³ samples of at most 2 bytes, rounded up to a cache line.
 constexpr size_t kBrickBytes = (size_t(kBrickSlab) * kBrickRow * 2 + 63) / 64 * 64;
-/// Offset of voxel (0, 0, 0) in a brick, in samples.
-constexpr size_t kBrickCentre = size_t(kBrickSlab + kBrickRow + 1);
+/// Offset of sample (0, 0, 0) in a level-n brick, in samples.
+constexpr size_t brick_centre(int n) {
+    return size_t((n + 2) * (n + 2) + (n + 2) + 1);
+}
 
 /// Bit of KernelBlock::brick_open for the side of axis a toward −1 (high = false) or +1.
 constexpr uint8_t brick_side(int a, bool high) {
@@ -50,9 +53,9 @@ struct BrickCache {
 /// (which must be non-zero). A brick's content depends only on the pool, never on what the
 /// cache held before, so images do not depend on the thread that renders a tile.
 BrickCache& thread_bricks(const KernelScene& s);
-/// Builds block `block`'s brick (level 16, brick_open ≠ 0) in a slot no lane holds and returns
-/// the slot: voxel (0, 0, 0) at kBrickCentre, rows kBrickRow samples apart, slabs kBrickSlab;
-/// the apron holds the neighbours' voxels on the block's open sides (elsewhere it is never
+/// Builds block `block`'s brick (level n, brick_open ≠ 0) in a slot no lane holds and returns
+/// the slot: sample (0, 0, 0) at brick_centre(n), rows n + 2 samples apart, slabs (n + 2)²;
+/// the apron holds the neighbours' samples on the block's open sides (elsewhere it is never
 /// read). Counts the build (and, when profiling, its cycles) in n.
 int brick_build(BrickCache& c, const KernelScene& s, uint32_t block, KernelCounters& n);
 

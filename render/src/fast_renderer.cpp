@@ -241,23 +241,28 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
     });
     parallel_for(0, nb, 4096, [&](size_t b0, size_t b1) {
         for (size_t b = b0; b < b1; ++b) {
-            if (blocks[b].level != 16) continue;
+            const int level = blocks[b].level;
+            if (level == 0) continue;
             const Vec3i c = g.coord(b);
-            bool full = true;
-            for (int dk = -1; dk <= 1 && full; ++dk)
-                for (int dj = -1; dj <= 1 && full; ++dj)
-                    for (int di = -1; di <= 1 && full; ++di) {
-                        const int x = c.x + di, y = c.y + dj, z = c.z + dk;
-                        if (x < 0 || y < 0 || z < 0 || x >= g.blocks.x || y >= g.blocks.y ||
-                            z >= g.blocks.z)
-                            continue;
-                        const int level = blocks[g.index(x, y, z)].level;
-                        full = level == 16 || level == 0;
-                    }
-            blocks[b].full_neighbourhood = uint8_t(full);
-            // A side opens for bricks when the nine blocks across it are at level 16 (every
-            // cell there is trilinear over the voxel grid in every mode), or for nearest-block
-            // access also not resident (their mean, as face_lanes reads it).
+            if (level == 16) {
+                bool full = true;
+                for (int dk = -1; dk <= 1 && full; ++dk)
+                    for (int dj = -1; dj <= 1 && full; ++dj)
+                        for (int di = -1; di <= 1 && full; ++di) {
+                            const int x = c.x + di, y = c.y + dj, z = c.z + dk;
+                            if (x < 0 || y < 0 || z < 0 || x >= g.blocks.x || y >= g.blocks.y ||
+                                z >= g.blocks.z)
+                                continue;
+                            const int lv = blocks[g.index(x, y, z)].level;
+                            full = lv == 16 || lv == 0;
+                        }
+                blocks[b].full_neighbourhood = uint8_t(full);
+            }
+            // A side opens for bricks when the nine blocks across it are at this block's level:
+            // every mode is then trilinear over the voxel grid at level 16, and `max` over the
+            // blocks' common sample grid at any level. Nearest-block access at level 16 also
+            // reads a non-resident neighbour's mean there, as face_lanes does.
+            if (level != 16 && interp != InterblockMode::Max) continue;
             uint8_t open = 0;
             for (int a = 0; a < 3; ++a)
                 for (int side = 0; side < 2; ++side) {
@@ -273,9 +278,8 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
                             r[v] += dv;
                             if (r[u] < 0 || r[v] < 0 || r[u] >= g.blocks[u] || r[v] >= g.blocks[v])
                                 continue;
-                            const int level = blocks[g.index(r.x, r.y, r.z)].level;
-                            // Nearest-block access reads a non-resident block's mean there.
-                            all = level == 16 || (nearest && level == 0);
+                            const int lv = blocks[g.index(r.x, r.y, r.z)].level;
+                            all = lv == level || (nearest && level == 16 && lv == 0);
                         }
                     if (all) open |= detail::brick_side(a, side == 1);
                 }

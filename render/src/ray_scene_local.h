@@ -27,8 +27,9 @@ struct KernelBlock {
     /// interpolation mode is then trilinear over the voxel grid (renormalized over resident
     /// voxels, or with the means for nearest-block access).
     uint8_t full_neighbourhood = 0;
-    /// Level-16 blocks: the sides (brick_side bits) whose nine neighbours across it are all at
-    /// level 16, where a brick's apron makes the fast path trilinear up to the face. 0: no brick.
+    /// The sides (brick_side bits) whose nine neighbours across are all at this block's level
+    /// (level 16, or with `max` any level), where the blend is trilinear over the blocks'
+    /// common sample grid and a brick's apron lets the fast path run up to the face. 0: none.
     uint8_t brick_open = 0;
 };
 

@@ -82,14 +82,15 @@ inline bool clip_box(const double o[3], const double d[3], const double lo[3], c
 template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
                                   double t_exit, KernelCounters& n);
 
-/// Pins block `block`'s brick in c, building it on a miss; *origin is its voxel (0, 0, 0).
-inline int brick_acquire(BrickCache& c, const KernelScene& s, uint32_t block, const void** origin,
-                         KernelCounters& n) {
+/// Pins block `block`'s brick in c, building it on a miss; *origin is its sample (0, 0, 0).
+inline int brick_acquire(BrickCache& c, const KernelScene& s, uint32_t block, int level,
+                         const void** origin, KernelCounters& n) {
     int id = c.hint[brick_hint(block)];
     if (c.slots[id].block != block) id = brick_build(c, s, block, n);
     ++c.slots[id].users;
     c.slots[id].recent = 1;
-    *origin = c.data + size_t(id) * kBrickBytes + kBrickCentre * (s.stored_type == 0 ? 1 : 2);
+    *origin =
+        c.data + size_t(id) * kBrickBytes + brick_centre(level) * (s.stored_type == 0 ? 1 : 2);
     return id;
 }
 
@@ -203,10 +204,11 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
         brick_release(P, l);
         if (e.brick_open && P.bricks) {
             // Through the brick, the fast range reaches each open side's face: the cell there
-            // takes its upper (or lower) corners from the apron, the neighbour's voxels.
+            // takes its upper (or lower) corners from the apron, the neighbour's samples.
             P.blk_brick[l] =
-                brick_acquire(*P.bricks, s, uint32_t(&e - s.blocks), &P.blk_samples[l], n);
-            P.blk_row[l] = float(kBrickRow);
+                brick_acquire(*P.bricks, s, uint32_t(&e - s.blocks), e.level, &P.blk_samples[l], n);
+            P.blk_row[l] = float(e.level + 2);
+            const float top = 16.0f - float(16 / e.level);  // the last sample's local position
             for (int a = 0; a < 3; ++a) {
                 const bool lo = e.brick_open & brick_side(a, false),
                            hi = e.brick_open & brick_side(a, true);
@@ -215,7 +217,7 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
                     P.blk_lo[a][l] = -0.5f;
                 }
                 if (hi) {
-                    P.blk_last[a][l] = 16;
+                    P.blk_last[a][l] = float(e.level);
                     P.blk_hi[a][l] = 15.5f;
                 }
                 // A band where the block clamps to its own samples because the neighbours
@@ -227,8 +229,8 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
                     e.brick_open & ~(brick_side(a, false) | brick_side(a, true));
                 if (other_open && !lo && P.blk_lo[a][l] < 0 && P.blk_lo[a][l] > -1)
                     P.blk_lo[a][l] = 0;
-                if (other_open && !hi && P.blk_hi[a][l] > 15 && P.blk_hi[a][l] < 16)
-                    P.blk_hi[a][l] = 15;
+                if (other_open && !hi && P.blk_hi[a][l] > top && P.blk_hi[a][l] < 16)
+                    P.blk_hi[a][l] = top;
             }
         }
         P.blk_n[l] = e.level;

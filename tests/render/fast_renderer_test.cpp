@@ -304,12 +304,22 @@ TEST(FastRenderer, BricksGiveTheFacePathImage) {
     // Scattered blocks not resident: beside a brick's open side, the interblock modes
     // renormalize over the resident corners, which no apron can stand for.
     holes.apply(mixed_levels(r, {16, 16, 16, 16, 0}));
+    // With `max`, coarse blocks among neighbours at their own level get bricks too (the blend
+    // is trilinear over their common sample grid there).
+    BlockPool eight(r), coarse_holes(r), coarse_mixed(r);
+    eight.apply(mixed_levels(r, {8}));
+    coarse_holes.apply(mixed_levels(r, {4, 4, 4, 4, 0}));
+    coarse_mixed.apply(mixed_levels(r, {2, 2, 2, 1, 2, 2, 8}));
     const Camera cam = Camera::orbit(r.geometry(), 35, 25);
-    for (const BlockPool* pool : {full.get(), &culled, &mixed, &holes}) {
-        const char* name =
-            pool == full.get()
-                ? "full"
-                : (pool == &culled ? "culled" : (pool == &mixed ? "mixed" : "holes"));
+    const std::vector<std::pair<const BlockPool*, std::string>> pools = {
+        {full.get(), "full"},
+        {&culled, "culled"},
+        {&mixed, "mixed"},
+        {&holes, "holes"},
+        {&eight, "level 8"},
+        {&coarse_holes, "level 4 with holes"},
+        {&coarse_mixed, "levels 1, 2, 8"}};
+    for (const auto& [pool, name] : pools) {
         FastRenderer fr(*pool);
         for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Max})
             for (bool shade : {false, true}) {
@@ -323,11 +333,14 @@ TEST(FastRenderer, BricksGiveTheFacePathImage) {
                 const Image b = fr.render(tf, cam, s, off, nullptr, &without);
                 const ImageDiff d = compare_images(a, b);
                 const std::string what =
-                    std::string(name) + " " + interblock_mode_name(mode) + (shade ? " shaded" : "");
+                    name + " " + interblock_mode_name(mode) + (shade ? " shaded" : "");
                 EXPECT_LT(d.delta_e_max, 0.05) << what;
                 // (Bricks stay cached between frames of one pool, so a frame may build none.)
                 EXPECT_EQ(without.brick_builds, 0u) << what;
-                EXPECT_LT(with.slow_samples, without.slow_samples) << what;
+                // Coarse blocks clamp to their own samples with nearest-block access: no bricks.
+                if (mode == InterblockMode::Max || pool == full.get() || pool == &culled ||
+                    pool == &holes)
+                    EXPECT_LT(with.slow_samples, without.slow_samples) << what;
                 if (pool == full.get() && !shade)
                     // Only cells past the volume's own faces are left to the face path.
                     EXPECT_LT(double(with.slow_samples), 0.02 * double(st.samples)) << what;
