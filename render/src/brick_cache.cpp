@@ -43,14 +43,14 @@ int victim(BrickCache& c) {
 /// the open sides: a neighbour's samples at the same level, or for nearest-block access at
 /// level 16 a non-resident neighbour's mean (rounded to the stored type, as it stands in no
 /// other stored sample). Rows are n + 2 samples apart.
-template <class T>
+template <class T, int n>
 void build(const KernelScene& s, uint32_t b, T* out) {
     const int bx = s.blocks_dim[0], by = s.blocks_dim[1];
     const int c[3] = {int(b % uint32_t(bx)), int((b / uint32_t(bx)) % uint32_t(by)),
                       int(b / (uint32_t(bx) * uint32_t(by)))};
     const KernelBlock& home = s.blocks[b];
     const uint8_t open = home.brick_open;
-    const int n = home.level, row_len = n + 2, slab_len = row_len * row_len, nn = n * n;
+    constexpr int row_len = n + 2, slab_len = row_len * row_len, nn = n * n;
     // The 27 sources, [dz + 1][dy + 1][dx + 1]: samples, or a fill value where fill[] is set.
     const T* src[3][3][3] = {};
     T value[3][3][3] = {};
@@ -98,7 +98,7 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                 }
             }
     const bool x_lo = open & brick_side(0, false), x_hi = open & brick_side(0, true);
-    const auto source_of = [n](int i, int& side, int& at) {
+    const auto source_of = [](int i, int& side, int& at) {
         side = i < 0 ? 0 : (i >= n ? 2 : 1);
         at = i < 0 ? n - 1 : (i >= n ? 0 : i);
     };
@@ -116,9 +116,45 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                 std::memcpy(row, mid + at, size_t(n) * sizeof(T));
             else if (fill[dz][dy][1])
                 std::fill_n(row, n, value[dz][dy][1]);
+        }
+    }
+    // The x apron last, when its lines (prefetched first) have had the longest to arrive.
+    if (!x_lo && !x_hi) return;
+    for (int z = -1; z <= n; ++z) {
+        int dz, sz;
+        source_of(z, dz, sz);
+        if (dz != 1 && !(open & brick_side(2, dz == 2))) continue;
+        for (int y = -1; y <= n; ++y) {
+            int dy, sy;
+            source_of(y, dy, sy);
+            if (dy != 1 && !(open & brick_side(1, dy == 2))) continue;
+            T* row = out + z * slab_len + y * row_len;
+            const int at = sz * nn + sy * n;
             if (x_lo) row[-1] = src[dz][dy][0] ? src[dz][dy][0][at + n - 1] : value[dz][dy][0];
             if (x_hi) row[n] = src[dz][dy][2] ? src[dz][dy][2][at] : value[dz][dy][2];
         }
+    }
+}
+
+/// build at block b's level (a compile-time row length for the copies).
+template <class T>
+void build_any(const KernelScene& s, uint32_t b, T* out) {
+    switch (s.blocks[b].level) {
+        case 1:
+            build<T, 1>(s, b, out);
+            break;
+        case 2:
+            build<T, 2>(s, b, out);
+            break;
+        case 4:
+            build<T, 4>(s, b, out);
+            break;
+        case 8:
+            build<T, 8>(s, b, out);
+            break;
+        default:
+            build<T, 16>(s, b, out);
+            break;
     }
 }
 
@@ -148,13 +184,13 @@ int brick_build(BrickCache& c, const KernelScene& s, uint32_t block, KernelCount
     const size_t centre = brick_centre(s.blocks[block].level);
     switch (s.stored_type) {
         case 0:
-            build<uint8_t>(s, block, reinterpret_cast<uint8_t*>(at) + centre);
+            build_any<uint8_t>(s, block, reinterpret_cast<uint8_t*>(at) + centre);
             break;
         case 1:
-            build<int16_t>(s, block, reinterpret_cast<int16_t*>(at) + centre);
+            build_any<int16_t>(s, block, reinterpret_cast<int16_t*>(at) + centre);
             break;
         default:
-            build<uint16_t>(s, block, reinterpret_cast<uint16_t*>(at) + centre);
+            build_any<uint16_t>(s, block, reinterpret_cast<uint16_t*>(at) + centre);
             break;
     }
     c.slots[id].block = block;
