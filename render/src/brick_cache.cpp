@@ -116,20 +116,6 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                 std::memcpy(row, mid + at, size_t(n) * sizeof(T));
             else if (fill[dz][dy][1])
                 std::fill_n(row, n, value[dz][dy][1]);
-        }
-    }
-    // The x apron last, when its lines (prefetched first) have had the longest to arrive.
-    if (!x_lo && !x_hi) return;
-    for (int z = -1; z <= n; ++z) {
-        int dz, sz;
-        source_of(z, dz, sz);
-        if (dz != 1 && !(open & brick_side(2, dz == 2))) continue;
-        for (int y = -1; y <= n; ++y) {
-            int dy, sy;
-            source_of(y, dy, sy);
-            if (dy != 1 && !(open & brick_side(1, dy == 2))) continue;
-            T* row = out + z * slab_len + y * row_len;
-            const int at = sz * nn + sy * n;
             if (x_lo) row[-1] = src[dz][dy][0] ? src[dz][dy][0][at + n - 1] : value[dz][dy][0];
             if (x_hi) row[n] = src[dz][dy][2] ? src[dz][dy][2][at] : value[dz][dy][2];
         }
