@@ -8,7 +8,9 @@ namespace fathom::detail {
 inline constexpr char kFvbMagic[8] = {'F', 'V', 'B', '1', '\r', '\n', 0x1a, '\n'};
 // 2: the 8³ and 16³ steps in three streams; 3: the block table and metadata compressed into
 // one block index (fvb_index_local.h)
-inline constexpr uint32_t kFvbVersion = 3;
+inline constexpr uint32_t kFvbVersion = 4;
+/// The oldest format the reader takes: 3 differs from 4 only in its index records.
+inline constexpr uint32_t kFvbOldestVersion = 3;
 
 struct FvbHeader {
     char magic[8];

@@ -16,11 +16,44 @@ namespace {
 static_assert(std::endian::native == std::endian::little, "the .fvb format is little-endian");
 
 /// Stored bytes per block: level lengths, checksums and quantizer step (44), then min, max,
-/// mean, histogram, detail RMS, error max and error RMS (76).
-constexpr size_t kRecordBytes = 120;
+/// mean and histogram (28), detail RMS (8), error max (16) and error RMS (8). Format 3 stored
+/// the RMS figures as floats: 120 bytes, BlockMeta's layout after the first 44.
+constexpr size_t kRecordBytes = 104, kRecordBytesV3 = 120;
 constexpr size_t kMetaOffset = 44;
-constexpr size_t kMetaBytes = offsetof(BlockMeta, voxels);
-static_assert(kMetaOffset + kMetaBytes == kRecordBytes);
+static_assert(kMetaOffset + offsetof(BlockMeta, voxels) == kRecordBytesV3);
+
+/// The RMS figures are stored as bfloat16, the high half of the float rounded to nearest even:
+/// within 2^-8 relative (ordering blocks for the LOD selector never needs more), for
+/// 16 bytes a block less; their low halves are noise that does not compress. The maxima stay
+/// exact: `fathom info` and the lossy limit report them.
+uint16_t to_bf16(float f) {
+    uint32_t u;
+    std::memcpy(&u, &f, 4);
+    if ((u & 0x7fffffffu) > 0x7f800000u) return uint16_t((u >> 16) | 0x40);  // NaN stays NaN
+    return uint16_t((u + 0x7fffu + ((u >> 16) & 1u)) >> 16);
+}
+
+float from_bf16(uint16_t h) {
+    const uint32_t u = uint32_t(h) << 16;
+    float f;
+    std::memcpy(&f, &u, 4);
+    return f;
+}
+
+void put_rms(const float (&v)[4], uint8_t* r) {
+    for (int i = 0; i < 4; ++i) {
+        const uint16_t h = to_bf16(v[i]);
+        std::memcpy(r + 2 * i, &h, 2);
+    }
+}
+
+void get_rms(const uint8_t* r, float (&v)[4]) {
+    for (int i = 0; i < 4; ++i) {
+        uint16_t h;
+        std::memcpy(&h, r + 2 * i, 2);
+        v[i] = from_bf16(h);
+    }
+}
 
 void put_record(const BlockEntry& e, const BlockMeta& m, uint8_t* r) {
     uint32_t lengths[5];
@@ -28,10 +61,17 @@ void put_record(const BlockEntry& e, const BlockMeta& m, uint8_t* r) {
     std::memcpy(r, lengths, 20);
     std::memcpy(r + 20, e.crc, 20);
     std::memcpy(r + 40, &e.qstep, 4);
-    std::memcpy(r + kMetaOffset, &m, kMetaBytes);
+    uint8_t* q = r + kMetaOffset;
+    std::memcpy(q, &m.min, 4);
+    std::memcpy(q + 4, &m.max, 4);
+    std::memcpy(q + 8, &m.mean, 4);
+    std::memcpy(q + 12, m.histogram, 16);
+    put_rms(m.detail_rms, q + 28);
+    std::memcpy(q + 36, m.error_max, 16);
+    put_rms(m.error_rms, q + 52);
 }
 
-void get_record(const uint8_t* r, BlockEntry& e, BlockMeta& m) {
+void get_record(const uint8_t* r, BlockEntry& e, BlockMeta& m, uint32_t version) {
     uint32_t lengths[5];
     std::memcpy(lengths, r, 20);
     uint64_t end = 0;
@@ -42,8 +82,27 @@ void get_record(const uint8_t* r, BlockEntry& e, BlockMeta& m) {
     }
     std::memcpy(e.crc, r + 20, 20);
     std::memcpy(&e.qstep, r + 40, 4);
-    std::memcpy(static_cast<void*>(&m), r + kMetaOffset, kMetaBytes);
+    const uint8_t* q = r + kMetaOffset;
+    if (version == 3) {
+        std::memcpy(static_cast<void*>(&m), q, offsetof(BlockMeta, voxels));
+        return;
+    }
+    std::memcpy(&m.min, q, 4);
+    std::memcpy(&m.max, q + 4, 4);
+    std::memcpy(&m.mean, q + 8, 4);
+    std::memcpy(m.histogram, q + 12, 16);
+    get_rms(q + 28, m.detail_rms);
+    std::memcpy(m.error_max, q + 36, 16);
+    get_rms(q + 52, m.error_rms);
 }
+
+}  // namespace
+
+float index_precision(float rms) {
+    return from_bf16(to_bf16(rms));
+}
+
+namespace {
 
 size_t chunk_count(size_t blocks) {
     return (blocks + kIndexChunkBlocks - 1) / kIndexChunkBlocks;
@@ -103,7 +162,11 @@ std::vector<uint8_t> pack_index(std::span<const BlockEntry> table,
 }
 
 void unpack_index(const uint8_t* data, size_t bytes, const BlockGrid& grid, uint64_t streams_bytes,
-                  std::vector<BlockEntry>& table, std::vector<BlockMeta>& meta, const char* file) {
+                  std::vector<BlockEntry>& table, std::vector<BlockMeta>& meta, const char* file,
+                  uint32_t version) {
+    FATHOM_THROW_IF(version != 3 && version != 4, InvalidArgument, "block index: no format %u",
+                    version);
+    const size_t record = version == 3 ? kRecordBytesV3 : kRecordBytes;
     const size_t blocks = grid.count(), chunks = chunk_count(blocks);
     uint32_t count = 0;
     FATHOM_THROW_IF(bytes < 4, CorruptData,
@@ -131,11 +194,11 @@ void unpack_index(const uint8_t* data, size_t bytes, const BlockGrid& grid, uint
     meta.assign(blocks, BlockMeta{});
     std::atomic<size_t> bad{SIZE_MAX};
     parallel_for(0, chunks, 1, [&](size_t c0, size_t c1) {
-        std::vector<uint8_t> plain, rec(kRecordBytes);
+        std::vector<uint8_t> plain, rec(record);
         for (size_t c = c0; c < c1; ++c) {
             const size_t first = c * kIndexChunkBlocks,
                          n = std::min(kIndexChunkBlocks, blocks - first);
-            plain.resize(n * kRecordBytes);
+            plain.resize(n * record);
             uLongf len = uLongf(plain.size());
             if (uncompress(plain.data(), &len, data + start[c], uLong(start[c + 1] - start[c])) !=
                     Z_OK ||
@@ -144,8 +207,8 @@ void unpack_index(const uint8_t* data, size_t bytes, const BlockGrid& grid, uint
                 continue;
             }
             for (size_t i = 0; i < n; ++i) {
-                for (size_t j = 0; j < kRecordBytes; ++j) rec[j] = plain[j * n + i];
-                get_record(rec.data(), table[first + i], meta[first + i]);
+                for (size_t j = 0; j < record; ++j) rec[j] = plain[j * n + i];
+                get_record(rec.data(), table[first + i], meta[first + i], version);
                 const Vec3i ext = grid.extent(first + i);
                 meta[first + i].voxels = uint16_t(ext.x * ext.y * ext.z);
             }

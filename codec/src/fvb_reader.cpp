@@ -101,9 +101,11 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
 
     FATHOM_THROW_IF(std::memcmp(h.magic, detail::kFvbMagic, 8) != 0, CorruptData,
                     "%s: header: not a .fvb file (bad magic)", f);
-    FATHOM_THROW_IF(h.version != detail::kFvbVersion, Unsupported,
-                    "%s: header: format version %u; this fathom reads version %u: repack the source volume with fathom pack", f, h.version,
-                    detail::kFvbVersion);
+    FATHOM_THROW_IF(h.version < detail::kFvbOldestVersion || h.version > detail::kFvbVersion,
+                    Unsupported,
+                    "%s: header: format version %u; this fathom reads versions %u to %u: repack "
+                    "the source volume with fathom pack",
+                    f, h.version, detail::kFvbOldestVersion, detail::kFvbVersion);
     FATHOM_THROW_IF(kVerifyChecksums && crc(&h, offsetof(detail::FvbHeader, header_crc)) != h.header_crc, CorruptData,
                     "%s: header: checksum mismatch; the header is damaged", f);
     FATHOM_THROW_IF(h.header_bytes != 512 || h.block_size != 16 || h.levels != 5, CorruptData,
@@ -151,7 +153,7 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
     FATHOM_THROW_IF(kVerifyChecksums && crc(m.map + h.index_offset, h.index_bytes) != h.index_crc,
                     CorruptData, "%s: block index: checksum mismatch; the index is damaged", f);
     detail::unpack_index(m.map + h.index_offset, h.index_bytes, m.grid, h.streams_bytes, m.table,
-                         m.meta, f);
+                         m.meta, f, h.version);
     m.streams = m.map + h.streams_offset;
     m.ranges.resize(h.block_count);
     for (size_t b = 0; b < h.block_count; ++b) {

@@ -378,7 +378,7 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
 
 /// What a block's share of the compressed block index is taken to be when aiming at a ratio
 /// (lossy files; measured on LIDC and the phantoms, BENCHMARKS.md).
-constexpr double kIndexBytesPerBlock = 64;
+constexpr double kIndexBytesPerBlock = 50;
 
 /// The error limit (stored units) whose packed size best meets `ratio`, estimated from
 /// every block of a sample of block rows coded at each quantizer step.

@@ -9,6 +9,7 @@
 #include <fathom/core/volume_io.h>
 
 #include <gtest/gtest.h>
+#include <zlib.h>
 
 #include <cmath>
 #include <cstring>
@@ -187,7 +188,9 @@ TEST(Fvb, MetadataMatchesDecodedVoxels) {
                         ess += (c - vals[k]) * (c - vals[k]);
                     }
             EXPECT_NEAR(m.error_max[li], emax, 1e-3 * std::max(1.0, emax)) << "block " << b << " level " << n;
-            EXPECT_NEAR(m.error_rms[li], std::sqrt(ess / double(vals.size())), 1e-3 * std::max(1.0, emax));
+            // RMS figures are stored as bfloat16: within 2^-8 relative (fvb_index_local.h).
+            const double rms = std::sqrt(ess / double(vals.size()));
+            EXPECT_NEAR(m.error_rms[li], rms, 1e-3 * std::max(1.0, emax) + rms / 256);
         }
     }
 }
@@ -224,13 +227,16 @@ TEST(Fvb, DamagedFilesAreRefusedByName) {
     expect_corrupt(variant("flip_stream", flip), "block " + std::to_string(victim));
     // Not an .fvb at all, and an unknown version.
     expect_corrupt(variant("magic", "NRRD0004\n" + good.substr(9)), "magic");
-    std::string ver = good;
-    ver[8] = 9;
-    try {
-        FvbReader bad(variant("version", ver));
-        ADD_FAILURE();
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::Unsupported);
+    for (char version : {char(2), char(9)}) {  // before format 3, and from the future
+        std::string ver = good;
+        ver[8] = version;
+        try {
+            FvbReader bad(variant("version", ver));
+            ADD_FAILURE() << "version " << int(version);
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ErrorCode::Unsupported);
+            EXPECT_NE(std::string(e.what()).find("versions 3 to 4"), std::string::npos) << e.what();
+        }
     }
     // The input file is never modified by reading.
     EXPECT_EQ(read_file(dir + "/v.fvb"), good);
@@ -277,7 +283,56 @@ TEST(FvbIndex, RoundTripsEveryFieldOverSeveralChunks) {
     ASSERT_EQ(m2.size(), n);
     for (size_t b = 0; b < n; ++b) {
         ASSERT_EQ(std::memcmp(&t2[b], &table[b], sizeof(BlockEntry)), 0) << "table entry " << b;
-        ASSERT_EQ(std::memcmp(&m2[b], &meta[b], sizeof(BlockMeta)), 0) << "metadata " << b;
+        // The RMS figures come back as the index stores them, within 2^-8; the rest exactly.
+        BlockMeta want = meta[b];
+        for (int i = 0; i < 4; ++i) {
+            want.detail_rms[i] = detail::index_precision(meta[b].detail_rms[i]);
+            want.error_rms[i] = detail::index_precision(meta[b].error_rms[i]);
+            ASSERT_LE(std::abs(want.detail_rms[i] - meta[b].detail_rms[i]),
+                      meta[b].detail_rms[i] / 256)
+                << b;
+            ASSERT_LE(std::abs(want.error_rms[i] - meta[b].error_rms[i]),
+                      meta[b].error_rms[i] / 256)
+                << b;
+        }
+        ASSERT_EQ(std::memcmp(&m2[b], &want, sizeof(BlockMeta)), 0) << "metadata " << b;
+    }
+    // Format 3's index (120-byte records, floats whole) still reads, every field exact.
+    {
+        std::vector<uint8_t> v3(4 + 4 * 2);
+        const uint32_t chunks = 2;
+        std::memcpy(v3.data(), &chunks, 4);
+        for (uint32_t c = 0; c < chunks; ++c) {
+            const size_t first = c * detail::kIndexChunkBlocks,
+                         count = std::min(detail::kIndexChunkBlocks, n - first);
+            std::vector<uint8_t> rec(count * 120), plain(count * 120);
+            for (size_t i = 0; i < count; ++i) {
+                const BlockEntry& e = table[first + i];
+                uint8_t* r = rec.data() + i * 120;
+                for (size_t k = 0; k < 5; ++k) {
+                    const uint32_t len = e.ends[k] - (k ? e.ends[k - 1] : 0);
+                    std::memcpy(r + 4 * k, &len, 4);
+                }
+                std::memcpy(r + 20, e.crc, 20);
+                std::memcpy(r + 40, &e.qstep, 4);
+                std::memcpy(r + 44, &meta[first + i], 76);
+            }
+            for (size_t i = 0; i < count; ++i)
+                for (size_t j = 0; j < 120; ++j) plain[j * count + i] = rec[i * 120 + j];
+            uLongf len = compressBound(uLong(plain.size()));
+            std::vector<uint8_t> z(len);
+            ASSERT_EQ(compress2(z.data(), &len, plain.data(), uLong(plain.size()), 6), Z_OK);
+            const uint32_t zlen = uint32_t(len);
+            std::memcpy(v3.data() + 4 + 4 * c, &zlen, 4);
+            v3.insert(v3.end(), z.begin(), z.begin() + long(len));
+        }
+        detail::unpack_index(v3.data(), v3.size(), grid, offset, t2, m2, "old.fvb", 3);
+        for (size_t b = 0; b < n; ++b) {
+            ASSERT_EQ(std::memcmp(&t2[b], &table[b], sizeof(BlockEntry)), 0)
+                << "format 3 table entry " << b;
+            ASSERT_EQ(std::memcmp(&m2[b], &meta[b], sizeof(BlockMeta)), 0)
+                << "format 3 metadata " << b;
+        }
     }
     // Damage: a wrong stream total, a cut section, a flipped byte inside a chunk.
     auto expect_refused = [&](const std::vector<uint8_t>& bytes, uint64_t streams,
