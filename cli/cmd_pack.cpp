@@ -22,7 +22,9 @@ Command add_pack(CLI::App& app) {
     auto o = std::make_shared<Opts>();
     CLI::App* sub = app.add_subcommand(
         "pack", "Pack a volume into a .fvb file of 16^3 wavelet-coded blocks (lossless by default)");
-    sub->add_option("IN", o->in, "Volume file or DICOM folder")->required();
+    sub->add_option("IN", o->in,
+                    "Volume file, DICOM folder, or a .fvb to repack (to this format, or lossy)")
+        ->required();
     sub->add_option("-o,--output", o->out, "Output .fvb")->required();
     add_input_options(*sub, o->input);
     sub->add_flag("--lossy", o->lossy, "Quantize wavelet details (needs --max-error)");

@@ -184,6 +184,9 @@ const std::string& FvbReader::modality() const { return m_impl->modality; }
 const std::string& FvbReader::units() const { return m_impl->units; }
 bool FvbReader::lossless() const { return m_impl->h.lossless != 0; }
 double FvbReader::float_scale() const { return m_impl->h.float_scale; }
+double FvbReader::max_error() const {
+    return m_impl->h.max_error;
+}
 size_t FvbReader::block_count() const { return size_t(m_impl->h.block_count); }
 uint64_t FvbReader::serial() const { return m_impl->serial; }
 const BlockMeta& FvbReader::meta(size_t b) const { return m_impl->meta[b]; }

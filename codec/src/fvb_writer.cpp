@@ -39,6 +39,10 @@ class SlabSource {
     Rescale rescale;  ///< stored → physical
     double float_scale = 0;
     std::string modality, units;
+    /// A source that is itself packed (.fvb): its error against the scan it came from, and
+    /// whether that packing was lossless. The new file records the sum as its bound.
+    double prior_error = 0;
+    bool prior_lossless = true;
 };
 
 /// A volume in memory; float32 is quantized to uint16 over its own range.
@@ -119,6 +123,47 @@ class RawNrrdSource final : public SlabSource {
     RawNrrdLayout m_layout;
     std::ifstream m_in;
     std::string m_path;
+};
+
+/// A .fvb file, decoded at full resolution a row of blocks at a time (the packer reads slabs
+/// of 16 slices, one block row): a lossless repack reproduces its voxels, so old formats can be
+/// rewritten in the current one and lossless files turned lossy, with bounded memory.
+class FvbSource final : public SlabSource {
+  public:
+    explicit FvbSource(const std::string& path) : m_reader(path) {
+        geometry = m_reader.geometry();
+        original = m_reader.original_type();
+        stored = m_reader.stored_type();
+        rescale = m_reader.rescale();
+        float_scale = m_reader.float_scale();
+        modality = m_reader.modality();
+        units = m_reader.units();
+        prior_error = m_reader.max_error();
+        prior_lossless = m_reader.lossless();
+    }
+    void read(int k0, int k1, int32_t* out) override {
+        const BlockGrid& grid = m_reader.grid();
+        FATHOM_CHECK(k0 % S == 0 && k1 - k0 <= S);
+        const size_t row_blocks = size_t(grid.blocks.x) * size_t(grid.blocks.y);
+        const size_t nx = size_t(geometry.dims.x), ny = size_t(geometry.dims.y);
+        parallel_for(0, row_blocks, 1, [&](size_t r0, size_t r1) {
+            alignas(64) int32_t blk[kBlockVoxels];
+            for (size_t r = r0; r < r1; ++r) {
+                const size_t b = size_t(k0 / S) * row_blocks + r;
+                m_reader.decode(b, S, blk);
+                const Vec3i o = grid.origin(b), ext = grid.extent(b);
+                for (int z = 0; z < k1 - k0; ++z)
+                    for (int y = 0; y < ext.y; ++y)
+                        std::memcpy(out + (size_t(z) * ny + size_t(o.y + y)) * nx + size_t(o.x),
+                                    blk + (z * S + y) * S, size_t(ext.x) * sizeof(int32_t));
+            }
+        });
+        m_reader.release_stream_pages(size_t(k0 / S) * row_blocks,
+                                      size_t(k0 / S + 1) * row_blocks - 1);
+    }
+
+  private:
+    FvbReader m_reader;
 };
 
 /// Figures for one coded block.
@@ -353,11 +398,11 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
     h.slope = src.rescale.slope;
     h.intercept = src.rescale.intercept;
     h.float_scale = src.float_scale;
-    stats.max_error = max_err * std::abs(src.rescale.slope);
+    stats.max_error = max_err * std::abs(src.rescale.slope) + src.prior_error;
     h.max_error = stats.max_error;
     h.original_type = uint8_t(src.original);
     h.stored_type = uint8_t(src.stored);
-    h.lossless = lossy ? 0 : 1;
+    h.lossless = lossy || !src.prior_lossless ? 0 : 1;
     std::strncpy(h.modality, src.modality.c_str(), sizeof h.modality - 1);
     std::strncpy(h.units, src.units.c_str(), sizeof h.units - 1);
     h.block_count = grid.count();
@@ -471,6 +516,14 @@ PackStats pack_volume(const Volume& volume, const std::string& out_path, const P
 
 PackStats pack_file(const std::string& in_path, const ReadOptions& read, const std::string& out_path,
                     const PackOptions& options) {
+    if (!read.raw && is_fvb_file(in_path)) {
+        std::error_code ec;
+        FATHOM_THROW_IF(std::filesystem::equivalent(in_path, out_path, ec), InvalidArgument,
+                        "%s: the output is the input; write the repacked file elsewhere",
+                        out_path.c_str());
+        FvbSource src(in_path);
+        return pack_source(src, out_path, stored_limit(src, options), options);
+    }
     if (!read.raw) {
         if (const auto layout = raw_nrrd_layout(in_path);
             layout && layout->type != VoxelType::Float32) {

@@ -89,6 +89,42 @@ TEST(Fvb, StreamedNrrdPackingEqualsInMemoryPacking) {
     EXPECT_EQ(read_file(dir + "/a.fvb"), read_file(dir + "/b.fvb"));
 }
 
+TEST(Fvb, RepackingAFvbKeepsItsVoxelsAndBoundsTheError) {
+    const std::string dir = scratch_dir("fvb");
+    const Volume v = small_body({40, 36, 50});  // edge blocks cut on every axis
+    pack_volume(v, dir + "/a.fvb");
+    // Lossless from lossless: the same file, byte for byte.
+    const std::string a = read_file(dir + "/a.fvb");
+    pack_file(dir + "/a.fvb", {}, dir + "/b.fvb");
+    EXPECT_EQ(read_file(dir + "/b.fvb"), a);
+    // Lossy from lossless is the lossy file made from the volume itself.
+    PackOptions lossy;
+    lossy.lossy = true;
+    lossy.max_error = 25;
+    pack_file(dir + "/a.fvb", {}, dir + "/c.fvb", lossy);
+    pack_volume(v, dir + "/d.fvb", lossy);
+    EXPECT_EQ(read_file(dir + "/c.fvb"), read_file(dir + "/d.fvb"));
+    // Lossless from lossy keeps the lossy voxels and the file says it is not lossless, with the
+    // first packing's error.
+    const PackStats st = pack_file(dir + "/c.fvb", {}, dir + "/e.fvb");
+    const FvbReader c(dir + "/c.fvb"), e(dir + "/e.fvb");
+    EXPECT_FALSE(e.lossless());
+    EXPECT_GT(c.max_error(), 0.0);
+    EXPECT_EQ(e.max_error(), c.max_error());
+    EXPECT_EQ(st.max_error, c.max_error());
+    const Volume vc = c.decode_volume(16), ve = e.decode_volume(16);
+    ASSERT_EQ(vc.byte_count(), ve.byte_count());
+    EXPECT_EQ(std::memcmp(vc.bytes(), ve.bytes(), vc.byte_count()), 0);
+    // Never over its own input.
+    try {
+        pack_file(dir + "/a.fvb", {}, dir + "/a.fvb");
+        ADD_FAILURE() << "repacking a file onto itself was not refused";
+    } catch (const Error& err) {
+        EXPECT_EQ(err.code(), ErrorCode::InvalidArgument);
+    }
+    EXPECT_EQ(read_file(dir + "/a.fvb"), a);
+}
+
 TEST(Fvb, LevelDecodeIsTheWaveletApproximation) {
     const std::string dir = scratch_dir("fvb");
     const Volume v = small_body({32, 32, 32});

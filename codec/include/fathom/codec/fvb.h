@@ -85,8 +85,10 @@ PackStats pack_volume(const Volume& volume, const std::string& out_path,
                       const PackOptions& options = {});
 
 /// Packs a volume file. Raw-encoded little-endian NRRD files (fathom's own phantom output)
-/// are streamed slab by slab, so memory does not grow with the depth; other formats are
-/// read whole first.
+/// and .fvb files are streamed slab by slab, so memory does not grow with the depth; other
+/// formats are read whole first. A .fvb input is repacked from its full-resolution voxels
+/// (to the current format, or lossy from lossless); the new file's max_error is the sum of
+/// both packings' errors, a bound against the original scan. Refuses out_path == in_path.
 PackStats pack_file(const std::string& in_path, const ReadOptions& read, const std::string& out_path,
                     const PackOptions& options = {});
 
@@ -111,6 +113,9 @@ class FvbReader {
     const std::string& units() const;
     bool lossless() const;
     double float_scale() const;  ///< float inputs: physical step of the 16-bit quantization
+    /// The largest |decoded − input| the packer found (physical units); for a file packed from
+    /// another .fvb, a bound: the sum of both packings' errors.
+    double max_error() const;
 
     size_t block_count() const;
     /// A number no other reader in this process has had, so that results derived from the
