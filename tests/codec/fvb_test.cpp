@@ -115,6 +115,11 @@ TEST(Fvb, RepackingAFvbKeepsItsVoxelsAndBoundsTheError) {
     const Volume vc = c.decode_volume(16), ve = e.decode_volume(16);
     ASSERT_EQ(vc.byte_count(), ve.byte_count());
     EXPECT_EQ(std::memcmp(vc.bytes(), ve.bytes(), vc.byte_count()), 0);
+    // A float32 volume's file (16-bit quantization, its scale kept) repacks to itself too.
+    pack_volume(make_sphere_phantom({20, 24, 3}, {1, 1, 2}, 6), dir + "/f.fvb");
+    ASSERT_EQ(FvbReader(dir + "/f.fvb").original_type(), VoxelType::Float32);
+    pack_file(dir + "/f.fvb", {}, dir + "/g.fvb");
+    EXPECT_EQ(read_file(dir + "/g.fvb"), read_file(dir + "/f.fvb"));
     // Never over its own input.
     try {
         pack_file(dir + "/a.fvb", {}, dir + "/a.fvb");
