@@ -52,6 +52,7 @@ int fvb_info(const std::string& path, bool json) {
         j["spacing_mm"] = {g.spacing.x, g.spacing.y, g.spacing.z};
         j["blocks"] = r.block_count();
         j["lossless"] = r.lossless();
+        j["format_version"] = r.format_version();
         j["ratio"] = ratio;
         j["raw_bytes"] = raw;
         j["file_bytes"] = r.file_bytes();
@@ -69,6 +70,11 @@ int fvb_info(const std::string& path, bool json) {
         return 0;
     }
     std::printf("file          %s (.fvb, %s)\n", path.c_str(), r.lossless() ? "lossless" : "lossy");
+    if (r.format_version() < FvbReader::format_version_written())
+        std::printf(
+            "format        %d, older than this fathom's %d: `fathom pack %s -o NEW.fvb` rewrites "
+            "it\n",
+            r.format_version(), FvbReader::format_version_written(), path.c_str());
     std::printf("dimensions    %d x %d x %d, %zu blocks of 16^3\n", g.dims.x, g.dims.y, g.dims.z,
                 r.block_count());
     std::printf("spacing       %.6g x %.6g x %.6g mm\n", g.spacing.x, g.spacing.y, g.spacing.z);

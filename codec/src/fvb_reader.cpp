@@ -187,6 +187,12 @@ double FvbReader::float_scale() const { return m_impl->h.float_scale; }
 double FvbReader::max_error() const {
     return m_impl->h.max_error;
 }
+int FvbReader::format_version() const {
+    return int(m_impl->h.version);
+}
+int FvbReader::format_version_written() {
+    return int(detail::kFvbVersion);
+}
 size_t FvbReader::block_count() const { return size_t(m_impl->h.block_count); }
 uint64_t FvbReader::serial() const { return m_impl->serial; }
 const BlockMeta& FvbReader::meta(size_t b) const { return m_impl->meta[b]; }

@@ -1,6 +1,8 @@
 // The fathom executable: exit codes (0 ok, 2 usage, 3 bad input), outputs, no partial files.
 #include "test_util.h"
 
+#include <fathom/codec/fvb.h>
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -261,6 +263,7 @@ TEST(Cli, PackInfoUnpackRenderFvb) {
     // The block index is reported, and compressed: below the 136 bytes per block of its records.
     EXPECT_GT(j["index_bytes"].get<double>(), 0.0);
     EXPECT_LT(j["index_bytes"].get<double>(), 136.0 * j["blocks"].get<double>());
+    EXPECT_EQ(j["format_version"].get<int>(), FvbReader::format_version_written());
     // Unpacking at full resolution gives back the input's voxels.
     r = run_fathom("unpack '" + fvb + "' --level 16 -o '" + dir + "/back.nrrd'");
     ASSERT_EQ(r.exit_code, 0) << r.out;

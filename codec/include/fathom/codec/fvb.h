@@ -116,6 +116,9 @@ class FvbReader {
     /// The largest |decoded − input| the packer found (physical units); for a file packed from
     /// another .fvb, a bound: the sum of both packings' errors.
     double max_error() const;
+    int format_version()
+        const;  ///< the file's format (3 or 4); fathom writes format_version_written()
+    static int format_version_written();
 
     size_t block_count() const;
     /// A number no other reader in this process has had, so that results derived from the
