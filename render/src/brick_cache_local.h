@@ -1,7 +1,8 @@
 #pragma once
-// Bricks: per-thread copies of full-resolution blocks with a one-voxel apron from their
-// neighbours, so that the fast path samples all the way to a block's faces. Plain data and
-// out-of-line functions (no ISA flags); the kernels' inline lookup is in ray_traverse_local.h.
+// Bricks: per-thread copies of resident blocks with a one-sample apron from their neighbours
+// at the same level (KernelBlock::brick_open says across which faces), so that the fast path
+// samples all the way to those faces. Plain data and out-of-line functions (no ISA flags); the
+// kernels' inline lookup is in ray_traverse_local.h.
 #include "ray_scene_local.h"
 
 #include <cstddef>
