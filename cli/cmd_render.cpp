@@ -94,9 +94,9 @@ Command add_render(CLI::App& app) {
                   "Fast renderer: keep the base step in every block instead of step x 16/n in a "
                   "block at level n");
     sub->add_flag("--no-bricks", o->no_bricks,
-                  "Fast renderer: sample near the faces of full-resolution blocks through the "
-                  "face path instead of per-thread bricks (copies with a one-voxel apron); the "
-                  "same image, for A/B timing");
+                  "Fast renderer: sample near block faces through the face and interblock "
+                  "paths instead of per-thread bricks (block copies with a one-sample apron "
+                  "from neighbours at the same level); the same image, for A/B timing");
     sub->add_flag("--view-lod", o->view_lod,
                   "With --budget: select the levels for this view: down-weight upgrades finer "
                   "than a pixel, skip blocks outside the view and (--lod tf) weigh each block by "

@@ -37,10 +37,10 @@ struct FastOptions {
     std::optional<Isa> isa;  ///< default: active_isa() (FATHOM_ISA or the best the CPU has)
     int packet_width = 0;    ///< rays per packet: 1 (scalar only), 8 or 16; 0: the ISA's default
     bool profile = false;    ///< time the skip, sample and shade phases (costs a few %)
-    /// Full-resolution blocks whose neighbours across a face are at full resolution too are
-    /// sampled through bricks: per-thread copies with a one-voxel apron (256 per thread, 3 MiB
-    /// of 16-bit samples), so the fast path reaches the faces. false: the face path there (the
-    /// same values up to float rounding; for A/B measurement).
+    /// Blocks whose nine neighbours across a face are at their own level (level 16, or with
+    /// `max` any level) are sampled through bricks: per-thread copies with a one-sample apron
+    /// (256 per thread, 3 MiB of 16-bit samples), so the fast path reaches those faces. false:
+    /// the face and interblock paths there (the same values up to float rounding; for A/B).
     bool bricks = true;
     double shade_alpha_threshold = 1e-3;  ///< samples with α below this are not shaded
 };
