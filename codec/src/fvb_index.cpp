@@ -96,19 +96,15 @@ void get_record(const uint8_t* r, BlockEntry& e, BlockMeta& m, uint32_t version)
     get_rms(q + 52, m.error_rms);
 }
 
-}  // namespace
-
-float index_precision(float rms) {
-    return from_bf16(to_bf16(rms));
-}
-
-namespace {
-
 size_t chunk_count(size_t blocks) {
     return (blocks + kIndexChunkBlocks - 1) / kIndexChunkBlocks;
 }
 
 }  // namespace
+
+float index_precision(float rms) {
+    return from_bf16(to_bf16(rms));
+}
 
 IndexBuilder::IndexBuilder(size_t blocks) : m_blocks(blocks) {
     m_chunks.reserve(chunk_count(blocks));

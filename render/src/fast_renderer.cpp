@@ -283,7 +283,25 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
                         }
                     if (all) open |= detail::brick_side(a, side == 1);
                 }
-            blocks[b].brick_open = open;
+            // A band where the block clamps to its own samples because the neighbours across
+            // are not resident (the interblock modes renormalize over the others) would meet
+            // another axis's open band at their common edge, where the blocks across the open
+            // side take part: there the face path decides. The volume's own faces (unbounded
+            // ranges) clamp in both paths.
+            KernelBlock& e = blocks[b];
+            const float top = 16.0f - float(16 / level);  // the last sample's local position
+            uint8_t clip = 0;
+            for (int a = 0; a < 3; ++a) {
+                const uint8_t axis = detail::brick_side(a, false) | detail::brick_side(a, true);
+                if (!(open & ~axis)) continue;
+                if (!(open & detail::brick_side(a, false)) && e.fast_lo[a] < 0 && e.fast_lo[a] > -1)
+                    clip |= detail::brick_side(a, false);
+                if (!(open & detail::brick_side(a, true)) && e.fast_hi[a] > top &&
+                    e.fast_hi[a] < 16)
+                    clip |= detail::brick_side(a, true);
+            }
+            e.brick_open = open;
+            e.brick_clip = clip;
         }
     });
 }

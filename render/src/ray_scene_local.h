@@ -31,6 +31,10 @@ struct KernelBlock {
     /// (level 16, or with `max` any level), where the blend is trilinear over the blocks'
     /// common sample grid and a brick's apron lets the fast path run up to the face. 0: none.
     uint8_t brick_open = 0;
+    /// Through a brick, the sides (brick_side bits) whose clamp band (next to blocks not
+    /// resident) is cut back to the block's own samples: there it would meet another axis's
+    /// open band, where the interblock modes renormalize over blocks no apron stands for.
+    uint8_t brick_clip = 0;
 };
 
 /// TF tables: per step factor 2^k (k = 0..4) and one uncorrected (k = 5, for MIP), each

@@ -208,29 +208,20 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
             P.blk_brick[l] =
                 brick_acquire(*P.bricks, s, uint32_t(&e - s.blocks), e.level, &P.blk_samples[l], n);
             P.blk_row[l] = float(e.level + 2);
-            const float top = 16.0f - float(16 / e.level);  // the last sample's local position
+            const float top = 16.0f - float(1 << e.shift);  // the last sample's local position
             for (int a = 0; a < 3; ++a) {
-                const bool lo = e.brick_open & brick_side(a, false),
-                           hi = e.brick_open & brick_side(a, true);
-                if (lo) {
+                if (e.brick_open & brick_side(a, false)) {
                     P.blk_first[a][l] = -1;
                     P.blk_lo[a][l] = -0.5f;
+                } else if (e.brick_clip & brick_side(a, false)) {
+                    P.blk_lo[a][l] = 0;
                 }
-                if (hi) {
+                if (e.brick_open & brick_side(a, true)) {
                     P.blk_last[a][l] = float(e.level);
                     P.blk_hi[a][l] = 15.5f;
-                }
-                // A band where the block clamps to its own samples because the neighbours
-                // across are not resident (the interblock modes renormalize over the others)
-                // would meet another axis's open band at their common edge, where the blocks
-                // across the open side take part; there the face path decides. The volume's
-                // own faces (unbounded ranges) clamp in both paths.
-                const bool other_open =
-                    e.brick_open & ~(brick_side(a, false) | brick_side(a, true));
-                if (other_open && !lo && P.blk_lo[a][l] < 0 && P.blk_lo[a][l] > -1)
-                    P.blk_lo[a][l] = 0;
-                if (other_open && !hi && P.blk_hi[a][l] > top && P.blk_hi[a][l] < 16)
+                } else if (e.brick_clip & brick_side(a, true)) {
                     P.blk_hi[a][l] = top;
+                }
             }
         }
         P.blk_n[l] = e.level;

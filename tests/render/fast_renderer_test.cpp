@@ -339,11 +339,13 @@ TEST(FastRenderer, BricksGiveTheFacePathImage) {
                 EXPECT_EQ(without.brick_builds, 0u) << what;
                 // Coarse blocks clamp to their own samples with nearest-block access: no bricks.
                 if (mode == InterblockMode::Max || pool == full.get() || pool == &culled ||
-                    pool == &holes)
+                    pool == &holes) {
                     EXPECT_LT(with.slow_samples, without.slow_samples) << what;
-                if (pool == full.get() && !shade)
+                }
+                if (pool == full.get() && !shade) {
                     // Only cells past the volume's own faces are left to the face path.
                     EXPECT_LT(double(with.slow_samples), 0.02 * double(st.samples)) << what;
+                }
             }
     }
 }

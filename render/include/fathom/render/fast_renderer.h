@@ -54,7 +54,7 @@ struct FastStats {
     double lane_utilization = 0;  ///< mean share of active lanes over packet steps
     double samples_per_second_per_core = 0;
     double skip_ms = 0, sample_ms = 0, shade_ms = 0;  ///< CPU ms summed over threads (profile)
-    uint64_t brick_builds = 0;  ///< full-resolution blocks copied with their apron (bricks)
+    uint64_t brick_builds = 0;                        ///< blocks copied with their apron (bricks)
     double brick_ms = 0;        ///< their cost, part of sample_ms (profile)
     double prepare_ms = 0;  ///< rebuilding block and TF tables this frame (0 when cached)
 };
