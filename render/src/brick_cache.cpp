@@ -151,7 +151,8 @@ BrickCache& thread_bricks(const KernelScene& s) {
     BrickCache& c = h.cache;
     if (c.epoch != s.brick_epoch) {
         if (!h.data) {
-            h.data.reset(new unsigned char[size_t(kBricks) * kBrickBytes]);
+            // Zeroed: loads may read a brick's unwritten apron and the pad (with weight 0).
+            h.data.reset(new unsigned char[size_t(kBricks) * kBrickBytes + kBrickPad]());
             c.data = h.data.get();
         }
         for (BrickSlot& b : c.slots) {

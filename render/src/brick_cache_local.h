@@ -20,6 +20,9 @@ constexpr int kBricks = 256;
 constexpr int kHintBits = 10;
 /// Bytes per brick: 18³ samples of at most 2 bytes, rounded up to a cache line.
 constexpr size_t kBrickBytes = (size_t(kBrickSlab) * kBrickRow * 2 + 63) / 64 * 64;
+/// Bytes after the last brick of a cache that loads may read: a cell on a brick's last sample
+/// of an axis loads the next sample too (load_brick_corners): one slab and row on at most.
+constexpr size_t kBrickPad = size_t(kBrickSlab + kBrickRow + 2) * 2;
 /// Offset of sample (0, 0, 0) in a level-n brick, in samples.
 constexpr size_t brick_centre(int n) {
     return size_t((n + 2) * (n + 2) + (n + 2) + 1);
@@ -44,7 +47,7 @@ struct BrickSlot {
 /// One thread's bricks, valid for one scene epoch (a rebuild of the block table).
 struct BrickCache {
     uint64_t epoch = 0;
-    unsigned char* data = nullptr;  ///< kBricks × kBrickBytes
+    unsigned char* data = nullptr;  ///< kBricks × kBrickBytes, then kBrickPad bytes of zeros
     int hand = 0;                   ///< the clock's next candidate
     BrickSlot slots[kBricks];
     uint16_t hint[size_t(1) << kHintBits] = {};

@@ -110,18 +110,21 @@ template <class L, int W> inline uint32_t lane_bits(const float* flag) {
 /// Physical values at the lanes' sample positions, from the block each lane is marching
 /// through: local coordinates, the fast-range test, the trilinear fractions and the corners'
 /// sample offsets in SIMD, then only the loads per fast lane (four 32-bit pairs for 16-bit
-/// samples), then the SIMD conversion and blend. (AVX2/AVX-512 gathers relative to a slab base were tried for the corners and
-/// measured no faster on the project's machine; BENCHMARKS.md.)
+/// samples), then the SIMD conversion and blend. When every fast lane marches through a
+/// level-16 brick (the common case at full resolution), the pairs are four gathers from the
+/// thread's bricks instead (load_brick_corners); elsewhere the loads are per lane, as gathers
+/// relative to a slab base measured no faster than those on the project's machine
+/// (BENCHMARKS.md).
 /// Lanes outside their block, or outside its fast range (near a face that blends), take the
 /// position-based path. Positions need not be the march's own: gradients use it too.
 template <class L, class T, int W>
 void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
                   const float* pz, const float* mask, float* out, uint64_t& slow) {
-    alignas(64) int32_t base[W], dx[W], dy[W], dz[W];
+    alignas(64) int32_t base[W], dx[W], dy[W], dz[W], at[W];
     Corners<T, W> k;
     const float* pos[3] = {px, py, pz};
     const auto zero = L::set(0.0f), one = L::set(1.0f);
-    uint32_t mask_bits = 0, fast_bits = 0, inbox_bits = 0;
+    uint32_t mask_bits = 0, fast_bits = 0, inbox_bits = 0, brick16_bits = 0;
     for (int i = 0; i < W; i += L::size) {
         auto ok = L::load(mask + i) != zero;
         mask_bits |= L::bits(ok) << i;
@@ -129,6 +132,8 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
         auto in = ok;
         // Samples per row: the block's n, or a brick's.
         const auto n = L::load(P.blk_row + i);
+        const auto in_brick = L::load(P.blk_in_brick + i) != zero;
+        brick16_bits |= L::bits(in_brick & (n == L::set(float(kBrickRow)))) << i;
         decltype(L::set(0.0f)) c0[3], next[3];
         for (int a = 0; a < 3; ++a) {
             const auto x = L::load(pos[a] + i);
@@ -143,16 +148,22 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
             L::store(&k.f[a][i], c - c0[a]);
             next[a] = L::sel(c0[a] < last, one, zero);
         }
-        // Offsets within ±18³: exact in float.
-        L::store_int(base + i, (c0[2] * n + c0[1]) * n + c0[0]);
-        L::store_int(dx + i, next[0]);
-        L::store_int(dy + i, next[1] * n);
-        L::store_int(dz + i, next[2] * n * n);
+        // Offsets within ±18³: exact in float. In a brick a cell on the last sample of an axis
+        // reads the next sample too: its fraction there is 0, and the cache is padded.
+        const auto cell = (c0[2] * n + c0[1]) * n + c0[0];
+        L::store_int(base + i, cell);
+        L::store_int(at + i, cell + L::load(P.blk_at + i));
+        L::store_int(dx + i, L::sel(in_brick, one, next[0]));
+        L::store_int(dy + i, L::sel(in_brick, one, next[1]) * n);
+        L::store_int(dz + i, L::sel(in_brick, one, next[2]) * n * n);
         fast_bits |= L::bits(ok) << i;
         inbox_bits |= L::bits(in) << i;
     }
     const uint32_t slow_bits = mask_bits & ~fast_bits;
-    load_corners<L, T, W>(P.blk_samples, base, dx, dy, dz, fast_bits, k);
+    if (sizeof(T) == 2 && fast_bits != 0 && (fast_bits & ~brick16_bits) == 0)
+        load_brick_corners<L, T, W>(P.bricks->data, at, fast_bits, k);  // the common case
+    else
+        load_corners<L, T, W>(P.blk_samples, base, dx, dy, dz, fast_bits, k);
     uint32_t full_bits = 0;
     for (uint32_t bits = slow_bits; bits; bits &= bits - 1) {
         const int l = __builtin_ctz(bits);
@@ -265,6 +276,8 @@ template <int W> void reset_lane(RayPacket<W>& P, int l) {
     P.t_exit_f[l] = 0;
     P.dual[l].invalidate();
     P.active[l] = 0;
+    P.blk_in_brick[l] = 0;
+    P.blk_at[l] = 0;
     brick_release(P, l);
     P.org_x[l] = P.org_y[l] = P.org_z[l] = P.dir_x[l] = P.dir_y[l] = P.dir_z[l] = 0;
     P.view_x[l] = P.view_y[l] = P.view_z[l] = 0;

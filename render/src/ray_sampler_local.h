@@ -3,6 +3,7 @@
 // face and interblock sampling of a pool in float (stored units), mirroring
 // render/src/interblock.cpp. Included by ray_kernel_local.h, under the including file's
 // FATHOM_KERNEL_NS (see there).
+#include "brick_cache_local.h"
 #include "ray_scene_local.h"
 
 #include <x86intrin.h>
@@ -57,6 +58,12 @@ struct ScalarLanes {
             lo[c] = rec[idx[0] + c];
             hi[c] = rec[idx[0] + 4 + c];
         }
+    }
+    /// The 32-bit word at 16-bit sample idx[0] + off of base where bit 0 of `bits` is set, else 0.
+    static void gather_words(const void* base, const int32_t* idx, int32_t off, uint32_t bits,
+                             int32_t* out) {
+        *out = 0;
+        if (bits & 1) std::memcpy(out, static_cast<const int16_t*>(base) + idx[0] + off, 4);
     }
     /// Two 16-bit samples packed in *p (little end first) as floats.
     static void split_pair(const int32_t* p, bool is_signed, float* lo, float* hi) {
@@ -160,6 +167,33 @@ template <class A> struct XsimdLanes {
             for (int c = 0; c < 4; ++c)
                 out[c] = c & 1 ? _mm512_shuffle_ps(t[c & 2], t[(c & 2) + 1], 0xEE)
                                : _mm512_shuffle_ps(t[c & 2], t[(c & 2) + 1], 0x44);
+        }
+    }
+    /// For each lane j whose bit is set in `bits`, the 32-bit word at 16-bit sample idx[j] + off
+    /// of base (a hardware gather on AVX2 and AVX-512); 0 in the other lanes.
+    static void gather_words(const void* base, const int32_t* idx, int32_t off, uint32_t bits,
+                             int32_t* out) {
+        using R = typename F::register_type;
+        if constexpr (sizeof(R) == 64) {
+            const __m512i v = _mm512_add_epi32(_mm512_load_si512(idx), _mm512_set1_epi32(off));
+            _mm512_store_si512(out, _mm512_mask_i32gather_epi32(_mm512_setzero_si512(),
+                                                                __mmask16(bits), v, base, 2));
+        } else if constexpr (sizeof(R) == 32) {
+            const __m256i v = _mm256_add_epi32(
+                _mm256_load_si256(reinterpret_cast<const __m256i*>(idx)), _mm256_set1_epi32(off));
+            const __m256i lane = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+            const __m256i on =
+                _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(int(bits)), lane), lane);
+            _mm256_store_si256(
+                reinterpret_cast<__m256i*>(out),
+                _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), static_cast<const int*>(base),
+                                            v, on, 2));
+        } else {
+            for (int j = 0; j < size; ++j) {
+                out[j] = 0;
+                if ((bits >> j) & 1)
+                    std::memcpy(out + j, static_cast<const int16_t*>(base) + idx[j] + off, 4);
+            }
         }
     }
     /// Two 16-bit samples packed in each int32 (little end first) as floats.
@@ -643,6 +677,22 @@ void load_corners(const void* const* samples, const int32_t* base, const int32_t
                   const int32_t* dz, uint32_t bits, Corners<T, W>& k) {
     alignas(64) int32_t rows[kCornerRows<T>][W];
     load_corner_rows<L, T, W>(samples, base, dx, dy, dz, bits, rows);
+    unpack_corner_rows<L, T, W>(rows, k);
+}
+
+/// load_corners for lanes `bits` that all march through level-16 bricks of 16-bit samples,
+/// others getting 0: lane l's cell starts at sample at[l] of its thread's bricks (`arena`),
+/// rows kBrickRow and slabs kBrickSlab samples apart, so the four x pairs of every lane are one
+/// gather each, with no test per lane or axis. A cell on a brick's last sample of an axis reads
+/// the next sample on it too, which weighs nothing (the fraction there is 0; the cache is
+/// padded, kBrickPad).
+template <class L, class T, int W>
+void load_brick_corners(const void* arena, const int32_t* at, uint32_t bits, Corners<T, W>& k) {
+    alignas(64) int32_t rows[4][W];
+    constexpr int32_t offset[4] = {0, kBrickRow, kBrickSlab, kBrickSlab + kBrickRow};
+    for (int r = 0; r < 4; ++r)
+        for (int i = 0; i < W; i += L::size)
+            L::gather_words(arena, at + i, offset[r], bits >> i, &rows[r][i]);
     unpack_corner_rows<L, T, W>(rows, k);
 }
 

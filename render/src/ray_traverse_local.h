@@ -39,6 +39,9 @@ template <int W> struct RayPacket {
     alignas(64) float blk_first[3][W];  ///< lowest sample index per axis (−1: a brick's apron)
     alignas(64) float blk_inv_f[W];
     alignas(64) float blk_row[W];  ///< samples per row of blk_samples (n, or kBrickRow)
+    alignas(64) float blk_in_brick[W];  ///< 1 when blk_samples is a brick (brick_acquire)
+    alignas(
+        64) float blk_at[W];  ///< a 16-bit brick's sample (0, 0, 0): its index in the cache's data
     const void* blk_samples[W];
     int blk_brick[W];              ///< the pinned brick slot (brick_acquire), or −1
     BrickCache* bricks = nullptr;  ///< this thread's, while the scene has bricks
@@ -201,6 +204,7 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
         P.blk_inv_f[l] = e.inv_f;
         P.blk_row[l] = float(e.level);
         P.blk_samples[l] = e.samples;
+        P.blk_in_brick[l] = 0;
         brick_release(P, l);
         if (e.brick_open && P.bricks) {
             // Through the brick, the fast range reaches each open side's face: the cell there
@@ -208,6 +212,9 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
             P.blk_brick[l] =
                 brick_acquire(*P.bricks, s, uint32_t(&e - s.blocks), e.level, &P.blk_samples[l], n);
             P.blk_row[l] = float(e.level + 2);
+            P.blk_in_brick[l] = 1;
+            // Exact in float: below kBricks · kBrickBytes / 2 < 2^24.
+            P.blk_at[l] = float(size_t(P.blk_brick[l]) * (kBrickBytes / 2) + brick_centre(e.level));
             const float top = 16.0f - float(1 << e.shift);  // the last sample's local position
             for (int a = 0; a < 3; ++a) {
                 if (e.brick_open & brick_side(a, false)) {
