@@ -35,10 +35,12 @@ struct Scene {
     std::unique_ptr<BlockPool> pool;
     TransferFunction tf;
     Scene(const std::string& path, const char* preset, double ratio)
-        : fvb(std::make_unique<FvbReader>(path)), pool(std::make_unique<BlockPool>(*fvb)),
+        : fvb(std::make_unique<FvbReader>(path)),
+          pool(std::make_unique<BlockPool>(*fvb)),
           tf(TransferFunction::preset(preset)) {
         LodOptions o;
-        o.budget_bytes = ratio > 0 ? size_t(double(fvb->geometry().voxel_count() * 2) / ratio) : size_t(1) << 50;
+        o.budget_bytes =
+            ratio > 0 ? size_t(double(fvb->geometry().voxel_count() * 2) / ratio) : size_t(1) << 50;
         pool->apply(select_lod(*fvb, tf, o));
     }
 };
@@ -48,7 +50,9 @@ struct Scene {
 
 const Scene& throughput_scene() {
     // A soft-tissue TF at low opacity keeps rays going through the body.
-    static Scene s(bench::cached_phantom("fathom-fast-bench-256.fvb", {256, 256, 640}, {1.8, 1.8, 3.0}), "soft", 0);
+    static Scene s(
+        bench::cached_phantom("fathom-fast-bench-256.fvb", {256, 256, 640}, {1.8, 1.8, 3.0}),
+        "soft", 0);
     return s;
 }
 
@@ -66,7 +70,8 @@ void report(benchmark::State& state, const RenderStats& st, double ms_sum) {
     state.counters["ms"] = ms_sum / double(state.iterations());
 }
 
-void run_throughput(benchmark::State& state, Isa isa, int width, bool profile, bool bricks = true) {
+void run_throughput(benchmark::State& state, Isa isa, int width, bool profile, bool bricks = true,
+                    bool runs = true) {
     if (!isa_supported(isa)) {
         state.SkipWithError("this CPU lacks the ISA");
         return;
@@ -81,6 +86,7 @@ void run_throughput(benchmark::State& state, Isa isa, int width, bool profile, b
     o.per_block_step = false;
     o.profile = profile;
     o.bricks = bricks;
+    o.brick_runs = runs;
     const Camera cam = Camera::orbit(s.fvb->geometry(), 30, 10, 1.0, false, 30, 0.5);
     RenderStats st;
     FastStats fs;
@@ -91,7 +97,10 @@ void run_throughput(benchmark::State& state, Isa isa, int width, bool profile, b
     }
     report(state, st, ms);
     state.counters["lane_utilization"] = fs.lane_utilization;
-    state.counters["interblock_share"] = double(fs.slow_samples) / double(std::max<uint64_t>(1, st.samples));
+    state.counters["interblock_share"] =
+        double(fs.slow_samples) / double(std::max<uint64_t>(1, st.samples));
+    state.counters["run_share"] =
+        double(fs.run_samples) / double(std::max<uint64_t>(1, st.samples));
     if (profile) {
         // The kernel's own phase clocks (TSC) of the last frame: samples per second of the
         // sampling, TF and compositing phase alone, and the share of the skip phase (block
@@ -103,10 +112,13 @@ void run_throughput(benchmark::State& state, Isa isa, int width, bool profile, b
         state.counters["brick_builds"] = double(fs.brick_builds);
     }
 }
-void BM_Throughput(benchmark::State& state, Isa isa, int width) { run_throughput(state, isa, width, false); }
+void BM_Throughput(benchmark::State& state, Isa isa, int width, bool runs = true) {
+    run_throughput(state, isa, width, false, true, runs);
+}
 /// The same with the kernel's phase clocks on (they cost a few %).
-void BM_ThroughputPhases(benchmark::State& state, Isa isa, int width, bool bricks = true) {
-    run_throughput(state, isa, width, true, bricks);
+void BM_ThroughputPhases(benchmark::State& state, Isa isa, int width, bool bricks = true,
+                         bool runs = true) {
+    run_throughput(state, isa, width, true, bricks, runs);
 }
 BENCHMARK_CAPTURE(BM_Throughput, scalar_w1, Isa::Scalar, 1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, scalar_w8, Isa::Scalar, 8)->Unit(benchmark::kMillisecond);
@@ -115,6 +127,8 @@ BENCHMARK_CAPTURE(BM_Throughput, avx2_w8, Isa::Avx2, 8)->Unit(benchmark::kMillis
 BENCHMARK_CAPTURE(BM_Throughput, avx2_w16, Isa::Avx2, 16)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w8, Isa::Avx512, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w16, Isa::Avx512, 16)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Throughput, avx512_w16_no_runs, Isa::Avx512, 16, false)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ThroughputPhases, scalar_w8, Isa::Scalar, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ThroughputPhases, avx2_w8, Isa::Avx2, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ThroughputPhases, avx512_w16, Isa::Avx512, 16)->Unit(benchmark::kMillisecond);
@@ -122,6 +136,9 @@ BENCHMARK_CAPTURE(BM_ThroughputPhases, avx512_w16, Isa::Avx512, 16)->Unit(benchm
 BENCHMARK_CAPTURE(BM_ThroughputPhases, avx512_w16_no_bricks, Isa::Avx512, 16, false)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ThroughputPhases, scalar_w1, Isa::Scalar, 1)->Unit(benchmark::kMillisecond);
+// The general step instead of brick runs (their baseline).
+BENCHMARK_CAPTURE(BM_ThroughputPhases, avx512_w16_no_runs, Isa::Avx512, 16, true, false)
+    ->Unit(benchmark::kMillisecond);
 
 void BM_ThroughputReference(benchmark::State& state) {
     const Scene& s = throughput_scene();
@@ -205,23 +222,53 @@ void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMod
     state.counters["interblock_share"] =
         double(fs.slow_samples) / double(std::max<uint64_t>(1, st.samples));
     if (std::getenv("FATHOM_BENCH_REFERENCE")) {
-        const ImageDiff d = compare_images(img, reference_image(preset, per_block_step ? InterblockMode::Max : mode));
+        const ImageDiff d = compare_images(
+            img, reference_image(preset, per_block_step ? InterblockMode::Max : mode));
         state.counters["dE_rms_vs_ref"] = d.delta_e_rms;
         state.counters["dE6_vs_ref"] = d.delta_e6;
     }
 }
-BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max, "bone", InterblockMode::Max, true)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_nearest, "bone", InterblockMode::Nearest, true)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_embree, "bone", InterblockMode::Max, true, SkipMethod::Embree)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_w8, "bone", InterblockMode::Max, true, SkipMethod::Dda, 8)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_w16, "bone", InterblockMode::Max, true, SkipMethod::Dda, 16)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_1thread, "bone", InterblockMode::Max, true, SkipMethod::Dda, 0, 1)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_fixed_step, "bone", InterblockMode::Max, false)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max, "skin", InterblockMode::Max, true)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_nearest, "skin", InterblockMode::Nearest, true)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max_embree, "skin", InterblockMode::Max, true, SkipMethod::Embree)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max, "bodybag", InterblockMode::Max, true)->Unit(benchmark::kMillisecond)->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_nearest, "bodybag", InterblockMode::Nearest, true)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max, "bone", InterblockMode::Max, true)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_nearest, "bone", InterblockMode::Nearest, true)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_embree, "bone", InterblockMode::Max, true,
+                  SkipMethod::Embree)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_w8, "bone", InterblockMode::Max, true, SkipMethod::Dda,
+                  8)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_w16, "bone", InterblockMode::Max, true,
+                  SkipMethod::Dda, 16)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_1thread, "bone", InterblockMode::Max, true,
+                  SkipMethod::Dda, 0, 1)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_fixed_step, "bone", InterblockMode::Max, false)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max, "skin", InterblockMode::Max, true)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_nearest, "skin", InterblockMode::Nearest, true)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max_embree, "skin", InterblockMode::Max, true,
+                  SkipMethod::Embree)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max, "bodybag", InterblockMode::Max, true)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_nearest, "bodybag", InterblockMode::Nearest, true)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_no_bricks, "bone", InterblockMode::Max, true,
                   SkipMethod::Dda, 0, 0, false)
     ->Unit(benchmark::kMillisecond)
@@ -234,7 +281,10 @@ BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max_no_bricks, "bodybag", Interblock
                   SkipMethod::Dda, 0, 0, false)
     ->Unit(benchmark::kMillisecond)
     ->MinTime(2);
-BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max_embree, "bodybag", InterblockMode::Max, true, SkipMethod::Embree)->Unit(benchmark::kMillisecond)->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max_embree, "bodybag", InterblockMode::Max, true,
+                  SkipMethod::Embree)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
 
 /// The reference renderer on the same pool and settings (fixed step, max interpolation).
 void BM_FullBodyFrameReference(benchmark::State& state, const char* preset) {
@@ -243,13 +293,16 @@ void BM_FullBodyFrameReference(benchmark::State& state, const char* preset) {
     RenderStats st;
     double ms = 0;
     for (auto _ : state) {
-        benchmark::DoNotOptimize(render_reference(*s.pool, s.tf, cam, frame_settings(), &st, nullptr, InterblockMode::Max));
+        benchmark::DoNotOptimize(render_reference(*s.pool, s.tf, cam, frame_settings(), &st,
+                                                  nullptr, InterblockMode::Max));
         ms += st.wall_ms;
     }
     report(state, st, ms);
     state.counters["threads"] = active_threads();
 }
-BENCHMARK_CAPTURE(BM_FullBodyFrameReference, bone, "bone")->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK_CAPTURE(BM_FullBodyFrameReference, bone, "bone")
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1);
 
 }  // namespace
 

@@ -518,6 +518,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     sc.shininess = float(s.shininess);
     sc.profile = o.profile;
     sc.brick_epoch = o.bricks ? brick_epoch : 0;
+    sc.brick_runs = o.brick_runs;
     sc.embree = o.skip == SkipMethod::Embree;
     if (sc.embree && !embree_valid) {
         // The BVH follows the needed blocks: rebuilt when the TF or the LOD changes only.
@@ -556,6 +557,7 @@ void fill_stats(const KernelCounters& n, const Frame& fr, double wall_ms, int th
         cycles_per_ms > 0 ? double(n.sample_cycles + n.brick_cycles) / cycles_per_ms : 0.0;
     fs->brick_ms = cycles_per_ms > 0 ? double(n.brick_cycles) / cycles_per_ms : 0.0;
     fs->brick_builds = n.brick_builds;
+    fs->run_samples = n.run_samples;
     fs->shade_ms = cycles_per_ms > 0 ? double(n.shade_cycles) / cycles_per_ms : 0.0;
     fs->prepare_ms = fr.prepare_ms;
 }

@@ -6,6 +6,7 @@
 // Everything here lives in that namespace, so inline code compiled under one ISA's flags is
 // never merged by the linker with another's. The kernel calls only builtins, its own
 // functions, xsimd (templated on the architecture) and out-of-line fathom functions.
+#include "ray_brick_run_local.h"
 #include "ray_interblock_local.h"
 #include "ray_sampler_local.h"
 #include "ray_scene_local.h"
@@ -33,11 +34,12 @@ namespace fathom::detail::FATHOM_KERNEL_NS {
 /// the resident corners. Returns the lanes it wrote: not those whose cell is not next to
 /// their block (gradient positions far outside it).
 template <class L, class T, int W>
-uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits, const float* const pos[3],
-                    float* value) {
+uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits,
+                    const float* const pos[3], float* value) {
     alignas(64) int32_t block_off[8][W], voxel_off[8][W];
     alignas(64) float frac[3][W];
-    const float block_stride[3] = {1.0f, float(s.blocks_dim[0]), float(s.blocks_dim[0]) * float(s.blocks_dim[1])};
+    const float block_stride[3] = {1.0f, float(s.blocks_dim[0]),
+                                   float(s.blocks_dim[0]) * float(s.blocks_dim[1])};
     const float voxel_stride[3] = {1.0f, 16.0f, 256.0f};
     const auto zero = L::set(0.0f), one = L::set(1.0f), fifteen = L::set(15.0f);
     uint32_t near_bits = 0;
@@ -91,7 +93,8 @@ uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits, 
         for (int corner = 0; corner < 8; ++corner) {
             if ((absent >> corner) & 1) continue;
             const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
-            const float w = (hx ? f[0] : 1 - f[0]) * (hy ? f[1] : 1 - f[1]) * (hz ? f[2] : 1 - f[2]);
+            const float w =
+                (hx ? f[0] : 1 - f[0]) * (hy ? f[1] : 1 - f[1]) * (hz ? f[2] : 1 - f[2]);
             sum += w * c[corner];
             wsum += w;
         }
@@ -101,7 +104,8 @@ uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits, 
 }
 
 /// Bit l set where lane l's flag is non-zero (one compare and mask move per batch).
-template <class L, int W> inline uint32_t lane_bits(const float* flag) {
+template <class L, int W>
+inline uint32_t lane_bits(const float* flag) {
     uint32_t bits = 0;
     for (int i = 0; i < W; i += L::size) bits |= L::bits(L::load(flag + i) != L::set(0.0f)) << i;
     return bits;
@@ -140,7 +144,8 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
             const auto local = x - L::load(&P.blk_org[a][i]);
             const auto box = (local >= L::set(-0.5f)) & (local < L::set(15.5f));
             in = in & box & (x >= zero) & (x <= L::set(float(s.dims[a] - 1)));
-            ok = ok & box & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i]));
+            ok = ok & box & (local >= L::load(&P.blk_lo[a][i])) &
+                 (local <= L::load(&P.blk_hi[a][i]));
             const auto last = L::load(&P.blk_last[a][i]);
             const auto c =
                 L::min(L::max(local * L::load(P.blk_inv_f + i), L::load(&P.blk_first[a][i])), last);
@@ -188,7 +193,8 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
             }
             ++slow;
             ib_bits |= 1u << l;
-        } else if (!fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l], &deferred[l])) {
+        } else if (!fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l],
+                                     &deferred[l])) {
             ib_bits |= 1u << l;
         }
     }
@@ -202,8 +208,8 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
 /// (load_records). Masked-off lanes read entry 0 and get 0. (Gathers for the entries were
 /// tried and measured slower than these loads on the project's machine.)
 template <class L, int W>
-void classify(const KernelScene& s, const float* v, const float* table, const float* mask,
-              float* r, float* g, float* b, float* a) {
+void classify(const KernelScene& s, const float* v, const float* table, const float* mask, float* r,
+              float* g, float* b, float* a) {
     alignas(64) float fr[W];
     alignas(64) int32_t entry[W];
     const KernelTf& tf = s.tf;
@@ -215,7 +221,8 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
         const auto on = L::load(mask + i) != zero;
         L::store(fr + i, L::sel(on, u - i0, zero));
         // Record of 8 floats per entry; exact (< 2^24).
-        L::store_int(entry + i, L::sel(on, (L::load(table + i) * entries + i0) * L::set(8.0f), zero));
+        L::store_int(entry + i,
+                     L::sel(on, (L::load(table + i) * entries + i0) * L::set(8.0f), zero));
     }
     float* out[4] = {r, g, b, a};
     for (int i = 0; i < W; i += L::size) {
@@ -223,21 +230,23 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
         L::load_records(tf.table, entry + i, e0, e1);
         const auto f = L::load(fr + i);
         const auto on = L::load(mask + i) != zero;
-        for (int c = 0; c < 4; ++c) L::store(out[c] + i, L::sel(on, e0[c] + (e1[c] - e0[c]) * f, zero));
+        for (int c = 0; c < 4; ++c)
+            L::store(out[c] + i, L::sel(on, e0[c] + (e1[c] - e0[c]) * f, zero));
     }
 }
 
 /// Blinn–Phong with a headlight (L = V = −ray, H = L), from central-difference gradients one
 /// voxel apart through the same sampler, for the lanes with α above the threshold.
 template <class L, class T, int W>
-void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
-           const float* pz, const float* mask, float* r, float* g, float* b, uint64_t& slow) {
+void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py, const float* pz,
+           const float* mask, float* r, float* g, float* b, uint64_t& slow) {
     alignas(64) float q[3][W], vp[W], vm[W], grad[3][W];
     const float* pos[3] = {px, py, pz};
     for (int axis = 0; axis < 3; ++axis) {
         for (int side = 0; side < 2; ++side) {
             for (int l = 0; l < W; ++l)
-                for (int c = 0; c < 3; ++c) q[c][l] = pos[c][l] + (c == axis ? (side ? -1.0f : 1.0f) : 0.0f);
+                for (int c = 0; c < 3; ++c)
+                    q[c][l] = pos[c][l] + (c == axis ? (side ? -1.0f : 1.0f) : 0.0f);
             sample_march<L, T, W>(s, P, q[0], q[1], q[2], mask, side ? vm : vp, slow);
         }
         for (int i = 0; i < W; i += L::size)
@@ -256,8 +265,9 @@ void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* 
         const auto len = L::sqrt(nx * nx + ny * ny + nz * nz);
         const auto ok = (len > L::set(1e-9f)) & (L::load(mask + i) != L::set(0.0f));
         const auto inv = L::set(1.0f) / L::max(len, L::set(1e-9f));
-        const auto ndl = L::abs((nx * L::load(P.view_x + i) + ny * L::load(P.view_y + i) +
-                                 nz * L::load(P.view_z + i)) * inv);
+        const auto ndl = L::abs(
+            (nx * L::load(P.view_x + i) + ny * L::load(P.view_y + i) + nz * L::load(P.view_z + i)) *
+            inv);
         const auto diffuse = L::sel(ok, ndl, L::set(1.0f));
         const auto spec = L::sel(ok, L::pow(ndl, L::set(s.shininess)), L::set(0.0f));
         const auto k = L::set(s.ambient) + L::set(s.diffuse) * diffuse;
@@ -269,7 +279,8 @@ void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* 
 }
 
 /// Clears lane l for a new ray.
-template <int W> void reset_lane(RayPacket<W>& P, int l) {
+template <int W>
+void reset_lane(RayPacket<W>& P, int l) {
     P.r[l] = P.g[l] = P.b[l] = P.a[l] = 0;
     P.vmax[l] = -3.0e38f;
     P.k[l] = P.kstep[l] = P.table[l] = 0;
@@ -286,7 +297,8 @@ template <int W> void reset_lane(RayPacket<W>& P, int l) {
 /// Writes the RGBA of the lanes in `bits` (finished) over the background: for MIP, the TF at
 /// the largest value, uncorrected (table 5), as the reference does.
 template <class L, int W>
-void finish_lanes(const KernelScene& s, RayPacket<W>& P, uint32_t bits, const int* ray_of, float* rgba) {
+void finish_lanes(const KernelScene& s, RayPacket<W>& P, uint32_t bits, const int* ray_of,
+                  float* rgba) {
     if (s.mip) {
         alignas(64) float table[W], mask[W], r[W], g[W], b[W], a[W];
         for (int l = 0; l < W; ++l) {
@@ -319,7 +331,8 @@ void finish_lanes(const KernelScene& s, RayPacket<W>& P, uint32_t bits, const in
 /// full until the rays run out (the rays come in the caller's order: neighbours in a packet).
 /// Each ray's result depends on that ray alone, whichever lane carries it.
 template <class L, class T, int W>
-void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba, KernelCounters& n) {
+void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
+                  KernelCounters& n) {
     RayPacket<W> P;
     int ray_of[W];
     int next_ray = 0;
@@ -376,76 +389,96 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
     alignas(64) float px[W], py[W], pz[W], v[W], r[W], g[W], b[W], a[W], shade_mask[W];
     const float step = float(s.step_mm);
     const float et = s.early_termination;
+    // Brick runs: unshaded, not MIP, 16-bit samples (SIMD builds only). After a run stops at
+    // a lane outside its fast range, the next is tried once a lane has changed block.
+    const bool runs =
+        L::size > 1 && sizeof(T) == 2 && !s.mip && !s.shade && s.brick_runs && P.bricks != nullptr;
+    bool run_blocked = false;
     for (;;) {
         const uint32_t live_bits = lane_bits<L, W>(P.active);
         if (live_bits == 0) break;
-        const uint64_t live = uint64_t(__builtin_popcount(live_bits));
-        n.lane_steps += live;
-        n.packet_steps += uint64_t(W);
-        n.samples += live;
-        if (prof) t_start = cycles();
-        for (int i = 0; i < W; i += L::size) {
-            const auto t = L::load(P.k + i) * L::set(step);
-            L::store(px + i, L::load(P.org_x + i) + L::load(P.dir_x + i) * t);
-            L::store(py + i, L::load(P.org_y + i) + L::load(P.dir_y + i) * t);
-            L::store(pz + i, L::load(P.org_z + i) + L::load(P.dir_z + i) * t);
-        }
-        sample_march<L, T, W>(s, P, px, py, pz, P.active, v, n.slow_samples);
-        if (s.mip) {
-            for (int i = 0; i < W; i += L::size) {
-                const auto act = L::load(P.active + i) != L::set(0.0f);
-                L::store(P.vmax + i, L::sel(act, L::max(L::load(P.vmax + i), L::load(v + i)), L::load(P.vmax + i)));
-            }
-        } else {
-            classify<L, W>(s, v, P.table, P.active, r, g, b, a);
-            if (s.shade) {
-                bool any = false;
-                for (int l = 0; l < W; ++l) {
-                    shade_mask[l] = (P.active[l] != 0 && a[l] > s.shade_alpha_threshold) ? 1.0f : 0.0f;
-                    any = any || shade_mask[l] != 0;
-                }
-                if (prof) {
-                    const uint64_t t1 = cycles();
-                    n.sample_cycles += t1 - t_start;
-                    t_start = t1;
-                }
-                if (any) shade<L, T, W>(s, P, px, py, pz, shade_mask, r, g, b, n.slow_samples);
-                if (prof) {
-                    const uint64_t t1 = cycles();
-                    n.shade_cycles += t1 - t_start;
-                    t_start = t1;
-                }
-            }
-            for (int i = 0; i < W; i += L::size) {
-                const auto act = L::load(P.active + i) != L::set(0.0f);
-                const auto A = L::load(P.a + i);
-                const auto w = L::sel(act, (L::set(1.0f) - A) * L::load(a + i), L::set(0.0f));
-                L::store(P.r + i, L::load(P.r + i) + w * L::load(r + i));
-                L::store(P.g + i, L::load(P.g + i) + w * L::load(g + i));
-                L::store(P.b + i, L::load(P.b + i) + w * L::load(b + i));
-                L::store(P.a + i, A + w);
-            }
-        }
-        if (prof) {
-            const uint64_t t1 = cycles();
-            n.sample_cycles += t1 - t_start;
-            t_start = t1;
-        }
-        // Advance, and find the lanes that finished (opacity) or left their block: a float
-        // test with a margin picks candidates, the exact test is in double.
         alignas(64) float check[W];
         bool any_check = false;
-        for (int i = 0; i < W; i += L::size) {
-            const auto act = L::load(P.active + i) != L::set(0.0f);
-            const auto k = L::load(P.k + i) + L::load(P.kstep + i);
-            L::store(P.k + i, L::sel(act, k, L::load(P.k + i)));
-            auto flag = k * L::set(step) >= L::load(P.t_exit_f + i);
-            if (!s.mip) flag = flag | (L::load(P.a + i) >= L::set(et));
-            flag = flag & act;
-            L::store(check + i, L::sel(flag, L::set(1.0f), L::set(0.0f)));
-            any_check = any_check || L::any(flag);
+        if (runs && !run_blocked && (live_bits & ~brick16_lanes<L, W>(P)) == 0) {
+            if (prof) t_start = cycles();
+            brick_run<L, T, W>(s, P, live_bits, check, any_check, n);
+            if (prof) {
+                const uint64_t t1 = cycles();
+                n.sample_cycles += t1 - t_start;
+                t_start = t1;
+            }
+            run_blocked = !any_check;
+        }
+        if (!any_check) {
+            const uint64_t live = uint64_t(__builtin_popcount(live_bits));
+            n.lane_steps += live;
+            n.packet_steps += uint64_t(W);
+            n.samples += live;
+            if (prof) t_start = cycles();
+            for (int i = 0; i < W; i += L::size) {
+                const auto t = L::load(P.k + i) * L::set(step);
+                L::store(px + i, L::load(P.org_x + i) + L::load(P.dir_x + i) * t);
+                L::store(py + i, L::load(P.org_y + i) + L::load(P.dir_y + i) * t);
+                L::store(pz + i, L::load(P.org_z + i) + L::load(P.dir_z + i) * t);
+            }
+            sample_march<L, T, W>(s, P, px, py, pz, P.active, v, n.slow_samples);
+            if (s.mip) {
+                for (int i = 0; i < W; i += L::size) {
+                    const auto act = L::load(P.active + i) != L::set(0.0f);
+                    L::store(P.vmax + i, L::sel(act, L::max(L::load(P.vmax + i), L::load(v + i)),
+                                                L::load(P.vmax + i)));
+                }
+            } else {
+                classify<L, W>(s, v, P.table, P.active, r, g, b, a);
+                if (s.shade) {
+                    bool any = false;
+                    for (int l = 0; l < W; ++l) {
+                        shade_mask[l] =
+                            (P.active[l] != 0 && a[l] > s.shade_alpha_threshold) ? 1.0f : 0.0f;
+                        any = any || shade_mask[l] != 0;
+                    }
+                    if (prof) {
+                        const uint64_t t1 = cycles();
+                        n.sample_cycles += t1 - t_start;
+                        t_start = t1;
+                    }
+                    if (any) shade<L, T, W>(s, P, px, py, pz, shade_mask, r, g, b, n.slow_samples);
+                    if (prof) {
+                        const uint64_t t1 = cycles();
+                        n.shade_cycles += t1 - t_start;
+                        t_start = t1;
+                    }
+                }
+                for (int i = 0; i < W; i += L::size) {
+                    const auto act = L::load(P.active + i) != L::set(0.0f);
+                    const auto A = L::load(P.a + i);
+                    const auto w = L::sel(act, (L::set(1.0f) - A) * L::load(a + i), L::set(0.0f));
+                    L::store(P.r + i, L::load(P.r + i) + w * L::load(r + i));
+                    L::store(P.g + i, L::load(P.g + i) + w * L::load(g + i));
+                    L::store(P.b + i, L::load(P.b + i) + w * L::load(b + i));
+                    L::store(P.a + i, A + w);
+                }
+            }
+            if (prof) {
+                const uint64_t t1 = cycles();
+                n.sample_cycles += t1 - t_start;
+                t_start = t1;
+            }
+            // Advance, and find the lanes that finished (opacity) or left their block: a float
+            // test with a margin picks candidates, the exact test is in double.
+            for (int i = 0; i < W; i += L::size) {
+                const auto act = L::load(P.active + i) != L::set(0.0f);
+                const auto k = L::load(P.k + i) + L::load(P.kstep + i);
+                L::store(P.k + i, L::sel(act, k, L::load(P.k + i)));
+                auto flag = k * L::set(step) >= L::load(P.t_exit_f + i);
+                if (!s.mip) flag = flag | (L::load(P.a + i) >= L::set(et));
+                flag = flag & act;
+                L::store(check + i, L::sel(flag, L::set(1.0f), L::set(0.0f)));
+                any_check = any_check || L::any(flag);
+            }
         }
         if (any_check) {
+            run_blocked = false;
             bool want[W] = {};
             bool any_want = false;
             for (uint32_t bits = lane_bits<L, W>(check); bits; bits &= bits - 1) {
@@ -454,7 +487,8 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
                     P.active[l] = 0;
                 } else if (double(P.k[l]) * s.step_mm >= P.t_exit[l]) {
                     if (s.embree) {
-                        // Ask from just past the block: Embree's float tnear must not find it again.
+                        // Ask from just past the block: Embree's float tnear must not find it
+                        // again.
                         P.t_in[l] = P.t_exit[l];
                         P.t_query[l] = P.t_exit[l] * (1 + 1e-6) + 1e-6;
                         want[l] = P.t_query[l] < P.t_end[l];
@@ -481,9 +515,15 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
 template <class L, int W>
 void trace(const KernelScene& s, const Ray* rays, int count, float* rgba, KernelCounters& n) {
     switch (s.stored_type) {
-    case 0: trace_stream<L, uint8_t, W>(s, rays, count, rgba, n); break;
-    case 1: trace_stream<L, int16_t, W>(s, rays, count, rgba, n); break;
-    default: trace_stream<L, uint16_t, W>(s, rays, count, rgba, n); break;
+        case 0:
+            trace_stream<L, uint8_t, W>(s, rays, count, rgba, n);
+            break;
+        case 1:
+            trace_stream<L, int16_t, W>(s, rays, count, rgba, n);
+            break;
+        default:
+            trace_stream<L, uint16_t, W>(s, rays, count, rgba, n);
+            break;
     }
 }
 

@@ -65,6 +65,14 @@ struct ScalarLanes {
         *out = 0;
         if (bits & 1) std::memcpy(out, static_cast<const int16_t*>(base) + idx[0] + off, 4);
     }
+    /// The two 16-bit samples at sample at + off of base (exact non-negative integers) as
+    /// floats where m holds, else 0: gather_words and split_pair in registers.
+    static void gather_pair(const void* base, F at, int32_t off, M m, bool is_signed, F& lo,
+                            F& hi) {
+        int32_t w = 0;
+        if (m) std::memcpy(&w, static_cast<const int16_t*>(base) + int32_t(at) + off, 4);
+        split_pair(&w, is_signed, &lo, &hi);
+    }
     /// Two 16-bit samples packed in *p (little end first) as floats.
     static void split_pair(const int32_t* p, bool is_signed, float* lo, float* hi) {
         const uint32_t u = uint32_t(*p);
@@ -195,6 +203,36 @@ template <class A> struct XsimdLanes {
                     std::memcpy(out + j, static_cast<const int16_t*>(base) + idx[j] + off, 4);
             }
         }
+    }
+    /// For each lane where m holds, the two 16-bit samples at sample at + off of base (at
+    /// holds exact non-negative integers) as floats, else 0: gather_words and split_pair in
+    /// registers.
+    static void gather_pair(const void* base, F at, int32_t off, M m, bool is_signed, F& lo,
+                            F& hi) {
+        using I = xsimd::batch<int32_t, A>;
+        using R = typename F::register_type;
+        const I idx = xsimd::to_int(at) + I(off);
+        I w;
+        if constexpr (sizeof(R) == 64) {
+            w = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), m.data, idx, base, 2);
+        } else if constexpr (sizeof(R) == 32) {
+            w = _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), static_cast<const int*>(base),
+                                            idx, _mm256_castps_si256(m.data), 2);
+        } else {
+            alignas(64) int32_t ix[size], out[size];
+            idx.store_aligned(ix);
+            const uint32_t on = bits(m);
+            for (int j = 0; j < size; ++j) {
+                out[j] = 0;
+                if ((on >> j) & 1)
+                    std::memcpy(out + j, static_cast<const int16_t*>(base) + ix[j], 4);
+            }
+            w = I::load_aligned(out);
+        }
+        const I l = is_signed ? (w << 16) >> 16 : (w & I(0xffff));
+        const I h = is_signed ? (w >> 16) : ((w >> 16) & I(0xffff));
+        lo = xsimd::to_float(l);
+        hi = xsimd::to_float(h);
     }
     /// Two 16-bit samples packed in each int32 (little end first) as floats.
     static void split_pair(const int32_t* p, bool is_signed, float* lo, float* hi) {

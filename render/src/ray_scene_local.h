@@ -14,12 +14,12 @@ struct KernelBlock {
     /// Per axis, the local-coordinate range (voxels from the block's first voxel) where the
     /// value is the block's own clamped trilinear sample and no neighbour takes part.
     float fast_lo[3] = {0, 0, 0}, fast_hi[3] = {0, 0, 0};
-    float inv_f = 1;          ///< n / 16: local voxel coordinate to sample coordinate
-    uint8_t level = 0;        ///< 0 (not resident), 1, 2, 4, 8, 16
-    uint8_t shift = 0;        ///< log2(16 / level)
+    float inv_f = 1;              ///< n / 16: local voxel coordinate to sample coordinate
+    uint8_t level = 0;            ///< 0 (not resident), 1, 2, 4, 8, 16
+    uint8_t shift = 0;            ///< log2(16 / level)
     uint8_t last[3] = {0, 0, 0};  ///< last sample index covering real voxels, per axis
-    uint8_t step_table = 0;   ///< which opacity-corrected TF table: step × 2^step_table
-    uint8_t needed = 0;       ///< 1 when rays must sample it
+    uint8_t step_table = 0;       ///< which opacity-corrected TF table: step × 2^step_table
+    uint8_t needed = 0;           ///< 1 when rays must sample it
     /// Chebyshev distance, in blocks, to the nearest needed block (0 for a needed one, at most
     /// 255): every block within empty_run − 1 of this one can be skipped in one jump.
     uint8_t empty_run = 0;
@@ -68,34 +68,42 @@ struct KernelScene {
     bool profile = false;  ///< time the skip, sample and shade phases (TSC cycles)
     /// Identifies the block table the bricks copy (brick_cache_local.h); 0: no bricks.
     uint64_t brick_epoch = 0;
+    bool brick_runs = true;  ///< level-16 bricks' lanes step in brick runs (ray_brick_run_local.h)
     /// The index-space box of the needed blocks (each spans [16c − 0.5, 16c + 15.5]); rays
     /// are clipped to it, so rays that pass beside everything visible cost one box test.
     /// Empty (lo > hi) when no block is needed.
     double needed_lo[3] = {-0.5, -0.5, -0.5}, needed_hi[3] = {1e300, 1e300, 1e300};
     // Empty-space skipping: the block DDA, or an Embree BVH over the needed blocks.
     bool embree = false;
-    void* embree_scene = nullptr;         ///< RTCScene
+    void* embree_scene = nullptr;          ///< RTCScene
     const uint32_t* prim_block = nullptr;  ///< Embree primitive → block index
 };
 
 /// What a batch of packets cost; summed over tiles.
 struct KernelCounters {
-    uint64_t samples = 0;        ///< lane samples: interpolation + TF + compositing
-    uint64_t rays = 0;           ///< rays that met at least one needed block
-    uint64_t lane_steps = 0;     ///< active lanes summed over packet steps
-    uint64_t packet_steps = 0;   ///< packet steps × packet width
-    uint64_t blocks_visited = 0; ///< needed blocks entered by a lane
-    uint64_t slow_samples = 0;   ///< samples that took the interblock (face) path
+    uint64_t samples = 0;         ///< lane samples: interpolation + TF + compositing
+    uint64_t rays = 0;            ///< rays that met at least one needed block
+    uint64_t lane_steps = 0;      ///< active lanes summed over packet steps
+    uint64_t packet_steps = 0;    ///< packet steps × packet width
+    uint64_t blocks_visited = 0;  ///< needed blocks entered by a lane
+    uint64_t slow_samples = 0;    ///< samples that took the interblock (face) path
     uint64_t skip_cycles = 0, sample_cycles = 0, shade_cycles = 0;
     uint64_t brick_builds = 0;  ///< bricks built (brick_cache_local.h)
     uint64_t brick_cycles = 0;  ///< their cost, inside skip_cycles (profile)
+    uint64_t run_samples = 0;   ///< lane samples taken in brick runs
     void add(const KernelCounters& o) {
         brick_builds += o.brick_builds;
         brick_cycles += o.brick_cycles;
-        samples += o.samples; rays += o.rays; lane_steps += o.lane_steps;
-        packet_steps += o.packet_steps; blocks_visited += o.blocks_visited;
-        slow_samples += o.slow_samples; skip_cycles += o.skip_cycles;
-        sample_cycles += o.sample_cycles; shade_cycles += o.shade_cycles;
+        run_samples += o.run_samples;
+        samples += o.samples;
+        rays += o.rays;
+        lane_steps += o.lane_steps;
+        packet_steps += o.packet_steps;
+        blocks_visited += o.blocks_visited;
+        slow_samples += o.slow_samples;
+        skip_cycles += o.skip_cycles;
+        sample_cycles += o.sample_cycles;
+        shade_cycles += o.shade_cycles;
     }
 };
 

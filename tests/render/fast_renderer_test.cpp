@@ -112,8 +112,9 @@ TEST(FastRenderer, AgreesWithTheOracleForEveryStoredType) {
         const Camera cam = Camera::orbit(r.geometry(), 40, 10);
         const RenderSettings s = settings(40, 80);
         const auto full = full_pool(r);
-        const ImageDiff df = compare_images(FastRenderer(*full).render(tf, cam, s, fast(InterblockMode::Max)),
-                                            render_reference(p.volume, tf, cam, s));
+        const ImageDiff df =
+            compare_images(FastRenderer(*full).render(tf, cam, s, fast(InterblockMode::Max)),
+                           render_reference(p.volume, tf, cam, s));
         EXPECT_LT(df.delta_e_rms, 0.5) << voxel_type_name(type);
         EXPECT_EQ(df.delta_e6, 0.0) << voxel_type_name(type);
         // The reference read in place from the full pool (the report's) is the volume's image.
@@ -128,10 +129,10 @@ TEST(FastRenderer, AgreesWithTheOracleForEveryStoredType) {
                 FastOptions o = fast(mode);
                 o.isa = isa;
                 const ImageDiff d = compare_images(FastRenderer(mixed).render(tf, cam, s, o), ref);
-                EXPECT_LT(d.delta_e_rms, 0.3) << voxel_type_name(type) << " " << interblock_mode_name(mode)
-                                              << " " << isa_name(isa);
-                EXPECT_EQ(d.delta_e6, 0.0) << voxel_type_name(type) << " " << interblock_mode_name(mode)
-                                           << " " << isa_name(isa);
+                EXPECT_LT(d.delta_e_rms, 0.3) << voxel_type_name(type) << " "
+                                              << interblock_mode_name(mode) << " " << isa_name(isa);
+                EXPECT_EQ(d.delta_e6, 0.0) << voxel_type_name(type) << " "
+                                           << interblock_mode_name(mode) << " " << isa_name(isa);
             }
         }
     }
@@ -154,7 +155,8 @@ TEST(FastRenderer, AgreesWithThePooledReferenceAtEveryInterpolation) {
                 const RenderSettings s = settings(40, 80);
                 const Image ref = render_reference(*pool, tf, cam, s, nullptr, nullptr, mode);
                 const ImageDiff d = compare_images(fr.render(tf, cam, s, fast(mode)), ref);
-                EXPECT_LT(d.delta_e_rms, 0.3) << preset << " " << interblock_mode_name(mode) << (pool == &culled ? " culled" : " mixed");
+                EXPECT_LT(d.delta_e_rms, 0.3) << preset << " " << interblock_mode_name(mode)
+                                              << (pool == &culled ? " culled" : " mixed");
                 EXPECT_EQ(d.delta_e6, 0.0) << preset << " " << interblock_mode_name(mode);
             }
         }
@@ -246,27 +248,29 @@ TEST(FastRenderer, PartialPacketsMatchTheScalarPath) {
         for (int x = 0; x < 16; ++x) all.push_back(cam.ray(x * 3 % 16, y, 16, 16));
     FastOptions o = fast(InterblockMode::Max, true);
     for (SkipMethod skip : {SkipMethod::Dda, SkipMethod::Embree})
-    for (Isa isa : supported_isas())
-        for (int w : {8, 16}) {
-            o.skip = skip;
-            for (int count = 1; count < w; ++count) {
-                // The first `count` rays of a packet (the lanes after them are inactive), and
-                // the same rays traced one by one on the scalar path.
-                const std::vector<Ray> rays(all.begin() + count * 7 % 100, all.begin() + count * 7 % 100 + count);
-                o.isa = Isa::Scalar;
-                o.packet_width = 1;
-                const std::vector<float> want = fr.trace(rays, tf, s, o);
-                o.isa = isa;
-                o.packet_width = w;
-                const std::vector<float> got = fr.trace(rays, tf, s, o);
-                ASSERT_EQ(got.size(), want.size());
-                Image a(count, 1), b(count, 1);
-                a.rgba.assign(got.begin(), got.end());
-                b.rgba.assign(want.begin(), want.end());
-                EXPECT_LT(compare_images(a, b).delta_e_max, 0.5) << isa_name(isa) << " W=" << w << " lanes " << count;
-                for (size_t i = 3; i < got.size(); i += 4) EXPECT_NEAR(got[i], want[i], 2e-3);
+        for (Isa isa : supported_isas())
+            for (int w : {8, 16}) {
+                o.skip = skip;
+                for (int count = 1; count < w; ++count) {
+                    // The first `count` rays of a packet (the lanes after them are inactive), and
+                    // the same rays traced one by one on the scalar path.
+                    const std::vector<Ray> rays(all.begin() + count * 7 % 100,
+                                                all.begin() + count * 7 % 100 + count);
+                    o.isa = Isa::Scalar;
+                    o.packet_width = 1;
+                    const std::vector<float> want = fr.trace(rays, tf, s, o);
+                    o.isa = isa;
+                    o.packet_width = w;
+                    const std::vector<float> got = fr.trace(rays, tf, s, o);
+                    ASSERT_EQ(got.size(), want.size());
+                    Image a(count, 1), b(count, 1);
+                    a.rgba.assign(got.begin(), got.end());
+                    b.rgba.assign(want.begin(), want.end());
+                    EXPECT_LT(compare_images(a, b).delta_e_max, 0.5)
+                        << isa_name(isa) << " W=" << w << " lanes " << count;
+                    for (size_t i = 3; i < got.size(); i += 4) EXPECT_NEAR(got[i], want[i], 2e-3);
+                }
             }
-        }
 }
 
 TEST(FastRenderer, ImageIsBitIdenticalForAnyThreadCount) {
@@ -350,6 +354,59 @@ TEST(FastRenderer, BricksGiveTheFacePathImage) {
     }
 }
 
+TEST(FastRenderer, BrickRunsGiveTheGeneralStepImage) {
+    // Brick runs (whole unshaded steps while every lane of a packet samples a level-16 brick)
+    // repeat the general step's operations in its order: the same image bit for bit, for every
+    // SIMD ISA, packet width, step mode and partial packet, and most samples taken in runs
+    // where every block is at full resolution.
+    const FvbReader r(body().path);
+    const auto full = full_pool(r);
+    BlockPool mixed(r);
+    mixed.apply(mixed_levels(r, {16, 16, 16, 8}));
+    const Camera cam = Camera::orbit(r.geometry(), 35, 25);
+    int checked = 0;
+    for (const BlockPool* pool : {full.get(), &mixed}) {
+        FastRenderer fr(*pool);
+        for (const char* preset : {"soft", "skin"}) {
+            const TransferFunction tf = TransferFunction::preset(preset);
+            for (Isa isa : supported_isas()) {
+                if (isa == Isa::Scalar) continue;  // runs are SIMD only
+                for (int w : {8, 16})
+                    for (bool per_block : {false, true}) {
+                        FastOptions on = fast(InterblockMode::Max, per_block), off = on;
+                        on.isa = off.isa = isa;
+                        on.packet_width = off.packet_width = w;
+                        off.brick_runs = false;
+                        RenderStats st;
+                        FastStats with, without;
+                        const RenderSettings s = settings(60, 72);
+                        const Image a = fr.render(tf, cam, s, on, &st, &with);
+                        const Image b = fr.render(tf, cam, s, off, nullptr, &without);
+                        const std::string what = std::string(preset) + " " + isa_name(isa) +
+                                                 " W=" + std::to_string(w) +
+                                                 (per_block ? " per-block step" : "");
+                        EXPECT_TRUE(a.rgba == b.rgba) << what;
+                        EXPECT_EQ(without.run_samples, 0u) << what;
+                        if (pool == full.get()) {
+                            EXPECT_GT(with.run_samples, st.samples / 2) << what;
+                        }
+                        // Partial packets: the first `count` rays of a packet.
+                        std::vector<Ray> rays;
+                        for (int count = 1; count < w; count += 3) {
+                            rays.clear();
+                            for (int i = 0; i < count; ++i)
+                                rays.push_back(cam.ray(20 + i, 30 + i % 5, 60, 72));
+                            EXPECT_EQ(fr.trace(rays, tf, s, on), fr.trace(rays, tf, s, off))
+                                << what << " " << count;
+                        }
+                        ++checked;
+                    }
+            }
+        }
+    }
+    if (checked == 0) GTEST_SKIP() << "this CPU has no SIMD ISA";
+}
+
 TEST(FastRenderer, MaxInterpolationRemovesSeams) {
     const FvbReader r(body().path);
     const TransferFunction tf = TransferFunction::preset("skin");
@@ -360,8 +417,10 @@ TEST(FastRenderer, MaxInterpolationRemovesSeams) {
     BlockPool pool(r);
     pool.apply(mixed_levels(r, {2, 4, 8, 16}));
     FastRenderer fr(pool);
-    const double nearest = compare_images(fr.render(tf, cam, s, fast(InterblockMode::Nearest, true)), ref).delta_e_rms;
-    const double max = compare_images(fr.render(tf, cam, s, fast(InterblockMode::Max, true)), ref).delta_e_rms;
+    const double nearest =
+        compare_images(fr.render(tf, cam, s, fast(InterblockMode::Nearest, true)), ref).delta_e_rms;
+    const double max =
+        compare_images(fr.render(tf, cam, s, fast(InterblockMode::Max, true)), ref).delta_e_rms;
     EXPECT_LT(max, nearest);
 }
 
@@ -386,7 +445,8 @@ TEST(FastRenderer, ReportsWhatAFrameCost) {
     EXPECT_GT(fs.sample_ms, 0.0);
     EXPECT_GT(fs.shade_ms, 0.0);
     // Skipping: fewer blocks visited than a ray count times the blocks along a ray.
-    EXPECT_LT(fs.blocks_visited, st.rays * uint64_t(r.grid().blocks.y + r.grid().blocks.x + r.grid().blocks.z));
+    EXPECT_LT(fs.blocks_visited,
+              st.rays * uint64_t(r.grid().blocks.y + r.grid().blocks.x + r.grid().blocks.z));
     // The tables are cached between frames with the same TF and pool.
     fr.render(tf, Camera::orbit(r.geometry(), 90, 0), s, o, &st, &fs);
     EXPECT_LT(fs.prepare_ms, 1.0);
@@ -453,7 +513,10 @@ TEST(FastRendererHardCases, RaysAlongBlockFacesAndAxes) {
         cam.view_height_mm = n * (axis == 2 ? g.spacing.y : g.spacing.z);
         RenderSettings s = settings(n, n);
         s.shade = true;
-        expect_agrees(*pool, body().volume, tf, cam, s, axis == 0 ? "x rays" : axis == 1 ? "y rays" : "z rays");
+        expect_agrees(*pool, body().volume, tf, cam, s,
+                      axis == 0   ? "x rays"
+                      : axis == 1 ? "y rays"
+                                  : "z rays");
     }
 }
 
@@ -477,7 +540,10 @@ TEST(FastRendererHardCases, CameraInsideAndGrazingRays) {
 }
 
 TEST(FastRendererHardCases, ThinAnisotropicAndOddVolumes) {
-    const TransferFunction tf({{0, {1, 0.8, 0.6}, 0}, {400, {1, 0.8, 0.6}, 0}, {400, {1, 1, 1}, 1}, {2000, {1, 1, 1}, 1}});
+    const TransferFunction tf({{0, {1, 0.8, 0.6}, 0},
+                               {400, {1, 0.8, 0.6}, 0},
+                               {400, {1, 1, 1}, 1},
+                               {2000, {1, 1, 1}, 1}});
     struct Case {
         Vec3i dims;
         Vec3d spacing;
@@ -486,7 +552,8 @@ TEST(FastRendererHardCases, ThinAnisotropicAndOddVolumes) {
                  {{33, 17, 19}, {0.3, 0.3, 5}, "0.3x0.3x5 mm"},
                  {{17, 1, 21}, {1, 1, 1}, "one voxel in y"}};
     for (const Case& c : cases) {
-        const Packed p = pack(make_sphere_phantom(c.dims, c.spacing, 0.35 * c.dims.x * c.spacing.x), c.what);
+        const Packed p =
+            pack(make_sphere_phantom(c.dims, c.spacing, 0.35 * c.dims.x * c.spacing.x), c.what);
         const FvbReader r(p.path);
         const auto pool = full_pool(r);
         for (double az : {0.0, 90.0})

@@ -42,6 +42,10 @@ struct FastOptions {
     /// (256 per thread, 3 MiB of 16-bit samples), so the fast path reaches those faces. false:
     /// the face and interblock paths there (the same values up to float rounding; for A/B).
     bool bricks = true;
+    /// Unshaded, not MIP, 16-bit samples: while every lane of a packet samples a level-16
+    /// brick, whole steps run with the packet in registers (the same values as the general
+    /// step; false: the general step always, for A/B).
+    bool brick_runs = true;
     double shade_alpha_threshold = 1e-3;  ///< samples with α below this are not shaded
 };
 
@@ -56,6 +60,7 @@ struct FastStats {
     double skip_ms = 0, sample_ms = 0, shade_ms = 0;  ///< CPU ms summed over threads (profile)
     uint64_t brick_builds = 0;                        ///< blocks copied with their apron (bricks)
     double brick_ms = 0;        ///< their cost, part of sample_ms (profile)
+    uint64_t run_samples = 0;   ///< samples taken in brick runs (FastOptions::brick_runs)
     double prepare_ms = 0;  ///< rebuilding block and TF tables this frame (0 when cached)
 };
 

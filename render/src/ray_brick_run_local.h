@@ -1,0 +1,146 @@
+#pragma once
+// Brick runs: whole march steps of a packet whose lanes all sample level-16 bricks, with the
+// packet's state in registers. Part of the per-ISA kernel, included by ray_kernel_local.h
+// under the including file's FATHOM_KERNEL_NS (see there).
+#include "brick_cache_local.h"
+#include "ray_sampler_local.h"
+#include "ray_scene_local.h"
+#include "ray_traverse_local.h"
+
+#include <cstdint>
+#include <type_traits>
+
+#ifndef FATHOM_KERNEL_NS
+#error "define FATHOM_KERNEL_NS before including ray_brick_run_local.h"
+#endif
+
+namespace fathom::detail::FATHOM_KERNEL_NS {
+
+/// Lanes marching through a level-16 brick of 16-bit samples (load_brick_corners's lanes).
+template <class L, int W>
+uint32_t brick16_lanes(const RayPacket<W>& P) {
+    uint32_t bits = 0;
+    for (int i = 0; i < W; i += L::size)
+        bits |= L::bits((L::load(P.blk_in_brick + i) != L::set(0.0f)) &
+                        (L::load(P.blk_row + i) == L::set(float(kBrickRow))))
+                << i;
+    return bits;
+}
+
+/// Whole unshaded march steps of a packet whose live lanes (`live_bits`) all march through
+/// level-16 bricks of 16-bit samples: sample_march's fast range test and brick gathers,
+/// classify, the compositing and the advance of trace_stream, with the same operations in the
+/// same order (so each sample and colour is what the general step gives), but with the
+/// packet's position and colour in registers and none of the general step's lane sorting.
+/// Stops before a step in which a live lane leaves its fast range (the general step takes
+/// it), and after a step whose advance flags a lane (opaque, or at its block's exit) in
+/// `check`, setting `flagged`. Returns the steps taken; P.k and the colours are up to date.
+template <class L, class T, int W>
+int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* check,
+              bool& flagged, KernelCounters& n) {
+    using F = decltype(L::set(0.0f));
+    constexpr int B = W / L::size;
+    constexpr bool is_signed = std::is_signed_v<T>;
+    constexpr int32_t offset[4] = {0, kBrickRow, kBrickSlab, kBrickSlab + kBrickRow};
+    const KernelTf& tf = s.tf;
+    const auto zero = L::set(0.0f), one = L::set(1.0f), step = L::set(float(s.step_mm));
+    const auto slope = L::set(s.slope), icpt = L::set(s.intercept),
+               et = L::set(s.early_termination);
+    const auto tf_lo = L::set(tf.lo), inv_dx = L::set(tf.inv_dx),
+               tf_last = L::set(float(tf.entries - 1));
+    const auto entries = L::set(float(tf.entries));
+    const float* org[3] = {P.org_x, P.org_y, P.org_z};
+    const float* dir[3] = {P.dir_x, P.dir_y, P.dir_z};
+    const uint64_t live = uint64_t(__builtin_popcount(live_bits));
+    F k[B], cr[B], cg[B], cb[B], ca[B];
+    for (int b = 0; b < B; ++b) {
+        const int i = b * L::size;
+        k[b] = L::load(P.k + i);
+        cr[b] = L::load(P.r + i);
+        cg[b] = L::load(P.g + i);
+        cb[b] = L::load(P.b + i);
+        ca[b] = L::load(P.a + i);
+    }
+    int steps = 0;
+    flagged = false;
+    while (!flagged) {
+        F f[B][3], at[B];
+        uint32_t ok_bits = 0;
+        for (int b = 0; b < B; ++b) {
+            const int i = b * L::size;
+            const auto t = k[b] * step;
+            auto ok = L::load(P.active + i) != zero;
+            F c0[3];
+            for (int a = 0; a < 3; ++a) {
+                const auto x = L::load(org[a] + i) + L::load(dir[a] + i) * t;
+                const auto local = x - L::load(&P.blk_org[a][i]);
+                ok = ok & (local >= L::set(-0.5f)) & (local < L::set(15.5f)) &
+                     (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i]));
+                const auto c =
+                    L::min(L::max(local * L::load(P.blk_inv_f + i), L::load(&P.blk_first[a][i])),
+                           L::load(&P.blk_last[a][i]));
+                c0[a] = L::floor(c);
+                f[b][a] = c - c0[a];
+            }
+            const auto row = L::load(P.blk_row + i);
+            at[b] = (c0[2] * row + c0[1]) * row + c0[0] + L::load(P.blk_at + i);
+            ok_bits |= L::bits(ok) << i;
+        }
+        if (ok_bits != live_bits) break;
+        alignas(64) float fr[W];
+        alignas(64) int32_t entry[W];
+        for (int b = 0; b < B; ++b) {
+            const int i = b * L::size;
+            const auto on = L::load(P.active + i) != zero;
+            F c[8];
+            for (int r = 0; r < 4; ++r)
+                L::gather_pair(P.bricks->data, at[b], offset[r], on, is_signed, c[2 * r],
+                               c[2 * r + 1]);
+            // trilinear_at's blend, then blend_corners's rescale and classify's table position.
+            const auto c00 = c[0] + (c[1] - c[0]) * f[b][0], c10 = c[2] + (c[3] - c[2]) * f[b][0];
+            const auto c01 = c[4] + (c[5] - c[4]) * f[b][0], c11 = c[6] + (c[7] - c[6]) * f[b][0];
+            const auto y0 = c00 + (c10 - c00) * f[b][1], y1 = c01 + (c11 - c01) * f[b][1];
+            const auto v = (y0 + (y1 - y0) * f[b][2]) * slope + icpt;
+            const auto u = L::min(L::max((v - tf_lo) * inv_dx, zero), tf_last);
+            const auto i0 = L::floor(u);
+            L::store(fr + i, L::sel(on, u - i0, zero));
+            L::store_int(entry + i,
+                         L::sel(on, (L::load(P.table + i) * entries + i0) * L::set(8.0f), zero));
+        }
+        for (int b = 0; b < B; ++b) {
+            const int i = b * L::size;
+            F e0[4], e1[4];
+            L::load_records(tf.table, entry + i, e0, e1);
+            const auto fb = L::load(fr + i);
+            const auto act = L::load(P.active + i) != zero;
+            F col[4];
+            for (int c = 0; c < 4; ++c) col[c] = L::sel(act, e0[c] + (e1[c] - e0[c]) * fb, zero);
+            const auto w = L::sel(act, (one - ca[b]) * col[3], zero);
+            cr[b] = cr[b] + w * col[0];
+            cg[b] = cg[b] + w * col[1];
+            cb[b] = cb[b] + w * col[2];
+            ca[b] = ca[b] + w;
+            const auto next = k[b] + L::load(P.kstep + i);
+            k[b] = L::sel(act, next, k[b]);
+            const auto flag = ((next * step >= L::load(P.t_exit_f + i)) | (ca[b] >= et)) & act;
+            L::store(check + i, L::sel(flag, one, zero));
+            flagged = flagged || L::any(flag);
+        }
+        ++steps;
+    }
+    for (int b = 0; b < B; ++b) {
+        const int i = b * L::size;
+        L::store(P.k + i, k[b]);
+        L::store(P.r + i, cr[b]);
+        L::store(P.g + i, cg[b]);
+        L::store(P.b + i, cb[b]);
+        L::store(P.a + i, ca[b]);
+    }
+    n.lane_steps += live * uint64_t(steps);
+    n.packet_steps += uint64_t(W) * uint64_t(steps);
+    n.samples += live * uint64_t(steps);
+    n.run_samples += live * uint64_t(steps);
+    return steps;
+}
+
+}  // namespace fathom::detail::FATHOM_KERNEL_NS
