@@ -23,8 +23,11 @@ add_library(fathom_opt INTERFACE)
 # set_source_files_properties in its library's CMakeLists.txt.
 target_compile_options(fathom_opt INTERFACE -fno-math-errno)
 if(FATHOM_SANITIZE)
+  # Without variable-location tracking: with it, g++ 12 spends 4-7 minutes on each inlined
+  # per-ISA kernel under the sanitizers; reports keep their file:line frames.
   target_compile_options(fathom_opt INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
-                                              -fno-sanitize-recover=undefined)
+                                              -fno-sanitize-recover=undefined
+                                              $<$<COMPILE_LANG_AND_ID:CXX,GNU>:-fno-var-tracking-assignments>)
   target_link_options(fathom_opt INTERFACE -fsanitize=address,undefined)
 endif()
 
