@@ -409,6 +409,9 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
             }
             run_blocked = !any_check;
         }
+        // The general step: packets with a lane outside a level-16 brick, shaded or MIP
+        // frames, and the step a run stopped before. A run that ended on a flag goes straight
+        // to the check below.
         if (!any_check) {
             const uint64_t live = uint64_t(__builtin_popcount(live_bits));
             n.lane_steps += live;
