@@ -42,13 +42,10 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
     constexpr int B = W / L::size;
     constexpr bool is_signed = std::is_signed_v<T>;
     constexpr int32_t offset[4] = {0, kBrickRow, kBrickSlab, kBrickSlab + kBrickRow};
-    const KernelTf& tf = s.tf;
+    const TfLanes<L> tf(s.tf);
     const auto zero = L::set(0.0f), one = L::set(1.0f), step = L::set(float(s.step_mm));
     const auto slope = L::set(s.slope), icpt = L::set(s.intercept),
                et = L::set(s.early_termination);
-    const auto tf_lo = L::set(tf.lo), inv_dx = L::set(tf.inv_dx),
-               tf_last = L::set(float(tf.entries - 1));
-    const auto entries = L::set(float(tf.entries));
     const float* org[3] = {P.org_x, P.org_y, P.org_z};
     const float* dir[3] = {P.dir_x, P.dir_y, P.dir_z};
     const uint64_t live = uint64_t(__builtin_popcount(live_bits));
@@ -96,30 +93,19 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             for (int r = 0; r < 4; ++r)
                 L::gather_pair(P.bricks->data, at[b], offset[r], on, is_signed, c[2 * r],
                                c[2 * r + 1]);
-            // trilinear_at's blend, then blend_corners's rescale and classify's table position.
-            const auto c00 = c[0] + (c[1] - c[0]) * f[b][0], c10 = c[2] + (c[3] - c[2]) * f[b][0];
-            const auto c01 = c[4] + (c[5] - c[4]) * f[b][0], c11 = c[6] + (c[7] - c[6]) * f[b][0];
-            const auto y0 = c00 + (c10 - c00) * f[b][1], y1 = c01 + (c11 - c01) * f[b][1];
-            const auto v = (y0 + (y1 - y0) * f[b][2]) * slope + icpt;
-            const auto u = L::min(L::max((v - tf_lo) * inv_dx, zero), tf_last);
-            const auto i0 = L::floor(u);
-            L::store(fr + i, L::sel(on, u - i0, zero));
-            L::store_int(entry + i,
-                         L::sel(on, (L::load(P.table + i) * entries + i0) * L::set(8.0f), zero));
+            // blend_corners's blend and rescale, then classify's table position.
+            const auto v = trilinear_lanes<L>(c, f[b]) * slope + icpt;
+            F fraction, record;
+            tf.position(v, L::load(P.table + i), on, fraction, record);
+            L::store(fr + i, fraction);
+            L::store_int(entry + i, record);
         }
         for (int b = 0; b < B; ++b) {
             const int i = b * L::size;
-            F e0[4], e1[4];
-            L::load_records(tf.table, entry + i, e0, e1);
-            const auto fb = L::load(fr + i);
             const auto act = L::load(P.active + i) != zero;
-            F col[4];
-            for (int c = 0; c < 4; ++c) col[c] = L::sel(act, e0[c] + (e1[c] - e0[c]) * fb, zero);
-            const auto w = L::sel(act, (one - ca[b]) * col[3], zero);
-            cr[b] = cr[b] + w * col[0];
-            cg[b] = cg[b] + w * col[1];
-            cb[b] = cb[b] + w * col[2];
-            ca[b] = ca[b] + w;
+            F rgba[4];
+            tf.colour(entry + i, L::load(fr + i), act, rgba);
+            composite<L>(act, rgba, cr[b], cg[b], cb[b], ca[b]);
             const auto next = k[b] + L::load(P.kstep + i);
             k[b] = L::sel(act, next, k[b]);
             const auto flag = ((next * step >= L::load(P.t_exit_f + i)) | (ca[b] >= et)) & act;

@@ -212,26 +212,20 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
               float* g, float* b, float* a) {
     alignas(64) float fr[W];
     alignas(64) int32_t entry[W];
-    const KernelTf& tf = s.tf;
-    const auto lo = L::set(tf.lo), inv_dx = L::set(tf.inv_dx), last = L::set(float(tf.entries - 1));
-    const auto zero = L::set(0.0f), entries = L::set(float(tf.entries));
+    const TfLanes<L> tf(s.tf);
+    const auto zero = L::set(0.0f);
     for (int i = 0; i < W; i += L::size) {
-        const auto u = L::min(L::max((L::load(v + i) - lo) * inv_dx, zero), last);
-        const auto i0 = L::floor(u);
-        const auto on = L::load(mask + i) != zero;
-        L::store(fr + i, L::sel(on, u - i0, zero));
-        // Record of 8 floats per entry; exact (< 2^24).
-        L::store_int(entry + i,
-                     L::sel(on, (L::load(table + i) * entries + i0) * L::set(8.0f), zero));
+        decltype(L::set(0.0f)) fraction, record;
+        tf.position(L::load(v + i), L::load(table + i), L::load(mask + i) != zero, fraction,
+                    record);
+        L::store(fr + i, fraction);
+        L::store_int(entry + i, record);
     }
     float* out[4] = {r, g, b, a};
     for (int i = 0; i < W; i += L::size) {
-        decltype(L::set(0.0f)) e0[4], e1[4];
-        L::load_records(tf.table, entry + i, e0, e1);
-        const auto f = L::load(fr + i);
-        const auto on = L::load(mask + i) != zero;
-        for (int c = 0; c < 4; ++c)
-            L::store(out[c] + i, L::sel(on, e0[c] + (e1[c] - e0[c]) * f, zero));
+        decltype(L::set(0.0f)) rgba[4];
+        tf.colour(entry + i, L::load(fr + i), L::load(mask + i) != zero, rgba);
+        for (int c = 0; c < 4; ++c) L::store(out[c] + i, rgba[c]);
     }
 }
 
@@ -338,6 +332,13 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
     int next_ray = 0;
     const bool prof = s.profile;
     uint64_t t_start = prof ? cycles() : 0;
+    // Charges the time since the last lap to `phase` (profile only).
+    const auto lap = [&](uint64_t& phase) {
+        if (!prof) return;
+        const uint64_t t1 = cycles();
+        phase += t1 - t_start;
+        t_start = t1;
+    };
     // Puts new rays into the inactive lanes of `free_bits`; rays that meet nothing are
     // written at once. Returns the lanes it started.
     auto refill = [&](uint32_t free_bits) {
@@ -391,23 +392,21 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
     const float et = s.early_termination;
     // Brick runs: unshaded, not MIP, 16-bit samples (SIMD builds only). After a run stops at
     // a lane outside its fast range, the next is tried once a lane has changed block.
-    const bool runs =
-        L::size > 1 && sizeof(T) == 2 && !s.mip && !s.shade && s.brick_runs && P.bricks != nullptr;
+    constexpr bool has_runs = L::size > 1 && sizeof(T) == 2;
+    const bool runs = has_runs && !s.mip && !s.shade && s.brick_runs && P.bricks != nullptr;
     bool run_blocked = false;
     for (;;) {
         const uint32_t live_bits = lane_bits<L, W>(P.active);
         if (live_bits == 0) break;
         alignas(64) float check[W];
         bool any_check = false;
-        if (runs && !run_blocked && (live_bits & ~brick16_lanes<L, W>(P)) == 0) {
-            if (prof) t_start = cycles();
-            brick_run<L, T, W>(s, P, live_bits, check, any_check, n);
-            if (prof) {
-                const uint64_t t1 = cycles();
-                n.sample_cycles += t1 - t_start;
-                t_start = t1;
+        if constexpr (has_runs) {
+            if (runs && !run_blocked && (live_bits & ~brick16_lanes<L, W>(P)) == 0) {
+                if (prof) t_start = cycles();
+                brick_run<L, T, W>(s, P, live_bits, check, any_check, n);
+                lap(n.sample_cycles);
+                run_blocked = !any_check;
             }
-            run_blocked = !any_check;
         }
         // The general step: packets with a lane outside a level-16 brick, shaded or MIP
         // frames, and the step a run stopped before. A run that ended on a flag goes straight
@@ -440,33 +439,23 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
                             (P.active[l] != 0 && a[l] > s.shade_alpha_threshold) ? 1.0f : 0.0f;
                         any = any || shade_mask[l] != 0;
                     }
-                    if (prof) {
-                        const uint64_t t1 = cycles();
-                        n.sample_cycles += t1 - t_start;
-                        t_start = t1;
-                    }
+                    lap(n.sample_cycles);
                     if (any) shade<L, T, W>(s, P, px, py, pz, shade_mask, r, g, b, n.slow_samples);
-                    if (prof) {
-                        const uint64_t t1 = cycles();
-                        n.shade_cycles += t1 - t_start;
-                        t_start = t1;
-                    }
+                    lap(n.shade_cycles);
                 }
                 for (int i = 0; i < W; i += L::size) {
-                    const auto act = L::load(P.active + i) != L::set(0.0f);
-                    const auto A = L::load(P.a + i);
-                    const auto w = L::sel(act, (L::set(1.0f) - A) * L::load(a + i), L::set(0.0f));
-                    L::store(P.r + i, L::load(P.r + i) + w * L::load(r + i));
-                    L::store(P.g + i, L::load(P.g + i) + w * L::load(g + i));
-                    L::store(P.b + i, L::load(P.b + i) + w * L::load(b + i));
-                    L::store(P.a + i, A + w);
+                    const decltype(L::set(0.0f)) rgba[4] = {L::load(r + i), L::load(g + i),
+                                                            L::load(b + i), L::load(a + i)};
+                    auto R = L::load(P.r + i), G = L::load(P.g + i), B = L::load(P.b + i),
+                         A = L::load(P.a + i);
+                    composite<L>(L::load(P.active + i) != L::set(0.0f), rgba, R, G, B, A);
+                    L::store(P.r + i, R);
+                    L::store(P.g + i, G);
+                    L::store(P.b + i, B);
+                    L::store(P.a + i, A);
                 }
             }
-            if (prof) {
-                const uint64_t t1 = cycles();
-                n.sample_cycles += t1 - t_start;
-                t_start = t1;
-            }
+            lap(n.sample_cycles);
             // Advance, and find the lanes that finished (opacity) or left their block: a float
             // test with a margin picks candidates, the exact test is in double.
             for (int i = 0; i < W; i += L::size) {

@@ -65,14 +65,6 @@ struct ScalarLanes {
         *out = 0;
         if (bits & 1) std::memcpy(out, static_cast<const int16_t*>(base) + idx[0] + off, 4);
     }
-    /// The two 16-bit samples at sample at + off of base (exact non-negative integers) as
-    /// floats where m holds, else 0: gather_words and split_pair in registers.
-    static void gather_pair(const void* base, F at, int32_t off, M m, bool is_signed, F& lo,
-                            F& hi) {
-        int32_t w = 0;
-        if (m) std::memcpy(&w, static_cast<const int16_t*>(base) + int32_t(at) + off, 4);
-        split_pair(&w, is_signed, &lo, &hi);
-    }
     /// Two 16-bit samples packed in *p (little end first) as floats.
     static void split_pair(const int32_t* p, bool is_signed, float* lo, float* hi) {
         const uint32_t u = uint32_t(*p);
@@ -246,6 +238,50 @@ template <class A> struct XsimdLanes {
     }
 };
 #endif
+
+/// The TF lookup in registers (KernelTf): where physical values fall in a TF table, and the
+/// colour and α there. classify and brick runs share it, so both give the same colours.
+template <class L>
+struct TfLanes {
+    using F = decltype(L::set(0.0f));
+    const float* table;
+    F lo, inv_dx, last, entries;
+    explicit TfLanes(const KernelTf& tf)
+        : table(tf.table),
+          lo(L::set(tf.lo)),
+          inv_dx(L::set(tf.inv_dx)),
+          last(L::set(float(tf.entries - 1))),
+          entries(L::set(float(tf.entries))) {}
+    /// For values v in tables `which` (lanes where `on` holds; others entry 0, fraction 0):
+    /// the fraction between entries and each lane's record (8 floats per entry; exact, < 2^24).
+    template <class M>
+    void position(F v, F which, M on, F& fraction, F& record) const {
+        const F zero = L::set(0.0f);
+        const F u = L::min(L::max((v - lo) * inv_dx, zero), last);
+        const F i0 = L::floor(u);
+        fraction = L::sel(on, u - i0, zero);
+        record = L::sel(on, (which * entries + i0) * L::set(8.0f), zero);
+    }
+    /// rgba at the records (as ints) and fractions of position(), 0 where `on` does not hold.
+    template <class M>
+    void colour(const int32_t* record, F fraction, M on, F out[4]) const {
+        F e0[4], e1[4];
+        L::load_records(table, record, e0, e1);
+        for (int c = 0; c < 4; ++c)
+            out[c] = L::sel(on, e0[c] + (e1[c] - e0[c]) * fraction, L::set(0.0f));
+    }
+};
+
+/// Front-to-back compositing of one sample of colour rgba (α per step) onto r, g, b, a in
+/// the lanes where `on` holds (thesis eq. 1.2).
+template <class L, class F, class M>
+void composite(M on, const F rgba[4], F& r, F& g, F& b, F& a) {
+    const F w = L::sel(on, (L::set(1.0f) - a) * rgba[3], L::set(0.0f));
+    r = r + w * rgba[0];
+    g = g + w * rgba[1];
+    b = b + w * rgba[2];
+    a = a + w;
+}
 
 inline uint64_t cycles() { return __rdtsc(); }
 
@@ -734,22 +770,23 @@ void load_brick_corners(const void* arena, const int32_t* at, uint32_t bits, Cor
     unpack_corner_rows<L, T, W>(rows, k);
 }
 
+/// The trilinear blend of corners c (bit a of the index: the upper corner on axis a) at
+/// fractions f, x first, in registers: the one order every SIMD blend uses.
+template <class L, class F>
+F trilinear_lanes(const F c[8], const F f[3]) {
+    const F c00 = c[0] + (c[1] - c[0]) * f[0], c10 = c[2] + (c[3] - c[2]) * f[0];
+    const F c01 = c[4] + (c[5] - c[4]) * f[0], c11 = c[6] + (c[7] - c[6]) * f[0];
+    const F y0 = c00 + (c10 - c00) * f[1], y1 = c01 + (c11 - c01) * f[1];
+    return y0 + (y1 - y0) * f[2];
+}
+
 /// The trilinear blend of k's corners for the lanes of chunk i (stored units).
 template <class L, class T, int W> auto trilinear_at(const Corners<T, W>& k, int i) {
-    const auto fx = L::load(&k.f[0][i]), fy = L::load(&k.f[1][i]), fz = L::load(&k.f[2][i]);
-    auto c0 = L::load(&k.c[0][i]), c1 = L::load(&k.c[1][i]);
-    const auto c00 = c0 + (c1 - c0) * fx;
-    c0 = L::load(&k.c[2][i]);
-    c1 = L::load(&k.c[3][i]);
-    const auto c10 = c0 + (c1 - c0) * fx;
-    c0 = L::load(&k.c[4][i]);
-    c1 = L::load(&k.c[5][i]);
-    const auto c01 = c0 + (c1 - c0) * fx;
-    c0 = L::load(&k.c[6][i]);
-    c1 = L::load(&k.c[7][i]);
-    const auto c11 = c0 + (c1 - c0) * fx;
-    const auto y0 = c00 + (c10 - c00) * fy, y1 = c01 + (c11 - c01) * fy;
-    return y0 + (y1 - y0) * fz;
+    using F = decltype(L::set(0.0f));
+    F c[8];
+    for (int corner = 0; corner < 8; ++corner) c[corner] = L::load(&k.c[corner][i]);
+    const F f[3] = {L::load(&k.f[0][i]), L::load(&k.f[1][i]), L::load(&k.f[2][i])};
+    return trilinear_lanes<L>(c, f);
 }
 
 /// Trilinear blend of gathered corners, then the rescale to physical units.
