@@ -195,7 +195,7 @@ const Image& reference_image(const char* preset, InterblockMode mode) {
 /// width 0: the ISA's default; threads 0: all cores.
 void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMode mode,
                       bool per_block_step, SkipMethod skip = SkipMethod::Dda, int width = 0,
-                      int threads = 0, bool bricks = true) {
+                      int threads = 0, bool bricks = true, bool tile_culling = true) {
     const Scene& s = frame_scene(preset);
     ThreadLimit limit(threads);
     FastRenderer fr(*s.pool);
@@ -205,6 +205,7 @@ void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMod
     o.skip = skip;
     o.packet_width = width;
     o.bricks = bricks;
+    o.tile_culling = tile_culling;
     const Camera cam = Camera::orbit(s.fvb->geometry(), 0, 0);
     RenderStats st;
     FastStats fs;
@@ -218,6 +219,8 @@ void BM_FullBodyFrame(benchmark::State& state, const char* preset, InterblockMod
     state.counters["threads"] = st.threads;
     state.counters["width"] = fs.packet_width;
     state.counters["lane_utilization"] = fs.lane_utilization;
+    state.counters["culled_share"] =
+        double(fs.culled_pixels) / (double(frame_settings().width) * frame_settings().height);
     state.counters["brick_builds"] = double(fs.brick_builds);
     state.counters["interblock_share"] =
         double(fs.slow_samples) / double(std::max<uint64_t>(1, st.samples));
@@ -279,6 +282,14 @@ BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max_no_bricks, "skin", InterblockMode::
     ->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max_no_bricks, "bodybag", InterblockMode::Max, true,
                   SkipMethod::Dda, 0, 0, false)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, bone_max_no_culling, "bone", InterblockMode::Max, true,
+                  SkipMethod::Dda, 0, 0, true, false)
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2);
+BENCHMARK_CAPTURE(BM_FullBodyFrame, skin_max_no_culling, "skin", InterblockMode::Max, true,
+                  SkipMethod::Dda, 0, 0, true, false)
     ->Unit(benchmark::kMillisecond)
     ->MinTime(2);
 BENCHMARK_CAPTURE(BM_FullBodyFrame, bodybag_max_embree, "bodybag", InterblockMode::Max, true,

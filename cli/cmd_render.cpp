@@ -232,6 +232,7 @@ Command add_render(CLI::App& app) {
                             fj["interblock_samples"] = fs.slow_samples;
                             fj["bricks"] = fo.bricks;
                             fj["brick_builds"] = fs.brick_builds;
+                            fj["culled_pixels"] = fs.culled_pixels;
                             fj["brick_ms"] = fs.brick_ms;
                             fj["skip_ms"] = fs.skip_ms;
                             fj["sample_ms"] = fs.sample_ms;

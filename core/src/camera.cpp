@@ -1,6 +1,7 @@
 #include <fathom/core/camera.h>
 #include <fathom/core/error.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -28,6 +29,32 @@ Ray CameraRays::ray(double px, double py) const {
     const Vec3d origin =
         m_eye + m_right * (sx * m_view_height_mm * m_aspect) + m_up * (sy * m_view_height_mm);
     return {origin, m_forward};
+}
+
+bool CameraRays::pixel_bounds(const Vec3d* points, int count, double bounds[4]) const {
+    // ray() inverted: a point's screen coordinates are those of every ray through it (its
+    // projection along m_forward, or from the eye), and the projection of a convex hull in
+    // front of the eye is the hull of its points' projections.
+    bounds[0] = bounds[2] = 1e300;
+    bounds[1] = bounds[3] = -1e300;
+    for (int i = 0; i < count; ++i) {
+        const Vec3d v = points[i] - m_eye;
+        double sx = dot(v, m_right) / (m_view_height_mm * m_aspect),
+               sy = dot(v, m_up) / m_view_height_mm;
+        if (m_perspective) {
+            const double z = dot(v, m_forward);
+            if (!(z > 1e-6)) return false;
+            sx = dot(v, m_right) / (z * m_h * m_aspect);
+            sy = dot(v, m_up) / (z * m_h);
+        }
+        const double px = (sx + 0.5) * m_width - 0.5, py = (0.5 - sy) * m_height - 0.5;
+        if (!std::isfinite(px) || !std::isfinite(py)) return false;
+        bounds[0] = std::min(bounds[0], px);
+        bounds[1] = std::max(bounds[1], px);
+        bounds[2] = std::min(bounds[2], py);
+        bounds[3] = std::max(bounds[3], py);
+    }
+    return true;
 }
 
 Camera Camera::orbit(const VolumeGeometry& g, double azimuth_deg, double elevation_deg,

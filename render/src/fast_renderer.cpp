@@ -138,6 +138,28 @@ struct FastRenderer::Impl {
         }
     }
 
+    /// Pixel bounds (CameraRays::pixel_bounds) of the box that start_lane clips each ray to:
+    /// the needed blocks' box within the volume. An empty bound when no block is needed;
+    /// false when there is no bound (every tile is traced).
+    bool needed_pixel_bounds(const CameraRays& rays, double bounds[4]) const {
+        const VolumeGeometry& g = pool.fvb().geometry();
+        double lo[3], hi[3];
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::max(-0.5, scene.needed_lo[a]);
+            hi[a] = std::min(g.dims[a] - 0.5, scene.needed_hi[a]);
+            if (lo[a] > hi[a]) {
+                bounds[0] = bounds[2] = 1e300;
+                bounds[1] = bounds[3] = -1e300;
+                return true;
+            }
+        }
+        Vec3d corner[8];
+        for (int c = 0; c < 8; ++c)
+            corner[c] = g.index_to_patient(
+                Vec3d((c & 1) ? hi[0] : lo[0], (c & 2) ? hi[1] : lo[1], (c & 4) ? hi[2] : lo[2]));
+        return rays.pixel_bounds(corner, 8, bounds);
+    }
+
     void build_tf(const TransferFunction& tf, double step_mm);
     /// Rebuilds what changed; returns the ms it took.
     double prepare(const TransferFunction& tf, const RenderSettings& s, const FastOptions& o);
@@ -558,6 +580,7 @@ void fill_stats(const KernelCounters& n, const Frame& fr, double wall_ms, int th
     fs->brick_ms = cycles_per_ms > 0 ? double(n.brick_cycles) / cycles_per_ms : 0.0;
     fs->brick_builds = n.brick_builds;
     fs->run_samples = n.run_samples;
+    fs->culled_pixels = n.culled_pixels;
     fs->shade_ms = cycles_per_ms > 0 ? double(n.shade_cycles) / cycles_per_ms : 0.0;
     fs->prepare_ms = fr.prepare_ms;
 }
@@ -586,7 +609,21 @@ void FastRenderer::render_into(Image& img, const TransferFunction& tf, const Cam
     if (img.width != w || img.height != h || img.rgba.size() != size_t(w) * size_t(h) * 4) img = Image(w, h);
     const KernelScene& scene = m->scene;
     const CameraRays camera_rays(camera, w, h);
+    double bounds[4];
+    const bool cull = options.tile_culling && m->needed_pixel_bounds(camera_rays, bounds);
     parallel_for_2d(w, h, kTile, [&](int x0, int x1, int y0, int y1) {
+        // A pixel's ray meets the needed box only inside the bounds; one pixel of margin
+        // covers their rounding.
+        if (cull && (x1 - 1 < bounds[0] - 1 || x0 > bounds[1] + 1 || y1 - 1 < bounds[2] - 1 ||
+                     y0 > bounds[3] + 1)) {
+            // What the kernel writes for a ray that meets nothing.
+            const float bg[4] = {scene.background[0], scene.background[1], scene.background[2], 0};
+            for (int y = y0; y < y1; ++y)
+                for (int x = x0; x < x1; ++x) std::copy_n(bg, 4, img.pixel(x, y));
+            per_tile[size_t(y0 / kTile) * size_t(tiles_x) + size_t(x0 / kTile)].culled_pixels =
+                uint64_t(x1 - x0) * uint64_t(y1 - y0);
+            return;
+        }
         // Rays in 4×4 squares, so that the rays side by side in a packet are neighbours on
         // both image axes (the kernel refills lanes from this order).
         Ray rays[kTile * kTile];

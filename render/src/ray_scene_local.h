@@ -91,7 +91,9 @@ struct KernelCounters {
     uint64_t brick_builds = 0;  ///< bricks built (brick_cache_local.h)
     uint64_t brick_cycles = 0;  ///< their cost, inside skip_cycles (profile)
     uint64_t run_samples = 0;   ///< lane samples taken in brick runs
+    uint64_t culled_pixels = 0;  ///< pixels of tiles culled before tracing (tile_culling)
     void add(const KernelCounters& o) {
+        culled_pixels += o.culled_pixels;
         brick_builds += o.brick_builds;
         brick_cycles += o.brick_cycles;
         run_samples += o.run_samples;

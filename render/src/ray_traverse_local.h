@@ -348,6 +348,12 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
         P.o[l][r] = s.to_index[r * 3] * rel[0] + s.to_index[r * 3 + 1] * rel[1] + s.to_index[r * 3 + 2] * rel[2];
         P.d[l][r] = s.to_index[r * 3] * dir[0] + s.to_index[r * 3 + 1] * dir[1] + s.to_index[r * 3 + 2] * dir[2];
     }
+    // A ray without a direction (a camera whose eye is its target) or with a NaN or infinite
+    // part meets nothing: in the march it would never reach its exit.
+    for (int r = 0; r < 3; ++r)
+        if (!__builtin_isfinite(P.o[l][r]) || !__builtin_isfinite(P.d[l][r])) return false;
+    if (__builtin_fabs(P.d[l][0]) + __builtin_fabs(P.d[l][1]) + __builtin_fabs(P.d[l][2]) < 1e-12)
+        return false;
     P.org_x[l] = float(P.o[l][0]);
     P.org_y[l] = float(P.o[l][1]);
     P.org_z[l] = float(P.o[l][2]);

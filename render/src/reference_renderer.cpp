@@ -126,7 +126,8 @@ RayResult march(const Sampler& sampler, const VolumeGeometry& g, const Rescale& 
     double t0, t1;
     if (!clip_ray(o, d, g.dims, t0, t1)) return r;
     t0 = std::max(t0, 0.0);
-    if (t1 < t0) return r;
+    // A ray without a direction, or with a NaN part, never leaves: it meets nothing.
+    if (!(t1 >= t0) || !std::isfinite(t1)) return r;
     r.samples = 0;
     // Sample positions are anchored at multiples of the step from the ray origin, so that
     // renderers and volumes agree on where samples fall.

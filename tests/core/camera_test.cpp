@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 namespace fathom {
 
 namespace {
@@ -74,6 +77,65 @@ TEST(Camera, PerspectiveRaysDivergeFromTheEye) {
     // Corner rays span the field of view vertically (up to pixel-centre offsets).
     const double half = std::acos(dot(c.ray(31.5, 0, 64, 64).dir, normalize(c.target - c.eye)));
     EXPECT_NEAR(half * 180 / 3.141592653589793, 20.0 * 63.0 / 64.0, 0.5);
+}
+
+/// Whether o + d·t meets the box [lo, hi] for some t in [t_min, ∞) (slab test).
+bool meets_box(const Ray& r, const Vec3d& lo, const Vec3d& hi, double t_min) {
+    double t0 = t_min, t1 = 1e300;
+    for (int a = 0; a < 3; ++a) {
+        if (std::abs(r.dir[a]) < 1e-12) {
+            if (r.origin[a] < lo[a] || r.origin[a] > hi[a]) return false;
+            continue;
+        }
+        double ta = (lo[a] - r.origin[a]) / r.dir[a], tb = (hi[a] - r.origin[a]) / r.dir[a];
+        if (ta > tb) std::swap(ta, tb);
+        t0 = std::max(t0, ta);
+        t1 = std::min(t1, tb);
+    }
+    return t0 <= t1;
+}
+
+TEST(CameraRays, PixelBoundsHoldEveryPixelWhoseRayMeetsTheHull) {
+    // A box away from the view's centre, small in the frame, under orthographic and
+    // perspective views from several sides: every pixel whose ray meets it lies in the
+    // bounds, and the bounds are tight enough to leave most of the image out.
+    const Vec3d lo{-20, 5, -3}, hi{-4, 30, 12};
+    Vec3d corner[8];
+    for (int c = 0; c < 8; ++c)
+        corner[c] = {(c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z};
+    const int w = 96, h = 64;
+    int cases = 0;
+    for (bool perspective : {false, true})
+        for (double az : {0.0, 37.0, 150.0, 270.0})
+            for (double el : {0.0, 40.0, -75.0}) {
+                const Camera c = Camera::orbit(cube(), az, el, 0.8, perspective, 50, double(w) / h);
+                const CameraRays rays(c, w, h);
+                double b[4];
+                ASSERT_TRUE(rays.pixel_bounds(corner, 8, b));
+                int inside = 0, hits = 0;
+                for (int y = 0; y < h; ++y)
+                    for (int x = 0; x < w; ++x) {
+                        const bool in = x >= b[0] - 1e-6 && x <= b[1] + 1e-6 && y >= b[2] - 1e-6 &&
+                                        y <= b[3] + 1e-6;
+                        inside += in;
+                        // Orthographic rays meet the box's projection anywhere on their line.
+                        if (meets_box(rays.ray(x, y), lo, hi, perspective ? 0.0 : -1e300)) {
+                            ++hits;
+                            EXPECT_TRUE(in) << "pixel " << x << "," << y << " az " << az << " el "
+                                            << el << (perspective ? " perspective" : "");
+                        }
+                    }
+                EXPECT_GT(hits, 0);
+                EXPECT_LT(inside, w * h / 2) << "az " << az << " el " << el;
+                ++cases;
+            }
+    EXPECT_EQ(cases, 24);
+    // A point behind a perspective eye: no bound.
+    const Camera c = Camera::orbit(cube(), 0, 0, 1.0, true, 40);
+    const Vec3d behind[2] = {c.target, c.eye + (c.eye - c.target)};
+    double b[4];
+    EXPECT_FALSE(CameraRays(c, w, h).pixel_bounds(behind, 2, b));
+    EXPECT_TRUE(CameraRays(c, w, h).pixel_bounds(behind, 1, b));
 }
 
 TEST(Camera, RejectsNonsense) {

@@ -407,6 +407,76 @@ TEST(FastRenderer, BrickRunsGiveTheGeneralStepImage) {
     if (checked == 0) GTEST_SKIP() << "this CPU has no SIMD ISA";
 }
 
+TEST(FastRenderer, TileCullingGivesTheSameImage) {
+    // Tiles whose pixels' rays all miss the needed blocks' box are written as background
+    // without tracing: the same image bit for bit, with tiles culled where the volume is small
+    // in the frame, none when the eye is inside the volume, and all when no block is needed.
+    const FvbReader r(body().path);
+    BlockPool mixed(r);
+    mixed.apply(mixed_levels(r, {16, 8, 4}));
+    FastRenderer fr(mixed);
+    RenderSettings s = settings(80, 64);
+    s.background = {0.2, 0.4, 0.6};
+    struct View {
+        Camera cam;
+        const char* what;
+        bool culls;
+    };
+    const VolumeGeometry& g = r.geometry();
+    Camera inside = Camera::orbit(g, 20, 10, 1.0, true, 60);
+    inside.target = g.centre() + normalize(g.centre() - inside.eye) * 10.0;
+    inside.eye = g.centre();
+    const View views[] = {
+        {Camera::orbit(g, 30, 20, 0.4, false, 30, 80.0 / 64), "orthographic, zoom 0.4", true},
+        {Camera::orbit(g, 200, -30, 0.5, true, 40, 80.0 / 64), "perspective, zoom 0.5", true},
+        {inside, "perspective, eye inside", false},
+    };
+    for (const View& v : views)
+        for (const char* preset : {"bone", "skin"})
+            for (RenderMode mode : {RenderMode::Composite, RenderMode::Mip}) {
+                RenderSettings m = s;
+                m.mode = mode;
+                FastOptions on = fast(InterblockMode::Max, true), off = on;
+                off.tile_culling = false;
+                FastStats with, without;
+                const TransferFunction tf = TransferFunction::preset(preset);
+                const Image a = fr.render(tf, v.cam, m, on, nullptr, &with);
+                const Image b = fr.render(tf, v.cam, m, off, nullptr, &without);
+                const std::string what =
+                    std::string(v.what) + " " + preset + (mode == RenderMode::Mip ? " MIP" : "");
+                EXPECT_TRUE(a.rgba == b.rgba) << what;
+                EXPECT_EQ(without.culled_pixels, 0u) << what;
+                if (v.culls) {
+                    EXPECT_GT(with.culled_pixels, uint64_t(80 * 64) / 4) << what;
+                } else {
+                    EXPECT_EQ(with.culled_pixels, 0u) << what;
+                }
+            }
+    // A camera whose eye is its target (Camera::orbit and the CLI refuse one) gives rays
+    // without a direction: they meet nothing in either renderer instead of marching forever.
+    Camera degenerate = inside;
+    degenerate.target = degenerate.eye;
+    const Image nan_rays =
+        fr.render(TransferFunction::preset("bone"), degenerate, s, fast(InterblockMode::Max, true));
+    const Image oracle_rays = render_reference(mixed, TransferFunction::preset("bone"), degenerate,
+                                               s, nullptr, nullptr, InterblockMode::Max);
+    for (size_t i = 0; i < nan_rays.rgba.size(); i += 4) {
+        ASSERT_EQ(nan_rays.rgba[i + 3], 0.0f);
+        ASSERT_EQ(oracle_rays.rgba[i + 3], 0.0f);
+    }
+    // A TF under which nothing is visible needs no block: every pixel is background.
+    TransferFunction none({{-2000, {1, 1, 1}, 0}, {4000, {1, 1, 1}, 0}});
+    FastStats st;
+    const Image a = fr.render(none, views[0].cam, s, fast(InterblockMode::Max, true), nullptr, &st);
+    EXPECT_EQ(st.culled_pixels, uint64_t(80 * 64));
+    for (size_t i = 0; i < a.rgba.size(); i += 4) {
+        ASSERT_EQ(a.rgba[i + 0], 0.2f);
+        ASSERT_EQ(a.rgba[i + 1], 0.4f);
+        ASSERT_EQ(a.rgba[i + 2], 0.6f);
+        ASSERT_EQ(a.rgba[i + 3], 0.0f);
+    }
+}
+
 TEST(FastRenderer, MaxInterpolationRemovesSeams) {
     const FvbReader r(body().path);
     const TransferFunction tf = TransferFunction::preset("skin");

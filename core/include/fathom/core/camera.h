@@ -41,6 +41,11 @@ class CameraRays {
     CameraRays(const Camera& camera, int width, int height);
     /// Ray through the centre of pixel (px, py); row 0 at the top.
     Ray ray(double px, double py) const;
+    /// A rectangle of continuous pixel coordinates (pixel centres at whole numbers),
+    /// {x_lo, x_hi, y_lo, y_hi}, that holds every pixel whose ray meets the convex hull of
+    /// the `count` points; false when there is none (a perspective camera with a point less
+    /// than 1e-6 mm in front of the eye, or behind it).
+    bool pixel_bounds(const Vec3d* points, int count, double bounds[4]) const;
 
   private:
     Vec3d m_eye, m_forward, m_right, m_up;

@@ -46,6 +46,10 @@ struct FastOptions {
     /// brick, whole steps run with the packet in registers (the same values as the general
     /// step; false: the general step always, for A/B).
     bool brick_runs = true;
+    /// Image tiles whose rays all miss the box of the needed blocks (CameraRays::pixel_bounds)
+    /// are background at once, without tracing their rays (the same image; false: every ray
+    /// is traced, for A/B).
+    bool tile_culling = true;
     double shade_alpha_threshold = 1e-3;  ///< samples with α below this are not shaded
 };
 
@@ -61,6 +65,7 @@ struct FastStats {
     uint64_t brick_builds = 0;                        ///< blocks copied with their apron (bricks)
     double brick_ms = 0;        ///< their cost, part of sample_ms (profile)
     uint64_t run_samples = 0;   ///< samples taken in brick runs (FastOptions::brick_runs)
+    uint64_t culled_pixels = 0;  ///< background pixels of culled tiles (FastOptions::tile_culling)
     double prepare_ms = 0;  ///< rebuilding block and TF tables this frame (0 when cached)
 };
 
