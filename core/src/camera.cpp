@@ -39,14 +39,11 @@ bool CameraRays::pixel_bounds(const Vec3d* points, int count, double bounds[4]) 
     bounds[1] = bounds[3] = -1e300;
     for (int i = 0; i < count; ++i) {
         const Vec3d v = points[i] - m_eye;
-        double sx = dot(v, m_right) / (m_view_height_mm * m_aspect),
-               sy = dot(v, m_up) / m_view_height_mm;
-        if (m_perspective) {
-            const double z = dot(v, m_forward);
-            if (!(z > 1e-6)) return false;
-            sx = dot(v, m_right) / (z * m_h * m_aspect);
-            sy = dot(v, m_up) / (z * m_h);
-        }
+        // The view's height in mm at the point: fixed, or growing with its depth.
+        const double z = dot(v, m_forward);
+        if (m_perspective && !(z > 1e-6)) return false;
+        const double height = m_perspective ? z * m_h : m_view_height_mm;
+        const double sx = dot(v, m_right) / (height * m_aspect), sy = dot(v, m_up) / height;
         const double px = (sx + 0.5) * m_width - 0.5, py = (0.5 - sy) * m_height - 0.5;
         if (!std::isfinite(px) || !std::isfinite(py)) return false;
         bounds[0] = std::min(bounds[0], px);

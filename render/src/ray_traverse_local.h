@@ -59,13 +59,15 @@ template <int W> struct RayPacket {
 };
 
 /// Ray/box overlap in index space: the interval [t0, t1] where o + d·t lies in [lo, hi] on
-/// every axis; false when there is none.
+/// every axis; false when there is none, and for a ray with a NaN or infinite part or without
+/// a direction (a camera whose eye is its target), which would never reach its exit.
 inline bool clip_box(const double o[3], const double d[3], const double lo[3], const double hi[3],
                      double& t0, double& t1) {
     t0 = -1e300;
     t1 = 1e300;
     for (int a = 0; a < 3; ++a) {
         if (lo[a] > hi[a]) return false;  // an empty box (no block needed)
+        if (!__builtin_isfinite(o[a]) || !__builtin_isfinite(d[a])) return false;
         if (__builtin_fabs(d[a]) < 1e-300) {
             if (o[a] < lo[a] || o[a] > hi[a]) return false;
             continue;
@@ -79,7 +81,7 @@ inline bool clip_box(const double o[3], const double d[3], const double lo[3], c
         t0 = dmax(t0, ta);
         t1 = dmin(t1, tb);
     }
-    return t0 <= t1;
+    return t0 <= t1 && t1 < 1e300;
 }
 
 template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
@@ -348,12 +350,6 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
         P.o[l][r] = s.to_index[r * 3] * rel[0] + s.to_index[r * 3 + 1] * rel[1] + s.to_index[r * 3 + 2] * rel[2];
         P.d[l][r] = s.to_index[r * 3] * dir[0] + s.to_index[r * 3 + 1] * dir[1] + s.to_index[r * 3 + 2] * dir[2];
     }
-    // A ray without a direction (a camera whose eye is its target) or with a NaN or infinite
-    // part meets nothing: in the march it would never reach its exit.
-    for (int r = 0; r < 3; ++r)
-        if (!__builtin_isfinite(P.o[l][r]) || !__builtin_isfinite(P.d[l][r])) return false;
-    if (__builtin_fabs(P.d[l][0]) + __builtin_fabs(P.d[l][1]) + __builtin_fabs(P.d[l][2]) < 1e-12)
-        return false;
     P.org_x[l] = float(P.o[l][0]);
     P.org_y[l] = float(P.o[l][1]);
     P.org_z[l] = float(P.o[l][2]);

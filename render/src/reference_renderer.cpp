@@ -91,12 +91,14 @@ struct InterblockSampler {
     double operator()(const Vec3d& p) const { return sample_interblock(pool, p, mode); }
 };
 
-/// Ray/box overlap in index space; the box spans voxel faces [-0.5, n-0.5].
+/// Ray/box overlap in index space; the box spans voxel faces [-0.5, n-0.5]. False also for a
+/// ray with a NaN or infinite part or without a direction, which would never leave the box.
 bool clip_ray(const Vec3d& o, const Vec3d& d, const Vec3i& n, double& t0, double& t1) {
     t0 = -std::numeric_limits<double>::infinity();
     t1 = std::numeric_limits<double>::infinity();
     for (int a = 0; a < 3; ++a) {
         const double lo = -0.5, hi = double(n[a]) - 0.5;
+        if (!std::isfinite(o[a]) || !std::isfinite(d[a])) return false;
         if (std::abs(d[a]) < 1e-300) {
             if (o[a] < lo || o[a] > hi) return false;
             continue;
@@ -106,7 +108,7 @@ bool clip_ray(const Vec3d& o, const Vec3d& d, const Vec3i& n, double& t0, double
         t0 = std::max(t0, ta);
         t1 = std::min(t1, tb);
     }
-    return t0 <= t1;
+    return t0 <= t1 && std::isfinite(t1);
 }
 
 struct RayResult {
@@ -126,8 +128,7 @@ RayResult march(const Sampler& sampler, const VolumeGeometry& g, const Rescale& 
     double t0, t1;
     if (!clip_ray(o, d, g.dims, t0, t1)) return r;
     t0 = std::max(t0, 0.0);
-    // A ray without a direction, or with a NaN part, never leaves: it meets nothing.
-    if (!(t1 >= t0) || !std::isfinite(t1)) return r;
+    if (t1 < t0) return r;
     r.samples = 0;
     // Sample positions are anchored at multiples of the step from the ray origin, so that
     // renderers and volumes agree on where samples fall.
