@@ -25,7 +25,7 @@ Command add_compare(CLI::App& app) {
     sub->add_option("B", o->b, "Reference image")->required();
     sub->add_option("--heatmap", o->heatmap, "Write a ΔE heat map image (PNG/EXR/TIFF)");
     sub->add_option("--heatmap-max", o->heat_max, "ΔE shown as white in the heat map")
-        ->check(CLI::PositiveNumber);
+        ->check(positive_number());
     sub->add_flag("--json", o->json, "Print JSON: delta_e_rms, delta_e6, delta_e_max");
     return {sub, [o]() {
                 const Image a = read_image(o->a), b = read_image(o->b);

@@ -30,9 +30,9 @@ Command add_pack(CLI::App& app) {
     sub->add_flag("--lossy", o->lossy, "Quantize wavelet details (needs --max-error)");
     sub->add_option("--max-error", o->max_error,
                     "Lossy: the largest error allowed per voxel, in physical units (HU for CT)")
-        ->check(CLI::PositiveNumber);
+        ->check(positive_number());
     sub->add_option("--ratio", o->ratio, "Lossy: aim at this compression ratio")
-        ->check(CLI::PositiveNumber);
+        ->check(positive_number());
     sub->add_option("--threads", o->threads, "Worker threads (default: all cores)")
         ->check(CLI::Range(0, 4096));
     return {sub, [o]() {

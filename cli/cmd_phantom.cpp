@@ -29,7 +29,7 @@ Command add_phantom(CLI::App& app) {
         ->check(CLI::Range(0.0, 1000.0))
         ->capture_default_str();
     sub->add_option("--threads", o->threads, "Worker threads (default: all cores)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(non_negative_number());
     sub->add_option("-o,--output", o->out, "Output .nrrd")->required();
     return {sub, [o]() {
                 PhantomSpec spec;

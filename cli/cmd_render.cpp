@@ -57,7 +57,7 @@ Command add_render(CLI::App& app) {
         ->check(CLI::Range(-90.0, 90.0))
         ->capture_default_str();
     sub->add_option("--zoom", o->zoom, "Zoom (1 fits the volume)")
-        ->check(CLI::PositiveNumber)
+        ->check(positive_number())
         ->capture_default_str();
     sub->add_option("--perspective", o->perspective,
                     "Perspective projection with this vertical field of view, degrees")

@@ -132,6 +132,34 @@ ReadOptions InputOptions::resolve() const {
     return r;
 }
 
+namespace {
+
+/// A finite number above 0 (`strict`) or at least 0.
+CLI::Validator sign_check(bool strict, const char* name) {
+    return CLI::Validator(
+        [strict](std::string& text) -> std::string {
+            double v = 0;
+            try {
+                v = to_double(text, "");
+            } catch (const Error&) {
+                return "is not a finite number: '" + text + "'";
+            }
+            if (strict ? v > 0 : v >= 0) return {};
+            return std::string(strict ? "must be greater than 0" : "must be at least 0") +
+                   ", got " + text;
+        },
+        name, name);
+}
+
+}  // namespace
+
+CLI::Validator positive_number() {
+    return sign_check(true, "POSITIVE");
+}
+CLI::Validator non_negative_number() {
+    return sign_check(false, "NONNEGATIVE");
+}
+
 void add_input_options(CLI::App& sub, InputOptions& in) {
     sub.add_option("--raw", in.raw,
                    "Read FILE as headerless voxels: X,Y,Z:type:sx,sy,sz[:be] with type uint8, "

@@ -40,9 +40,15 @@ const std::string& command_line();
 
 namespace CLI {
 class App;
+class Validator;
 }
 
 namespace fathom::cli {
+
+/// Checks for numeric options (CLI11's PositiveNumber and NonNegativeNumber print their range
+/// up to DBL_MAX in full): "must be greater than 0, got -2", "is not a number: 'abc'".
+CLI::Validator positive_number();
+CLI::Validator non_negative_number();
 
 /// The options every command that reads a volume shares: --raw and --series.
 struct InputOptions {

@@ -60,7 +60,23 @@ TEST(Cli, UsageErrorsExitTwo) {
     EXPECT_EQ(same_point.exit_code, 2);
     EXPECT_NE(same_point.out.find("same point"), std::string::npos) << same_point.out;
     EXPECT_EQ(run_fathom("phantom --dims 0,4,4 -o '" + out + ".nrrd'").exit_code, 2);
+    // Numbers out of their range: the flag, what it needs and what was given, in one short line.
+    for (const auto& [args, needs] :
+         {std::pair<std::string, std::string>{"render '" + p + "' -o '" + out + "' --zoom -1",
+                                              "--zoom: must be greater than 0, got -1"},
+          {"render '" + p + "' -o '" + out + "' --zoom 2x", "--zoom: is not a finite number: '2x'"},
+          {"pack '" + p + "' -o '" + out + ".fvb' --lossy --max-error 0",
+           "--max-error: must be greater than 0, got 0"},
+          {"phantom --dims 4,4,4 --threads -1 -o '" + out + ".nrrd'",
+           "--threads: must be at least 0, got -1"}}) {
+        const auto r = run_fathom(args);
+        EXPECT_EQ(r.exit_code, 2) << args;
+        EXPECT_NE(r.out.find(needs), std::string::npos) << args << "\n" << r.out;
+        EXPECT_LT(r.out.size(), 300u) << r.out;
+    }
     EXPECT_FALSE(fs::exists(out));
+    EXPECT_FALSE(fs::exists(out + ".fvb"));
+    EXPECT_FALSE(fs::exists(out + ".nrrd"));
 }
 
 TEST(Cli, PngNeedsNoModuleAndOtherFormatsNameTheMissingOne) {
