@@ -98,26 +98,38 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                 }
             }
     const bool x_lo = open & brick_side(0, false), x_hi = open & brick_side(0, true);
-    const auto source_of = [](int i, int& side, int& at) {
-        side = i < 0 ? 0 : (i >= n ? 2 : 1);
-        at = i < 0 ? n - 1 : (i >= n ? 0 : i);
+    // One row of the brick: the middle source's n samples (or its fill value) and the x
+    // apron's two, from the sources of row (dz, dy) at sample offset `at` in each.
+    const auto copy_row = [&](T* row, int dz, int dy, int at) {
+        if (const T* mid = src[dz][dy][1])
+            std::memcpy(row, mid + at, size_t(n) * sizeof(T));
+        else if (fill[dz][dy][1])
+            std::fill_n(row, n, value[dz][dy][1]);
+        if (x_lo) row[-1] = src[dz][dy][0] ? src[dz][dy][0][at + n - 1] : value[dz][dy][0];
+        if (x_hi) row[n] = src[dz][dy][2] ? src[dz][dy][2][at] : value[dz][dy][2];
     };
     for (int z = -1; z <= n; ++z) {
-        int dz, sz;
-        source_of(z, dz, sz);
+        const int dz = z < 0 ? 0 : (z >= n ? 2 : 1), sz = z < 0 ? n - 1 : (z >= n ? 0 : z);
         if (dz != 1 && !(open & brick_side(2, dz == 2))) continue;
-        for (int y = -1; y <= n; ++y) {
-            int dy, sy;
-            source_of(y, dy, sy);
-            if (dy != 1 && !(open & brick_side(1, dy == 2))) continue;
-            T* row = out + z * slab_len + y * row_len;
-            const int at = sz * nn + sy * n;
-            if (const T* mid = src[dz][dy][1])
+        T* slab = out + z * slab_len;
+        if (open & brick_side(1, false)) copy_row(slab - row_len, dz, 0, sz * nn + (n - 1) * n);
+        if (open & brick_side(1, true)) copy_row(slab + n * row_len, dz, 2, sz * nn);
+        // The n rows inside the block on y, from the sources of one (dz, 1) row of the 27:
+        // the same pointers for every row, so the loop has no decisions but the apron's two.
+        const T* mid = src[dz][1][1];
+        const T* lo = src[dz][1][0];
+        const T* hi = src[dz][1][2];
+        const T fill_mid = value[dz][1][1], fill_lo = value[dz][1][0], fill_hi = value[dz][1][2];
+        const bool use_fill = !mid && fill[dz][1][1];
+        for (int y = 0; y < n; ++y) {
+            T* row = slab + y * row_len;
+            const int at = sz * nn + y * n;
+            if (mid)
                 std::memcpy(row, mid + at, size_t(n) * sizeof(T));
-            else if (fill[dz][dy][1])
-                std::fill_n(row, n, value[dz][dy][1]);
-            if (x_lo) row[-1] = src[dz][dy][0] ? src[dz][dy][0][at + n - 1] : value[dz][dy][0];
-            if (x_hi) row[n] = src[dz][dy][2] ? src[dz][dy][2][at] : value[dz][dy][2];
+            else if (use_fill)
+                std::fill_n(row, n, fill_mid);
+            if (x_lo) row[-1] = lo ? lo[at + n - 1] : fill_lo;
+            if (x_hi) row[n] = hi ? hi[at] : fill_hi;
         }
     }
 }
