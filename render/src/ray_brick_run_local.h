@@ -32,12 +32,14 @@ uint32_t brick16_lanes(const RayPacket<W>& P) {
 /// classify, the compositing and the advance of trace_stream, with the same operations in the
 /// same order (so each sample and colour is what the general step gives), but with the
 /// packet's position and colour in registers and none of the general step's lane sorting.
-/// Stops before a step in which a live lane leaves its fast range (the general step takes
-/// it), and after a step whose advance flags a lane (opaque, or at its block's exit) in
-/// `check`, setting `flagged`. Returns the steps taken; P.k and the colours are up to date.
+/// Stops before a step in which a marching lane leaves its fast range (the general step takes
+/// it). A lane whose advance flags it (opaque, or at its block's exit) is marked in `check`
+/// and parks: it takes no further step, its state as the general step would leave it. The run
+/// stops after the step at which `park_limit` lanes, or all, have parked, and sets `flagged`
+/// when any has. Returns the steps taken; P.k and the colours are up to date.
 template <class L, class T, int W>
 int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* check,
-              bool& flagged, KernelCounters& n) {
+              bool& flagged, KernelCounters& n, int park_limit) {
     using F = decltype(L::set(0.0f));
     constexpr int B = W / L::size;
     constexpr bool is_signed = std::is_signed_v<T>;
@@ -48,10 +50,16 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
                et = L::set(s.early_termination);
     const float* org[3] = {P.org_x, P.org_y, P.org_z};
     const float* dir[3] = {P.dir_x, P.dir_y, P.dir_z};
-    const uint64_t live = uint64_t(__builtin_popcount(live_bits));
+    uint64_t lane_samples = 0;  // lanes that took each step, summed
     F k[B], cr[B], cg[B], cb[B], ca[B];
+    // Lanes still marching in this run: flagged lanes park (they wait, their state frozen)
+    // until park_limit of them have, so that several block changes share one run's end.
+    alignas(64) float on_run[W];
+    uint32_t parked = 0;
     for (int b = 0; b < B; ++b) {
         const int i = b * L::size;
+        L::store(on_run + i, L::load(P.active + i));
+        L::store(check + i, zero);
         k[b] = L::load(P.k + i);
         cr[b] = L::load(P.r + i);
         cg[b] = L::load(P.g + i);
@@ -66,7 +74,7 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
         for (int b = 0; b < B; ++b) {
             const int i = b * L::size;
             const auto t = k[b] * step;
-            auto ok = L::load(P.active + i) != zero;
+            auto ok = L::load(on_run + i) != zero;
             F c0[3];
             for (int a = 0; a < 3; ++a) {
                 const auto x = L::load(org[a] + i) + L::load(dir[a] + i) * t;
@@ -83,12 +91,13 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             at[b] = (c0[2] * row + c0[1]) * row + c0[0] + L::load(P.blk_at + i);
             ok_bits |= L::bits(ok) << i;
         }
-        if (ok_bits != live_bits) break;
+        if (ok_bits != (live_bits & ~parked)) break;
+        lane_samples += uint64_t(__builtin_popcount(live_bits & ~parked));
         alignas(64) float fr[W];
         alignas(64) int32_t entry[W];
         for (int b = 0; b < B; ++b) {
             const int i = b * L::size;
-            const auto on = L::load(P.active + i) != zero;
+            const auto on = L::load(on_run + i) != zero;
             F c[8];
             for (int r = 0; r < 4; ++r)
                 L::gather_pair(P.bricks->data, at[b], offset[r], on, is_signed, c[2 * r],
@@ -102,18 +111,21 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
         }
         for (int b = 0; b < B; ++b) {
             const int i = b * L::size;
-            const auto act = L::load(P.active + i) != zero;
+            const auto act = L::load(on_run + i) != zero;
             F rgba[4];
             tf.colour(entry + i, L::load(fr + i), act, rgba);
             composite<L>(act, rgba, cr[b], cg[b], cb[b], ca[b]);
             const auto next = k[b] + L::load(P.kstep + i);
             k[b] = L::sel(act, next, k[b]);
             const auto flag = ((next * step >= L::load(P.t_exit_f + i)) | (ca[b] >= et)) & act;
-            L::store(check + i, L::sel(flag, one, zero));
-            flagged = flagged || L::any(flag);
+            L::store(check + i, L::sel(flag, one, L::load(check + i)));
+            L::store(on_run + i, L::sel(flag, zero, L::load(on_run + i)));
+            parked |= L::bits(flag) << i;
         }
         ++steps;
+        flagged = parked != 0 && (__builtin_popcount(parked) >= park_limit || parked == live_bits);
     }
+    flagged = parked != 0;
     for (int b = 0; b < B; ++b) {
         const int i = b * L::size;
         L::store(P.k + i, k[b]);
@@ -122,10 +134,10 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
         L::store(P.b + i, cb[b]);
         L::store(P.a + i, ca[b]);
     }
-    n.lane_steps += live * uint64_t(steps);
+    n.lane_steps += lane_samples;
     n.packet_steps += uint64_t(W) * uint64_t(steps);
-    n.samples += live * uint64_t(steps);
-    n.run_samples += live * uint64_t(steps);
+    n.samples += lane_samples;
+    n.run_samples += lane_samples;
     return steps;
 }
 

@@ -393,6 +393,10 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
     // Brick runs: unshaded, not MIP, 16-bit samples (SIMD builds only). After a run stops at
     // a lane outside its fast range, the next is tried once a lane has changed block.
     constexpr bool has_runs = L::size > 1 && sizeof(T) == 2;
+    // Lanes a run parks at their block's exit before it ends (ray_brick_run_local.h): with 16
+    // lanes some lane leaves its block about every second step, and three block changes per
+    // run's end were the fastest on the throughput scene (4-7 %; 8 lanes gain nothing).
+    constexpr int kParkLimit = W >= 16 ? 3 : 1;
     const bool runs = has_runs && !s.mip && !s.shade && s.brick_runs && P.bricks != nullptr;
     bool run_blocked = false;
     for (;;) {
@@ -403,7 +407,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
         if constexpr (has_runs) {
             if (runs && !run_blocked && (live_bits & ~brick16_lanes<L, W>(P)) == 0) {
                 if (prof) t_start = cycles();
-                brick_run<L, T, W>(s, P, live_bits, check, any_check, n);
+                brick_run<L, T, W>(s, P, live_bits, check, any_check, n, kParkLimit);
                 lap(n.sample_cycles);
                 run_blocked = !any_check;
             }
