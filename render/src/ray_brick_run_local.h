@@ -35,11 +35,11 @@ uint32_t brick16_lanes(const RayPacket<W>& P) {
 /// Stops before a step in which a marching lane leaves its fast range (the general step takes
 /// it). A lane whose advance flags it (opaque, or at its block's exit) is marked in `check`
 /// and parks: it takes no further step, its state as the general step would leave it. The run
-/// stops after the step at which `park_limit` lanes, or all, have parked, and sets `flagged`
+/// stops after the step at which kParkLimit lanes, or all, have parked, and sets `flagged`
 /// when any has. Returns the steps taken; P.k and the colours are up to date.
-template <class L, class T, int W>
+template <class L, class T, int W, int kParkLimit>
 int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* check,
-              bool& flagged, KernelCounters& n, int park_limit) {
+              bool& flagged, KernelCounters& n) {
     using F = decltype(L::set(0.0f));
     constexpr int B = W / L::size;
     constexpr bool is_signed = std::is_signed_v<T>;
@@ -53,13 +53,17 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
     uint64_t lane_samples = 0;  // lanes that took each step, summed
     F k[B], cr[B], cg[B], cb[B], ca[B];
     // Lanes still marching in this run: flagged lanes park (they wait, their state frozen)
-    // until park_limit of them have, so that several block changes share one run's end.
-    alignas(64) float on_run[W];
+    // until kParkLimit of them have, so that several block changes share one run's end.
+    // With a limit of 1 the run ends at the first flag, and P.active serves.
+    alignas(64) float parking[W];
+    const float* on_run = kParkLimit > 1 ? parking : P.active;
     uint32_t parked = 0;
     for (int b = 0; b < B; ++b) {
         const int i = b * L::size;
-        L::store(on_run + i, L::load(P.active + i));
-        L::store(check + i, zero);
+        if constexpr (kParkLimit > 1) {
+            L::store(parking + i, L::load(P.active + i));
+            L::store(check + i, zero);
+        }
         k[b] = L::load(P.k + i);
         cr[b] = L::load(P.r + i);
         cg[b] = L::load(P.g + i);
@@ -118,12 +122,17 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             const auto next = k[b] + L::load(P.kstep + i);
             k[b] = L::sel(act, next, k[b]);
             const auto flag = ((next * step >= L::load(P.t_exit_f + i)) | (ca[b] >= et)) & act;
-            L::store(check + i, L::sel(flag, one, L::load(check + i)));
-            L::store(on_run + i, L::sel(flag, zero, L::load(on_run + i)));
+            if constexpr (kParkLimit > 1) {
+                L::store(check + i, L::sel(flag, one, L::load(check + i)));
+                L::store(parking + i, L::sel(flag, zero, L::load(parking + i)));
+            } else {
+                L::store(check + i, L::sel(flag, one, zero));
+            }
             parked |= L::bits(flag) << i;
         }
         ++steps;
-        flagged = parked != 0 && (__builtin_popcount(parked) >= park_limit || parked == live_bits);
+        flagged = parked != 0 && (kParkLimit == 1 || __builtin_popcount(parked) >= kParkLimit ||
+                                  parked == live_bits);
     }
     flagged = parked != 0;
     for (int b = 0; b < B; ++b) {

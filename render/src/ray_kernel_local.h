@@ -407,7 +407,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
         if constexpr (has_runs) {
             if (runs && !run_blocked && (live_bits & ~brick16_lanes<L, W>(P)) == 0) {
                 if (prof) t_start = cycles();
-                brick_run<L, T, W>(s, P, live_bits, check, any_check, n, kParkLimit);
+                brick_run<L, T, W, kParkLimit>(s, P, live_bits, check, any_check, n);
                 lap(n.sample_cycles);
                 run_blocked = !any_check;
             }
