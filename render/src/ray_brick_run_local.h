@@ -95,8 +95,9 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             at[b] = (c0[2] * row + c0[1]) * row + c0[0] + L::load(P.blk_at + i);
             ok_bits |= L::bits(ok) << i;
         }
-        if (ok_bits != (live_bits & ~parked)) break;
-        lane_samples += uint64_t(__builtin_popcount(live_bits & ~parked));
+        if (ok_bits != (kParkLimit > 1 ? live_bits & ~parked : live_bits)) break;
+        if constexpr (kParkLimit > 1)
+            lane_samples += uint64_t(__builtin_popcount(live_bits & ~parked));
         alignas(64) float fr[W];
         alignas(64) int32_t entry[W];
         for (int b = 0; b < B; ++b) {
@@ -125,16 +126,18 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             if constexpr (kParkLimit > 1) {
                 L::store(check + i, L::sel(flag, one, L::load(check + i)));
                 L::store(parking + i, L::sel(flag, zero, L::load(parking + i)));
+                parked |= L::bits(flag) << i;
             } else {
                 L::store(check + i, L::sel(flag, one, zero));
+                flagged = flagged || L::any(flag);
             }
-            parked |= L::bits(flag) << i;
         }
         ++steps;
-        flagged = parked != 0 && (kParkLimit == 1 || __builtin_popcount(parked) >= kParkLimit ||
-                                  parked == live_bits);
+        if constexpr (kParkLimit > 1)
+            flagged =
+                parked != 0 && (__builtin_popcount(parked) >= kParkLimit || parked == live_bits);
     }
-    flagged = parked != 0;
+    if constexpr (kParkLimit > 1) flagged = parked != 0;
     for (int b = 0; b < B; ++b) {
         const int i = b * L::size;
         L::store(P.k + i, k[b]);
@@ -143,6 +146,8 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
         L::store(P.b + i, cb[b]);
         L::store(P.a + i, ca[b]);
     }
+    if constexpr (kParkLimit == 1)
+        lane_samples = uint64_t(__builtin_popcount(live_bits)) * uint64_t(steps);
     n.lane_steps += lane_samples;
     n.packet_steps += uint64_t(W) * uint64_t(steps);
     n.samples += lane_samples;
