@@ -4,8 +4,8 @@
 
 namespace fathom {
 
-/// Packet width (rays per packet) the kernels default to for `isa`: 1 for scalar, 8 for SSE4.2
-/// and AVX2, 16 for AVX-512.
+/// Packet width (rays per packet) the kernels default to for `isa`: 1 for scalar, 8 for SSE4.2,
+/// 16 for AVX2 (two 8-lane batches per step) and AVX-512.
 int default_packet_width(Isa isa);
 
 }  // namespace fathom
