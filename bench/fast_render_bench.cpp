@@ -127,6 +127,7 @@ BENCHMARK_CAPTURE(BM_Throughput, avx2_w8, Isa::Avx2, 8)->Unit(benchmark::kMillis
 BENCHMARK_CAPTURE(BM_Throughput, avx2_w16, Isa::Avx2, 16)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w8, Isa::Avx512, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w16, Isa::Avx512, 16)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Throughput, avx512_w32, Isa::Avx512, 32)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w16_no_runs, Isa::Avx512, 16, false)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ThroughputPhases, scalar_w8, Isa::Scalar, 8)->Unit(benchmark::kMillisecond);

@@ -42,6 +42,14 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 
 }  // namespace
 
+std::vector<int> packet_widths(Isa isa) {
+    const detail::KernelTable table = kernels_for(isa);
+    std::vector<int> widths;
+    for (int i = 0; i < 4; ++i)
+        if (table.trace[i]) widths.push_back(i ? 4 << i : 1);
+    return widths;
+}
+
 namespace {
 
 /// The kernel for the options' ISA and packet width (FATHOM_ISA, FATHOM_PACKET_WIDTH).
@@ -54,17 +62,24 @@ detail::TraceFn choose_kernel(const FastOptions& o, Isa& isa, int& width) {
     if (env && *env) {
         // FATHOM_PACKET_WIDTH overrides the ISA's default, as FATHOM_ISA does the ISA.
         const std::string text = env;
-        width = text == "1" ? 1 : (text == "8" ? 8 : (text == "16" ? 16 : -1));
-        FATHOM_THROW_IF(width < 0, InvalidArgument, "FATHOM_PACKET_WIDTH='%s': use 1, 8 or 16", env);
+        width =
+            text == "1" ? 1 : (text == "8" ? 8 : (text == "16" ? 16 : (text == "32" ? 32 : -1)));
+        FATHOM_THROW_IF(width < 0, InvalidArgument, "FATHOM_PACKET_WIDTH='%s': use 1, 8, 16 or 32",
+                        env);
     } else if (width == 0) {
         width = default_packet_width(isa);
     }
-    const int slot = width == 1 ? 0 : (width == 8 ? 1 : (width == 16 ? 2 : -1));
-    FATHOM_THROW_IF(slot < 0, InvalidArgument, "packet width %d: use 1, 8 or 16", width);
-    const detail::TraceFn fn = kernels_for(isa).trace[slot];
-    FATHOM_THROW_IF(!fn, InvalidArgument,
-                    "packet width %d is built only for the scalar kernels; use 8 or 16 with %s", width,
-                    isa_name(isa));
+    const int slot = width == 1 ? 0 : (width == 8 ? 1 : (width == 16 ? 2 : (width == 32 ? 3 : -1)));
+    FATHOM_THROW_IF(slot < 0, InvalidArgument, "packet width %d: use 1, 8, 16 or 32", width);
+    const detail::KernelTable table = kernels_for(isa);
+    const detail::TraceFn fn = table.trace[slot];
+    if (!fn) {
+        std::string built;  // the widths this ISA's kernels have
+        for (const int w : packet_widths(isa))
+            built += (built.empty() ? "" : ", ") + std::to_string(w);
+        FATHOM_THROW(InvalidArgument, "packet width %d is not built for the %s kernels; use %s",
+                     width, isa_name(isa), built.c_str());
+    }
     return fn;
 }
 

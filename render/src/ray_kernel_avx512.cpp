@@ -9,6 +9,7 @@ KernelTable kernels_avx512() {
     KernelTable t;
     t.trace[1] = &avx512::trace<avx512::XsimdLanes<xsimd::fma3<xsimd::avx2>>, 8>;
     t.trace[2] = &avx512::trace<avx512::XsimdLanes<xsimd::avx512bw>, 16>;
+    t.trace[3] = &avx512::trace<avx512::XsimdLanes<xsimd::avx512bw>, 32>;
     return t;
 }
 

@@ -395,8 +395,9 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
     constexpr bool has_runs = L::size > 1 && sizeof(T) == 2;
     // Lanes a run parks at their block's exit before it ends (ray_brick_run_local.h): with 16
     // lanes some lane leaves its block about every second step, and three block changes per
-    // run's end were the fastest on the throughput scene (4-7 %; 8 lanes gain nothing).
-    constexpr int kParkLimit = W >= 16 ? 3 : 1;
+    // run's end were the fastest on the throughput scene (4-7 %; 8 lanes gain nothing), six
+    // with 32 lanes (1-2 % over three or ten).
+    constexpr int kParkLimit = W >= 32 ? 6 : (W >= 16 ? 3 : 1);
     const bool runs = has_runs && !s.mip && !s.shade && s.brick_runs && P.bricks != nullptr;
     bool run_blocked = false;
     for (;;) {

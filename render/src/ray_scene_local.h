@@ -114,10 +114,10 @@ struct KernelCounters {
 using TraceFn = void (*)(const KernelScene& scene, const Ray* rays, int count, float* rgba,
                          KernelCounters& counters);
 
-/// Per-ISA entry points: width 1, 8 or 16 (the scalar build has all three; the SIMD builds 8
-/// and 16). Null when a width is not built for that ISA.
+/// Per-ISA entry points: width 1, 8, 16 or 32 (the scalar build has 1, 8 and 16; the SIMD
+/// builds 8 and 16, and AVX-512 32 as well). Null when a width is not built for that ISA.
 struct KernelTable {
-    TraceFn trace[3] = {nullptr, nullptr, nullptr};  // widths 1, 8, 16
+    TraceFn trace[4] = {nullptr, nullptr, nullptr, nullptr};  // widths 1, 8, 16, 32
 };
 KernelTable kernels_scalar();
 KernelTable kernels_sse42();

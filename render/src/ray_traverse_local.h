@@ -241,8 +241,8 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
 }
 
 /// Finds, for every lane in `want`, the next needed block from its t_in with one Embree
-/// packet query (rtcIntersect1/8/16), entering it; lanes whose block holds no sample of its
-/// step ask again from its exit. Lanes that find none are deactivated.
+/// packet query (rtcIntersect1/8/16; two 16-lane queries for 32 lanes), entering it; lanes whose
+/// block holds no sample of its step ask again from its exit. Lanes that find none are deactivated.
 template <int W> void embree_next(const KernelScene& s, RayPacket<W>& P, bool* want, KernelCounters& n) {
     RTCScene scene = static_cast<RTCScene>(s.embree_scene);
     for (;;) {
@@ -271,31 +271,40 @@ template <int W> void embree_next(const KernelScene& s, RayPacket<W>& P, bool* w
             hit[0] = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
             prim[0] = rh.hit.primID;
         } else {
-            using RayHit = std::conditional_t<W == 8, RTCRayHit8, RTCRayHit16>;
-            alignas(64) RayHit rh;
-            alignas(64) int valid[W];
-            for (int l = 0; l < W; ++l) {
-                valid[l] = want[l] ? -1 : 0;
-                rh.ray.org_x[l] = P.org_x[l];
-                rh.ray.org_y[l] = P.org_y[l];
-                rh.ray.org_z[l] = P.org_z[l];
-                rh.ray.dir_x[l] = P.dir_x[l];
-                rh.ray.dir_y[l] = P.dir_y[l];
-                rh.ray.dir_z[l] = P.dir_z[l];
-                rh.ray.tnear[l] = want[l] ? float(P.t_query[l]) : 0.0f;
-                rh.ray.tfar[l] = want[l] ? float(P.t_end[l]) : -1.0f;
-                rh.ray.time[l] = 0;
-                rh.ray.mask[l] = ~0u;
-                rh.ray.flags[l] = 0;
-                rh.hit.geomID[l] = RTC_INVALID_GEOMETRY_ID;
-            }
-            if constexpr (W == 8)
-                rtcIntersect8(valid, scene, &ctx, &rh);
-            else
-                rtcIntersect16(valid, scene, &ctx, &rh);
-            for (int l = 0; l < W; ++l) {
-                hit[l] = rh.hit.geomID[l] != RTC_INVALID_GEOMETRY_ID;
-                prim[l] = rh.hit.primID[l];
+            // One rtcIntersect8 or rtcIntersect16 per 8 or 16 lanes (two for 32 lanes).
+            constexpr int Q = W == 8 ? 8 : 16;
+            using RayHit = std::conditional_t<Q == 8, RTCRayHit8, RTCRayHit16>;
+            for (int base = 0; base < W; base += Q) {
+                alignas(64) RayHit rh;
+                alignas(64) int valid[Q];
+                bool any_here = false;
+                for (int q = 0; q < Q; ++q) {
+                    const int l = base + q;
+                    any_here = any_here || want[l];
+                    valid[q] = want[l] ? -1 : 0;
+                    rh.ray.org_x[q] = P.org_x[l];
+                    rh.ray.org_y[q] = P.org_y[l];
+                    rh.ray.org_z[q] = P.org_z[l];
+                    rh.ray.dir_x[q] = P.dir_x[l];
+                    rh.ray.dir_y[q] = P.dir_y[l];
+                    rh.ray.dir_z[q] = P.dir_z[l];
+                    rh.ray.tnear[q] = want[l] ? float(P.t_query[l]) : 0.0f;
+                    rh.ray.tfar[q] = want[l] ? float(P.t_end[l]) : -1.0f;
+                    rh.ray.time[q] = 0;
+                    rh.ray.mask[q] = ~0u;
+                    rh.ray.flags[q] = 0;
+                    rh.hit.geomID[q] = RTC_INVALID_GEOMETRY_ID;
+                }
+                if (any_here) {
+                    if constexpr (Q == 8)
+                        rtcIntersect8(valid, scene, &ctx, &rh);
+                    else
+                        rtcIntersect16(valid, scene, &ctx, &rh);
+                }
+                for (int q = 0; q < Q; ++q) {
+                    hit[base + q] = rh.hit.geomID[q] != RTC_INVALID_GEOMETRY_ID;
+                    prim[base + q] = rh.hit.primID[q];
+                }
             }
         }
         for (int l = 0; l < W; ++l) {

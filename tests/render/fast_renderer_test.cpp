@@ -10,6 +10,7 @@
 #include <fathom/render/block_pool.h>
 #include <fathom/render/compare.h>
 #include <fathom/render/fast_renderer.h>
+#include <fathom/render/isa.h>
 #include <fathom/render/lod.h>
 #include <fathom/render/reference_renderer.h>
 
@@ -195,8 +196,7 @@ TEST(FastRenderer, EveryIsaAndWidthGivesTheScalarImage) {
     const Image scalar = fr.render(tf, cam, s, o);
     int checked = 0;
     for (Isa isa : supported_isas())
-        for (int w : {1, 8, 16}) {
-            if (w == 1 && isa != Isa::Scalar) continue;
+        for (int w : packet_widths(isa)) {
             o.isa = isa;
             o.packet_width = w;
             const ImageDiff d = compare_images(fr.render(tf, cam, s, o), scalar);
@@ -218,8 +218,7 @@ TEST(FastRenderer, EmbreeSkippingGivesTheDdaImage) {
             RenderSettings s = settings(48, 96);
             s.shade = true;
             for (Isa isa : supported_isas())
-                for (int w : {1, 8, 16}) {
-                    if (w == 1 && isa != Isa::Scalar) continue;
+                for (int w : packet_widths(isa)) {
                     FastOptions o = fast(InterblockMode::Max, true);
                     o.isa = isa;
                     o.packet_width = w;
@@ -249,7 +248,8 @@ TEST(FastRenderer, PartialPacketsMatchTheScalarPath) {
     FastOptions o = fast(InterblockMode::Max, true);
     for (SkipMethod skip : {SkipMethod::Dda, SkipMethod::Embree})
         for (Isa isa : supported_isas())
-            for (int w : {8, 16}) {
+            for (int w : packet_widths(isa)) {
+                if (w == 1) continue;
                 o.skip = skip;
                 for (int count = 1; count < w; ++count) {
                     // The first `count` rays of a packet (the lanes after them are inactive), and
@@ -371,7 +371,7 @@ TEST(FastRenderer, BrickRunsGiveTheGeneralStepImage) {
             const TransferFunction tf = TransferFunction::preset(preset);
             for (Isa isa : supported_isas()) {
                 if (isa == Isa::Scalar) continue;  // runs are SIMD only
-                for (int w : {8, 16})
+                for (int w : packet_widths(isa))
                     for (bool per_block : {false, true}) {
                         FastOptions on = fast(InterblockMode::Max, per_block), off = on;
                         on.isa = off.isa = isa;
@@ -537,6 +537,18 @@ TEST(FastRenderer, RefusesUnknownIsasAndWidths) {
     o.packet_width = 5;
     o.isa = Isa::Scalar;
     EXPECT_THROW(fr.render(tf, cam, settings(8, 8), o), Error);
+    // 32 lanes are built for AVX-512 only; the message names the widths there are.
+    o.packet_width = 32;
+    try {
+        fr.render(tf, cam, settings(8, 8), o);
+        ADD_FAILURE() << "32 lanes on the scalar kernels";
+    } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("use 1, 8, 16"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(packet_widths(Isa::Scalar), (std::vector<int>{1, 8, 16}));
+    EXPECT_EQ(packet_widths(Isa::Avx2), (std::vector<int>{8, 16}));
+    EXPECT_EQ(packet_widths(Isa::Avx512), (std::vector<int>{8, 16, 32}));
+    EXPECT_EQ(default_packet_width(Isa::Avx512), 32);
     EXPECT_THROW(parse_isa("neon"), Error);
     EXPECT_EQ(parse_isa("avx512"), Isa::Avx512);
 }
