@@ -114,23 +114,8 @@ void build(const KernelScene& s, uint32_t b, T* out) {
         T* slab = out + z * slab_len;
         if (open & brick_side(1, false)) copy_row(slab - row_len, dz, 0, sz * nn + (n - 1) * n);
         if (open & brick_side(1, true)) copy_row(slab + n * row_len, dz, 2, sz * nn);
-        // The n rows inside the block on y, from the sources of one (dz, 1) row of the 27:
-        // the same pointers for every row, so the loop has no decisions but the apron's two.
-        const T* mid = src[dz][1][1];
-        const T* lo = src[dz][1][0];
-        const T* hi = src[dz][1][2];
-        const T fill_mid = value[dz][1][1], fill_lo = value[dz][1][0], fill_hi = value[dz][1][2];
-        const bool use_fill = !mid && fill[dz][1][1];
-        for (int y = 0; y < n; ++y) {
-            T* row = slab + y * row_len;
-            const int at = sz * nn + y * n;
-            if (mid)
-                std::memcpy(row, mid + at, size_t(n) * sizeof(T));
-            else if (use_fill)
-                std::fill_n(row, n, fill_mid);
-            if (x_lo) row[-1] = lo ? lo[at + n - 1] : fill_lo;
-            if (x_hi) row[n] = hi ? hi[at] : fill_hi;
-        }
+        // The n rows inside the block on y all take the sources of one (dz, 1) row of the 27.
+        for (int y = 0; y < n; ++y) copy_row(slab + y * row_len, dz, 1, sz * nn + y * n);
     }
 }
 

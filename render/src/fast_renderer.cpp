@@ -40,13 +40,23 @@ int log2i(int v) {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
+/// The packet width of each slot of KernelTable::trace.
+constexpr int kSlotWidths[4] = {1, 8, 16, 32};
+
+/// The slot of KernelTable::trace for packet width w; −1 when no kernel has that width.
+int width_slot(int w) {
+    for (int i = 0; i < 4; ++i)
+        if (kSlotWidths[i] == w) return i;
+    return -1;
+}
+
 }  // namespace
 
 std::vector<int> packet_widths(Isa isa) {
     const detail::KernelTable table = kernels_for(isa);
     std::vector<int> widths;
     for (int i = 0; i < 4; ++i)
-        if (table.trace[i]) widths.push_back(i ? 4 << i : 1);
+        if (table.trace[i]) widths.push_back(kSlotWidths[i]);
     return widths;
 }
 
@@ -62,14 +72,15 @@ detail::TraceFn choose_kernel(const FastOptions& o, Isa& isa, int& width) {
     if (env && *env) {
         // FATHOM_PACKET_WIDTH overrides the ISA's default, as FATHOM_ISA does the ISA.
         const std::string text = env;
-        width =
-            text == "1" ? 1 : (text == "8" ? 8 : (text == "16" ? 16 : (text == "32" ? 32 : -1)));
+        width = -1;
+        for (const int w : kSlotWidths)
+            if (text == std::to_string(w)) width = w;
         FATHOM_THROW_IF(width < 0, InvalidArgument, "FATHOM_PACKET_WIDTH='%s': use 1, 8, 16 or 32",
                         env);
     } else if (width == 0) {
         width = default_packet_width(isa);
     }
-    const int slot = width == 1 ? 0 : (width == 8 ? 1 : (width == 16 ? 2 : (width == 32 ? 3 : -1)));
+    const int slot = width_slot(width);
     FATHOM_THROW_IF(slot < 0, InvalidArgument, "packet width %d: use 1, 8, 16 or 32", width);
     const detail::KernelTable table = kernels_for(isa);
     const detail::TraceFn fn = table.trace[slot];

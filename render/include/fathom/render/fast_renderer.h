@@ -35,8 +35,8 @@ struct FastOptions {
     /// false keeps the base step everywhere (as the reference renderer does).
     bool per_block_step = true;
     std::optional<Isa> isa;  ///< default: active_isa() (FATHOM_ISA or the best the CPU has)
-    int packet_width =
-        0;  ///< rays per packet: 1 (scalar only), 8, 16, or 32 (AVX-512 only); 0: the ISA's default
+    /// Rays per packet: 1 (scalar only), 8, 16 or 32 (AVX-512 only); 0: the ISA's default.
+    int packet_width = 0;
     bool profile = false;    ///< time the skip, sample and shade phases (costs a few %)
     /// Blocks whose nine neighbours across a face are at their own level (level 16, or with
     /// `max` any level) are sampled through bricks: per-thread copies with a one-sample apron
