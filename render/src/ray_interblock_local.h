@@ -138,8 +138,12 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
                       DualCell* dual, DualCellLanes<W>& C, float* value) {
     using F = decltype(L::set(0.0f));
     alignas(64) float p[3][W], key[3][W], changed[W];
-    for (int l = 0; l < W; ++l)
-        for (int a = 0; a < 3; ++a) p[a][l] = (bits >> l) & 1 ? lanes[l].p[a] : 0.0f;
+    for (int a = 0; a < 3; ++a)
+        for (int i = 0; i < W; i += L::size) L::store(&p[a][i], L::set(0.0f));
+    for (uint32_t left = bits; left; left &= left - 1) {
+        const int l = __builtin_ctz(left);
+        for (int a = 0; a < 3; ++a) p[a][l] = lanes[l].p[a];
+    }
     // The lanes whose dual cell is not the one they hold a copy of (update_dual_cell's test).
     for (int i = 0; i < W; i += L::size) {
         auto moved = L::set(0.0f) != L::set(0.0f);
