@@ -10,6 +10,7 @@ add_library(fathom_core
   src/transfer_function.cpp
   src/camera.cpp
   src/phantom.cpp
+  src/phantom_anatomy.cpp
   src/histogram.cpp
   src/isa.cpp
   src/huge_pages.cpp
