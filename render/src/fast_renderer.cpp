@@ -566,6 +566,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     sc.shininess = float(s.shininess);
     sc.profile = o.profile;
     sc.brick_epoch = o.bricks ? brick_epoch : 0;
+    sc.table_epoch = brick_epoch;
     sc.brick_runs = o.brick_runs;
     sc.embree = o.skip == SkipMethod::Embree;
     if (sc.embree && !embree_valid) {

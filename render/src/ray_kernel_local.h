@@ -381,6 +381,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
         return started;
     };
     P.bricks = s.brick_epoch ? &thread_bricks(s) : nullptr;
+    P.cells.memo = s.table_epoch ? &thread_dual_cells(s.table_epoch) : nullptr;
     for (int l = 0; l < W; ++l) {
         P.blk_brick[l] = -1;
         reset_lane(P, l);

@@ -431,20 +431,24 @@ inline int level_slot(int level) {
     return level ? __builtin_ctz(unsigned(level)) + 1 : 0;
 }
 
-/// The dual cell around clamped index position p, in `dc` (kept when p is still in the cell
-/// dc holds). Returns true when it changed.
-inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& dc) {
-    int lo[3];
-    bool two[3];
+/// The dual cell around clamped index position p: its lowest block and, per axis, whether it
+/// spans two blocks (one at the volume's faces).
+inline void dual_cell_at(const KernelScene& s, const float p[3], int lo[3], bool two[3]) {
     for (int a = 0; a < 3; ++a) {
         const int c = int(__builtin_floorf((p[a] - 7.5f) * 0.0625f));
         two[a] = c >= 0 && c + 1 < s.blocks_dim[a];
         lo[a] = imax(0, imin(c, s.blocks_dim[a] - 1));
         if (!two[a] && c + 1 >= s.blocks_dim[a]) lo[a] = s.blocks_dim[a] - 1;
     }
-    if (dc.lo[0] == lo[0] && dc.lo[1] == lo[1] && dc.lo[2] == lo[2] && dc.two[0] == two[0] &&
-        dc.two[1] == two[1] && dc.two[2] == two[2])
-        return false;
+}
+
+inline bool holds_dual_cell(const DualCell& dc, const int lo[3], const bool two[3]) {
+    return dc.lo[0] == lo[0] && dc.lo[1] == lo[1] && dc.lo[2] == lo[2] && dc.two[0] == two[0] &&
+           dc.two[1] == two[1] && dc.two[2] == two[2];
+}
+
+/// dc for the dual cell (lo, two) of dual_cell_at.
+inline void fill_dual_cell(const KernelScene& s, const int lo[3], const bool two[3], DualCell& dc) {
     dc.full = true;
     for (int a = 0; a < 3; ++a) {
         dc.lo[a] = lo[a];
@@ -460,7 +464,7 @@ inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& d
     }
     const int n = dc.blk[0]->level;
     dc.uniform = same && n > 0 && n < 16 ? uint8_t(n) : 0;
-    if (dc.uniform) return true;  // uniform_value needs no edge lines
+    if (dc.uniform) return;  // uniform_value needs no edge lines
     const EdgeLines& lines = edge_lines(s.interp);
     for (int a = 0; a < 3; ++a) {
         const int u = (a + 1) % 3, v = (a + 2) % 3;
@@ -477,6 +481,16 @@ inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& d
             }
         }
     }
+}
+
+/// The dual cell around clamped index position p, in `dc` (kept when p is still in the cell
+/// dc holds). Returns true when it changed.
+inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& dc) {
+    int lo[3];
+    bool two[3];
+    dual_cell_at(s, p, lo, two);
+    if (holds_dual_cell(dc, lo, two)) return false;
+    fill_dual_cell(s, lo, two, dc);
     return true;
 }
 
