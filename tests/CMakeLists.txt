@@ -31,3 +31,7 @@ target_compile_definitions(fathom_tests PRIVATE
   FATHOM_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data")
 add_dependencies(fathom_tests fathom)
 gtest_discover_tests(fathom_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The per-ISA objects keep their inline code to themselves (see the script).
+add_test(NAME Build.IsaObjectsDefineNoSharedWeakSymbols
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/isa_symbols.sh ${CMAKE_NM} ${CMAKE_BINARY_DIR})

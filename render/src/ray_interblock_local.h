@@ -10,10 +10,8 @@
 #include "ray_sampler_local.h"
 #include "ray_scene_local.h"
 
-#include <algorithm>
 #include <cstdint>
 #include <cstring>
-#include <iterator>
 #include <memory>
 
 #ifndef FATHOM_KERNEL_NS
@@ -39,7 +37,9 @@ inline DualCellMemo& thread_dual_cells(uint64_t epoch) {
     if (!memo) memo = std::make_unique<DualCellMemo>();
     if (memo->epoch != epoch) {
         memo->epoch = epoch;
-        std::fill(std::begin(memo->key), std::end(memo->key), UINT64_MAX);
+        // A plain loop, not std::fill: a library template instantiated under this file's ISA
+        // flags could be the copy the linker keeps for every ISA (ray_kernel_local.h).
+        for (uint64_t& k : memo->key) k = UINT64_MAX;
     }
     return *memo;
 }
