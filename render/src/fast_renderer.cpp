@@ -132,7 +132,9 @@ struct FastRenderer::Impl {
     KernelScene scene;
     // What the cached tables were built for.
     uint64_t blocks_generation = UINT64_MAX;
-    uint64_t brick_epoch = 0;  ///< this table's bricks (brick_cache_local.h); new on each rebuild
+    /// Identifies this block table, new on each rebuild: its bricks (brick_cache_local.h)
+    /// and dual cells (DualCellMemo) in every thread's caches.
+    uint64_t table_epoch = 0;
     int blocks_interp = -1;
     bool needed_valid = false, needed_per_block_step = false, needed_mip = false;
     std::vector<TfPoint> tf_points;
@@ -506,7 +508,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
         detail::build_kernel_blocks(pool, o.interp, blocks);
         // Bricks built from the previous table are stale now, in every thread's cache.
         static std::atomic<uint64_t> epochs{0};
-        brick_epoch = ++epochs;
+        table_epoch = ++epochs;
         blocks_generation = pool.generation();
         blocks_interp = int(o.interp);
         rebuilt = true;
@@ -565,8 +567,8 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     sc.specular = float(s.specular);
     sc.shininess = float(s.shininess);
     sc.profile = o.profile;
-    sc.brick_epoch = o.bricks ? brick_epoch : 0;
-    sc.table_epoch = brick_epoch;
+    sc.brick_epoch = o.bricks ? table_epoch : 0;
+    sc.table_epoch = table_epoch;
     sc.brick_runs = o.brick_runs;
     sc.embree = o.skip == SkipMethod::Embree;
     if (sc.embree && !embree_valid) {

@@ -10,6 +10,7 @@
 #include <array>
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <type_traits>
 
 #ifdef FATHOM_KERNEL_ARCH
@@ -483,14 +484,53 @@ inline void fill_dual_cell(const KernelScene& s, const int lo[3], const bool two
     }
 }
 
+/// One thread's dual cells by cell, filled as lanes reach them, for one block table
+/// (KernelScene::table_epoch): the rays of a tile cross the same cells, and filling one reads
+/// its eight blocks' records and edge lines. Direct-mapped; a cell's record depends only on
+/// the table, so images do not depend on what the memo held.
+struct DualCellMemo {
+    static constexpr int kBits = 8;
+    uint64_t epoch = 0;
+    uint64_t key[size_t(1) << kBits];
+    DualCell cell[size_t(1) << kBits];
+};
+
+/// This thread's memo, emptied when it last served another table than `epoch` (non-zero).
+inline DualCellMemo& thread_dual_cells(uint64_t epoch) {
+    thread_local std::unique_ptr<DualCellMemo> memo;
+    if (!memo) memo = std::make_unique<DualCellMemo>();
+    if (memo->epoch != epoch) {
+        memo->epoch = epoch;
+        // A plain loop, not std::fill: a library template instantiated under this file's ISA
+        // flags could be the copy the linker keeps for every ISA (ray_kernel_local.h).
+        for (uint64_t& k : memo->key) k = UINT64_MAX;
+    }
+    return *memo;
+}
+
 /// The dual cell around clamped index position p, in `dc` (kept when p is still in the cell
-/// dc holds). Returns true when it changed.
-inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& dc) {
+/// dc holds), through `memo` when there is one. Returns true when it changed.
+inline bool update_dual_cell(const KernelScene& s, const float p[3], DualCell& dc,
+                             DualCellMemo* memo = nullptr) {
     int lo[3];
     bool two[3];
     dual_cell_at(s, p, lo, two);
     if (holds_dual_cell(dc, lo, two)) return false;
-    fill_dual_cell(s, lo, two, dc);
+    if (!memo) {
+        fill_dual_cell(s, lo, two, dc);
+        return true;
+    }
+    const uint64_t key = ((uint64_t(lo[2]) * uint64_t(s.blocks_dim[1]) + uint64_t(lo[1])) *
+                              uint64_t(s.blocks_dim[0]) +
+                          uint64_t(lo[0]))
+                             << 3 |
+                         uint64_t(two[0]) | uint64_t(two[1]) << 1 | uint64_t(two[2]) << 2;
+    const size_t slot = size_t((key * 0x9e3779b97f4a7c15ull) >> (64 - DualCellMemo::kBits));
+    if (memo->key[slot] != key) {
+        fill_dual_cell(s, lo, two, memo->cell[slot]);
+        memo->key[slot] = key;
+    }
+    dc = memo->cell[slot];
     return true;
 }
 

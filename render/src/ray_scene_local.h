@@ -69,7 +69,7 @@ struct KernelScene {
     /// Identifies the block table the bricks copy (brick_cache_local.h); 0: no bricks.
     uint64_t brick_epoch = 0;
     /// Identifies the block table, new on each rebuild (the dual-cell memo's, in
-    /// ray_interblock_local.h); 0: no memo.
+    /// ray_sampler_local.h); 0: no memo.
     uint64_t table_epoch = 0;
     bool brick_runs = true;  ///< level-16 bricks' lanes step in brick runs (ray_brick_run_local.h)
     /// The index-space box of the needed blocks (each spans [16c − 0.5, 16c + 15.5]); rays
