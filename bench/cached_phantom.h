@@ -1,6 +1,6 @@
 #pragma once
-// A phantom packed once to the temp folder and reused by later benchmark runs. A file left by
-// an older fathom (another .fvb format version) is packed again.
+// A phantom, or a scan from the data folder, packed once to the temp folder and reused by later
+// benchmark runs. A file left by an older fathom (another .fvb format version) is packed again.
 #include <fathom/codec/fvb.h>
 #include <fathom/core/error.h>
 #include <fathom/core/phantom.h>
@@ -10,17 +10,27 @@
 
 namespace fathom::bench {
 
+/// Whether `path` is a .fvb this fathom reads.
+inline bool readable_fvb(const std::string& path) {
+    if (!std::filesystem::exists(path)) return false;
+    try {
+        FvbReader probe(path);
+    } catch (const Error&) {
+        return false;
+    }
+    return true;
+}
+
+/// The scan at `source` (a volume file or DICOM folder) packed losslessly as temp/`name`.
+inline std::string cached_scan(const char* name, const std::string& source) {
+    const std::string path = (std::filesystem::temp_directory_path() / name).string();
+    if (!readable_fvb(path)) pack_file(source, {}, path);
+    return path;
+}
+
 inline std::string cached_phantom(const char* name, Vec3i dims, Vec3d spacing) {
     const std::string path = (std::filesystem::temp_directory_path() / name).string();
-    bool usable = std::filesystem::exists(path);
-    if (usable) {
-        try {
-            FvbReader probe(path);
-        } catch (const Error&) {
-            usable = false;
-        }
-    }
-    if (!usable) {
+    if (!readable_fvb(path)) {
         PhantomSpec spec;
         spec.dims = dims;
         spec.spacing = spacing;

@@ -4,6 +4,8 @@
 // nearest-block access, fixed step), on a full-resolution pool of a 256×256×640 phantom, for
 // every ISA the CPU has and the scalar path, with the reference renderer on the same pool.
 //
+// Throughput on real CT: the same path on the LIDC chest CT from ../shared/data, per TF.
+//
 // Frame: the full-body phantom (set FATHOM_BENCH_FVB to its .fvb; by default a 512×512×848
 // quarter body is packed to /tmp) at 1024², bone preset, 30:1 data reduction, on all cores:
 // max interpolation, nearest-block access, and the reference renderer on the same pool.
@@ -154,6 +156,79 @@ void BM_ThroughputReference(benchmark::State& state) {
     report(state, st, ms);
 }
 BENCHMARK(BM_ThroughputReference)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+// ---------------------------------------------------------------------------------------
+// Throughput on real CT: the LIDC chest CT (512×512×128, 0.78×0.78×1 mm) at full resolution,
+// 512² from the front, the CLI's default step (0.5 × the finest spacing), nearest-block access,
+// no shading, one thread. Skipped, with a message, without the data folder.
+
+std::string data_root() {
+    const char* env = std::getenv("FATHOM_DATA");
+    return env && *env ? env : "../shared/data";
+}
+
+/// The LIDC scan's full-resolution pool under one TF; null with `why` set when it is missing.
+const Scene* ct_scene(const char* preset, std::string& why) {
+    static std::map<std::string, std::unique_ptr<Scene>> scenes;
+    const std::string source = data_root() + "/lidc_chest_ct_dicom";
+    if (!std::filesystem::exists(source)) {
+        why = source +
+              " not found: run from the repository root, or set FATHOM_DATA to the "
+              "folder that holds the test volumes";
+        return nullptr;
+    }
+    auto& s = scenes[preset];
+    if (!s)
+        s = std::make_unique<Scene>(bench::cached_scan("fathom-fast-bench-lidc.fvb", source),
+                                    preset, 0);
+    return s.get();
+}
+
+void BM_ThroughputCt(benchmark::State& state, const char* preset, Isa isa, int width) {
+    std::string why;
+    const Scene* s = ct_scene(preset, why);
+    if (!s) {
+        state.SkipWithError(why.c_str());
+        return;
+    }
+    if (!isa_supported(isa)) {
+        state.SkipWithError("this CPU lacks the ISA");
+        return;
+    }
+    ThreadLimit one(1);
+    FastRenderer fr(*s->pool);
+    FastOptions o;
+    o.isa = isa;
+    o.packet_width = width;
+    o.interp = InterblockMode::Nearest;
+    RenderSettings r;
+    r.width = r.height = 512;
+    r.step = {0.5, true};
+    const Camera cam = Camera::orbit(s->fvb->geometry(), 0, 0);
+    RenderStats st;
+    FastStats fs;
+    double ms = 0;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(fr.render(s->tf, cam, r, o, &st, &fs));
+        ms += st.wall_ms;
+    }
+    report(state, st, ms);
+    state.counters["lane_utilization"] = fs.lane_utilization;
+    state.counters["blocks_visited"] = double(fs.blocks_visited);
+}
+#define FATHOM_CT_THROUGHPUT(tf)                                              \
+    BENCHMARK_CAPTURE(BM_ThroughputCt, tf##_avx512_w32, #tf, Isa::Avx512, 32) \
+        ->Unit(benchmark::kMillisecond);                                      \
+    BENCHMARK_CAPTURE(BM_ThroughputCt, tf##_avx2_w16, #tf, Isa::Avx2, 16)     \
+        ->Unit(benchmark::kMillisecond);                                      \
+    BENCHMARK_CAPTURE(BM_ThroughputCt, tf##_sse42_w8, #tf, Isa::Sse42, 8)     \
+        ->Unit(benchmark::kMillisecond);                                      \
+    BENCHMARK_CAPTURE(BM_ThroughputCt, tf##_scalar_w1, #tf, Isa::Scalar, 1)   \
+        ->Unit(benchmark::kMillisecond)
+FATHOM_CT_THROUGHPUT(bodybag);
+FATHOM_CT_THROUGHPUT(soft);
+FATHOM_CT_THROUGHPUT(skin);
+FATHOM_CT_THROUGHPUT(bone);
 
 // ---------------------------------------------------------------------------------------
 // Full-body frames.
