@@ -200,12 +200,31 @@ struct XsimdLanes {
                 _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), static_cast<const int*>(base),
                                             v, on, 2));
         } else {
-            for (int j = 0; j < size; ++j) {
-                out[j] = 0;
-                if ((bits >> j) & 1)
-                    std::memcpy(out + j, static_cast<const int16_t*>(base) + idx[j] + off, 4);
-            }
+            const __m128i lane = _mm_setr_epi32(1, 2, 4, 8);
+            const __m128i on =
+                _mm_cmpeq_epi32(_mm_and_si128(_mm_set1_epi32(int(bits)), lane), lane);
+            const __m128i at = _mm_add_epi32(_mm_load_si128(reinterpret_cast<const __m128i*>(idx)),
+                                             _mm_set1_epi32(off));
+            _mm_store_si128(reinterpret_cast<__m128i*>(out), sse_gather_words(base, at, on));
         }
+    }
+    /// SSE4.2 has no gather: the 32-bit words at 16-bit samples at[j] of base where on[j] is
+    /// all ones (else 0), four scalar loads inserted in a register. (Stored lane by lane and
+    /// loaded back as a vector they stalled on store forwarding: SSE4.2 ran at a third of AVX2's
+    /// rate; BENCHMARKS.md, "Session 24".) Lanes off read sample 0, a valid address.
+    static __m128i sse_gather_words(const void* base, __m128i at, __m128i on) {
+        const __m128i safe = _mm_and_si128(at, on);
+        const int16_t* b = static_cast<const int16_t*>(base);
+        int32_t w[4];
+        std::memcpy(&w[0], b + _mm_cvtsi128_si32(safe), 4);
+        std::memcpy(&w[1], b + _mm_extract_epi32(safe, 1), 4);
+        std::memcpy(&w[2], b + _mm_extract_epi32(safe, 2), 4);
+        std::memcpy(&w[3], b + _mm_extract_epi32(safe, 3), 4);
+        __m128i v = _mm_cvtsi32_si128(w[0]);
+        v = _mm_insert_epi32(v, w[1], 1);
+        v = _mm_insert_epi32(v, w[2], 2);
+        v = _mm_insert_epi32(v, w[3], 3);
+        return _mm_and_si128(v, on);
     }
     /// For each lane where m holds, the two 16-bit samples at sample at + off of base (at
     /// holds exact non-negative integers) as floats, else 0: gather_words and split_pair in
@@ -222,15 +241,7 @@ struct XsimdLanes {
             w = _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), static_cast<const int*>(base),
                                             idx, _mm256_castps_si256(m.data), 2);
         } else {
-            alignas(64) int32_t ix[size], out[size];
-            idx.store_aligned(ix);
-            const uint32_t on = bits(m);
-            for (int j = 0; j < size; ++j) {
-                out[j] = 0;
-                if ((on >> j) & 1)
-                    std::memcpy(out + j, static_cast<const int16_t*>(base) + ix[j], 4);
-            }
-            w = I::load_aligned(out);
+            w = sse_gather_words(base, idx, _mm_castps_si128(m.data));
         }
         const I l = is_signed ? (w << 16) >> 16 : (w & I(0xffff));
         const I h = is_signed ? (w >> 16) : ((w >> 16) & I(0xffff));
