@@ -127,6 +127,7 @@ BENCHMARK_CAPTURE(BM_Throughput, scalar_w8, Isa::Scalar, 8)->Unit(benchmark::kMi
 BENCHMARK_CAPTURE(BM_Throughput, sse42_w8, Isa::Sse42, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx2_w8, Isa::Avx2, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx2_w16, Isa::Avx2, 16)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Throughput, avx2_w32, Isa::Avx2, 32)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w8, Isa::Avx512, 8)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w16, Isa::Avx512, 16)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Throughput, avx512_w32, Isa::Avx512, 32)->Unit(benchmark::kMillisecond);
@@ -219,7 +220,7 @@ void BM_ThroughputCt(benchmark::State& state, const char* preset, Isa isa, int w
 #define FATHOM_CT_THROUGHPUT(tf)                                              \
     BENCHMARK_CAPTURE(BM_ThroughputCt, tf##_avx512_w32, #tf, Isa::Avx512, 32) \
         ->Unit(benchmark::kMillisecond);                                      \
-    BENCHMARK_CAPTURE(BM_ThroughputCt, tf##_avx2_w16, #tf, Isa::Avx2, 16)     \
+    BENCHMARK_CAPTURE(BM_ThroughputCt, tf##_avx2_w32, #tf, Isa::Avx2, 32)     \
         ->Unit(benchmark::kMillisecond);                                      \
     BENCHMARK_CAPTURE(BM_ThroughputCt, tf##_sse42_w8, #tf, Isa::Sse42, 8)     \
         ->Unit(benchmark::kMillisecond);                                      \

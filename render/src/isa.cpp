@@ -5,10 +5,11 @@ namespace fathom {
 int default_packet_width(Isa isa) {
     switch (isa) {
     case Isa::Scalar: return 1;
-    // Two batches per step: 1.05-1.24× the frame rate of one for AVX2 and 1.05-1.18× for
-    // AVX-512 (BENCHMARKS.md, "Session 22"); SSE4.2 at 16 and AVX2 at 32 were mixed.
+    // Two batches per step for AVX-512: 1.05-1.18× the frame rate of one (BENCHMARKS.md,
+    // "Session 22"). Four for AVX2: 1.11-1.16× on real CT at full resolution and 1.00-1.16× on
+    // the full-body frames at 30:1 against two ("Session 24"). SSE4.2 at 16 was mixed.
     case Isa::Avx2:
-        return 16;
+        return 32;
     case Isa::Avx512:
         return 32;
     default: return 8;

@@ -9,6 +9,7 @@ KernelTable kernels_avx2() {
     KernelTable t;
     t.trace[1] = &avx2::trace<avx2::XsimdLanes<xsimd::fma3<xsimd::avx2>>, 8>;
     t.trace[2] = &avx2::trace<avx2::XsimdLanes<xsimd::fma3<xsimd::avx2>>, 16>;
+    t.trace[3] = &avx2::trace<avx2::XsimdLanes<xsimd::fma3<xsimd::avx2>>, 32>;
     return t;
 }
 

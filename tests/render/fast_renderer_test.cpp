@@ -537,7 +537,7 @@ TEST(FastRenderer, RefusesUnknownIsasAndWidths) {
     o.packet_width = 5;
     o.isa = Isa::Scalar;
     EXPECT_THROW(fr.render(tf, cam, settings(8, 8), o), Error);
-    // 32 lanes are built for AVX-512 only; the message names the widths there are.
+    // 32 lanes are built for AVX2 and AVX-512 only; the message names the widths there are.
     o.packet_width = 32;
     try {
         fr.render(tf, cam, settings(8, 8), o);
@@ -546,8 +546,9 @@ TEST(FastRenderer, RefusesUnknownIsasAndWidths) {
         EXPECT_NE(std::string(e.what()).find("use 1, 8, 16"), std::string::npos) << e.what();
     }
     EXPECT_EQ(packet_widths(Isa::Scalar), (std::vector<int>{1, 8, 16}));
-    EXPECT_EQ(packet_widths(Isa::Avx2), (std::vector<int>{8, 16}));
+    EXPECT_EQ(packet_widths(Isa::Avx2), (std::vector<int>{8, 16, 32}));
     EXPECT_EQ(packet_widths(Isa::Avx512), (std::vector<int>{8, 16, 32}));
+    EXPECT_EQ(default_packet_width(Isa::Avx2), 32);
     EXPECT_EQ(default_packet_width(Isa::Avx512), 32);
     EXPECT_THROW(parse_isa("neon"), Error);
     EXPECT_EQ(parse_isa("avx512"), Isa::Avx512);
