@@ -1,14 +1,23 @@
 #pragma once
-// A phantom, or a scan from the data folder, packed once to the temp folder and reused by later
-// benchmark runs. A file left by an older fathom (another .fvb format version) is packed again.
+// Where the benchmarks find real scans, and a phantom or a scan packed once to the temp folder and
+// reused by later benchmark runs. A file left by an older fathom (another .fvb format version) is
+// packed again.
 #include <fathom/codec/fvb.h>
 #include <fathom/core/error.h>
 #include <fathom/core/phantom.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 
 namespace fathom::bench {
+
+/// The folder of real scans: $FATHOM_DATA when set, else ../shared/data (run from the
+/// repository root).
+inline std::string data_root() {
+    const char* env = std::getenv("FATHOM_DATA");
+    return env && *env ? env : "../shared/data";
+}
 
 /// Whether `path` is a .fvb this fathom reads.
 inline bool readable_fvb(const std::string& path) {

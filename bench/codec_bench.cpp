@@ -23,6 +23,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include "cached_phantom.h"
+
 #if FATHOM_HAVE_ZSTD
 #include <zstd.h>
 #endif
@@ -76,11 +78,6 @@ struct Dataset {
     std::string fvb_path;  ///< the lossless .fvb, packed on first use
 };
 
-std::string data_root() {
-    const char* env = std::getenv("FATHOM_DATA");
-    return env && *env ? env : "../shared/data";
-}
-
 fs::path scratch_dir() {
     static const fs::path dir = [] {
         fs::path d = fs::temp_directory_path() /
@@ -103,7 +100,7 @@ Dataset load(const std::string& name) {
         } else {
             const std::string rel = name == "lidc" ? "lidc_chest_ct_dicom"
                                                    : "totalseg_ct_torso_nifti/example_ct.nii.gz";
-            const std::string path = data_root() + "/" + rel;
+            const std::string path = fathom::bench::data_root() + "/" + rel;
             if (!fs::exists(path)) {
                 d.error = path + " not found: run from the repository root, or set FATHOM_DATA "
                                  "to the folder that holds the test volumes";
@@ -639,7 +636,7 @@ void add_context() {
     std::string found = "fathom";
     for (const Peer& p : peers()) found += " " + p.name;
     benchmark::AddCustomContext("codecs", found);
-    benchmark::AddCustomContext("data_root", data_root());
+    benchmark::AddCustomContext("data_root", fathom::bench::data_root());
 #if FATHOM_HAVE_ZSTD
     benchmark::AddCustomContext("zstd", ZSTD_versionString());
 #endif

@@ -163,15 +163,10 @@ BENCHMARK(BM_ThroughputReference)->Unit(benchmark::kMillisecond)->Iterations(1);
 // 512² from the front, the CLI's default step (0.5 × the finest spacing), nearest-block access,
 // no shading, one thread. Skipped, with a message, without the data folder.
 
-std::string data_root() {
-    const char* env = std::getenv("FATHOM_DATA");
-    return env && *env ? env : "../shared/data";
-}
-
 /// The LIDC scan's full-resolution pool under one TF; null with `why` set when it is missing.
 const Scene* ct_scene(const char* preset, std::string& why) {
     static std::map<std::string, std::unique_ptr<Scene>> scenes;
-    const std::string source = data_root() + "/lidc_chest_ct_dicom";
+    const std::string source = bench::data_root() + "/lidc_chest_ct_dicom";
     if (!std::filesystem::exists(source)) {
         why = source +
               " not found: run from the repository root, or set FATHOM_DATA to the "

@@ -8,6 +8,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include "cached_phantom.h"
+
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -17,8 +19,7 @@ namespace {
 
 const fathom::Volume& volume() {
     static const fathom::Volume v = [] {
-        const char* env = std::getenv("FATHOM_DATA");
-        const std::string dir = std::string(env ? env : "../shared/data") + "/lidc_chest_ct_dicom";
+        const std::string dir = fathom::bench::data_root() + "/lidc_chest_ct_dicom";
         if (std::filesystem::exists(dir)) return fathom::read_volume(dir);
         fathom::PhantomSpec spec;
         spec.dims = {256, 256, 256};
