@@ -398,56 +398,58 @@ void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool, const T
                 }
     });
     const BlockGrid& g = pool.grid();
-    std::vector<uint8_t> run(blocks.size());
-    for (size_t b = 0; b < blocks.size(); ++b) run[b] = blocks[b].needed ? 0 : 255;
-    chebyshev_runs(run, g.blocks.x, g.blocks.y, g.blocks.z);
-    for (size_t b = 0; b < blocks.size(); ++b) blocks[b].empty_run = run[b];
+    std::vector<uint8_t> need(blocks.size()), run;
+    for (size_t b = 0; b < blocks.size(); ++b) need[b] = blocks[b].needed;
+    octant_runs(need, g.blocks.x, g.blocks.y, g.blocks.z, run);
+    for (size_t b = 0; b < blocks.size(); ++b)
+        for (int o = 0; o < 8; ++o) blocks[b].octant_run[o] = run[size_t(o) * blocks.size() + b];
 }
 
-void chebyshev_runs(std::vector<uint8_t>& run, int nx, int ny, int nz) {
-    // The two-pass chamfer over the 26 neighbours with unit weights, which is exact for L∞.
-    // Each pass visits the grid in its order; a block takes the 13 neighbours visited before
-    // it. Those in the rows already passed (the previous row, and three rows of the previous
-    // slice) are taken for a whole row at once, then the row is scanned along itself.
-    const auto up = [](uint8_t v) { return uint8_t(std::min(int(v) + 1, 255)); };
-    const auto row_at = [&](int j, int k) {
-        return &run[(size_t(k) * size_t(ny) + size_t(j)) * size_t(nx)];
-    };
-    std::vector<uint8_t> nearest(static_cast<size_t>(nx));
-    for (int pass = 0; pass < 2; ++pass) {
-        const int dir = pass == 0 ? 1 : -1;
-        for (int kk = 0; kk < nz; ++kk)
-            for (int jj = 0; jj < ny; ++jj) {
-                const int j = dir > 0 ? jj : ny - 1 - jj, k = dir > 0 ? kk : nz - 1 - kk;
-                uint8_t* row = row_at(j, k);
-                const uint8_t* passed[4];
-                int count = 0;
-                if (j - dir >= 0 && j - dir < ny) passed[count++] = row_at(j - dir, k);
-                if (k - dir >= 0 && k - dir < nz)
-                    for (int y = j - 1; y <= j + 1; ++y)
-                        if (y >= 0 && y < ny) passed[count++] = row_at(y, k - dir);
-                std::copy(row, row + nx, nearest.begin());
-                uint8_t* near = nearest.data();
-                for (int r = 0; r < count; ++r) {
-                    const uint8_t* p = passed[r];
-                    if (nx == 1) {
-                        near[0] = std::min(near[0], up(p[0]));
-                        continue;
-                    }
-                    near[0] = std::min(near[0], up(std::min(p[0], p[1])));
-                    for (int i = 1; i + 1 < nx; ++i)
-                        near[i] =
-                            std::min(near[i], up(std::min(p[i - 1], std::min(p[i], p[i + 1]))));
-                    near[nx - 1] = std::min(near[nx - 1], up(std::min(p[nx - 2], p[nx - 1])));
+void octant_runs(const std::vector<uint8_t>& need, int nx, int ny, int nz,
+                 std::vector<uint8_t>& run) {
+    // The largest empty cube with its first corner at b is one block more than the smallest of
+    // those at its seven neighbours along the octant (the 3-D form of the largest-square
+    // recurrence). The grid is visited against the octant, so that those come first, a row at
+    // a time: the six neighbours in the row before and the two rows of the slice before are
+    // taken for the whole row, then the row is scanned along itself. Outside the grid nothing
+    // is needed (255).
+    const size_t n = need.size(), row = size_t(nx);
+    run.resize(8 * n);
+    const std::vector<uint8_t> outside(row, 255);
+    parallel_for(0, 8, 1, [&](size_t o0, size_t o1) {
+        std::vector<uint8_t> ahead(row);
+        for (size_t o = o0; o < o1; ++o) {
+            uint8_t* r = run.data() + o * n;
+            const int sx = (o & 1) ? -1 : 1, sy = (o & 2) ? -1 : 1, sz = (o & 4) ? -1 : 1;
+            const auto row_at = [&](int y, int z) -> const uint8_t* {
+                if (y < 0 || z < 0 || y >= ny || z >= nz) return outside.data();
+                return r + (size_t(z) * size_t(ny) + size_t(y)) * row;
+            };
+            for (int kk = 0; kk < nz; ++kk)
+                for (int jj = 0; jj < ny; ++jj) {
+                    const int y = sy > 0 ? ny - 1 - jj : jj, z = sz > 0 ? nz - 1 - kk : kk;
+                    const uint8_t *p = row_at(y + sy, z), *q = row_at(y, z + sz),
+                                  *pq = row_at(y + sy, z + sz);
+                    for (size_t x = 0; x < row; ++x) ahead[x] = std::min({p[x], q[x], pq[x]});
+                    const size_t at = (size_t(z) * size_t(ny) + size_t(y)) * row;
+                    uint8_t* out = r + at;
+                    const uint8_t* nd = need.data() + at;
+                    // The block ahead along x, and the rows' blocks beside that one.
+                    unsigned before = 255, beside = 255;
+                    const auto scan = [&](size_t x) {
+                        const unsigned m = std::min(std::min(before, beside), unsigned(ahead[x]));
+                        // 0 for a needed block (need is 0 or 1), without a branch.
+                        before = (m + (m < 255)) & (unsigned(nd[x]) - 1u) & 255u;
+                        out[x] = uint8_t(before);
+                        beside = ahead[x];
+                    };
+                    if (sx > 0)
+                        for (size_t x = row; x-- > 0;) scan(x);
+                    else
+                        for (size_t x = 0; x < row; ++x) scan(x);
                 }
-                for (int ii = 0; ii < nx; ++ii) {
-                    const int i = dir > 0 ? ii : nx - 1 - ii, before = i - dir;
-                    uint8_t v = nearest[size_t(i)];
-                    if (before >= 0 && before < nx) v = std::min(v, up(row[before]));
-                    row[i] = v;
-                }
-            }
-    }
+        }
+    });
 }
 
 }  // namespace detail

@@ -25,9 +25,11 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
 /// sample inside it can take.
 void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool, const TransferFunction& tf,
                         bool mip, bool per_block_step);
-/// On entry run[b] is 0 for the blocks rays must sample and 255 for the others, over an
-/// nx × ny × nz grid (x fastest); on return, each block's Chebyshev distance in blocks to the
-/// nearest 0, capped at 255 (KernelBlock::empty_run).
-void chebyshev_runs(std::vector<uint8_t>& run, int nx, int ny, int nz);
+/// On entry need[b] is 1 for the blocks rays must sample, over an nx × ny × nz grid (x
+/// fastest); on return run[o · n + b] is, for each octant o of directions (bit a set: down axis
+/// a), the side of the largest cube of blocks b + (±i, ±j, ±k), 0 ≤ i, j, k < side, signs by
+/// o, with no needed block in the grid, capped at 255 (KernelBlock::octant_run).
+void octant_runs(const std::vector<uint8_t>& need, int nx, int ny, int nz,
+                 std::vector<uint8_t>& run);
 
 }  // namespace fathom::detail

@@ -20,9 +20,11 @@ struct KernelBlock {
     uint8_t last[3] = {0, 0, 0};  ///< last sample index covering real voxels, per axis
     uint8_t step_table = 0;       ///< which opacity-corrected TF table: step × 2^step_table
     uint8_t needed = 0;           ///< 1 when rays must sample it
-    /// Chebyshev distance, in blocks, to the nearest needed block (0 for a needed one, at most
-    /// 255): every block within empty_run − 1 of this one can be skipped in one jump.
-    uint8_t empty_run = 0;
+    /// Per octant of ray directions (bit a set: the ray goes down axis a), the side in blocks
+    /// of the largest cube with this block as its first corner, reaching along the octant,
+    /// that holds no needed block (0 for a needed one, at most 255; octant_runs): a ray in
+    /// that octant leaves the cube in one jump.
+    uint8_t octant_run[8] = {0, 0, 0, 0, 0, 0, 0, 0};
     /// 1 when it and all 26 neighbours are at level 16 or not resident: near its faces every
     /// interpolation mode is then trilinear over the voxel grid (renormalized over resident
     /// voxels, or with the means for nearest-block access).

@@ -51,6 +51,7 @@ template <int W> struct RayPacket {
     DualCellLanes<W> cells;  ///< their copies for interblock_lanes
     // Per-lane DDA over the block grid (index space, double precision).
     int cell[W][3], step[W][3];
+    int octant[W];  ///< KernelBlock::octant_run's index for the lane's direction
     double tmax[W][3], tdelta[W][3];
     double o[W][3], d[W][3];
     double t_in[W], t_exit[W], t_end[W];
@@ -121,15 +122,17 @@ template <int W> void set_cell_bounds(RayPacket<W>& P, int l) {
     }
 }
 
-/// Jumps lane l out of the cube of half-width h blocks around its cell (all of them known not
-/// needed) into the cell it enters next; false when that is past the ray's end or the grid.
+/// Jumps lane l out of the cube of h blocks a side that starts at its cell and reaches along
+/// its direction (all of them known not needed) into the cell it enters next; false when that
+/// is past the ray's end or the grid.
 template <int W> bool leap(const KernelScene& s, RayPacket<W>& P, int l, int h) {
     double t = 1e300;
     int axis = -1;
     for (int a = 0; a < 3; ++a) {
         const double d = P.d[l][a];
         if (P.step[l][a] == 0) continue;
-        const double face = P.step[l][a] > 0 ? (P.cell[l][a] + h + 1) * 16.0 - 0.5 : (P.cell[l][a] - h) * 16.0 - 0.5;
+        const double face = P.step[l][a] > 0 ? (P.cell[l][a] + h) * 16.0 - 0.5
+                                             : (P.cell[l][a] - h + 1) * 16.0 - 0.5;
         const double ta = (face - P.o[l][a]) / d;
         if (ta < t) {
             t = ta;
@@ -137,13 +140,16 @@ template <int W> bool leap(const KernelScene& s, RayPacket<W>& P, int l, int h) 
         }
     }
     if (axis < 0 || t >= P.t_end[l]) return false;
-    const int exit_cell = P.cell[l][axis] + P.step[l][axis] * (h + 1);
+    const int exit_cell = P.cell[l][axis] + P.step[l][axis] * h;
     if (exit_cell < 0 || exit_cell >= s.blocks_dim[axis]) return false;
     for (int a = 0; a < 3; ++a) {
-        if (a == axis) continue;
+        if (a == axis || P.step[l][a] == 0) continue;
         // Inside the cube on the other axes, up to rounding.
         const int c = int(__builtin_floor((P.o[l][a] + P.d[l][a] * t + 0.5) / 16.0));
-        P.cell[l][a] = imax(imax(0, P.cell[l][a] - h), imin(c, imin(s.blocks_dim[a] - 1, P.cell[l][a] + h)));
+        const int far = P.cell[l][a] + P.step[l][a] * (h - 1);
+        const int lo = imax(0, imin(P.cell[l][a], far)),
+                  hi = imin(s.blocks_dim[a] - 1, imax(P.cell[l][a], far));
+        P.cell[l][a] = imax(lo, imin(c, hi));
     }
     P.cell[l][axis] = exit_cell;
     P.t_in[l] = dmax(P.t_in[l], t);
@@ -169,9 +175,10 @@ template <int W> bool next_block(const KernelScene& s, RayPacket<W>& P, int l, b
         first = false;
         const KernelBlock& e = block_at(s, P.cell[l][0], P.cell[l][1], P.cell[l][2]);
         if (!e.needed) {
-            if (e.empty_run >= 2) {
-                // Every block within empty_run − 1 of this one is skipped: leave that cube.
-                if (!leap(s, P, l, e.empty_run - 1)) return false;
+            const int h = e.octant_run[P.octant[l]];
+            if (h >= 2) {
+                // The cube of h blocks a side ahead of the ray is skipped: leave it.
+                if (!leap(s, P, l, h)) return false;
                 first = true;
             }
             continue;
@@ -389,6 +396,7 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
         P.step[l][a] = d > 1e-300 ? 1 : (d < -1e-300 ? -1 : 0);
         P.tdelta[l][a] = P.step[l][a] ? 16.0 / __builtin_fabs(d) : 1e300;
     }
+    P.octant[l] = (P.step[l][0] < 0) | (P.step[l][1] < 0) << 1 | (P.step[l][2] < 0) << 2;
     set_cell_bounds(P, l);
     return next_block(s, P, l, true, n);
 }

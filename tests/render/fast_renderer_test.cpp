@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstring>
 #include <memory>
+#include <random>
 
 namespace fathom {
 
@@ -646,6 +647,44 @@ TEST(FastRendererHardCases, ThinAnisotropicAndOddVolumes) {
                 expect_agrees(*pool, p.volume, tf, cam, settings(40, 40), c.what);
             }
     }
+}
+
+TEST(FastRendererHardCases, SparseBlocksAcrossEmptySpaceAreAllMet) {
+    // Small bright specks in a few blocks of an empty 6 x 6 x 6-block volume: the DDA leaps
+    // over the empty cubes between them in every octant of directions, and a leap one block
+    // too far, or to the wrong cell, loses a speck (a pixel far off the reference).
+    VolumeGeometry g;
+    g.dims = {96, 90, 93};
+    g.spacing = {1, 1, 1.25};
+    Volume v(g, VoxelType::Int16, "specks");
+    v.modality = "CT";
+    v.units = "HU";
+    for (size_t n = 0; n < v.voxel_count(); ++n) v.set_physical(n, -1000);
+    std::mt19937 rng(11);
+    for (int speck = 0; speck < 14; ++speck) {
+        const int x0 = std::uniform_int_distribution<int>(1, g.dims.x - 5)(rng);
+        const int y0 = std::uniform_int_distribution<int>(1, g.dims.y - 5)(rng);
+        const int z0 = std::uniform_int_distribution<int>(1, g.dims.z - 5)(rng);
+        for (int k = z0; k < z0 + 4; ++k)
+            for (int j = y0; j < y0 + 4; ++j)
+                for (int i = x0; i < x0 + 4; ++i) v.set_physical(v.index(i, j, k), 1000);
+    }
+    const Packed p = pack(std::move(v), "specks");
+    const FvbReader r(p.path);
+    const auto pool = full_pool(r);
+    const TransferFunction tf({{-1000, {1, 1, 1}, 0},
+                               {300, {1, 1, 1}, 0},
+                               {301, {1, 0.9, 0.8}, 0.9},
+                               {2000, {1, 0.9, 0.8}, 0.9}});
+    // Oblique views in the eight octants, and views along the axes, whose rays leave a cube
+    // through the face where the speck's block lies.
+    for (double az : {20.0, 110.0, 200.0, 290.0})
+        for (double el : {-35.0, 40.0})
+            expect_agrees(*pool, p.volume, tf, Camera::orbit(r.geometry(), az, el),
+                          settings(64, 64), "specks, oblique");
+    for (double az : {0.0, 90.0, 180.0, 270.0})
+        expect_agrees(*pool, p.volume, tf, Camera::orbit(r.geometry(), az, 0), settings(64, 64),
+                      "specks, along an axis");
 }
 
 }  // namespace fathom

@@ -199,10 +199,11 @@ TEST(RayKernel, InterblockLanesFollowTheirCopyOfTheCell) {
     }
 }
 
-TEST(RayKernel, EmptyRunsAreChebyshevDistancesToTheNearestNeededBlock) {
-    // Against the definition: the largest per-axis block distance to the nearest needed block,
-    // capped at 255. Grids one block thin, longer than the cap, with no needed block at all,
-    // and random ones.
+TEST(RayKernel, OctantRunsAreTheLargestEmptyCubesAheadOfEachBlock) {
+    // Against the definition: for each octant of directions, the side of the largest cube
+    // with the block as its first corner and reaching along the octant that holds no needed
+    // block, capped at 255. Grids one block thin, longer than the cap, with no needed block at
+    // all, and random ones.
     std::mt19937 rng(5);
     struct Case {
         int nx, ny, nz;
@@ -213,28 +214,34 @@ TEST(RayKernel, EmptyRunsAreChebyshevDistancesToTheNearestNeededBlock) {
           Case{1, 7, 9, 0.1}, Case{2, 3, 1, 0.3}, Case{9, 8, 7, 0.0}, Case{9, 8, 7, 0.01},
           Case{32, 32, 40, 0.002}, Case{17, 5, 23, 0.05}, Case{6, 6, 6, 0.5}}) {
         const size_t n = size_t(c.nx) * size_t(c.ny) * size_t(c.nz);
-        std::vector<uint8_t> run(n);
+        std::vector<uint8_t> need(n), run;
         std::vector<int> needed;
         for (size_t b = 0; b < n; ++b) {
-            const bool need = std::uniform_real_distribution<double>(0, 1)(rng) < c.density;
-            run[b] = need ? 0 : 255;
-            if (need) needed.push_back(int(b));
+            need[b] = std::uniform_real_distribution<double>(0, 1)(rng) < c.density;
+            if (need[b]) needed.push_back(int(b));
         }
         if (c.nx == 300 && c.nz == 1) {
-            run[0] = 0;  // distances past the cap along one row
+            need[0] = 1;  // distances past the cap along one row
             needed.push_back(0);
         }
-        detail::chebyshev_runs(run, c.nx, c.ny, c.nz);
-        for (size_t b = 0; b < n; ++b) {
-            const int x = int(b) % c.nx, y = int(b) / c.nx % c.ny, z = int(b) / (c.nx * c.ny);
-            int want = 255;
-            for (int q : needed) {
-                const int qx = q % c.nx, qy = q / c.nx % c.ny, qz = q / (c.nx * c.ny);
-                want = std::min(want,
-                                std::max({std::abs(x - qx), std::abs(y - qy), std::abs(z - qz)}));
+        detail::octant_runs(need, c.nx, c.ny, c.nz, run);
+        ASSERT_EQ(run.size(), 8 * n);
+        for (int o = 0; o < 8; ++o) {
+            const int sign[3] = {(o & 1) ? -1 : 1, (o & 2) ? -1 : 1, (o & 4) ? -1 : 1};
+            for (size_t b = 0; b < n; ++b) {
+                const int p[3] = {int(b) % c.nx, int(b) / c.nx % c.ny, int(b) / (c.nx * c.ny)};
+                int want = 255;  // a cube of side h + 1 holds q ahead when its reach is h
+                for (int q : needed) {
+                    const int d[3] = {sign[0] * (q % c.nx - p[0]),
+                                      sign[1] * (q / c.nx % c.ny - p[1]),
+                                      sign[2] * (q / (c.nx * c.ny) - p[2])};
+                    if (d[0] >= 0 && d[1] >= 0 && d[2] >= 0)
+                        want = std::min(want, std::max({d[0], d[1], d[2]}));
+                }
+                ASSERT_EQ(int(run[size_t(o) * n + b]), want)
+                    << c.nx << "x" << c.ny << "x" << c.nz << " octant " << o << " block " << p[0]
+                    << "," << p[1] << "," << p[2];
             }
-            ASSERT_EQ(int(run[b]), want)
-                << c.nx << "x" << c.ny << "x" << c.nz << " block " << x << "," << y << "," << z;
         }
     }
 }
