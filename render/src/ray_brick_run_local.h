@@ -32,6 +32,8 @@ uint32_t brick16_lanes(const RayPacket<W>& P) {
 /// classify, the compositing and the advance of trace_stream, with the same operations in the
 /// same order (so each sample and colour is what the general step gives), but with the
 /// packet's position and colour in registers and none of the general step's lane sorting.
+/// Only what a level-16 brick makes redundant is left out: the box test (enter_block keeps
+/// the fast range inside the box) and the scale by blk_inv_f (1).
 /// Stops before a step in which a marching lane leaves its fast range (the general step takes
 /// it). A lane whose advance flags it (opaque, or at its block's exit) is marked in `check`
 /// and parks: it takes no further step, its state as the general step would leave it. The run
@@ -83,11 +85,11 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             for (int a = 0; a < 3; ++a) {
                 const auto x = L::load(org[a] + i) + L::load(dir[a] + i) * t;
                 const auto local = x - L::load(&P.blk_org[a][i]);
-                ok = ok & (local >= L::set(-0.5f)) & (local < L::set(15.5f)) &
-                     (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i]));
+                // The fast range, which lies in the block's box (enter_block).
+                ok = ok & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i]));
+                // Level 16: a sample per voxel (blk_inv_f is 1).
                 const auto c =
-                    L::min(L::max(local * L::load(P.blk_inv_f + i), L::load(&P.blk_first[a][i])),
-                           L::load(&P.blk_last[a][i]));
+                    L::min(L::max(local, L::load(&P.blk_first[a][i])), L::load(&P.blk_last[a][i]));
                 c0[a] = L::floor(c);
                 f[b][a] = c - c0[a];
             }

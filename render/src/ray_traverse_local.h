@@ -240,6 +240,12 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
                 }
             }
         }
+        // The fast range within the block's box [−0.5, 15.5), so that one pair of tests
+        // holds both (the largest float below 15.5 bounds the box above).
+        for (int a = 0; a < 3; ++a) {
+            P.blk_lo[a][l] = P.blk_lo[a][l] < -0.5f ? -0.5f : P.blk_lo[a][l];
+            P.blk_hi[a][l] = P.blk_hi[a][l] > 15.5f - 0x1p-20f ? 15.5f - 0x1p-20f : P.blk_hi[a][l];
+        }
         P.blk_n[l] = e.level;
         P.blk_full[l] = e.full_neighbourhood != 0;
         ++n.blocks_visited;
