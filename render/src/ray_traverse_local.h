@@ -88,6 +88,9 @@ inline bool clip_box(const double o[3], const double d[3], const double lo[3], c
 template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
                                   double t_exit, KernelCounters& n);
 
+/// The largest float below 15.5, a block's box's top in local voxel coordinates.
+constexpr float kBoxTop = 15.5f - 0x1p-20f;
+
 /// Pins block `block`'s brick in c, building it on a miss; *origin is its sample (0, 0, 0).
 inline int brick_acquire(BrickCache& c, const KernelScene& s, uint32_t block, int level,
                          const void** origin, KernelCounters& n) {
@@ -206,9 +209,10 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
             P.blk_last[a][l] = float(e.last[a]);
             P.blk_first[a][l] = 0;
             // A block that is not resident (visible mean, hand-made pools only) takes the
-            // position-based path.
-            P.blk_lo[a][l] = e.level ? e.fast_lo[a] : 1e30f;
-            P.blk_hi[a][l] = e.level ? e.fast_hi[a] : -1e30f;
+            // position-based path. The fast range is kept inside the block's box [−0.5, 15.5)
+            // (kBoxTop: the largest float below 15.5), so that one pair of tests holds both.
+            P.blk_lo[a][l] = e.level ? (e.fast_lo[a] < -0.5f ? -0.5f : e.fast_lo[a]) : 1e30f;
+            P.blk_hi[a][l] = e.level ? (e.fast_hi[a] > kBoxTop ? kBoxTop : e.fast_hi[a]) : -1e30f;
         }
         P.blk_inv_f[l] = e.inv_f;
         P.blk_row[l] = float(e.level);
@@ -234,17 +238,11 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
                 }
                 if (e.brick_open & brick_side(a, true)) {
                     P.blk_last[a][l] = float(e.level);
-                    P.blk_hi[a][l] = 15.5f;
+                    P.blk_hi[a][l] = kBoxTop;
                 } else if (e.brick_clip & brick_side(a, true)) {
                     P.blk_hi[a][l] = top;
                 }
             }
-        }
-        // The fast range within the block's box [−0.5, 15.5), so that one pair of tests
-        // holds both (the largest float below 15.5 bounds the box above).
-        for (int a = 0; a < 3; ++a) {
-            P.blk_lo[a][l] = P.blk_lo[a][l] < -0.5f ? -0.5f : P.blk_lo[a][l];
-            P.blk_hi[a][l] = P.blk_hi[a][l] > 15.5f - 0x1p-20f ? 15.5f - 0x1p-20f : P.blk_hi[a][l];
         }
         P.blk_n[l] = e.level;
         P.blk_full[l] = e.full_neighbourhood != 0;
