@@ -20,6 +20,7 @@ add_executable(fathom_tests
   render/interblock_test.cpp
   render/fast_renderer_test.cpp
   render/ray_kernel_test.cpp
+  render/ray_traverse_test.cpp
   cli/cli_test.cpp
   bench/report_test.cpp
 )
