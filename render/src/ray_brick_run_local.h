@@ -32,8 +32,8 @@ uint32_t brick16_lanes(const RayPacket<W>& P) {
 /// classify, the compositing and the advance of trace_stream, with the same operations in the
 /// same order (so each sample and colour is what the general step gives), but with the
 /// packet's position and colour in registers and none of the general step's lane sorting.
-/// Only what a level-16 brick makes redundant is left out: the box test (enter_block keeps
-/// the fast range inside the box) and the scale by blk_inv_f (1).
+/// Only what is redundant here is left out: the box test (enter_block keeps the fast range
+/// inside the box) and the scale by blk_inv_f (1 at level 16).
 /// Stops before a step in which a marching lane leaves its fast range (the general step takes
 /// it). A lane whose advance flags it (opaque, or at its block's exit) is marked in `check`
 /// and parks: it takes no further step, its state as the general step would leave it. The run

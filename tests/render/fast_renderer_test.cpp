@@ -651,8 +651,10 @@ TEST(FastRendererHardCases, ThinAnisotropicAndOddVolumes) {
 
 TEST(FastRendererHardCases, SparseBlocksAcrossEmptySpaceAreAllMet) {
     // Small bright specks in a few blocks of an empty 6 x 6 x 6-block volume: the DDA leaps
-    // over the empty cubes between them in every octant of directions, and a leap one block
-    // too far, or to the wrong cell, loses a speck (a pixel far off the reference).
+    // over the empty cubes between them in every octant of directions, and a leap that ends a
+    // ray, or lands two blocks too far, loses a speck (a pixel far off the reference). One
+    // block too far skips only a block needed for the blend band beside a speck, which this
+    // cannot see: ray_traverse_test.cpp checks the blocks entered themselves.
     VolumeGeometry g;
     g.dims = {96, 90, 93};
     g.spacing = {1, 1, 1.25};

@@ -24,12 +24,11 @@ struct Grid {
     std::vector<detail::KernelBlock> blocks;
     detail::KernelScene scene;
 
-    Grid(int nx, int ny, int nz, double density, bool leaps, std::mt19937& rng) : n{nx, ny, nz} {
-        const size_t count = size_t(nx) * size_t(ny) * size_t(nz);
+    /// need[b]: 1 for the blocks rays must sample (x fastest).
+    Grid(int nx, int ny, int nz, const std::vector<uint8_t>& need, bool leaps) : n{nx, ny, nz} {
+        const size_t count = need.size();
         blocks.resize(count);
-        std::vector<uint8_t> need(count), run;
-        for (size_t b = 0; b < count; ++b)
-            need[b] = std::uniform_real_distribution<double>(0, 1)(rng) < density;
+        std::vector<uint8_t> run;
         detail::octant_runs(need, nx, ny, nz, run);
         for (size_t b = 0; b < count; ++b) {
             detail::KernelBlock& e = blocks[b];
@@ -78,10 +77,10 @@ TEST(RayTraverse, LeapsEnterTheBlocksThatSteppingEnters) {
     int rays = 0, entries = 0;
     for (const Case c : {Case{13, 11, 17, 0.03}, Case{9, 20, 7, 0.1}, Case{24, 24, 6, 0.01},
                          Case{5, 5, 40, 0.2}}) {
-        std::mt19937 grid_rng(unsigned(c.nx * 1000 + c.nz));
-        std::mt19937 same = grid_rng;
-        const Grid leaping(c.nx, c.ny, c.nz, c.density, true, grid_rng);
-        const Grid stepping(c.nx, c.ny, c.nz, c.density, false, same);
+        std::vector<uint8_t> need(size_t(c.nx) * size_t(c.ny) * size_t(c.nz));
+        for (uint8_t& b : need) b = std::uniform_real_distribution<double>(0, 1)(rng) < c.density;
+        const Grid leaping(c.nx, c.ny, c.nz, need, true);
+        const Grid stepping(c.nx, c.ny, c.nz, need, false);
         const double size[3] = {16.0 * c.nx, 16.0 * c.ny, 16.0 * c.nz};
         std::uniform_real_distribution<double> u(-0.2, 1.2), dir(-1, 1);
         for (int i = 0; i < 3000; ++i) {
