@@ -7,6 +7,7 @@ add_executable(fathom_tests
   core/phantom_test.cpp
   core/volume_test.cpp
   core/volume_io_test.cpp
+  core/slice_positions_test.cpp
   core/camera_test.cpp
   core/data_test.cpp
   core/parallel_test.cpp

@@ -3,6 +3,8 @@
 #include <fathom/core/error.h>
 #include <fathom/core/volume_io.h>
 
+#include "slice_positions_local.h"
+
 #include <gdcmReader.h>
 #include <itkGDCMImageIO.h>
 #include <itkGDCMSeriesFileNames.h>
@@ -19,6 +21,7 @@
 #include <malloc.h>
 #include <unistd.h>
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -532,13 +535,43 @@ void gunzip_file(const fs::path& in, const fs::path& out) {
     FATHOM_THROW_IF(!o, Io, "%s: cannot write the unwrapped copy", in.c_str());
 }
 
+/// The `count` numbers of decimal-string element (group, elem) of ds; false when it is absent
+/// or holds anything else.
+bool ds_numbers(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int count, double* out) {
+    const gdcm::Tag tag(group, elem);
+    if (!ds.FindDataElement(tag)) return false;
+    const gdcm::ByteValue* bv = ds.GetDataElement(tag).GetByteValue();
+    if (!bv) return false;
+    const std::string text(bv->GetPointer(), bv->GetLength());
+    size_t at = 0;
+    for (int i = 0; i < count; ++i) {
+        const size_t end = std::min(text.find('\\', at), text.size());
+        size_t b = at, e = end;
+        while (b < e && (text[b] == ' ' || text[b] == '+')) ++b;
+        while (e > b && (text[e - 1] == ' ' || text[e - 1] == '\0')) --e;
+        const auto r = std::from_chars(text.data() + b, text.data() + e, out[i]);
+        if (r.ec != std::errc() || r.ptr != text.data() + e || !std::isfinite(out[i])) return false;
+        if (i + 1 < count && end == text.size()) return false;
+        at = end + 1;
+    }
+    return true;
+}
+
 /// GDCM reads a slice with truncated pixel data without complaint; check each file's pixel
-/// data element holds a whole frame before the series reader runs. Returns whether every file
-/// has the same pixel format and rescale (BitsAllocated, BitsStored, PixelRepresentation,
+/// data element holds a whole frame before the series reader runs. Then check that the slices'
+/// positions make an evenly spaced, unsheared stack in one orientation (check_slice_positions;
+/// `unread`: the folder's files outside the series, for its message). Returns whether every
+/// file has the same pixel format and rescale (BitsAllocated, BitsStored, PixelRepresentation,
 /// RescaleIntercept and RescaleSlope, as written), so that GDCM rescales each into one type.
-bool check_dicom_files(const std::string& dir, const std::vector<std::string>& files) {
+bool check_dicom_files(const std::string& dir, const std::vector<std::string>& files,
+                       const std::vector<std::string>& unread) {
     bool same = true;
     std::string first;
+    // Positions and orientation, when every slice has them (ImagePositionPatient,
+    // ImageOrientationPatient); without them the reader has no geometry to check.
+    std::vector<detail::SlicePosition> slices;
+    double orientation[6] = {};
+    bool placed = true;
     for (const std::string& f : files) {
         gdcm::Reader r;
         r.SetFileName(f.c_str());
@@ -585,7 +618,24 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
         }
         if (&f == &files.front()) first = format;
         same = same && format == first;
+        detail::SlicePosition slice;
+        slice.name = name;
+        double iop[6];
+        if (placed && ds_numbers(ds, 0x0020, 0x0032, 3, slice.position) &&
+            ds_numbers(ds, 0x0020, 0x0037, 6, iop)) {
+            if (slices.empty()) std::copy_n(iop, 6, orientation);
+            for (int i = 0; i < 6; ++i)
+                FATHOM_THROW_IF(std::abs(iop[i] - orientation[i]) > 1e-3, CorruptData,
+                                "%s: slice %s is oriented otherwise than slice %s "
+                                "(ImageOrientationPatient); a volume needs one orientation: read "
+                                "the slices of one orientation only",
+                                dir.c_str(), name.c_str(), slices.front().name.c_str());
+            slices.push_back(slice);
+        } else {
+            placed = false;
+        }
     }
+    if (placed) detail::check_slice_positions(dir, orientation, slices, unread);
     return same;
 }
 
@@ -701,7 +751,22 @@ Volume read_dicom_series(const std::string& dir, const std::string& series_uid) 
     FATHOM_THROW_IF(files.empty(), CorruptData, "%s: series %s has no files", dir.c_str(),
                     uid.c_str());
 
-    const bool same_format = check_dicom_files(dir, files);
+    // The folder's files that are not slices of this series (unreadable, or of other series),
+    // named when the slices' positions show a gap.
+    std::vector<std::string> unread;
+    {
+        std::vector<std::string> in_series;
+        for (const std::string& f : files) in_series.push_back(fs::path(f).filename().string());
+        std::sort(in_series.begin(), in_series.end());
+        for (const auto& p : entries) {
+            std::string name = p.filename().string();
+            if (any_gz && ends_with(lower(name), ".gz")) name = name.substr(0, name.size() - 3);
+            if (!std::binary_search(in_series.begin(), in_series.end(), name))
+                unread.push_back(p.filename().string());
+        }
+        std::sort(unread.begin(), unread.end());
+    }
+    const bool same_format = check_dicom_files(dir, files, unread);
 
     auto io = itk::GDCMImageIO::New();
     IOComponent type = IOComponent::FLOAT;

@@ -128,14 +128,18 @@ TEST(DatasetDetails, FolderWithTwoSeriesIsRefusedWithTheirUidsAndSeriesPicksOne)
     FATHOM_REQUIRE_DATA(ct, "lidc_chest_ct_dicom");
     FATHOM_REQUIRE_DATA(mr, "xa30i_mr_t1w_sag_dicom_gz");
     const std::string dir = test::scratch_dir("two-series");
-    int n = 0;
+    // Whole series: a few slices picked from each would be unevenly spaced, and refused.
+    size_t ct_slices = 0, mr_slices = 0;
     for (const auto& e : std::filesystem::directory_iterator(ct))
-        if (e.path().extension() == ".dcm" && n++ < 4)
+        if (e.path().extension() == ".dcm") {
             std::filesystem::copy_file(e.path(), dir + "/ct-" + e.path().filename().string());
-    n = 0;
+            ++ct_slices;
+        }
     for (const auto& e : std::filesystem::directory_iterator(mr))
-        if (e.path().string().find(".dcm.gz") != std::string::npos && n++ < 3)
+        if (e.path().string().find(".dcm.gz") != std::string::npos) {
             std::filesystem::copy_file(e.path(), dir + "/mr-" + e.path().filename().string());
+            ++mr_slices;
+        }
     std::string message;
     try {
         read_volume(dir);
@@ -160,7 +164,7 @@ TEST(DatasetDetails, FolderWithTwoSeriesIsRefusedWithTheirUidsAndSeriesPicksOne)
         slices += size_t(v.dims().z);
         EXPECT_TRUE(v.modality == "CT" || v.modality == "MR");
     }
-    EXPECT_EQ(slices, 7u);  // 4 CT slices + 3 MR slices, each series on its own
+    EXPECT_EQ(slices, ct_slices + mr_slices);  // each series on its own
     ReadOptions bad;
     bad.series_uid = "1.2.3.4.5";
     EXPECT_THROW(read_volume(dir, bad), Error);

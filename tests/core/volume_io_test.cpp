@@ -6,9 +6,10 @@
 
 #include <gtest/gtest.h>
 
-#include <filesystem>
-#include <cstring>
 #include <zlib.h>
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
 
 namespace fathom {
 
@@ -279,6 +280,30 @@ TEST(BadInput, DicomTruncatedSlice) {
     } catch (const Error& e) {
         EXPECT_EQ(e.code(), ErrorCode::CorruptData) << e.what();
     }
+}
+
+TEST(BadInput, DicomSeriesWithAnUnreadableSlice) {
+    // A slice whose header is cut off is no slice of the series to GDCM; without a check the
+    // other 127 were stacked at their mean spacing (1.008 mm), the slices past the gap
+    // misplaced by up to a millimetre.
+    FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
+    const std::string dir = scratch_dir("lidc_gap");
+    std::vector<std::filesystem::path> slices;
+    for (const auto& e : std::filesystem::directory_iterator(lidc))
+        if (e.path().extension() == ".dcm") slices.push_back(e.path());
+    std::sort(slices.begin(), slices.end());
+    ASSERT_GT(slices.size(), 10u);
+    const std::string cut = slices[5].filename().string();
+    for (const auto& p : slices) {
+        std::string bytes = read_file(p.string());
+        if (p.filename() == cut) bytes.resize(1000);
+        write_file(dir + "/" + p.filename().string(), bytes);
+    }
+    expect_error(dir, ErrorCode::CorruptData, "a slice is missing");
+    expect_error(dir, ErrorCode::CorruptData, cut);
+    // The same folder without that file: the gap is still refused.
+    std::filesystem::remove(dir + "/" + cut);
+    expect_error(dir, ErrorCode::CorruptData, "a slice is missing");
 }
 
 TEST(VolumeIo, DicomSliceWithItsOwnRescaleKeepsItsValues) {
