@@ -558,7 +558,8 @@ bool ds_numbers(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int coun
 }
 
 /// GDCM reads a slice with truncated pixel data without complaint; check each file's pixel
-/// data element holds a whole frame before the series reader runs. Then check that the slices'
+/// data element holds a whole frame, and every slice the first one's size and pixel spacing,
+/// before the series reader runs. Then check that the slices'
 /// positions make an evenly spaced, unsheared stack in one orientation (check_slice_positions;
 /// `unread`: the folder's files outside the series, for its message). Returns whether every
 /// file has the same pixel format and rescale (BitsAllocated, BitsStored, PixelRepresentation,
@@ -572,6 +573,9 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
     std::vector<detail::SlicePosition> slices;
     double orientation[6] = {};
     bool placed = true;
+    long first_rows = 0, first_cols = 0;
+    double first_spacing[2] = {0, 0};
+    bool first_spaced = false;
     for (const std::string& f : files) {
         gdcm::Reader r;
         r.SetFileName(f.c_str());
@@ -593,6 +597,32 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
         FATHOM_THROW_IF(rows <= 0 || cols <= 0 || bits <= 0 || !ds.FindDataElement(pixel_tag),
                         CorruptData, "%s: slice %s lacks Rows, Columns, BitsAllocated or PixelData",
                         dir.c_str(), name.c_str());
+        // Every slice must share the first one's frame: the reader takes its size and pixel
+        // spacing for all (another size fails deep in ITK, another spacing passed silently).
+        double spacing[2] = {0, 0};
+        const bool spaced = ds_numbers(ds, 0x0028, 0x0030, 2, spacing);
+        if (&f == &files.front()) {
+            first_rows = rows;
+            first_cols = cols;
+            first_spaced = spaced;
+            std::copy_n(spacing, 2, first_spacing);
+        }
+        const std::string first_name = fs::path(files.front()).filename().string();
+        FATHOM_THROW_IF(rows != first_rows || cols != first_cols, CorruptData,
+                        "%s: slice %s is %ld x %ld pixels where slice %s is %ld x %ld (Columns, "
+                        "Rows); a volume needs slices of one size: read one series of one size",
+                        dir.c_str(), name.c_str(), cols, rows, first_name.c_str(), first_cols,
+                        first_rows);
+        FATHOM_THROW_IF(
+            spaced != first_spaced ||
+                (spaced &&
+                 (std::abs(spacing[0] - first_spacing[0]) > 1e-4 * std::abs(first_spacing[0]) ||
+                  std::abs(spacing[1] - first_spacing[1]) > 1e-4 * std::abs(first_spacing[1]))),
+            CorruptData,
+            "%s: slice %s has another PixelSpacing than slice %s (%g x %g mm against "
+            "%g x %g); a volume needs one pixel spacing: read one series of one spacing",
+            dir.c_str(), name.c_str(), first_name.c_str(), spacing[0], spacing[1], first_spacing[0],
+            first_spacing[1]);
         const gdcm::DataElement& pd = ds.GetDataElement(pixel_tag);
         if (const gdcm::ByteValue* bv = pd.GetByteValue()) {  // uncompressed
             const size_t need = size_t(rows) * size_t(cols) * size_t((bits + 7) / 8);

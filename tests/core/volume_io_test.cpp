@@ -306,6 +306,39 @@ TEST(BadInput, DicomSeriesWithAnUnreadableSlice) {
     expect_error(dir, ErrorCode::CorruptData, "a slice is missing");
 }
 
+TEST(BadInput, DicomSliceOfAnotherSizeOrPixelSpacing) {
+    // One slice with its Rows halved, or its PixelSpacing changed (implicit VR, as LIDC is).
+    FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
+    struct Edit {
+        const char* folder;
+        std::string from, to, message;
+    };
+    const Edit edits[] = {
+        {"lidc_rows", std::string("\x28\x00\x10\x00\x02\x00\x00\x00\x00\x02", 10),
+         std::string("\x28\x00\x10\x00\x02\x00\x00\x00\x00\x01", 10), "512 x 256 pixels"},
+        {"lidc_spacing", "0.78125\\0.78125", "0.80000\\0.80000", "another PixelSpacing"},
+    };
+    for (const Edit& edit : edits) {
+        const std::string dir = scratch_dir(edit.folder);
+        std::vector<std::filesystem::path> slices;
+        for (const auto& e : std::filesystem::directory_iterator(lidc))
+            if (e.path().extension() == ".dcm") slices.push_back(e.path());
+        std::sort(slices.begin(), slices.end());
+        ASSERT_GT(slices.size(), 10u);
+        for (size_t i = 0; i < slices.size(); ++i) {
+            std::string bytes = read_file(slices[i].string());
+            if (i == 7) {
+                const size_t at = bytes.find(edit.from);
+                ASSERT_NE(at, std::string::npos) << edit.folder << ": not in " << slices[i];
+                bytes.replace(at, edit.from.size(), edit.to);
+            }
+            write_file(dir + "/" + slices[i].filename().string(), bytes);
+        }
+        expect_error(dir, ErrorCode::CorruptData, edit.message);
+        expect_error(dir, ErrorCode::CorruptData, slices[7].filename().string());
+    }
+}
+
 TEST(VolumeIo, DicomSliceWithItsOwnRescaleKeepsItsValues) {
     // Series whose slices share one rescale are read in GDCM's integer output type; one slice
     // with another slope (here 0.5, so its values are not integers) must send the series down
