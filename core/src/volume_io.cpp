@@ -557,13 +557,14 @@ bool ds_numbers(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int coun
     return true;
 }
 
-/// GDCM reads a slice with truncated pixel data without complaint; check each file's pixel
-/// data element holds a whole frame, and every slice the first one's size and pixel spacing,
-/// before the series reader runs. Then check that the slices'
-/// positions make an evenly spaced, unsheared stack in one orientation (check_slice_positions;
-/// `unread`: the folder's files outside the series, for its message). Returns whether every
-/// file has the same pixel format and rescale (BitsAllocated, BitsStored, PixelRepresentation,
-/// RescaleIntercept and RescaleSlope, as written), so that GDCM rescales each into one type.
+/// Checks, before the series reader runs, what GDCM and ITK would let pass: each file's pixel
+/// data element holds a whole frame (GDCM reads a truncated slice without complaint); every
+/// slice has the first one's size and pixel spacing (ITK takes the first one's for all); the
+/// slices share one orientation and their positions make an evenly spaced, unsheared stack
+/// (check_slice_positions; `unread`: the folder's files outside the series, for its message).
+/// Returns whether every file has the same pixel format and rescale (BitsAllocated,
+/// BitsStored, PixelRepresentation, RescaleIntercept and RescaleSlope, as written), so that
+/// GDCM rescales each into one type.
 bool check_dicom_files(const std::string& dir, const std::vector<std::string>& files,
                        const std::vector<std::string>& unread) {
     bool same = true;
