@@ -29,9 +29,17 @@ std::string unread_note(const std::vector<std::string>& unread) {
 
 }  // namespace
 
-void check_slice_positions(const std::string& source, const double orientation[6],
-                           const std::vector<SlicePosition>& slices,
+void check_slice_positions(const std::string& source, const std::vector<SlicePosition>& slices,
                            const std::vector<std::string>& unread) {
+    if (slices.empty()) return;
+    const double* orientation = slices.front().orientation;
+    for (const SlicePosition& slice : slices)
+        for (int i = 0; i < 6; ++i)
+            FATHOM_THROW_IF(std::abs(slice.orientation[i] - orientation[i]) > 1e-3, CorruptData,
+                            "%s: slice %s is oriented otherwise than slice %s "
+                            "(ImageOrientationPatient); a volume needs one orientation: read the "
+                            "slices of one orientation only",
+                            source.c_str(), slice.name.c_str(), slices.front().name.c_str());
     if (slices.size() < 2) return;
     const double* row = orientation;
     const double* col = orientation + 3;

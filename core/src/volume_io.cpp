@@ -567,16 +567,21 @@ bool ds_numbers(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int coun
 /// GDCM rescales each into one type.
 bool check_dicom_files(const std::string& dir, const std::vector<std::string>& files,
                        const std::vector<std::string>& unread) {
+    // What every slice must share with the first: the reader takes the first one's frame (its
+    // size and pixel spacing) for all, and rescales into one type only where `format` agrees.
+    struct Frame {
+        long rows = 0, cols = 0;
+        bool spaced = false;  ///< PixelSpacing present
+        double spacing[2] = {0, 0};
+        std::string format;
+    };
+    Frame first;
+    const std::string first_name = fs::path(files.front()).filename().string();
     bool same = true;
-    std::string first;
-    // Positions and orientation, when every slice has them (ImagePositionPatient,
+    // Positions and orientations, when every slice has them (ImagePositionPatient,
     // ImageOrientationPatient); without them the reader has no geometry to check.
     std::vector<detail::SlicePosition> slices;
-    double orientation[6] = {};
     bool placed = true;
-    long first_rows = 0, first_cols = 0;
-    double first_spacing[2] = {0, 0};
-    bool first_spaced = false;
     for (const std::string& f : files) {
         gdcm::Reader r;
         r.SetFileName(f.c_str());
@@ -598,32 +603,26 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
         FATHOM_THROW_IF(rows <= 0 || cols <= 0 || bits <= 0 || !ds.FindDataElement(pixel_tag),
                         CorruptData, "%s: slice %s lacks Rows, Columns, BitsAllocated or PixelData",
                         dir.c_str(), name.c_str());
-        // Every slice must share the first one's frame: the reader takes its size and pixel
-        // spacing for all (another size fails deep in ITK, another spacing passed silently).
-        double spacing[2] = {0, 0};
-        const bool spaced = ds_numbers(ds, 0x0028, 0x0030, 2, spacing);
-        if (&f == &files.front()) {
-            first_rows = rows;
-            first_cols = cols;
-            first_spaced = spaced;
-            std::copy_n(spacing, 2, first_spacing);
-        }
-        const std::string first_name = fs::path(files.front()).filename().string();
-        FATHOM_THROW_IF(rows != first_rows || cols != first_cols, CorruptData,
+        Frame frame;
+        frame.rows = rows;
+        frame.cols = cols;
+        frame.spaced = ds_numbers(ds, 0x0028, 0x0030, 2, frame.spacing);
+        if (&f == &files.front()) first = frame;
+        // Another size fails deep in ITK; another spacing would be read as the first one's.
+        FATHOM_THROW_IF(rows != first.rows || cols != first.cols, CorruptData,
                         "%s: slice %s is %ld x %ld pixels where slice %s is %ld x %ld (Columns, "
                         "Rows); a volume needs slices of one size: read one series of one size",
-                        dir.c_str(), name.c_str(), cols, rows, first_name.c_str(), first_cols,
-                        first_rows);
-        FATHOM_THROW_IF(
-            spaced != first_spaced ||
-                (spaced &&
-                 (std::abs(spacing[0] - first_spacing[0]) > 1e-4 * std::abs(first_spacing[0]) ||
-                  std::abs(spacing[1] - first_spacing[1]) > 1e-4 * std::abs(first_spacing[1]))),
-            CorruptData,
-            "%s: slice %s has another PixelSpacing than slice %s (%g x %g mm against "
-            "%g x %g); a volume needs one pixel spacing: read one series of one spacing",
-            dir.c_str(), name.c_str(), first_name.c_str(), spacing[0], spacing[1], first_spacing[0],
-            first_spacing[1]);
+                        dir.c_str(), name.c_str(), cols, rows, first_name.c_str(), first.cols,
+                        first.rows);
+        const auto apart = [](double a, double b) { return std::abs(a - b) > 1e-4 * std::abs(b); };
+        FATHOM_THROW_IF(frame.spaced != first.spaced ||
+                            (frame.spaced && (apart(frame.spacing[0], first.spacing[0]) ||
+                                              apart(frame.spacing[1], first.spacing[1]))),
+                        CorruptData,
+                        "%s: slice %s has another PixelSpacing than slice %s (%g x %g mm against "
+                        "%g x %g); a volume needs one pixel spacing: read one series of one spacing",
+                        dir.c_str(), name.c_str(), first_name.c_str(), frame.spacing[0],
+                        frame.spacing[1], first.spacing[0], first.spacing[1]);
         const gdcm::DataElement& pd = ds.GetDataElement(pixel_tag);
         if (const gdcm::ByteValue* bv = pd.GetByteValue()) {  // uncompressed
             const size_t need = size_t(rows) * size_t(cols) * size_t((bits + 7) / 8);
@@ -638,8 +637,9 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
                             "truncated",
                             dir.c_str(), name.c_str(), unsigned(bv->GetLength()), need);
         }
-        std::string format = std::to_string(bits) + "|" + std::to_string(us(0x0101)) + "|" +
-                             std::to_string(us(0x0103)) + "|";
+        std::string& format = frame.format;
+        format = std::to_string(bits) + "|" + std::to_string(us(0x0101)) + "|" +
+                 std::to_string(us(0x0103)) + "|";
         for (const uint16_t elem : {uint16_t(0x1052), uint16_t(0x1053)}) {
             const gdcm::Tag tag(0x0028, elem);
             const gdcm::ByteValue* bv =
@@ -647,26 +647,15 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
             format +=
                 (bv ? std::string(bv->GetPointer(), bv->GetLength()) : std::string("-")) + "|";
         }
-        if (&f == &files.front()) first = format;
-        same = same && format == first;
+        if (&f == &files.front()) first.format = format;
+        same = same && format == first.format;
         detail::SlicePosition slice;
         slice.name = name;
-        double iop[6];
-        if (placed && ds_numbers(ds, 0x0020, 0x0032, 3, slice.position) &&
-            ds_numbers(ds, 0x0020, 0x0037, 6, iop)) {
-            if (slices.empty()) std::copy_n(iop, 6, orientation);
-            for (int i = 0; i < 6; ++i)
-                FATHOM_THROW_IF(std::abs(iop[i] - orientation[i]) > 1e-3, CorruptData,
-                                "%s: slice %s is oriented otherwise than slice %s "
-                                "(ImageOrientationPatient); a volume needs one orientation: read "
-                                "the slices of one orientation only",
-                                dir.c_str(), name.c_str(), slices.front().name.c_str());
-            slices.push_back(slice);
-        } else {
-            placed = false;
-        }
+        placed = placed && ds_numbers(ds, 0x0020, 0x0032, 3, slice.position) &&
+                 ds_numbers(ds, 0x0020, 0x0037, 6, slice.orientation);
+        if (placed) slices.push_back(std::move(slice));
     }
-    if (placed) detail::check_slice_positions(dir, orientation, slices, unread);
+    if (placed) detail::check_slice_positions(dir, slices, unread);
     return same;
 }
 
