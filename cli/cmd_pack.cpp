@@ -5,6 +5,7 @@
 
 #include <fathom/codec/fvb.h>
 #include <fathom/core/parallel.h>
+#include <fathom/core/text_file.h>
 
 #include <cstdio>
 #include <memory>
@@ -75,6 +76,7 @@ Command add_unpack(CLI::App& app) {
         ->check(CLI::Range(0, 4096));
     return {sub, [o]() {
                 ThreadLimit limit(o->threads);
+                check_output_path(o->out);  // before the decode
                 const FvbReader r(o->in);
                 Progress progress("unpack");
                 const Volume v = r.decode_volume(o->level, [&](size_t d, size_t t) {

@@ -19,12 +19,20 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 
 namespace fathom::cli {
+
+namespace {
+/// The farthest an explicit camera's eye or target may lie from the patient origin, in mm (a
+/// kilometre: any view of a scan, with room for numerics that stay finite).
+constexpr double kMaxCameraMm = 1e6;
+}  // namespace
 
 Command add_render(CLI::App& app) {
     struct Opts {
@@ -52,8 +60,10 @@ Command add_render(CLI::App& app) {
     sub->add_option("--stats", o->stats, "Write frame statistics as JSON to this file");
     sub->add_option("--azimuth", o->azimuth,
                     "Orbit angle about the patient's long axis, degrees (0 anterior, 90 left)")
+        ->check(finite_number())
         ->capture_default_str();
     sub->add_option("--elevation", o->elevation, "Orbit elevation, degrees (90 = from above)")
+        ->check(finite_number())
         ->check(CLI::Range(-90.0, 90.0))
         ->capture_default_str();
     sub->add_option("--zoom", o->zoom, "Zoom (1 fits the volume)")
@@ -61,6 +71,7 @@ Command add_render(CLI::App& app) {
         ->capture_default_str();
     sub->add_option("--perspective", o->perspective,
                     "Perspective projection with this vertical field of view, degrees")
+        ->check(finite_number())
         ->check(CLI::Range(1.0, 160.0));
     sub->add_option("--eye", o->eye, "Explicit camera position x,y,z (mm, LPS)");
     sub->add_option("--target", o->target, "Explicit camera target x,y,z (mm, LPS)");
@@ -120,10 +131,44 @@ Command add_render(CLI::App& app) {
                 if (!o->frames.empty()) {
                     FATHOM_THROW_IF(o->frames.rfind("orbit:", 0) != 0, InvalidArgument,
                                     "--frames '%s': expected orbit:N", o->frames.c_str());
-                    frames = std::atoi(o->frames.c_str() + 6);
+                    const std::string n = o->frames.substr(6);
+                    FATHOM_THROW_IF(
+                        n.empty() || n.find_first_not_of("0123456789") != std::string::npos ||
+                            n.size() > 6,
+                        InvalidArgument, "--frames '%s': expected orbit:N, N a whole number",
+                        o->frames.c_str());
+                    frames = std::atoi(n.c_str());
                     FATHOM_THROW_IF(frames < 1 || frames > 100000, InvalidArgument,
                                     "--frames '%s': N must be in 1..100000", o->frames.c_str());
                 }
+                // Explicit cameras: finite, within reach of the patient, and an up that is a
+                // direction (scaled, so that no product of huge components overflows).
+                Vec3d eye, target, up;
+                if (!o->eye.empty()) {
+                    eye = parse_vec3(o->eye, "--eye");
+                    target = parse_vec3(o->target, "--target");
+                    up = parse_vec3(o->up, "--up");
+                    for (const auto& [v, flag] :
+                         {std::pair{eye, "--eye"}, std::pair{target, "--target"}})
+                        for (int a = 0; a < 3; ++a)
+                            FATHOM_THROW_IF(std::abs(v[a]) > kMaxCameraMm, InvalidArgument,
+                                            "%s: %g mm is beyond the %g mm fathom accepts; give "
+                                            "patient coordinates in mm",
+                                            flag, v[a], kMaxCameraMm);
+                    const double big = std::max({std::abs(up.x), std::abs(up.y), std::abs(up.z)});
+                    FATHOM_THROW_IF(big == 0, InvalidArgument, "--up: give a direction, not 0,0,0");
+                    up = up * (1.0 / big);
+                    FATHOM_THROW_IF(length(target - eye) < 1e-9, InvalidArgument,
+                                    "--eye and --target: they are the same point; give a target "
+                                    "away from the eye");
+                    FATHOM_THROW_IF(length(cross(normalize(target - eye), normalize(up))) < 1e-9,
+                                    InvalidArgument,
+                                    "--eye, --target and --up: the view direction must not be "
+                                    "parallel to up");
+                }
+                // Every output is checked before any work: a mistyped folder costs no render.
+                check_image_path(o->out);
+                if (!o->stats.empty()) check_output_path(o->stats);
                 // The fast renderer always reads a block pool: a .fvb as it is, any other
                 // volume packed losslessly into a temporary .fvb first. The reference renderer
                 // reads the pool only with --budget.
@@ -171,16 +216,9 @@ Command add_render(CLI::App& app) {
                     const double az = o->azimuth + 360.0 * f / frames;
                     Camera cam;
                     if (!o->eye.empty()) {
-                        cam.eye = parse_vec3(o->eye, "--eye");
-                        cam.target = parse_vec3(o->target, "--target");
-                        cam.up = parse_vec3(o->up, "--up");
-                        FATHOM_THROW_IF(length(cam.target - cam.eye) < 1e-9, InvalidArgument,
-                                        "--eye and --target: they are the same point; give a "
-                                        "target away from the eye");
-                        FATHOM_THROW_IF(length(cross(cam.target - cam.eye, cam.up)) < 1e-9,
-                                        InvalidArgument,
-                                        "--eye, --target and --up: the view direction must not be "
-                                        "parallel to up");
+                        cam.eye = eye;
+                        cam.target = target;
+                        cam.up = up;
                         cam.perspective = o->perspective > 0;
                         cam.fov_deg = o->perspective > 0 ? o->perspective : 30;
                         cam.view_height_mm = 2.0 * geom.radius() / o->zoom;

@@ -156,6 +156,18 @@ CLI::Validator sign_check(bool strict, const char* name) {
 CLI::Validator positive_number() {
     return sign_check(true, "POSITIVE");
 }
+CLI::Validator finite_number() {
+    return CLI::Validator(
+        [](std::string& text) -> std::string {
+            try {
+                (void)to_double(text, "");
+            } catch (const Error&) {
+                return "is not a finite number: '" + text + "'";
+            }
+            return {};
+        },
+        "NUMBER", "NUMBER");
+}
 CLI::Validator non_negative_number() {
     return sign_check(false, "NONNEGATIVE");
 }

@@ -48,6 +48,8 @@ namespace fathom::cli {
 /// Checks for numeric options (CLI11's PositiveNumber and NonNegativeNumber print their range
 /// up to DBL_MAX in full): "must be greater than 0, got -2", "is not a number: 'abc'".
 CLI::Validator positive_number();
+/// Any finite number (CLI11's ranges let NaN through).
+CLI::Validator finite_number();
 CLI::Validator non_negative_number();
 
 /// The options every command that reads a volume shares: --raw and --series.

@@ -1,6 +1,7 @@
 #include <fathom/core/color.h>
 #include <fathom/core/error.h>
 #include <fathom/core/image.h>
+#include <fathom/core/text_file.h>
 
 #include "image_oiio_module.h"
 
@@ -283,6 +284,12 @@ void write_image(const std::string& path, const Image& image) {
         throw_io(path, detail::format("renaming '%s' into place failed: %s", tmp.path.c_str(),
                                       std::strerror(errno)));
     tmp.armed = false;
+}
+
+void check_image_path(const std::string& path) {
+    std::string ext;
+    (void)kind_of(path, &ext);
+    check_output_path(path);
 }
 
 Image read_image(const std::string& path) {

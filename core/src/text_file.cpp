@@ -30,4 +30,23 @@ void write_text_atomic(const std::string& path, const std::string& text) {
     FATHOM_THROW_IF(bool(ec), Io, "%s: cannot rename into place (%s)", path.c_str(), ec.message().c_str());
 }
 
+void check_output_path(const std::string& path) {
+    namespace fs = std::filesystem;
+    FATHOM_THROW_IF(path.empty(), InvalidArgument, "the output file name is empty");
+    std::error_code ec;
+    FATHOM_THROW_IF(fs::is_directory(fs::path(path), ec), Io,
+                    "%s: is a folder; give the output a file name", path.c_str());
+    fs::path dir = fs::path(path).parent_path();
+    if (dir.empty()) dir = ".";
+    const fs::file_status st = fs::status(dir, ec);
+    FATHOM_THROW_IF(!fs::exists(st), Io,
+                    "%s: cannot create: folder '%s' does not exist; create it first", path.c_str(),
+                    dir.c_str());
+    FATHOM_THROW_IF(!fs::is_directory(st), Io, "%s: cannot create: '%s' is not a folder",
+                    path.c_str(), dir.c_str());
+    FATHOM_THROW_IF(::access(dir.c_str(), W_OK | X_OK) != 0, Io,
+                    "%s: cannot create in folder '%s' (%s); check that it is writable",
+                    path.c_str(), dir.c_str(), std::strerror(errno));
+}
+
 }  // namespace fathom

@@ -47,8 +47,18 @@ void VolumeGeometry::validate(const std::string& source) const {
         FATHOM_THROW_IF(!(spacing[a] > 0) || !std::isfinite(spacing[a]), CorruptData,
                         "%s: spacing %d is %g mm; spacing must be positive and finite",
                         source.c_str(), a, spacing[a]);
+        // Far beyond any scan (a nanometre to a kilometre a voxel), and the volume's extent and
+        // its square stay finite however many voxels it has.
+        FATHOM_THROW_IF(spacing[a] < 1e-6 || spacing[a] > 1e6, CorruptData,
+                        "%s: spacing %d is %g mm; fathom accepts 1e-06 to 1e+06 mm (is the unit "
+                        "right?)",
+                        source.c_str(), a, spacing[a]);
         FATHOM_THROW_IF(!std::isfinite(origin[a]), CorruptData, "%s: origin %d is not finite",
                         source.c_str(), a);
+        FATHOM_THROW_IF(std::abs(origin[a]) > 1e9, CorruptData,
+                        "%s: origin %d is %g mm; fathom accepts up to 1e+09 mm from the patient "
+                        "origin (is the unit right?)",
+                        source.c_str(), a, origin[a]);
     }
     // 2^40 voxels is far beyond any scan and keeps byte counts well inside size_t.
     FATHOM_THROW_IF(double(dims.x) * dims.y * dims.z > double(1ull << 40), CorruptData,

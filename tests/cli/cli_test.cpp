@@ -79,6 +79,62 @@ TEST(Cli, UsageErrorsExitTwo) {
     EXPECT_FALSE(fs::exists(out + ".nrrd"));
 }
 
+TEST(Cli, RenderRefusesNonFiniteAnglesAndCamerasOutOfReach) {
+    // CLI11's ranges let NaN through, and huge coordinates overflow the camera's arithmetic:
+    // each once rendered a blank image with exit code 0.
+    const std::string& p = small_phantom();
+    const std::string out = scratch_dir("camera") + "/x.png";
+    const std::string base = "render '" + p + "' -o '" + out + "' --size 16x16 ";
+    for (const auto& [args, needs] :
+         {std::pair<std::string, std::string>{"--azimuth nan", "--azimuth: is not a finite number"},
+          {"--azimuth inf", "--azimuth: is not a finite number"},
+          {"--elevation nan", "--elevation: is not a finite number"},
+          {"--perspective nan", "--perspective: is not a finite number"},
+          {"--eye 1e308,0,0 --target 0,0,0", "--eye: 1e+308 mm is beyond"},
+          {"--eye 0,0,0 --target 0,-2e6,0", "--target: -2e+06 mm is beyond"},
+          {"--eye 0,-500,0 --target 0,0,0 --up 0,0,0", "--up: give a direction"},
+          {"--frames orbit:3:x", "--frames 'orbit:3:x': expected orbit:N"},
+          {"--frames orbit:", "--frames 'orbit:': expected orbit:N"}}) {
+        const auto r = run_fathom(base + args);
+        EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.out;
+        EXPECT_NE(r.out.find(needs), std::string::npos) << args << "\n" << r.out;
+    }
+    EXPECT_FALSE(fs::exists(out));
+    // Huge but finite components of up are a direction like any other.
+    const auto up = run_fathom(base + "--eye 0,-5000,0 --target 0,0,0 --up 0,1e300,1e308");
+    EXPECT_EQ(up.exit_code, 0) << up.out;
+}
+
+TEST(Cli, RenderChecksItsOutputsBeforeAnyWork) {
+    // A mistyped output folder fails at once, before the volume is read or a frame rendered,
+    // and leaves nothing behind: not the image when only --stats is wrong, not the first
+    // frames of an orbit.
+    const std::string& p = small_phantom();
+    const std::string dir = scratch_dir("outputs");
+    const std::string missing = dir + "/no-such-folder";
+    for (const auto& [args, needs] :
+         {std::pair<std::string, std::string>{"-o '" + missing + "/x.png'",
+                                              "folder '" + missing + "' does not exist"},
+          {"-o '" + dir + "/x.png' --stats '" + missing + "/s.json'", "does not exist"},
+          {"-o '" + dir + "/x.png' --stats '" + dir + "'", "is a folder"},
+          {"-o '" + dir + "/x.png' --frames orbit:3 --stats '" + missing + "/s.json'",
+           "does not exist"}}) {
+        const auto r = run_fathom("render '" + p + "' --size 16x16 " + args);
+        EXPECT_EQ(r.exit_code, 3) << args << "\n" << r.out;
+        EXPECT_NE(r.out.find(needs), std::string::npos) << args << "\n" << r.out;
+        // The volume was not packed: no "packing" or render line, one error line.
+        EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << r.out;
+    }
+    const auto bmp = run_fathom("render '" + p + "' --size 16x16 -o '" + dir + "/x.bmp'");
+    EXPECT_EQ(bmp.exit_code, 2) << bmp.out;
+    std::set<std::string> names;
+    for (const auto& e : fs::directory_iterator(dir)) names.insert(e.path().filename().string());
+    EXPECT_TRUE(names.empty()) << *names.begin();
+    const auto unpack = run_fathom("unpack '" + p + "' -o '" + missing + "/u.nrrd'");
+    EXPECT_EQ(unpack.exit_code, 3) << unpack.out;
+    EXPECT_NE(unpack.out.find("does not exist"), std::string::npos) << unpack.out;
+}
+
 TEST(Cli, PngNeedsNoModuleAndOtherFormatsNameTheMissingOne) {
     // PNG goes through libpng; EXR and TIFF through the OpenImageIO module, loaded on use.
     const std::string& p = small_phantom();
@@ -327,13 +383,16 @@ TEST(Cli, DamagedFvbExitsThree) {
     const std::string good = test::read_file(fvb);
     write_file(dir + "/cut.fvb", good.substr(0, good.size() / 2));
     for (const char* cmd : {"info", "unpack", "render"}) {
-        const auto r = run_fathom(std::string(cmd) + " '" + dir + "/cut.fvb' -o '" + dir + "/o.nrrd'");
+        const std::string out = std::string(cmd) == "render" ? "/o.png" : "/o.nrrd";
+        const auto r =
+            run_fathom(std::string(cmd) + " '" + dir + "/cut.fvb' -o '" + dir + out + "'");
         if (std::string(cmd) == "info") continue;  // info takes no -o: usage error checked below
         EXPECT_EQ(r.exit_code, 3) << cmd << r.out;
         EXPECT_NE(r.out.find("cut.fvb"), std::string::npos) << r.out;
     }
     EXPECT_EQ(run_fathom("info '" + dir + "/cut.fvb'").exit_code, 3);
     EXPECT_FALSE(fs::exists(dir + "/o.nrrd"));
+    EXPECT_FALSE(fs::exists(dir + "/o.png"));
     EXPECT_EQ(run_fathom("pack '" + small_phantom() + "' -o '" + dir + "/x.fvb' --max-error 5").exit_code, 2);
     EXPECT_EQ(run_fathom("pack '" + small_phantom() + "' -o '" + dir + "/x.fvb' --lossy").exit_code, 2);
 }

@@ -36,6 +36,25 @@ TEST(Volume, ValidateRejectsNonsenseGeometry) {
     EXPECT_THROW(g.validate("x"), Error);
     g.direction = Mat3::identity();
     EXPECT_NO_THROW(g.validate("x"));
+    // Spacings and origins no scan has, whose extent or its square would overflow a camera's
+    // arithmetic (a blank image, exit 0, before they were refused).
+    for (double bad : {1e300, 2e6, 1e-7}) {
+        g.spacing = {1, bad, 1};
+        EXPECT_THROW(g.validate("x"), Error) << bad;
+    }
+    g.spacing = {1e-6, 1e6, 0.3};  // the bounds themselves
+    EXPECT_NO_THROW(g.validate("x"));
+    g.spacing = {1, 1, 1};
+    g.origin = {0, 0, -1e300};
+    try {
+        g.validate("scan.nrrd");
+        ADD_FAILURE() << "an origin of -1e300 mm passed";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::CorruptData);
+        EXPECT_NE(std::string(e.what()).find("scan.nrrd: origin 2"), std::string::npos) << e.what();
+    }
+    g.origin = {-1e9, 1e9, 0};
+    EXPECT_NO_THROW(g.validate("x"));
 }
 
 TEST(Volume, PhysicalValuesUseRescaleAndClampOnStore) {

@@ -29,6 +29,11 @@ struct Image {
 /// never leaves a partial file. Throws Error(Io) or Error(InvalidArgument) (bad extension).
 void write_image(const std::string& path, const Image& image);
 
+/// Throws what write_image would for `path` before any pixels exist: Error(InvalidArgument)
+/// for an extension it cannot write, Error(Io) where no file can be created
+/// (check_output_path).
+void check_image_path(const std::string& path);
+
 /// Reads any image OpenImageIO knows into linear RGB (alpha = 1 when absent).
 /// 8- and 16-bit files are taken to be sRGB-encoded; float files linear.
 /// Throws Error(Io) when missing, Error(CorruptData) when unreadable.

@@ -8,4 +8,9 @@ namespace fathom {
 /// write never leaves a partial file. Throws Error(Io) naming the file.
 void write_text_atomic(const std::string& path, const std::string& text);
 
+/// Throws Error(Io) naming `path` unless a file can be created there: its folder exists, is a
+/// folder and is writable, and `path` is not itself a folder. Commands call it for each output
+/// before any work, so a mistyped output path costs no render or decode.
+void check_output_path(const std::string& path);
+
 }  // namespace fathom
