@@ -26,6 +26,8 @@
 #include <filesystem>
 #include <memory>
 
+#include <unistd.h>
+
 namespace fathom::cli {
 
 namespace {
@@ -212,6 +214,10 @@ Command add_render(CLI::App& app) {
                 Image img;         // reused between the frames of an orbit
                 LodSelection sel;  // likewise
                 nlohmann::json j;
+                // An orbit's frames show progress on a terminal's stderr when stdout, where
+                // each frame's line goes, is not that terminal (batch mode: stdout to a file).
+                std::unique_ptr<Progress> progress;
+                if (frames > 1 && ::isatty(1) != 1) progress = std::make_unique<Progress>("frames");
                 for (int f = 0; f < frames; ++f) {
                     const double az = o->azimuth + 360.0 * f / frames;
                     Camera cam;
@@ -314,6 +320,8 @@ Command add_render(CLI::App& app) {
                                     fj["decode_ms"].get<double>(),
                                     double(pool->resident_bytes()) / (1 << 20));
                     std::printf("\n");
+                    std::fflush(stdout);  // a log file follows the orbit frame by frame
+                    if (progress) progress->update(double(f + 1), double(frames));
                 }
                 if (frames > 1) j["frames"] = frame_stats;
                 if (!o->stats.empty()) write_text_atomic(o->stats, j.dump(2) + "\n");
