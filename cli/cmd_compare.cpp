@@ -3,6 +3,7 @@
 #include "options.h"
 
 #include <fathom/core/image.h>
+#include <fathom/core/text_file.h>
 #include <fathom/render/compare.h>
 
 #include <nlohmann/json.hpp>
@@ -28,6 +29,11 @@ Command add_compare(CLI::App& app) {
         ->check(positive_number());
     sub->add_flag("--json", o->json, "Print JSON: delta_e_rms, delta_e6, delta_e_max");
     return {sub, [o]() {
+                if (!o->heatmap.empty()) {
+                    check_not_input(o->heatmap, o->a, "--heatmap");
+                    check_not_input(o->heatmap, o->b, "--heatmap");
+                    check_image_path(o->heatmap);
+                }
                 const Image a = read_image(o->a), b = read_image(o->b);
                 const ImageDiff d = compare_images(a, b);
                 if (!o->heatmap.empty()) write_image(o->heatmap, delta_e_heatmap(d, o->heat_max));

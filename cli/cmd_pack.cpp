@@ -41,6 +41,7 @@ Command add_pack(CLI::App& app) {
                                 "--max-error and --ratio need --lossy");
                 FATHOM_THROW_IF(o->lossy && !(o->max_error > 0) && !(o->ratio > 0),
                                 InvalidArgument, "--lossy needs --max-error E or --ratio R");
+                check_not_input(o->out, o->in, "-o");
                 ThreadLimit limit(o->threads);
                 Progress progress("pack");
                 PackOptions p;
@@ -76,6 +77,7 @@ Command add_unpack(CLI::App& app) {
         ->check(CLI::Range(0, 4096));
     return {sub, [o]() {
                 ThreadLimit limit(o->threads);
+                check_not_input(o->out, o->in, "-o");
                 check_output_path(o->out);  // before the decode
                 const FvbReader r(o->in);
                 Progress progress("unpack");

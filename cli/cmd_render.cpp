@@ -170,7 +170,18 @@ Command add_render(CLI::App& app) {
                 }
                 // Every output is checked before any work: a mistyped folder costs no render.
                 check_image_path(o->out);
-                if (!o->stats.empty()) check_output_path(o->stats);
+                if (!o->stats.empty()) {
+                    check_output_path(o->stats);
+                    check_not_input(o->stats, o->file, "--stats");
+                    check_not_input(o->stats, o->tf, "--stats");
+                    std::error_code ec;
+                    FATHOM_THROW_IF(std::filesystem::weakly_canonical(o->stats, ec) ==
+                                        std::filesystem::weakly_canonical(o->out, ec),
+                                    InvalidArgument,
+                                    "--stats '%s' is the image's file too; give it its own",
+                                    o->stats.c_str());
+                }
+                check_not_input(o->out, o->file, "-o");
                 // The fast renderer always reads a block pool: a .fvb as it is, any other
                 // volume packed losslessly into a temporary .fvb first. The reference renderer
                 // reads the pool only with --budget.

@@ -49,4 +49,12 @@ void check_output_path(const std::string& path) {
                     path.c_str(), dir.c_str(), std::strerror(errno));
 }
 
+void check_not_input(const std::string& path, const std::string& input, const char* flag) {
+    std::error_code ec;
+    FATHOM_THROW_IF(std::filesystem::equivalent(path, input, ec), InvalidArgument,
+                    "%s '%s' is the input %s; write the output elsewhere (fathom never "
+                    "overwrites its input)",
+                    flag, path.c_str(), input.c_str());
+}
+
 }  // namespace fathom

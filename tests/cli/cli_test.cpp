@@ -135,6 +135,41 @@ TEST(Cli, RenderChecksItsOutputsBeforeAnyWork) {
     EXPECT_NE(unpack.out.find("does not exist"), std::string::npos) << unpack.out;
 }
 
+TEST(Cli, NoCommandOverwritesItsInput) {
+    // An output that is the input by another spelling or through a link used to replace it:
+    // `pack body.nrrd -o body.nrrd` turned the scan into a .fvb, `unpack x.fvb -o x.fvb` the
+    // archive into NRRD, `compare a.png b.png --heatmap a.png` the image into its heat map.
+    const std::string dir = scratch_dir("same");
+    const std::string nrrd = dir + "/body.nrrd", fvb = dir + "/body.fvb", png = dir + "/a.png";
+    fs::copy_file(small_phantom(), nrrd);
+    ASSERT_EQ(run_fathom("pack '" + nrrd + "' -o '" + fvb + "'").exit_code, 0);
+    ASSERT_EQ(run_fathom("render '" + fvb + "' -o '" + png + "' --size 16x16").exit_code, 0);
+    fs::create_symlink(nrrd, dir + "/link.nrrd");
+    const std::string scan = test::read_file(nrrd), archive = test::read_file(fvb),
+                      image = test::read_file(png);
+    for (const std::string& args :
+         {"pack '" + nrrd + "' -o '" + nrrd + "'",
+          "pack '" + nrrd + "' -o '" + dir + "/./body.nrrd'",
+          "pack '" + dir + "/link.nrrd' -o '" + nrrd + "'",
+          "pack '" + fvb + "' -o '" + dir + "/../" + fs::path(dir).filename().string() +
+              "/body.fvb' --lossy --ratio 4",
+          "unpack '" + fvb + "' -o '" + fvb + "'",
+          "compare '" + png + "' '" + png + "' --heatmap '" + dir + "/./a.png'",
+          "render '" + nrrd + "' -o '" + dir + "/b.png' --stats '" + nrrd + "'",
+          "render '" + nrrd + "' -o '" + dir + "/b.png' --stats '" + dir + "/b.png'"}) {
+        const auto r = run_fathom(args);
+        EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.out;
+        EXPECT_TRUE(r.out.find("never overwrites its input") != std::string::npos ||
+                    r.out.find("the image's file too") != std::string::npos)
+            << args << "\n"
+            << r.out;
+    }
+    EXPECT_EQ(test::read_file(nrrd), scan);
+    EXPECT_EQ(test::read_file(fvb), archive);
+    EXPECT_EQ(test::read_file(png), image);
+    EXPECT_FALSE(fs::exists(dir + "/b.png"));
+}
+
 TEST(Cli, PngNeedsNoModuleAndOtherFormatsNameTheMissingOne) {
     // PNG goes through libpng; EXR and TIFF through the OpenImageIO module, loaded on use.
     const std::string& p = small_phantom();

@@ -13,4 +13,8 @@ void write_text_atomic(const std::string& path, const std::string& text);
 /// before any work, so a mistyped output path costs no render or decode.
 void check_output_path(const std::string& path);
 
+/// Throws Error(InvalidArgument) when output `path` (given with `flag`) is the file `input`
+/// by any name (another spelling of the path, a link), so no command overwrites its input.
+void check_not_input(const std::string& path, const std::string& input, const char* flag);
+
 }  // namespace fathom
