@@ -7,6 +7,7 @@ add_executable(fathom_tests
   core/phantom_test.cpp
   core/volume_test.cpp
   core/volume_io_test.cpp
+  core/dicom_recompress.cpp
   core/slice_positions_test.cpp
   core/camera_test.cpp
   core/data_test.cpp
@@ -26,8 +27,10 @@ add_executable(fathom_tests
   bench/report_test.cpp
 )
 target_include_directories(fathom_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# GDCM for dicom_recompress.cpp only (test data: compressed slices).
+set_source_files_properties(core/dicom_recompress.cpp PROPERTIES INCLUDE_DIRECTORIES "${ITKGDCM_INCLUDE_DIRS}")
 target_link_libraries(fathom_tests PRIVATE fathom_report fathom_render fathom_codec fathom_core fathom_warnings GTest::gtest PkgConfig::OIIO
-                                           nlohmann_json::nlohmann_json)
+                                           nlohmann_json::nlohmann_json gdcmMSFF)
 target_compile_definitions(fathom_tests PRIVATE
   FATHOM_EXE="$<TARGET_FILE:fathom>"
   FATHOM_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data")

@@ -5,7 +5,10 @@
 
 #include "slice_positions_local.h"
 
+#include <gdcmImageReader.h>
 #include <gdcmReader.h>
+#include <gdcmTrace.h>
+#include <gdcmUIDs.h>
 #include <itkGDCMImageIO.h>
 #include <itkGDCMSeriesFileNames.h>
 #include <itkImage.h>
@@ -659,6 +662,34 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
     return same;
 }
 
+/// Throws CorruptData naming the first of `files` whose pixel data GDCM cannot decode on its
+/// own (a truncated or corrupt compressed stream: the length check of check_dicom_files holds
+/// only for uncompressed data); returns when each one decodes. For the message when the series
+/// reader fails, which names no file.
+void refuse_undecodable_slice(const std::string& dir, const std::vector<std::string>& files) {
+    std::vector<char> pixels;
+    for (const std::string& f : files) {
+        gdcm::ImageReader r;
+        r.SetFileName(f.c_str());
+        bool ok = r.Read();
+        std::string syntax = "unreadable";
+        if (ok) {
+            const gdcm::Image& img = r.GetImage();
+            const char* uid = gdcm::TransferSyntax::GetTSString(img.GetTransferSyntax());
+            gdcm::UIDs named;
+            syntax = named.SetFromUID(uid) && named.GetName()
+                         ? std::string(named.GetName()) + ", " + uid
+                         : std::string(uid);
+            pixels.resize(img.GetBufferLength());
+            ok = img.GetBuffer(pixels.data());
+        }
+        FATHOM_THROW_IF(!ok, CorruptData,
+                        "%s: slice %s: its pixel data (%s) cannot be decoded: the file is "
+                        "truncated or corrupt; restore it from the study, or remove it",
+                        dir.c_str(), fs::path(f).filename().string().c_str(), syntax.c_str());
+    }
+}
+
 /// The series read by ITK into pixels of type P (what GDCM rescaled them into, or float), as a
 /// volume of the stored integers where the rescale undoes exactly.
 template <class P>
@@ -671,6 +702,7 @@ Volume read_series_as(const std::string& dir, const std::string& uid,
     try {
         reader->Update();
     } catch (const itk::ExceptionObject& e) {
+        refuse_undecodable_slice(dir, files);
         FATHOM_THROW(CorruptData, "%s: cannot read DICOM series %s: %s", dir.c_str(), uid.c_str(),
                      itk_reason(e).c_str());
     }
@@ -715,6 +747,10 @@ class KeepHeapForSlices {
 
 Volume read_dicom_series(const std::string& dir, const std::string& series_uid) {
     const KeepHeapForSlices heap;
+    // GDCM's own error and warning lines (source file, line, function) would come before
+    // fathom's one message; what they say is in that message.
+    gdcm::Trace::SetError(false);
+    gdcm::Trace::SetWarning(false);
     std::vector<fs::path> entries;
     bool any_gz = false;
     for (const auto& e : fs::directory_iterator(dir)) {

@@ -1,4 +1,5 @@
 // Readers and the NRRD writer: round-trips, and a clear error for every malformed input.
+#include "core/dicom_recompress.h"
 #include "test_util.h"
 
 #include <fathom/core/error.h>
@@ -60,6 +61,15 @@ void expect_error(const std::string& path, ErrorCode code, const std::string& mu
         EXPECT_EQ(int(e.code()), int(code)) << e.what();
         EXPECT_NE(std::string(e.what()).find(must_contain), std::string::npos) << e.what();
     }
+}
+
+/// The .dcm files of a folder, by name.
+std::vector<std::filesystem::path> dcm_files(const std::string& dir) {
+    std::vector<std::filesystem::path> files;
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+        if (e.path().extension() == ".dcm") files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    return files;
 }
 
 }  // namespace
@@ -288,10 +298,7 @@ TEST(BadInput, DicomSeriesWithAnUnreadableSlice) {
     // misplaced by up to a millimetre.
     FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
     const std::string dir = scratch_dir("lidc_gap");
-    std::vector<std::filesystem::path> slices;
-    for (const auto& e : std::filesystem::directory_iterator(lidc))
-        if (e.path().extension() == ".dcm") slices.push_back(e.path());
-    std::sort(slices.begin(), slices.end());
+    const std::vector<std::filesystem::path> slices = dcm_files(lidc);
     ASSERT_GT(slices.size(), 10u);
     const std::string cut = slices[5].filename().string();
     for (const auto& p : slices) {
@@ -304,6 +311,35 @@ TEST(BadInput, DicomSeriesWithAnUnreadableSlice) {
     // The same folder without that file: the gap is still refused.
     std::filesystem::remove(dir + "/" + cut);
     expect_error(dir, ErrorCode::CorruptData, "a slice is missing");
+}
+
+TEST(VolumeIo, DicomSeriesMixingCompressedAndUncompressedSlices) {
+    // Slices recompressed losslessly (RLE and JPEG-LS, through GDCM) among uncompressed ones
+    // read to the same voxels; a compressed slice whose stream is cut short is refused with
+    // its name (the series reader's own error named no file, and GDCM printed its source
+    // lines before it).
+    FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
+    const std::string dir = scratch_dir("lidc_mixed");
+    const std::vector<std::filesystem::path> slices = dcm_files(lidc);
+    ASSERT_GT(slices.size(), 10u);
+    for (size_t i = 0; i < slices.size(); ++i) {
+        const std::string out = dir + "/" + slices[i].filename().string();
+        if (i % 3 == 0)
+            test::recompress_dicom(slices[i].string(), out, i % 2 ? "rle" : "jpegls");
+        else
+            std::filesystem::copy_file(slices[i], out);
+    }
+    const Volume original = read_volume(lidc), mixed = read_volume(dir);
+    ASSERT_EQ(mixed.dims(), original.dims());
+    ASSERT_EQ(mixed.byte_count(), original.byte_count());
+    EXPECT_EQ(std::memcmp(mixed.bytes(), original.bytes(), mixed.byte_count()), 0);
+    EXPECT_EQ(mixed.rescale.intercept, original.rescale.intercept);
+    // Cut one compressed slice's stream short (its header intact).
+    const std::string cut = slices[6].filename().string();
+    std::string bytes = read_file(dir + "/" + cut);
+    bytes.resize(bytes.size() - bytes.size() / 4);
+    write_file(dir + "/" + cut, bytes);
+    expect_error(dir, ErrorCode::CorruptData, "slice " + cut + ": its pixel data");
 }
 
 TEST(BadInput, DicomSliceOfAnotherSizeOrPixelSpacing) {
