@@ -7,14 +7,15 @@
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
 
-#include <atomic>
-#include <cerrno>
-#include <cmath>
-#include <cstring>
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
 #include <vector>
 
 namespace fathom {
@@ -24,6 +25,9 @@ BlockGrid::BlockGrid(Vec3i voxel_dims) : dims(voxel_dims) {
 }
 
 bool is_fvb_file(const std::string& path) {
+    // Only a regular file can be one (opening a pipe to look would wait for a writer).
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) return false;
     char m[8] = {};
     FILE* f = std::fopen(path.c_str(), "rb");
     if (!f) return false;
@@ -83,10 +87,14 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
     static std::atomic<uint64_t> readers{0};
     m.serial = ++readers;
     m.path = path;
-    m.fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    // O_NONBLOCK: opening a pipe with no writer returns at once, and fstat refuses it below.
+    m.fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
     FATHOM_THROW_IF(m.fd < 0, Io, "%s: cannot open (%s)", path.c_str(), std::strerror(errno));
     struct stat st {};
     FATHOM_THROW_IF(::fstat(m.fd, &st) != 0, Io, "%s: cannot stat", path.c_str());
+    FATHOM_THROW_IF(!S_ISREG(st.st_mode), Unsupported,
+                    "%s: not a regular file (a pipe, socket or device); give fathom the .fvb file",
+                    path.c_str());
     m.size = size_t(st.st_size);
     FATHOM_THROW_IF(m.size < sizeof(detail::FvbHeader), CorruptData,
                     "%s: header: the file has %zu bytes, less than the 512-byte header; it is "

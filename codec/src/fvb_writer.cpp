@@ -516,6 +516,7 @@ PackStats pack_volume(const Volume& volume, const std::string& out_path, const P
 
 PackStats pack_file(const std::string& in_path, const ReadOptions& read, const std::string& out_path,
                     const PackOptions& options) {
+    check_volume_path(in_path, read);  // before any of the readers below opens it
     if (!read.raw && is_fvb_file(in_path)) {
         std::error_code ec;
         FATHOM_THROW_IF(std::filesystem::equivalent(in_path, out_path, ec), InvalidArgument,

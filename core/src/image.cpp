@@ -299,6 +299,9 @@ Image read_image(const std::string& path) {
                     path.c_str());
     FATHOM_THROW_IF(std::filesystem::is_directory(status), Io,
                     "cannot read image '%s': it is a directory", path.c_str());
+    FATHOM_THROW_IF(!std::filesystem::is_regular_file(status), Unsupported,
+                    "cannot read image '%s': not a regular file (a pipe, socket or device)",
+                    path.c_str());
     FATHOM_THROW_IF(!std::ifstream(path, std::ios::binary).good(), Io, "cannot read image '%s': %s",
                     path.c_str(), std::strerror(errno));
 

@@ -953,12 +953,27 @@ RawSpec parse_raw_spec(const std::string& text) {
     return spec;
 }
 
-Volume read_volume(const std::string& path, const ReadOptions& options) {
+void check_volume_path(const std::string& path, const ReadOptions& options) {
     std::error_code ec;
     const auto status = fs::status(path, ec);
     FATHOM_THROW_IF(ec || !fs::exists(status), Io, "%s: no such file or folder", path.c_str());
+    if (fs::is_directory(status)) {
+        FATHOM_THROW_IF(bool(options.raw), InvalidArgument,
+                        "%s: a folder; --raw reads one file of voxels", path.c_str());
+        return;
+    }
+    // A volume is read more than once (its type sniffed, then parsed), which a pipe cannot
+    // give, and a pipe with no writer would wait for ever.
+    FATHOM_THROW_IF(!fs::is_regular_file(status), Unsupported,
+                    "%s: not a regular file or a folder (a pipe, socket or device); give fathom "
+                    "the volume's file",
+                    path.c_str());
+}
+
+Volume read_volume(const std::string& path, const ReadOptions& options) {
+    check_volume_path(path, options);
     if (options.raw) return read_raw(path, *options.raw);
-    if (fs::is_directory(status)) return read_dicom_series(path, options.series_uid);
+    if (fs::is_directory(path)) return read_dicom_series(path, options.series_uid);
 
     const std::string name = lower(fs::path(path).filename().string());
     try {

@@ -2,15 +2,19 @@
 #include "core/dicom_recompress.h"
 #include "test_util.h"
 
+#include <fathom/codec/fvb.h>
 #include <fathom/core/error.h>
+#include <fathom/core/image.h>
 #include <fathom/core/volume_io.h>
 
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
 #include <zlib.h>
 #include <algorithm>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 
 namespace fathom {
 
@@ -168,6 +172,37 @@ TEST(BadInput, MissingFileAndUnknownType) {
     expect_error(dir + "/nope.nrrd", ErrorCode::Io, "nope.nrrd");
     write_file(dir + "/v.xyz", "hello");
     expect_error(dir + "/v.xyz", ErrorCode::Unsupported, "v.xyz");
+}
+
+TEST(BadInput, PipesAreRefusedWithoutWaiting) {
+    // A named pipe with no writer made every reader (ITK's, the .fvb sniffing, the image
+    // reader) wait for ever; and the readers open a file more than once, which a pipe cannot
+    // give.
+    const std::string dir = scratch_dir("fifo");
+    const std::string fifo = dir + "/scan.nrrd";
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    expect_error(fifo, ErrorCode::Unsupported, "scan.nrrd: not a regular file");
+    EXPECT_FALSE(is_fvb_file(fifo));
+    for (const auto& read : std::vector<std::function<void()>>{[&] { FvbReader r(fifo); },
+                                                               [&] { (void)read_image(fifo); }}) {
+        try {
+            read();
+            ADD_FAILURE() << "a pipe was read";
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ErrorCode::Unsupported) << e.what();
+            EXPECT_NE(std::string(e.what()).find("not a regular file"), std::string::npos)
+                << e.what();
+        }
+    }
+    // --raw reads a file, not a folder.
+    ReadOptions raw;
+    raw.raw = RawSpec{};
+    try {
+        read_volume(dir, raw);
+        ADD_FAILURE() << "--raw read a folder";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument) << e.what();
+    }
 }
 
 TEST(BadInput, NrrdTruncatedWrongHeaderHugeDims) {

@@ -26,6 +26,12 @@ struct ReadOptions {
     std::string series_uid;      ///< pick one series from a DICOM folder
 };
 
+/// Throws what read_volume would before opening `path`: Io when it does not exist,
+/// Unsupported when it is neither a regular file nor a folder (a pipe, socket or device: a
+/// reader would wait on it, or consume what it then reads again), InvalidArgument for a
+/// folder with --raw.
+void check_volume_path(const std::string& path, const ReadOptions& options = {});
+
 /// Reads a volume file or a DICOM series folder. Integer types other than the four stored
 /// ones are narrowed when their range fits, and refused otherwise. Throws fathom::Error
 /// (Io, CorruptData or Unsupported) with a message naming the file and the field.
