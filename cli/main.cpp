@@ -3,6 +3,7 @@
 #include "options.h"
 
 #include <fathom/core/error.h>
+#include <fathom/core/temp_files.h>
 
 #include <cstdio>
 #include <exception>
@@ -12,6 +13,8 @@
 int main(int argc, char** argv) {
     using namespace fathom::cli;
     set_command_line(argc, argv);
+    // Ctrl-C or kill during a long pack or render leaves no temporary file behind.
+    fathom::install_temp_file_cleanup();
     CLI::App app{"fathom: a CPU direct volume renderer for medical CT and MR"};
     app.require_subcommand(1, 1);
     app.set_version_flag("--version", "fathom 0.1.0");

@@ -15,6 +15,7 @@ TempPack::TempPack(const std::string& in, const InputOptions& input) {
         (std::filesystem::temp_directory_path() /
          ("fathom-render-" + std::to_string(::getpid()) + "-" + std::to_string(counter++) + ".fvb"))
             .string();
+    on_signal = std::make_unique<TempFileRegistration>(path);
     Progress progress("pack");
     PackOptions p;
     p.progress = [&](size_t done, size_t total) { progress.update(double(done), double(total)); };

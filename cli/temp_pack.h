@@ -2,6 +2,9 @@
 // A lossless .fvb packed from a plain volume for the renderers that read block pools.
 #include "options.h"
 
+#include <fathom/core/temp_files.h>
+
+#include <memory>
 #include <string>
 
 namespace fathom::cli {
@@ -10,6 +13,7 @@ namespace fathom::cli {
 /// removes it when destroyed.
 struct TempPack {
     std::string path;
+    std::unique_ptr<TempFileRegistration> on_signal;  ///< path goes if the process is stopped
     TempPack(const std::string& in, const InputOptions& input);
     ~TempPack();
     TempPack(const TempPack&) = delete;

@@ -16,6 +16,7 @@ add_library(fathom_core
   src/isa.cpp
   src/huge_pages.cpp
   src/text_file.cpp
+  src/temp_files.cpp
 )
 target_include_directories(fathom_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fathom_core

@@ -7,6 +7,7 @@
 #include <fathom/codec/fvb.h>
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
+#include <fathom/core/temp_files.h>
 
 #include <atomic>
 #include <chrono>
@@ -316,6 +317,7 @@ PackStats pack_source(SlabSource& src, const std::string& out_path, double limit
     stats.float_max_error = src.float_scale * 0.5;
 
     const std::string tmp = temp_path(out_path);
+    const TempFileRegistration on_signal(tmp);  // removed if the process is stopped
     struct Cleanup {
         const std::string& p;
         bool keep = false;

@@ -1,6 +1,7 @@
 #include <fathom/core/color.h>
 #include <fathom/core/error.h>
 #include <fathom/core/image.h>
+#include <fathom/core/temp_files.h>
 #include <fathom/core/text_file.h>
 
 #include "image_oiio_module.h"
@@ -76,6 +77,7 @@ std::string temp_name(const std::string& path, const std::string& ext) {
 struct TempFileGuard {
     std::string path;
     bool armed = true;
+    TempFileRegistration on_signal{path};  // removed if the process is stopped
     ~TempFileGuard() {
         if (armed) {
             std::error_code ec;

@@ -1,4 +1,5 @@
 #include <fathom/core/error.h>
+#include <fathom/core/temp_files.h>
 #include <fathom/core/text_file.h>
 
 #include <unistd.h>
@@ -13,6 +14,7 @@ namespace fathom {
 
 void write_text_atomic(const std::string& path, const std::string& text) {
     const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+    const TempFileRegistration on_signal(tmp);  // removed if the process is stopped
     {
         std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
         FATHOM_THROW_IF(!out, Io, "%s: cannot create (%s); check that its folder exists and is writable",

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <csignal>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <set>
@@ -168,6 +170,48 @@ TEST(Cli, NoCommandOverwritesItsInput) {
     EXPECT_EQ(test::read_file(fvb), archive);
     EXPECT_EQ(test::read_file(png), image);
     EXPECT_FALSE(fs::exists(dir + "/b.png"));
+}
+
+TEST(Cli, StoppedCommandsLeaveNoTemporaryFiles) {
+    // `kill` (SIGTERM) while a command holds a temporary file: a render's temporary .fvb of a
+    // plain volume (hundreds of MB for a full body, and the packer's own temporary file) and
+    // a phantom's unfinished output were left behind. Each case waits until its temporary file
+    // exists, stops the command, and checks that nothing is left but what was there before.
+    const std::string dir = scratch_dir("stopped");
+    const std::string tmp = dir + "/tmp", out = dir + "/out";
+    fs::create_directories(tmp);
+    fs::create_directories(out);
+    const std::string exe = std::string("'") + FATHOM_EXE + "'";
+    const std::string& p = small_phantom();
+    const struct Case {
+        std::string args, watch;  // what to run, and the folder its temporary file appears in
+    } cases[] = {
+        {"render '" + p + "' -o '" + out + "/x.png' --size 4096x4096 --shade", tmp},
+        {"phantom --dims 512,512,1200 -o '" + out + "/big.nrrd'", out},
+    };
+    for (const Case& c : cases) {
+        const std::string script = "TMPDIR='" + tmp + "' " + exe + " " + c.args +
+                                   " >/dev/null 2>&1 & pid=$!; i=0; while [ $i -lt 4000 ] && "
+                                   "[ -z \"$(ls -A '" +
+                                   c.watch +
+                                   "')\" ]; do sleep 0.005; "
+                                   "i=$((i+1)); done; seen=$(ls -A '" +
+                                   c.watch +
+                                   "' | wc -l); kill -TERM $pid 2>/dev/null; wait $pid; "
+                                   "echo \"$? $seen\"";
+        FILE* f = ::popen(script.c_str(), "r");
+        ASSERT_NE(f, nullptr);
+        char line[64] = {};
+        ASSERT_NE(std::fgets(line, sizeof line, f), nullptr) << c.args;
+        ::pclose(f);
+        int status = 0, seen = 0;
+        ASSERT_EQ(std::sscanf(line, "%d %d", &status, &seen), 2) << line;
+        if (status == 0) continue;  // it finished before it could be stopped: nothing to check
+        EXPECT_EQ(status, 128 + SIGTERM) << c.args;
+        EXPECT_GT(seen, 0) << c.args;
+        EXPECT_TRUE(fs::is_empty(tmp)) << c.args << ": " << fs::directory_iterator(tmp)->path();
+        EXPECT_TRUE(fs::is_empty(out)) << c.args << ": " << fs::directory_iterator(out)->path();
+    }
 }
 
 TEST(Cli, PngNeedsNoModuleAndOtherFormatsNameTheMissingOne) {

@@ -1,5 +1,6 @@
 #pragma once
 /// Reading volumes (ITK: NRRD, MetaImage, NIfTI-1, DICOM series; raw) and writing NRRD.
+#include <fathom/core/temp_files.h>
 #include <fathom/core/volume.h>
 
 #include <fstream>
@@ -71,6 +72,7 @@ class NrrdSlabWriter {
 
   private:
     std::string m_path, m_tmp;
+    TempFileRegistration m_on_signal{m_tmp};  ///< m_tmp goes if the process is stopped
     std::ofstream m_out;
     size_t m_expected = 0, m_written = 0;
     bool m_committed = false;

@@ -1,0 +1,66 @@
+#include <fathom/core/temp_files.h>
+
+#include <signal.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstring>
+#include <filesystem>
+
+namespace fathom {
+
+namespace {
+
+constexpr int kSlots = 64;
+constexpr size_t kPathBytes = 4096;
+
+/// A registered path; the signal handler reads only slots in state kTaken (a lock-free
+/// atomic, so reading it is async-signal-safe).
+struct Slot {
+    std::atomic<int> state{0};
+    char path[kPathBytes] = {};
+};
+constexpr int kFree = 0, kWriting = 1, kTaken = 2;
+static_assert(std::atomic<int>::is_always_lock_free);
+
+Slot g_slots[kSlots];
+
+extern "C" void remove_temp_files(int sig) {
+    for (Slot& s : g_slots)
+        if (s.state.load(std::memory_order_acquire) == kTaken) ::unlink(s.path);
+    ::signal(sig, SIG_DFL);
+    ::raise(sig);
+}
+
+}  // namespace
+
+TempFileRegistration::TempFileRegistration(const std::string& path) {
+    std::error_code ec;
+    const std::string abs = std::filesystem::absolute(path, ec).string();
+    if (ec || abs.size() + 1 > kPathBytes) return;
+    for (int i = 0; i < kSlots; ++i) {
+        int expected = kFree;
+        if (!g_slots[i].state.compare_exchange_strong(expected, kWriting)) continue;
+        std::memcpy(g_slots[i].path, abs.c_str(), abs.size() + 1);
+        g_slots[i].state.store(kTaken, std::memory_order_release);
+        m_slot = i;
+        return;
+    }
+}
+
+TempFileRegistration::~TempFileRegistration() {
+    if (m_slot >= 0) g_slots[m_slot].state.store(kFree, std::memory_order_release);
+}
+
+void install_temp_file_cleanup() {
+    for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
+        struct sigaction old {};
+        if (::sigaction(sig, nullptr, &old) != 0 || old.sa_handler == SIG_IGN) continue;
+        struct sigaction sa {};
+        sa.sa_handler = remove_temp_files;
+        sigemptyset(&sa.sa_mask);
+        ::sigaction(sig, &sa, nullptr);
+    }
+}
+
+}  // namespace fathom
