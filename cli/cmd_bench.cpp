@@ -115,6 +115,7 @@ Command add_bench(CLI::App& app) {
 
                 ThreadLimit limit(o->threads);
                 std::unique_ptr<TempPack> temp;
+                o->input.check(o->file);
                 const bool is_fvb = o->input.raw.empty() && is_fvb_file(o->file);
                 if (!is_fvb) temp = std::make_unique<TempPack>(o->file, o->input);
                 FvbReader fvb(temp ? temp->path : o->file);

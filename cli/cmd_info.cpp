@@ -107,6 +107,7 @@ Command add_info(CLI::App& app) {
     add_input_options(*sub, o->input);
     sub->add_flag("--json", o->json, "Print JSON instead of text");
     return {sub, [o]() {
+                o->input.check(o->file);
                 if (o->input.raw.empty() && is_fvb_file(o->file)) return fvb_info(o->file, o->json);
                 const Volume v = read_volume(o->file, o->input.resolve());
                 const VolumeGeometry& g = v.geometry();

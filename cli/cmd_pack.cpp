@@ -41,7 +41,9 @@ Command add_pack(CLI::App& app) {
                                 "--max-error and --ratio need --lossy");
                 FATHOM_THROW_IF(o->lossy && !(o->max_error > 0) && !(o->ratio > 0),
                                 InvalidArgument, "--lossy needs --max-error E or --ratio R");
+                o->input.check(o->in);
                 check_not_input(o->out, o->in, "-o");
+                check_output_extension(o->out, ".fvb", "-o");
                 ThreadLimit limit(o->threads);
                 Progress progress("pack");
                 PackOptions p;
@@ -78,6 +80,7 @@ Command add_unpack(CLI::App& app) {
     return {sub, [o]() {
                 ThreadLimit limit(o->threads);
                 check_not_input(o->out, o->in, "-o");
+                check_output_extension(o->out, ".nrrd", "-o");
                 check_output_path(o->out);  // before the decode
                 const FvbReader r(o->in);
                 Progress progress("unpack");

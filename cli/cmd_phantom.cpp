@@ -32,6 +32,7 @@ Command add_phantom(CLI::App& app) {
         ->check(non_negative_number());
     sub->add_option("-o,--output", o->out, "Output .nrrd")->required();
     return {sub, [o]() {
+                check_output_extension(o->out, ".nrrd", "-o");
                 PhantomSpec spec;
                 spec.dims = parse_dims(o->dims, "--dims");
                 spec.spacing = parse_vec3(o->spacing, "--spacing");

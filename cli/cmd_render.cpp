@@ -168,6 +168,7 @@ Command add_render(CLI::App& app) {
                                     "--eye, --target and --up: the view direction must not be "
                                     "parallel to up");
                 }
+                o->input.check(o->file);
                 // Every output is checked before any work: a mistyped folder costs no render.
                 check_image_path(o->out);
                 if (!o->stats.empty()) {

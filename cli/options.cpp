@@ -2,8 +2,10 @@
 
 #include <fathom/core/color.h>
 
+#include <cctype>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <sstream>
 #include <vector>
 
@@ -31,6 +33,14 @@ std::vector<std::string> split_commas(const std::string& text) {
 }
 
 }  // namespace
+
+void check_output_extension(const std::string& path, const std::string& ext, const char* flag) {
+    std::string tail = path.size() >= ext.size() ? path.substr(path.size() - ext.size()) : "";
+    for (char& c : tail) c = char(std::tolower(static_cast<unsigned char>(c)));
+    FATHOM_THROW_IF(tail != ext, InvalidArgument,
+                    "%s '%s': the command writes a %s file; name it *%s", flag, path.c_str(),
+                    ext.c_str(), ext.c_str());
+}
 
 double to_double(const std::string& s, const std::string& flag) {
     size_t used = 0;
@@ -130,6 +140,16 @@ ReadOptions InputOptions::resolve() const {
     if (!raw.empty()) r.raw = parse_raw_spec(raw);
     r.series_uid = series;
     return r;
+}
+
+void InputOptions::check(const std::string& path) const {
+    if (series.empty()) return;
+    FATHOM_THROW_IF(!raw.empty(), InvalidArgument,
+                    "--series and --raw: a raw file holds no series");
+    std::error_code ec;
+    FATHOM_THROW_IF(!std::filesystem::is_directory(path, ec), InvalidArgument,
+                    "--series picks a series of a DICOM folder, and '%s' is a file; leave it out",
+                    path.c_str());
 }
 
 namespace {

@@ -23,6 +23,10 @@ void parse_size(const std::string& text, int& width, int& height);
 /// "r,g,b" in sRGB 0..1, or "#rrggbb", or "black"/"white" → linear RGB.
 Vec3d parse_srgb_color(const std::string& text, const std::string& flag);
 
+/// InvalidArgument naming `flag` unless `path` ends with `ext` (any case), which is what the
+/// command writes there ("a .fvb file"), so no file is named for another format than it holds.
+void check_output_extension(const std::string& path, const std::string& ext, const char* flag);
+
 /// A finite number, the whole of `text`; InvalidArgument naming `flag` otherwise.
 double to_double(const std::string& text, const std::string& flag);
 
@@ -57,6 +61,9 @@ struct InputOptions {
     std::string raw;
     std::string series;
     ReadOptions resolve() const;
+    /// InvalidArgument when an option cannot apply to input `path`: --series for anything but a
+    /// DICOM folder (it used to be ignored without a word), or with --raw.
+    void check(const std::string& path) const;
 };
 void add_input_options(CLI::App& sub, InputOptions& in);
 

@@ -172,6 +172,35 @@ TEST(Cli, NoCommandOverwritesItsInput) {
     EXPECT_FALSE(fs::exists(dir + "/b.png"));
 }
 
+TEST(Cli, OutputsAreNamedForWhatTheyHoldAndSeriesIsForFolders) {
+    // `pack -o x.png` wrote a .fvb named .png, `phantom`/`unpack -o x.png` a NRRD; --series
+    // on a file was ignored without a word. Each is a usage error now, before any work.
+    const std::string& p = small_phantom();
+    const std::string dir = scratch_dir("names");
+    for (const auto& [args, needs] :
+         {std::pair<std::string, std::string>{"pack '" + p + "' -o '" + dir + "/x.png'",
+                                              "writes a .fvb file"},
+          {"phantom --dims 8,8,8 -o '" + dir + "/x.png'", "writes a .nrrd file"},
+          {"unpack '" + p + "' -o '" + dir + "/x.fvb'", "writes a .nrrd file"},
+          {"render '" + p + "' -o '" + dir + "/x.png' --series 1.2.3", "--series picks a series"},
+          {"info '" + p + "' --series 1.2.3", "--series picks a series"},
+          {"pack '" + p + "' -o '" + dir + "/x.fvb' --series 1.2.3", "--series picks a series"}}) {
+        const auto r = run_fathom(args);
+        EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.out;
+        EXPECT_NE(r.out.find(needs), std::string::npos) << args << "\n" << r.out;
+    }
+    EXPECT_TRUE(fs::is_empty(dir));
+    // A phantom the disk cannot hold (2^40 voxels, 2.2 TB) is refused before it is written.
+    if (fs::space(dir).available < (uint64_t(1) << 41)) {
+        const auto big = run_fathom("phantom --dims 1048576,1048576,1 -o '" + dir + "/big.nrrd'");
+        EXPECT_EQ(big.exit_code, 3) << big.out;
+        EXPECT_NE(big.out.find("GB free"), std::string::npos) << big.out;
+        EXPECT_TRUE(fs::is_empty(dir));
+    }
+    // Extensions in any case.
+    EXPECT_EQ(run_fathom("phantom --dims 8,8,8 -o '" + dir + "/x.NRRD'").exit_code, 0);
+}
+
 TEST(Cli, StoppedCommandsLeaveNoTemporaryFiles) {
     // `kill` (SIGTERM) while a command holds a temporary file: a render's temporary .fvb of a
     // plain volume (hundreds of MB for a full body, and the packer's own temporary file) and
