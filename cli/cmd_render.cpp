@@ -117,7 +117,26 @@ Command add_render(CLI::App& app) {
     sub->add_option("--frames", o->frames,
                     "Render a camera orbit, e.g. orbit:36, reusing the block pool between frames; "
                     "images are written as OUT_000.png, OUT_001.png, ...");
-    return {sub, [o]() {
+    return {sub, [o, sub]() {
+                // Options that would be ignored without a word are refused instead.
+                if (o->reference) {
+                    for (const char* f : {"--skip", "--no-bricks", "--fixed-step"})
+                        FATHOM_THROW_IF(sub->count(f) > 0, InvalidArgument,
+                                        "%s applies to the fast renderer; leave it out with "
+                                        "--reference",
+                                        f);
+                    FATHOM_THROW_IF(
+                        sub->count("--interp") > 0 && o->budget.empty(), InvalidArgument,
+                        "--interp with --reference needs --budget (the oracle reads the "
+                        "volume itself, with no blocks to blend, unless it renders a "
+                        "block pool)");
+                }
+                FATHOM_THROW_IF(o->mip && o->shade, InvalidArgument,
+                                "--mip and --shade: a maximum intensity projection is not shaded; "
+                                "choose one");
+                FATHOM_THROW_IF(o->eye.empty() && sub->count("--up") > 0, InvalidArgument,
+                                "--up goes with --eye and --target (the orbit camera keeps the "
+                                "patient's head up)");
                 RenderSettings s;
                 parse_size(o->size, s.width, s.height);
                 s.step = StepSize::parse(o->step);

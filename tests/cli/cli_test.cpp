@@ -107,6 +107,29 @@ TEST(Cli, RenderRefusesNonFiniteAnglesAndCamerasOutOfReach) {
     EXPECT_EQ(up.exit_code, 0) << up.out;
 }
 
+TEST(Cli, RenderRefusesOptionsItWouldIgnore) {
+    // Each of these rendered as if the option were not there, exit 0.
+    const std::string& p = small_phantom();
+    const std::string out = scratch_dir("ignored") + "/x.png";
+    const std::string base = "render '" + p + "' -o '" + out + "' --size 16x16 ";
+    for (const auto& [args, needs] :
+         {std::pair<std::string, std::string>{"--reference --skip embree",
+                                              "--skip applies to the fast renderer"},
+          {"--reference --no-bricks", "--no-bricks applies to the fast renderer"},
+          {"--reference --fixed-step", "--fixed-step applies to the fast renderer"},
+          {"--reference --interp min", "--interp with --reference needs --budget"},
+          {"--mip --shade", "--mip and --shade"},
+          {"--up 0,1,0", "--up goes with --eye and --target"}}) {
+        const auto r = run_fathom(base + args);
+        EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.out;
+        EXPECT_NE(r.out.find(needs), std::string::npos) << args << "\n" << r.out;
+    }
+    EXPECT_FALSE(fs::exists(out));
+    // Where they apply they are taken.
+    EXPECT_EQ(run_fathom(base + "--reference --interp min --budget 64KiB").exit_code, 0);
+    EXPECT_EQ(run_fathom(base + "--eye 0,-2000,0 --target 0,0,0 --up 0,0,1").exit_code, 0);
+}
+
 TEST(Cli, RenderChecksItsOutputsBeforeAnyWork) {
     // A mistyped output folder fails at once, before the volume is read or a frame rendered,
     // and leaves nothing behind: not the image when only --stats is wrong, not the first
