@@ -32,6 +32,12 @@ const std::string& small_phantom() {
     }();
     return path;
 }
+/// Runs `fathom ARGS`, expecting exit code `code` and `needs` in what it prints.
+void expect_refused(const std::string& args, int code, const std::string& needs) {
+    const auto r = run_fathom(args);
+    EXPECT_EQ(r.exit_code, code) << args << "\n" << r.out;
+    EXPECT_NE(r.out.find(needs), std::string::npos) << args << "\n" << r.out;
+}
 }  // namespace
 
 TEST(Cli, HelpForEverySubcommand) {
@@ -97,9 +103,7 @@ TEST(Cli, RenderRefusesNonFiniteAnglesAndCamerasOutOfReach) {
           {"--eye 0,-500,0 --target 0,0,0 --up 0,0,0", "--up: give a direction"},
           {"--frames orbit:3:x", "--frames 'orbit:3:x': expected orbit:N"},
           {"--frames orbit:", "--frames 'orbit:': expected orbit:N"}}) {
-        const auto r = run_fathom(base + args);
-        EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.out;
-        EXPECT_NE(r.out.find(needs), std::string::npos) << args << "\n" << r.out;
+        expect_refused(base + args, 2, needs);
     }
     EXPECT_FALSE(fs::exists(out));
     // Huge but finite components of up are a direction like any other.
@@ -120,9 +124,7 @@ TEST(Cli, RenderRefusesOptionsItWouldIgnore) {
           {"--reference --interp min", "--interp with --reference needs --budget"},
           {"--mip --shade", "--mip and --shade"},
           {"--up 0,1,0", "--up goes with --eye and --target"}}) {
-        const auto r = run_fathom(base + args);
-        EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.out;
-        EXPECT_NE(r.out.find(needs), std::string::npos) << args << "\n" << r.out;
+        expect_refused(base + args, 2, needs);
     }
     EXPECT_FALSE(fs::exists(out));
     // Where they apply they are taken.
@@ -208,9 +210,7 @@ TEST(Cli, OutputsAreNamedForWhatTheyHoldAndSeriesIsForFolders) {
           {"render '" + p + "' -o '" + dir + "/x.png' --series 1.2.3", "--series picks a series"},
           {"info '" + p + "' --series 1.2.3", "--series picks a series"},
           {"pack '" + p + "' -o '" + dir + "/x.fvb' --series 1.2.3", "--series picks a series"}}) {
-        const auto r = run_fathom(args);
-        EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.out;
-        EXPECT_NE(r.out.find(needs), std::string::npos) << args << "\n" << r.out;
+        expect_refused(args, 2, needs);
     }
     EXPECT_TRUE(fs::is_empty(dir));
     // A phantom the disk cannot hold (2^40 voxels, 2.2 TB) is refused before it is written.
