@@ -42,6 +42,8 @@ Command add_pack(CLI::App& app) {
                 FATHOM_THROW_IF(o->lossy && !(o->max_error > 0) && !(o->ratio > 0),
                                 InvalidArgument, "--lossy needs --max-error E or --ratio R");
                 o->input.check(o->in);
+                // pack_file refuses it too; here first, so that `pack scan.nrrd -o scan.nrrd`
+                // is told its input would go, not that the name lacks .fvb.
                 check_not_input(o->out, o->in, "-o");
                 check_output_extension(o->out, ".fvb", "-o");
                 ThreadLimit limit(o->threads);

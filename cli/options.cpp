@@ -154,19 +154,22 @@ void InputOptions::check(const std::string& path) const {
 
 namespace {
 
-/// A finite number above 0 (`strict`) or at least 0.
-CLI::Validator sign_check(bool strict, const char* name) {
+/// Which finite numbers a number_check takes.
+enum class Sign { Any, NonNegative, Positive };
+
+/// A finite number with the given sign.
+CLI::Validator number_check(Sign sign, const char* name) {
     return CLI::Validator(
-        [strict](std::string& text) -> std::string {
+        [sign](std::string& text) -> std::string {
             double v = 0;
             try {
                 v = to_double(text, "");
             } catch (const Error&) {
                 return "is not a finite number: '" + text + "'";
             }
-            if (strict ? v > 0 : v >= 0) return {};
-            return std::string(strict ? "must be greater than 0" : "must be at least 0") +
-                   ", got " + text;
+            if (sign == Sign::Positive && !(v > 0)) return "must be greater than 0, got " + text;
+            if (sign == Sign::NonNegative && !(v >= 0)) return "must be at least 0, got " + text;
+            return {};
         },
         name, name);
 }
@@ -174,22 +177,13 @@ CLI::Validator sign_check(bool strict, const char* name) {
 }  // namespace
 
 CLI::Validator positive_number() {
-    return sign_check(true, "POSITIVE");
+    return number_check(Sign::Positive, "POSITIVE");
 }
 CLI::Validator finite_number() {
-    return CLI::Validator(
-        [](std::string& text) -> std::string {
-            try {
-                (void)to_double(text, "");
-            } catch (const Error&) {
-                return "is not a finite number: '" + text + "'";
-            }
-            return {};
-        },
-        "NUMBER", "NUMBER");
+    return number_check(Sign::Any, "NUMBER");
 }
 CLI::Validator non_negative_number() {
-    return sign_check(false, "NONNEGATIVE");
+    return number_check(Sign::NonNegative, "NONNEGATIVE");
 }
 
 void add_input_options(CLI::App& sub, InputOptions& in) {

@@ -8,6 +8,7 @@
 #include <fathom/core/error.h>
 #include <fathom/core/parallel.h>
 #include <fathom/core/temp_files.h>
+#include <fathom/core/text_file.h>
 
 #include <atomic>
 #include <chrono>
@@ -519,11 +520,9 @@ PackStats pack_volume(const Volume& volume, const std::string& out_path, const P
 PackStats pack_file(const std::string& in_path, const ReadOptions& read, const std::string& out_path,
                     const PackOptions& options) {
     check_volume_path(in_path, read);  // before any of the readers below opens it
+    // Whatever the input (a scan as much as a .fvb), by any spelling or link.
+    check_not_input(out_path, in_path, "output");
     if (!read.raw && is_fvb_file(in_path)) {
-        std::error_code ec;
-        FATHOM_THROW_IF(std::filesystem::equivalent(in_path, out_path, ec), InvalidArgument,
-                        "%s: the output is the input; write the repacked file elsewhere",
-                        out_path.c_str());
         FvbSource src(in_path);
         return pack_source(src, out_path, stored_limit(src, options), options);
     }

@@ -120,14 +120,21 @@ TEST(Fvb, RepackingAFvbKeepsItsVoxelsAndBoundsTheError) {
     ASSERT_EQ(FvbReader(dir + "/f.fvb").original_type(), VoxelType::Float32);
     pack_file(dir + "/f.fvb", {}, dir + "/g.fvb");
     EXPECT_EQ(read_file(dir + "/g.fvb"), read_file(dir + "/f.fvb"));
-    // Never over its own input.
-    try {
-        pack_file(dir + "/a.fvb", {}, dir + "/a.fvb");
-        ADD_FAILURE() << "repacking a file onto itself was not refused";
-    } catch (const Error& err) {
-        EXPECT_EQ(err.code(), ErrorCode::InvalidArgument);
+    // Never over its own input, a .fvb or a scan, by any spelling of the path.
+    write_nrrd(dir + "/v.nrrd", v);
+    const std::string scan = read_file(dir + "/v.nrrd");
+    for (const auto& [in, out] : {std::pair<std::string, std::string>{"/a.fvb", "/a.fvb"},
+                                  {"/a.fvb", "/./a.fvb"},
+                                  {"/v.nrrd", "/v.nrrd"}}) {
+        try {
+            pack_file(dir + in, {}, dir + out);
+            ADD_FAILURE() << "packing " << in << " onto " << out << " was not refused";
+        } catch (const Error& err) {
+            EXPECT_EQ(err.code(), ErrorCode::InvalidArgument) << err.what();
+        }
     }
     EXPECT_EQ(read_file(dir + "/a.fvb"), a);
+    EXPECT_EQ(read_file(dir + "/v.nrrd"), scan);
 }
 
 TEST(Fvb, LevelDecodeIsTheWaveletApproximation) {
