@@ -30,12 +30,19 @@ inline std::string data_path(const std::string& rel) {
     GTEST_SKIP() << "real-scan folder not found (" << ::fathom::test::data_dir() << "/" << rel \
                  << "); set FATHOM_DATA to the shared/data folder to run this test"
 
-/// A fresh scratch folder for one test.
+/// This process's folder of scratch folders. test_main.cpp removes it after the run when
+/// every test passed; after a failure it is kept, and named, for a look.
+inline std::filesystem::path scratch_root() {
+    return std::filesystem::path(testing::TempDir()) /
+           ("fathom-tests-" + std::to_string(::getpid()));
+}
+
+/// A fresh scratch folder for one test (or for a fixture that tests share), under
+/// scratch_root().
 inline std::string scratch_dir(const std::string& name) {
     const auto* info = testing::UnitTest::GetInstance()->current_test_info();
-    std::filesystem::path p = std::filesystem::path(testing::TempDir()) /
-                              ("fathom-" + std::to_string(::getpid()) + "-" +
-                               std::string(info->test_suite_name()) + "-" + info->name() + "-" + name);
+    std::filesystem::path p =
+        scratch_root() / (std::string(info->test_suite_name()) + "-" + info->name() + "-" + name);
     std::filesystem::remove_all(p);
     std::filesystem::create_directories(p);
     return p.string();
