@@ -1,5 +1,7 @@
 #include <fathom/core/temp_files.h>
 
+#include <dirent.h>
+#include <fcntl.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -18,6 +20,7 @@ constexpr size_t kPathBytes = 4096;
 /// atomic, so reading it is async-signal-safe).
 struct Slot {
     std::atomic<int> state{0};
+    bool folder = false;
     char path[kPathBytes] = {};
 };
 constexpr int kFree = 0, kWriting = 1, kTaken = 2;
@@ -25,16 +28,42 @@ static_assert(std::atomic<int>::is_always_lock_free);
 
 Slot g_slots[kSlots];
 
+/// Removes the plain files of folder `path`, then the folder, with system calls only
+/// (async-signal-safe in practice: getdents64 reads the entries without opendir's malloc).
+void remove_folder(const char* path) {
+    const int fd = ::open(path, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd >= 0) {
+        alignas(8) char buf[4096];
+        for (;;) {
+            const ssize_t n = ::getdents64(fd, buf, sizeof buf);
+            if (n <= 0) break;
+            for (ssize_t at = 0; at < n;) {
+                const auto* e = reinterpret_cast<const dirent64*>(buf + at);
+                at += e->d_reclen;
+                if (std::strcmp(e->d_name, ".") != 0 && std::strcmp(e->d_name, "..") != 0)
+                    ::unlinkat(fd, e->d_name, 0);
+            }
+        }
+        ::close(fd);
+    }
+    ::rmdir(path);
+}
+
 extern "C" void remove_temp_files(int sig) {
-    for (Slot& s : g_slots)
-        if (s.state.load(std::memory_order_acquire) == kTaken) ::unlink(s.path);
+    for (Slot& s : g_slots) {
+        if (s.state.load(std::memory_order_acquire) != kTaken) continue;
+        if (s.folder)
+            remove_folder(s.path);
+        else
+            ::unlink(s.path);
+    }
     ::signal(sig, SIG_DFL);
     ::raise(sig);
 }
 
 }  // namespace
 
-TempFileRegistration::TempFileRegistration(const std::string& path) {
+TempFileRegistration::TempFileRegistration(const std::string& path, bool folder) {
     std::error_code ec;
     const std::string abs = std::filesystem::absolute(path, ec).string();
     if (ec || abs.size() + 1 > kPathBytes) return;
@@ -42,6 +71,7 @@ TempFileRegistration::TempFileRegistration(const std::string& path) {
         int expected = kFree;
         if (!g_slots[i].state.compare_exchange_strong(expected, kWriting)) continue;
         std::memcpy(g_slots[i].path, abs.c_str(), abs.size() + 1);
+        g_slots[i].folder = folder;
         g_slots[i].state.store(kTaken, std::memory_order_release);
         m_slot = i;
         return;

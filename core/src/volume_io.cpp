@@ -1,6 +1,7 @@
 // Volume readers. This is the only translation unit that sees ITK or GDCM headers: they are
 // slow to compile and define macros we do not want elsewhere (DESIGN.md, Debian facts).
 #include <fathom/core/error.h>
+#include <fathom/core/temp_files.h>
 #include <fathom/core/volume_io.h>
 
 #include "slice_positions_local.h"
@@ -30,6 +31,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <sstream>
 
 namespace fs = std::filesystem;
@@ -514,13 +516,16 @@ std::optional<std::string> patch_nrrd_header(const std::string& path, const fs::
 
 // ---- DICOM ----
 
+/// A temporary folder of plain files, removed when it goes and when a signal stops the process.
 struct TempDir {
     fs::path path;
+    std::optional<TempFileRegistration> cleanup;
     TempDir() {
         std::string tmpl = (fs::temp_directory_path() / "fathom-dicom-XXXXXX").string();
         FATHOM_THROW_IF(::mkdtemp(tmpl.data()) == nullptr, Io,
                         "cannot create a temporary folder for gzip-wrapped DICOM files");
         path = tmpl;
+        cleanup.emplace(tmpl, true);
     }
     ~TempDir() {
         std::error_code ec;

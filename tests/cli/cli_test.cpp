@@ -4,6 +4,7 @@
 #include <fathom/codec/fvb.h>
 
 #include <gtest/gtest.h>
+#include <zlib.h>
 #include <nlohmann/json.hpp>
 
 #include <csignal>
@@ -227,7 +228,8 @@ TEST(Cli, OutputsAreNamedForWhatTheyHoldAndSeriesIsForFolders) {
 TEST(Cli, StoppedCommandsLeaveNoTemporaryFiles) {
     // `kill` (SIGTERM) while a command holds a temporary file: a render's temporary .fvb of a
     // plain volume (hundreds of MB for a full body, and the packer's own temporary file) and
-    // a phantom's unfinished output were left behind. Each case waits until its temporary file
+    // a phantom's unfinished output were left behind, and so was the folder of a gzip-wrapped
+    // DICOM series' unwrapped slices. Each case waits until its temporary file
     // exists, stops the command, and checks that nothing is left but what was there before.
     const std::string dir = scratch_dir("stopped");
     const std::string tmp = dir + "/tmp", out = dir + "/out";
@@ -235,11 +237,24 @@ TEST(Cli, StoppedCommandsLeaveNoTemporaryFiles) {
     fs::create_directories(out);
     const std::string exe = std::string("'") + FATHOM_EXE + "'";
     const std::string& p = small_phantom();
+    // A gzip-wrapped "DICOM series" whose slices inflate to 1.2 GB of zeros: `info` unwraps
+    // them into a temporary folder before it looks inside, so the folder must go too.
+    const std::string dcm = dir + "/dcmgz";
+    fs::create_directories(dcm);
+    const std::string zeros(size_t(8) << 20, '\0');
+    for (int i = 0; i < 150; ++i) {
+        const std::string name = dcm + "/s" + std::to_string(1000 + i) + ".dcm.gz";
+        gzFile gz = gzopen(name.c_str(), "wb");
+        ASSERT_NE(gz, nullptr);
+        ASSERT_EQ(gzwrite(gz, zeros.data(), unsigned(zeros.size())), int(zeros.size()));
+        gzclose(gz);
+    }
     const struct Case {
         std::string args, watch;  // what to run, and the folder its temporary file appears in
     } cases[] = {
         {"render '" + p + "' -o '" + out + "/x.png' --size 4096x4096 --shade", tmp},
         {"phantom --dims 512,512,1200 -o '" + out + "/big.nrrd'", out},
+        {"info '" + dcm + "'", tmp},
     };
     for (const Case& c : cases) {
         const std::string script = "TMPDIR='" + tmp + "' " + exe + " " + c.args +

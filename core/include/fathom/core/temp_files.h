@@ -7,10 +7,12 @@ namespace fathom {
 
 /// While it lives, `path` is removed should the process be stopped by SIGINT, SIGTERM or SIGHUP
 /// (once install_temp_file_cleanup has run). Its owner still removes the file on every other
-/// path. At most 64 at once; past that a path goes unregistered.
+/// path. At most 64 at once; past that a path goes unregistered. A `folder` holds plain files
+/// only (such as the unwrapped slices of a gzip-wrapped DICOM series): the handler removes
+/// them, then the folder.
 class TempFileRegistration {
   public:
-    explicit TempFileRegistration(const std::string& path);
+    explicit TempFileRegistration(const std::string& path, bool folder = false);
     ~TempFileRegistration();
     TempFileRegistration(const TempFileRegistration&) = delete;
     TempFileRegistration& operator=(const TempFileRegistration&) = delete;
