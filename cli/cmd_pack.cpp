@@ -85,6 +85,8 @@ Command add_unpack(CLI::App& app) {
                 check_output_extension(o->out, ".nrrd", "-o");
                 check_output_path(o->out);  // before the decode
                 const FvbReader r(o->in);
+                check_free_space(o->out, double(r.geometry_at(o->level).voxel_count()) *
+                                             double(voxel_bytes(r.stored_type())));
                 Progress progress("unpack");
                 const Volume v = r.decode_volume(o->level, [&](size_t d, size_t t) {
                     progress.update(double(d), double(t));

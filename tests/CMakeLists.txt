@@ -3,6 +3,7 @@ add_executable(fathom_tests
   test_main.cpp
   core/color_test.cpp
   core/image_test.cpp
+  core/text_file_test.cpp
   core/transfer_function_test.cpp
   core/phantom_test.cpp
   core/volume_test.cpp

@@ -252,9 +252,8 @@ void FvbReader::release_stream_pages(size_t first, size_t last) const {
     release_pages(m.streams + a.offset, m.streams + b.offset + b.ends[4]);
 }
 
-Volume FvbReader::decode_volume(int n, const std::function<void(size_t, size_t)>& progress) const {
-    const int li = level_index(n);
-    FATHOM_THROW_IF(li < 0, InvalidArgument, "--level %d: use 16, 8, 4, 2 or 1", n);
+VolumeGeometry FvbReader::geometry_at(int n) const {
+    FATHOM_THROW_IF(level_index(n) < 0, InvalidArgument, "--level %d: use 16, 8, 4, 2 or 1", n);
     const int f = 16 / n;
     const VolumeGeometry& g = geometry();
     VolumeGeometry out_g = g;
@@ -264,6 +263,12 @@ Volume FvbReader::decode_volume(int n, const std::function<void(size_t, size_t)>
     }
     // The 5/3 low-pass is centred on even samples, so coarse sample i sits on voxel i·f.
     out_g.origin = g.origin;
+    return out_g;
+}
+
+Volume FvbReader::decode_volume(int n, const std::function<void(size_t, size_t)>& progress) const {
+    const VolumeGeometry out_g = geometry_at(n);
+    const int f = 16 / n;
     Volume vol(out_g, stored_type(), path());
     vol.rescale = rescale();
     vol.modality = modality();

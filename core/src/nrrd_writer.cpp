@@ -1,8 +1,8 @@
 // NRRD output: a detached-free, raw-encoded, little-endian NRRD0004 file with patient geometry.
 #include <fathom/core/error.h>
+#include <fathom/core/text_file.h>
 #include <fathom/core/volume_io.h>
 
-#include <sys/statvfs.h>
 #include <unistd.h>
 #include <atomic>
 #include <cerrno>
@@ -61,19 +61,7 @@ NrrdSlabWriter::NrrdSlabWriter(const std::string& path, const VolumeGeometry& ge
     : m_path(path), m_tmp(temp_path_for(path)) {
     geometry.validate(path);
     m_expected = geometry.voxel_count() * voxel_bytes(type);
-    // Refused at once rather than after minutes of writing, when the disk runs out.
-    {
-        std::filesystem::path dir = std::filesystem::path(path).parent_path();
-        if (dir.empty()) dir = ".";
-        struct statvfs fs {};
-        if (::statvfs(dir.c_str(), &fs) == 0) {
-            const double free_bytes = double(fs.f_bavail) * double(fs.f_frsize);
-            FATHOM_THROW_IF(double(m_expected) > free_bytes, Io,
-                            "%s: the volume needs %.1f GB and its folder's disk has %.1f GB free; "
-                            "free space or write elsewhere",
-                            path.c_str(), double(m_expected) / 1e9, free_bytes / 1e9);
-        }
-    }
+    check_free_space(path, double(m_expected));
     m_out.open(m_tmp, std::ios::binary | std::ios::trunc);
     FATHOM_THROW_IF(!m_out, Io, "%s: cannot create the output file (%s)", path.c_str(),
                     std::strerror(errno));

@@ -2,6 +2,7 @@
 #include <fathom/core/temp_files.h>
 #include <fathom/core/text_file.h>
 
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -49,6 +50,18 @@ void check_output_path(const std::string& path) {
     FATHOM_THROW_IF(::access(dir.c_str(), W_OK | X_OK) != 0, Io,
                     "%s: cannot create in folder '%s' (%s); check that it is writable",
                     path.c_str(), dir.c_str(), std::strerror(errno));
+}
+
+void check_free_space(const std::string& path, double bytes) {
+    std::filesystem::path dir = std::filesystem::path(path).parent_path();
+    if (dir.empty()) dir = ".";
+    struct statvfs fs {};
+    if (::statvfs(dir.c_str(), &fs) != 0) return;
+    const double free_bytes = double(fs.f_bavail) * double(fs.f_frsize);
+    FATHOM_THROW_IF(bytes > free_bytes, Io,
+                    "%s: the output needs %.1f GB and its folder's disk has %.1f GB free; free "
+                    "space or write elsewhere",
+                    path.c_str(), bytes / 1e9, free_bytes / 1e9);
 }
 
 void check_not_input(const std::string& path, const std::string& input, const char* flag) {

@@ -143,6 +143,9 @@ class FvbReader {
     /// (they are re-read on demand; block order is file order), so a renderer's resident
     /// memory is its pool, not the blocks it once decoded: the pool releases each batch.
     void release_stream_pages(size_t first, size_t last) const;
+    /// The geometry of decode_volume(n)'s volume. Throws Error(InvalidArgument) for a level
+    /// other than 16, 8, 4, 2 or 1.
+    VolumeGeometry geometry_at(int n) const;
     /// The whole volume at level n: ⌈dims·n/16⌉ voxels, spacing × 16/n, in the stored type.
     /// Coarse sample i sits on voxel i·16/n (the 5/3 low-pass is centred on even samples).
     Volume decode_volume(int n, const std::function<void(size_t, size_t)>& progress = {}) const;

@@ -13,6 +13,11 @@ void write_text_atomic(const std::string& path, const std::string& text);
 /// before any work, so a mistyped output path costs no render or decode.
 void check_output_path(const std::string& path);
 
+/// Throws Error(Io) naming `path` when its folder's disk has fewer than `bytes` free, so a
+/// large output is refused at once rather than after minutes of work, when the disk runs out.
+/// Does nothing when the free space cannot be read.
+void check_free_space(const std::string& path, double bytes);
+
 /// Throws Error(InvalidArgument) when output `path` (given with `flag`) is the file `input`
 /// by any name (another spelling of the path, a link), so no command overwrites its input.
 void check_not_input(const std::string& path, const std::string& input, const char* flag);
