@@ -134,8 +134,7 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
     } catch (const Error& e) {
         FATHOM_THROW(CorruptData, "%s", e.what());
     }
-    FATHOM_THROW_IF(!std::isfinite(h.slope) || h.slope == 0 || !std::isfinite(h.intercept),
-                    CorruptData, "%s: header: field rescale is invalid", f);
+    check_rescale({h.slope, h.intercept}, VoxelType(h.stored_type), path + ": header", "rescale");
     m.grid = BlockGrid(m.geometry.dims);
     FATHOM_THROW_IF(h.block_count != m.grid.count(), CorruptData,
                     "%s: header: field block_count is %llu, the dimensions need %zu", f,

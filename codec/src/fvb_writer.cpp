@@ -306,11 +306,12 @@ std::string temp_path(const std::string& path) {
 }
 
 /// Writes the .fvb for a source; `limit_stored` < 0 means lossless.
-PackStats pack_source(SlabSource& src, const std::string& out_path, double limit_stored,
-                      const PackOptions& options) {
+PackStats pack_source(SlabSource& src, const std::string& in_name, const std::string& out_path,
+                      double limit_stored, const PackOptions& options) {
     const auto t0 = std::chrono::steady_clock::now();
     const VolumeGeometry& g = src.geometry;
     g.validate(out_path);
+    check_rescale(src.rescale, src.stored, in_name, "rescale");
     const BlockGrid grid(g.dims);
     const bool lossy = limit_stored >= 0;
     PackStats stats;
@@ -514,7 +515,7 @@ double stored_limit(SlabSource& src, const PackOptions& o) {
 
 PackStats pack_volume(const Volume& volume, const std::string& out_path, const PackOptions& options) {
     MemorySource src(volume);
-    return pack_source(src, out_path, stored_limit(src, options), options);
+    return pack_source(src, "the volume to pack", out_path, stored_limit(src, options), options);
 }
 
 PackStats pack_file(const std::string& in_path, const ReadOptions& read, const std::string& out_path,
@@ -524,17 +525,18 @@ PackStats pack_file(const std::string& in_path, const ReadOptions& read, const s
     check_not_input(out_path, in_path, "output");
     if (!read.raw && is_fvb_file(in_path)) {
         FvbSource src(in_path);
-        return pack_source(src, out_path, stored_limit(src, options), options);
+        return pack_source(src, in_path, out_path, stored_limit(src, options), options);
     }
     if (!read.raw) {
         if (const auto layout = raw_nrrd_layout(in_path);
             layout && layout->type != VoxelType::Float32) {
             RawNrrdSource src(in_path, *layout);
-            return pack_source(src, out_path, stored_limit(src, options), options);
+            return pack_source(src, in_path, out_path, stored_limit(src, options), options);
         }
     }
     const Volume v = read_volume(in_path, read);
-    return pack_volume(v, out_path, options);
+    MemorySource src(v);
+    return pack_source(src, in_path, out_path, stored_limit(src, options), options);
 }
 
 }  // namespace fathom

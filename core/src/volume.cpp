@@ -80,6 +80,26 @@ double Volume::stored(size_t n) const {
     return visit_voxels(*this, [n](const auto* p) { return double(p[n]); });
 }
 
+void check_rescale(const Rescale& r, VoxelType stored, const std::string& source,
+                   const char* field) {
+    FATHOM_THROW_IF(!std::isfinite(r.slope) || r.slope == 0 || !std::isfinite(r.intercept),
+                    CorruptData,
+                    "%s: field %s is invalid (slope %g, intercept %g): the slope must be finite "
+                    "and non-zero, the intercept finite",
+                    source.c_str(), field, r.slope, r.intercept);
+    if (stored == VoxelType::Float32) return;
+    const double lo = stored == VoxelType::Int16 ? -32768.0 : 0.0;
+    const double hi = stored == VoxelType::UInt8   ? 255.0
+                      : stored == VoxelType::Int16 ? 32767.0
+                                                   : 65535.0;
+    const double big = std::max(std::abs(r.to_physical(lo)), std::abs(r.to_physical(hi)));
+    FATHOM_THROW_IF(big > 1e30 || std::abs(r.slope) < big * 0x1p-22, CorruptData,
+                    "%s: field %s (slope %g, intercept %g) maps %s values to physical values up "
+                    "to %g, which 32-bit floats cannot %s; correct the rescale in the header",
+                    source.c_str(), field, r.slope, r.intercept, voxel_type_name(stored), big,
+                    big > 1e30 ? "hold" : "tell apart one stored step");
+}
+
 void Volume::set_physical(size_t n, double value) {
     const double s = rescale.to_stored(value);
     auto put = [&](auto* p) {

@@ -31,6 +31,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <optional>
 #include <sstream>
 
@@ -335,6 +336,87 @@ NiftiHeader check_nifti(const std::string& path) {
     return {rd16(70), rdf(112), rdf(116)};
 }
 
+/// What ITK's MetaImage reader would hang on (NDims = -1), misread (NDims = 3.5 as 3) or answer
+/// with its own lines on stdout before failing: refused first, by field. The header is the
+/// `key = value` lines up to ElementDataFile, within its first 64 KiB.
+void check_metaimage_header(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::string head(64 << 10, '\0');
+    in.read(head.data(), std::streamsize(head.size()));
+    head.resize(size_t(in.gcount()));
+    std::map<std::string, std::string> field;  // lower-case key → value
+    bool ended = false;
+    for (size_t at = 0; at < head.size() && !ended;) {
+        const size_t eol = std::min(head.find('\n', at), head.size());
+        const std::string line = head.substr(at, eol - at);
+        at = eol + 1;
+        const size_t eq = line.find('=');
+        if (eq == std::string::npos) continue;
+        auto trim = [](std::string t) {
+            t.erase(0, t.find_first_not_of(" \t"));
+            while (!t.empty() && (t.back() == ' ' || t.back() == '\t' || t.back() == '\r'))
+                t.pop_back();
+            return t;
+        };
+        const std::string key = lower(trim(line.substr(0, eq)));
+        field[key] = trim(line.substr(eq + 1));
+        ended = key == "elementdatafile";
+    }
+    FATHOM_THROW_IF(!ended, CorruptData,
+                    "%s: no ElementDataFile field in the first 64 KiB: not a MetaImage header",
+                    path.c_str());
+    auto need = [&](const char* key, const char* name) -> const std::string& {
+        const auto it = field.find(key);
+        FATHOM_THROW_IF(it == field.end(), CorruptData, "%s: field %s is missing", path.c_str(),
+                        name);
+        return it->second;
+    };
+    auto numbers = [](const std::string& text) {
+        std::vector<double> v;
+        std::istringstream ss(text);
+        std::string tok;
+        while (ss >> tok) {
+            double x = 0;
+            const auto r = std::from_chars(tok.data(), tok.data() + tok.size(), x);
+            v.push_back(r.ec == std::errc() && r.ptr == tok.data() + tok.size() ? x : NAN);
+        }
+        return v;
+    };
+    const std::string& nd_text = need("ndims", "NDims");
+    const std::vector<double> nd = numbers(nd_text);
+    FATHOM_THROW_IF(nd.size() != 1 || !(nd[0] >= 1 && nd[0] <= 3) || nd[0] != std::floor(nd[0]),
+                    CorruptData,
+                    "%s: field NDims is '%s'; fathom reads images of 1 to 3 dimensions",
+                    path.c_str(), nd_text.c_str());
+    const size_t n = size_t(nd[0]);
+    for (const auto& [key, name] :
+         {std::pair{"dimsize", "DimSize"}, std::pair{"elementspacing", "ElementSpacing"},
+          std::pair{"elementsize", "ElementSize"}}) {
+        if (std::string(key) != "dimsize" && !field.count(key)) continue;
+        const std::string& text = need(key, name);
+        const std::vector<double> v = numbers(text);
+        bool ok = v.size() == n;
+        for (double x : v)
+            ok = ok && std::isfinite(x) &&
+                 (std::string(key) != "dimsize" ||
+                  (x >= 1 && x <= 2147483647.0 && x == std::floor(x)));
+        FATHOM_THROW_IF(!ok, CorruptData, "%s: field %s is '%s'; it needs %zu %s (NDims)",
+                        path.c_str(), name, text.c_str(), n,
+                        std::string(key) == "dimsize" ? "positive whole numbers" : "numbers");
+    }
+    const std::string& type = need("elementtype", "ElementType");
+    static const char* const kTypes[] = {
+        "MET_CHAR", "MET_UCHAR", "MET_SHORT", "MET_USHORT", "MET_INT",       "MET_UINT",
+        "MET_LONG", "MET_ULONG", "MET_FLOAT", "MET_DOUBLE", "MET_LONG_LONG", "MET_ULONG_LONG"};
+    bool known = false;
+    for (const char* t : kTypes) known = known || type == t;
+    FATHOM_THROW_IF(!known, Unsupported,
+                    "%s: field ElementType is '%s'; fathom reads MET_CHAR, MET_UCHAR, MET_SHORT, "
+                    "MET_USHORT, MET_INT, MET_UINT, MET_LONG, MET_ULONG, MET_LONG_LONG, "
+                    "MET_ULONG_LONG, MET_FLOAT and MET_DOUBLE",
+                    path.c_str(), type.c_str());
+}
+
 /// MetaImage with ElementDataFile = LOCAL: the data after the header must be complete.
 void check_metaimage(const std::string& path, size_t image_bytes) {
     std::ifstream in(path, std::ios::binary);
@@ -364,6 +446,7 @@ void check_metaimage(const std::string& path, size_t image_bytes) {
 Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool attached_data) {
     std::optional<NiftiHeader> nifti;
     if (dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) nifti = check_nifti(path);
+    if (dynamic_cast<itk::MetaImageIO*>(io.GetPointer())) check_metaimage_header(path);
     io->SetFileName(path);
     try {
         io->ReadImageInformation();

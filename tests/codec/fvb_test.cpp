@@ -290,6 +290,37 @@ TEST(Fvb, DamagedFilesAreRefusedByName) {
     EXPECT_EQ(read_file(dir + "/v.fvb"), good);
 }
 
+TEST(Fvb, PackingRefusesARescaleThatFloatsCannotCarryNamingTheInput) {
+    // An intercept of 1e308 used to pack into a .fvb whose block metadata (floats) was
+    // infinite, so render failed on its own temporary file with "block index: block 0: its
+    // table entry or metadata is inconsistent".
+    const std::string dir = scratch_dir("rescale");
+    Volume v = small_body({20, 18, 17});
+    write_nrrd(dir + "/ok.nrrd", v);
+    std::string text = read_file(dir + "/ok.nrrd");
+    const std::string key = "fathom_rescale_intercept:=";
+    const size_t at = text.find(key);
+    ASSERT_NE(at, std::string::npos);
+    text.replace(at + key.size(), text.find('\n', at) - at - key.size(), "1e308");
+    write_file(dir + "/far.nrrd", text);
+    for (const bool in_memory : {false, true}) {  // the streamed NRRD path and the in-memory one
+        try {
+            if (in_memory)
+                pack_volume(read_volume(dir + "/far.nrrd"), dir + "/far.fvb");
+            else
+                pack_file(dir + "/far.nrrd", {}, dir + "/far.fvb");
+            ADD_FAILURE() << "no error";
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ErrorCode::CorruptData);
+            const std::string what = e.what();
+            EXPECT_NE(what.find("cannot hold"), std::string::npos) << what;
+            if (!in_memory)
+                EXPECT_NE(what.find(dir + "/far.nrrd: field rescale"), std::string::npos) << what;
+        }
+        EXPECT_FALSE(std::filesystem::exists(dir + "/far.fvb"));
+    }
+}
+
 TEST(FvbIndex, RoundTripsEveryFieldOverSeveralChunks) {
     // 17 × 16 × 16 blocks: two chunks, the second partly filled; edge blocks of 5 voxels.
     const BlockGrid grid({16 * 16 + 5, 16 * 16, 16 * 15 + 5});

@@ -255,6 +255,41 @@ TEST(BadInput, MetaImageTruncatedAndWrongHeader) {
     expect_error(dir + "/huge.mha", ErrorCode::CorruptData, "huge.mha");
 }
 
+TEST(BadInput, MetaImageHeaderFieldsAreCheckedBeforeItkReadsThem) {
+    // ITK's MetaImage reader hung on NDims = -1, read NDims = 3.5 as 3, and printed its own
+    // lines before failing on NDims = 4 or a missing field. Each is refused first, by field.
+    const std::string dir = scratch_dir("bad");
+    const std::string voxels(2 * 2 * 2 * 2, '\0');
+    auto mha = [&](const std::string& name, const std::string& nd, const std::string& dims,
+                   const std::string& type, const std::string& extra = "") {
+        const std::string path = dir + "/" + name + ".mha";
+        write_file(path, "ObjectType = Image\n" + nd + dims + extra + type +
+                             "ElementDataFile = LOCAL\n" + voxels);
+        return path;
+    };
+    const std::string nd3 = "NDims = 3\n", dims = "DimSize = 2 2 2\n",
+                      type = "ElementType = MET_SHORT\n";
+    EXPECT_EQ(read_volume(mha("ok", nd3, dims, type)).dims(), Vec3i(2, 2, 2));
+    const struct {
+        std::string path, says;
+        ErrorCode code = ErrorCode::CorruptData;
+    } bad[] = {
+        {mha("minus", "NDims = -1\n", dims, type), "field NDims is '-1'"},
+        {mha("half", "NDims = 3.5\n", dims, type), "field NDims is '3.5'"},
+        {mha("four", "NDims = 4\n", "DimSize = 2 2 2 1\n", type), "field NDims is '4'"},
+        {mha("huge", "NDims = 18446744073709551615\n", dims, type), "field NDims"},
+        {mha("nond", "", dims, type), "field NDims is missing"},
+        {mha("short", nd3, "DimSize = 2 2\n", type), "field DimSize is '2 2'"},
+        {mha("zero", nd3, "DimSize = 2 0 2\n", type), "field DimSize"},
+        {mha("nodims", nd3, "", type), "field DimSize is missing"},
+        {mha("spacing", nd3, dims, type, "ElementSpacing = 1 nan 1\n"), "field ElementSpacing"},
+        {mha("notype", nd3, dims, ""), "field ElementType is missing"},
+        {mha("type", nd3, dims, "ElementType = MET_FOO\n"), "field ElementType is 'MET_FOO'",
+         ErrorCode::Unsupported},
+    };
+    for (const auto& c : bad) expect_error(c.path, c.code, c.path + ": " + c.says);
+}
+
 TEST(BadInput, NiftiTruncatedWrongHeaderHugeDims) {
     const std::string dir = scratch_dir("bad");
     // A minimal NIfTI-1 single-file header: sizeof_hdr, dim[], datatype, bitpix, vox_offset.

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 namespace fathom {
 
 TEST(Volume, IndexPatientRoundTripWithObliqueDirection) {
@@ -74,6 +76,38 @@ TEST(Volume, PhysicalValuesUseRescaleAndClampOnStore) {
     const auto [lo, hi] = v.physical_range();
     EXPECT_DOUBLE_EQ(lo, -1000);
     EXPECT_DOUBLE_EQ(hi, 65535 - 1000);
+}
+
+TEST(Volume, RescalesThat32BitFloatsCannotCarryAreRefused) {
+    EXPECT_NO_THROW(check_rescale({1, -1024}, VoxelType::Int16, "ct", "rescale"));
+    EXPECT_NO_THROW(check_rescale({0.001, 0}, VoxelType::UInt16, "mr", "rescale"));
+    EXPECT_NO_THROW(check_rescale({-2, 1e6}, VoxelType::UInt8, "x", "rescale"));
+    EXPECT_NO_THROW(check_rescale({1, 1e300}, VoxelType::Float32, "f", "rescale"));
+    const struct {
+        Rescale r;
+        VoxelType type;
+        const char* says;
+    } bad[] = {
+        {{0, 0}, VoxelType::Int16, "non-zero"},
+        {{NAN, 0}, VoxelType::Int16, "finite"},
+        {{1, INFINITY}, VoxelType::UInt16, "finite"},
+        {{1, 1e308}, VoxelType::Int16, "cannot hold"},      // physical values beyond float
+        {{1e28, 0}, VoxelType::Int16, "cannot hold"},       // 3.3e32 at the type's end
+        {{1, 1e8}, VoxelType::Int16, "one stored step"},    // 1e8 + 1 is 1e8 in float
+        {{1e-9, 1}, VoxelType::UInt16, "one stored step"},  // 1 + 1e-9 is 1 in float
+    };
+    for (const auto& c : bad) {
+        try {
+            check_rescale(c.r, c.type, "scan.nrrd", "fathom_rescale_intercept");
+            ADD_FAILURE() << "no error for slope " << c.r.slope << ", intercept " << c.r.intercept;
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ErrorCode::CorruptData);
+            const std::string what = e.what();
+            EXPECT_NE(what.find("scan.nrrd: field fathom_rescale_intercept"), std::string::npos)
+                << what;
+            EXPECT_NE(what.find(c.says), std::string::npos) << what;
+        }
+    }
 }
 
 TEST(Histogram, CountsAndQuantiles) {

@@ -60,6 +60,14 @@ struct Rescale {
     double to_stored(double physical) const { return (physical - intercept) / slope; }
 };
 
+/// Throws Error(CorruptData) naming `source` and `field` unless physical = slope·stored +
+/// intercept is usable for every value of integer type `stored`: slope finite and non-zero,
+/// intercept finite, physical values within ±1e30 (the renderer works in 32-bit floats), and
+/// one stored step at least 2^-22 of the largest |physical| (so 32-bit floats keep neighbouring
+/// stored values apart). A float32 `stored` is checked for the first two only.
+void check_rescale(const Rescale& rescale, VoxelType stored, const std::string& source,
+                   const char* field);
+
 /// A volume held in memory, x fastest, then y, then z.
 class Volume {
   public:
