@@ -648,6 +648,61 @@ bool ds_numbers(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int coun
     return true;
 }
 
+/// Refuses, by file and element, a DICOM file whose file meta information (group 0002, after
+/// the 128-byte preamble and "DICM") does not parse: a value representation that is none, an
+/// undefined length, or a value past the file's end. Debian's GDCM asserts on these (an abort,
+/// not an error) while it scans the folder, so they are checked before it reads the file.
+/// Files without the "DICM" mark are left to GDCM.
+void check_dicom_meta(const std::string& dir, const fs::path& file) {
+    std::ifstream in(file, std::ios::binary);
+    std::string head(1 << 16, '\0');
+    in.read(head.data(), std::streamsize(head.size()));
+    head.resize(size_t(in.gcount()));
+    if (head.size() < 132 || head.compare(128, 4, "DICM") != 0) return;
+    std::error_code ec;
+    const uint64_t size = fs::file_size(file, ec);
+    if (ec) return;
+    const std::string name = file.filename().string();
+    auto u16 = [&](size_t at) {
+        return unsigned(uint8_t(head[at])) | unsigned(uint8_t(head[at + 1])) << 8;
+    };
+    static const char* const kVrs[] = {"AE", "AS", "AT", "CS", "DA", "DS", "DT", "FD", "FL",
+                                       "IS", "LO", "LT", "OB", "OD", "OF", "OL", "OV", "OW",
+                                       "PN", "SH", "SL", "SQ", "SS", "ST", "SV", "TM", "UC",
+                                       "UI", "UL", "UN", "UR", "US", "UT", "UV"};
+    static const char* const kLong[] = {"OB", "OD", "OF", "OL", "OV", "OW",
+                                        "SQ", "UC", "UN", "UR", "UT", "UV"};
+    for (size_t at = 132; at + 8 <= head.size() && u16(at) == 0x0002;) {
+        const unsigned elem = u16(at + 2);
+        const std::string vr = head.substr(at + 4, 2);
+        bool known = false, is_long = false;
+        for (const char* v : kVrs) known = known || vr == v;
+        for (const char* v : kLong) is_long = is_long || vr == v;
+        FATHOM_THROW_IF(!known, CorruptData,
+                        "%s: slice %s: file meta element (0002,%04X) has no valid value "
+                        "representation; the file is corrupt: restore it from the study, or "
+                        "remove it",
+                        dir.c_str(), name.c_str(), elem);
+        uint64_t length = u16(at + 6);
+        if (is_long) {
+            FATHOM_THROW_IF(at + 12 > head.size(), CorruptData,
+                            "%s: slice %s: file meta element (0002,%04X) is cut short; the file is "
+                            "truncated or corrupt",
+                            dir.c_str(), name.c_str(), elem);
+            length = uint64_t(u16(at + 8)) | uint64_t(u16(at + 10)) << 16;
+            at += 12;
+        } else {
+            at += 8;
+        }
+        FATHOM_THROW_IF(length == 0xFFFFFFFFu || at + length > size, CorruptData,
+                        "%s: slice %s: file meta element (0002,%04X) claims %llu bytes, past the "
+                        "file's end; the file is truncated or corrupt: restore it from the study, "
+                        "or remove it",
+                        dir.c_str(), name.c_str(), elem, (unsigned long long)length);
+        at += size_t(length);
+    }
+}
+
 /// Checks, before the series reader runs, what GDCM and ITK would let pass: each file's pixel
 /// data element holds a whole frame (GDCM reads a truncated slice without complaint); every
 /// slice has the first one's size and pixel spacing (ITK takes the first one's for all); the
@@ -862,6 +917,8 @@ Volume read_dicom_series(const std::string& dir, const std::string& series_uid) 
         scan_dir = unwrapped->path.string();
     }
 
+    for (const auto& e : fs::directory_iterator(scan_dir))
+        if (e.is_regular_file()) check_dicom_meta(dir, e.path());
     auto names = itk::GDCMSeriesFileNames::New();
     names->SetUseSeriesDetails(false);
     names->SetGlobalWarningDisplay(false);

@@ -383,6 +383,40 @@ TEST(BadInput, DicomSeriesWithAnUnreadableSlice) {
     expect_error(dir, ErrorCode::CorruptData, "a slice is missing");
 }
 
+TEST(BadInput, DicomFileMetaThatGdcmAssertsOnIsRefusedByName) {
+    // Debian's GDCM aborts (an assertion, SIGABRT) while scanning a folder whose file has a
+    // file meta element with no valid VR, or a meta value longer than the file: found by
+    // mutating LIDC slices. Each is refused, naming the slice and the element.
+    FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
+    const std::string dir = scratch_dir("lidc_meta");
+    const std::vector<std::filesystem::path> slices = dcm_files(lidc);
+    ASSERT_GT(slices.size(), 10u);
+    for (const auto& p : slices) std::filesystem::copy_file(p, dir + "/" + p.filename().string());
+    const std::string name = slices[7].filename().string(), path = dir + "/" + name;
+    const std::string original = read_file(path);
+    const struct {
+        std::string element;  // tag and VR as written (explicit VR little endian)
+        size_t at;            // bytes after them to change
+        std::string to, says;
+    } edits[] = {
+        {std::string("\x02\x00\x10\x00UI", 6), 0, std::string("(I"),
+         "element (0002,0010) has no valid"},
+        {std::string("\x02\x00\x01\x00OB", 6), 4, std::string("\x02\x00\xca\x00", 4),
+         "element (0002,0001) claims 13238274 bytes"},
+    };
+    for (const auto& e : edits) {
+        std::string bytes = original;
+        const size_t at = bytes.find(e.element);
+        ASSERT_NE(at, std::string::npos) << "LIDC's file meta changed";
+        if (e.at == 0)
+            bytes.replace(at + 4, 2, e.to);
+        else
+            bytes.replace(at + 4 + e.at, e.to.size(), e.to);
+        write_file(path, bytes);
+        expect_error(dir, ErrorCode::CorruptData, "slice " + name + ": file meta " + e.says);
+    }
+}
+
 TEST(VolumeIo, DicomSeriesMixingCompressedAndUncompressedSlices) {
     // Slices recompressed losslessly (RLE and JPEG-LS, through GDCM) among uncompressed ones
     // read to the same voxels; a compressed slice whose stream is cut short is refused with
