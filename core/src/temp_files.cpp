@@ -83,7 +83,10 @@ TempFileRegistration::~TempFileRegistration() {
 }
 
 void install_temp_file_cleanup() {
-    for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
+    // SIGABRT too: a library's failed assertion (GDCM's, on some damaged DICOM files) aborts,
+    // and the abort should leave no temporary file either. SIGSEGV and the like stay with the
+    // default (and with the sanitizers' own handlers in the test builds).
+    for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGABRT}) {
         struct sigaction old {};
         if (::sigaction(sig, nullptr, &old) != 0 || old.sa_handler == SIG_IGN) continue;
         struct sigaction sa {};

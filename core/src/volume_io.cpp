@@ -703,6 +703,32 @@ void check_dicom_meta(const std::string& dir, const fs::path& file) {
     }
 }
 
+/// Refuses a file of the folder whose SamplesPerPixel (0028,0002) GDCM's folder scan would
+/// assert on (an abort): 0, 2 or above 4; and colour images (3 or 4), which fathom does not
+/// render. Reads the data set only up to that element. Files GDCM cannot parse are left to
+/// the scan, which passes over them.
+void check_dicom_samples(const std::string& dir, const fs::path& file) {
+    gdcm::Reader r;
+    r.SetFileName(file.c_str());
+    if (!r.ReadUpToTag(gdcm::Tag(0x0028, 0x0003))) return;
+    const gdcm::DataSet& ds = r.GetFile().GetDataSet();
+    const gdcm::Tag tag(0x0028, 0x0002);
+    if (!ds.FindDataElement(tag)) return;
+    const gdcm::ByteValue* bv = ds.GetDataElement(tag).GetByteValue();
+    if (!bv || bv->GetLength() < 2) return;
+    uint16_t samples;
+    std::memcpy(&samples, bv->GetPointer(), 2);
+    const std::string name = file.filename().string();
+    FATHOM_THROW_IF(samples == 3 || samples == 4, Unsupported,
+                    "%s: slice %s has %u samples per pixel (colour); fathom renders grayscale "
+                    "(one sample) images only",
+                    dir.c_str(), name.c_str(), unsigned(samples));
+    FATHOM_THROW_IF(samples != 1, CorruptData,
+                    "%s: slice %s: field SamplesPerPixel is %u; a DICOM image has 1, 3 or 4: the "
+                    "file is corrupt: restore it from the study, or remove it",
+                    dir.c_str(), name.c_str(), unsigned(samples));
+}
+
 /// Checks, before the series reader runs, what GDCM and ITK would let pass: each file's pixel
 /// data element holds a whole frame (GDCM reads a truncated slice without complaint); every
 /// slice has the first one's size and pixel spacing (ITK takes the first one's for all); the
@@ -918,7 +944,10 @@ Volume read_dicom_series(const std::string& dir, const std::string& series_uid) 
     }
 
     for (const auto& e : fs::directory_iterator(scan_dir))
-        if (e.is_regular_file()) check_dicom_meta(dir, e.path());
+        if (e.is_regular_file()) {
+            check_dicom_meta(dir, e.path());
+            check_dicom_samples(dir, e.path());
+        }
     auto names = itk::GDCMSeriesFileNames::New();
     names->SetUseSeriesDetails(false);
     names->SetGlobalWarningDisplay(false);

@@ -251,10 +251,13 @@ TEST(Cli, StoppedCommandsLeaveNoTemporaryFiles) {
     }
     const struct Case {
         std::string args, watch;  // what to run, and the folder its temporary file appears in
+        int signal = SIGTERM;
     } cases[] = {
         {"render '" + p + "' -o '" + out + "/x.png' --size 4096x4096 --shade", tmp},
         {"phantom --dims 512,512,1200 -o '" + out + "/big.nrrd'", out},
         {"info '" + dcm + "'", tmp},
+        // An abort, as a library's failed assertion gives (GDCM on some damaged files).
+        {"render '" + p + "' -o '" + out + "/x.png' --size 4096x4096 --shade", tmp, SIGABRT},
     };
     for (const Case& c : cases) {
         const std::string script = "TMPDIR='" + tmp + "' " + exe + " " + c.args +
@@ -263,8 +266,8 @@ TEST(Cli, StoppedCommandsLeaveNoTemporaryFiles) {
                                    c.watch +
                                    "')\" ]; do sleep 0.005; "
                                    "i=$((i+1)); done; seen=$(ls -A '" +
-                                   c.watch +
-                                   "' | wc -l); kill -TERM $pid 2>/dev/null; wait $pid; "
+                                   c.watch + "' | wc -l); kill -" + std::to_string(c.signal) +
+                                   " $pid 2>/dev/null; wait $pid; "
                                    "echo \"$? $seen\"";
         FILE* f = ::popen(script.c_str(), "r");
         ASSERT_NE(f, nullptr);
@@ -274,7 +277,7 @@ TEST(Cli, StoppedCommandsLeaveNoTemporaryFiles) {
         int status = 0, seen = 0;
         ASSERT_EQ(std::sscanf(line, "%d %d", &status, &seen), 2) << line;
         if (status == 0) continue;  // it finished before it could be stopped: nothing to check
-        EXPECT_EQ(status, 128 + SIGTERM) << c.args;
+        EXPECT_EQ(status, 128 + c.signal) << c.args;
         EXPECT_GT(seen, 0) << c.args;
         EXPECT_TRUE(fs::is_empty(tmp)) << c.args << ": " << fs::directory_iterator(tmp)->path();
         EXPECT_TRUE(fs::is_empty(out)) << c.args << ": " << fs::directory_iterator(out)->path();

@@ -383,10 +383,11 @@ TEST(BadInput, DicomSeriesWithAnUnreadableSlice) {
     expect_error(dir, ErrorCode::CorruptData, "a slice is missing");
 }
 
-TEST(BadInput, DicomFileMetaThatGdcmAssertsOnIsRefusedByName) {
-    // Debian's GDCM aborts (an assertion, SIGABRT) while scanning a folder whose file has a
-    // file meta element with no valid VR, or a meta value longer than the file: found by
-    // mutating LIDC slices. Each is refused, naming the slice and the element.
+TEST(BadInput, DicomFilesThatGdcmAssertsOnAreRefusedByName) {
+    // Debian's GDCM aborts (an assertion, SIGABRT) while scanning a folder that holds a file
+    // with a file meta element of no valid VR, a meta value longer than the file, or a
+    // SamplesPerPixel of 0, 2 or above 4: found by mutating LIDC slices. Each is refused,
+    // naming the slice and the element; so is a colour image.
     FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
     const std::string dir = scratch_dir("lidc_meta");
     const std::vector<std::filesystem::path> slices = dcm_files(lidc);
@@ -394,26 +395,30 @@ TEST(BadInput, DicomFileMetaThatGdcmAssertsOnIsRefusedByName) {
     for (const auto& p : slices) std::filesystem::copy_file(p, dir + "/" + p.filename().string());
     const std::string name = slices[7].filename().string(), path = dir + "/" + name;
     const std::string original = read_file(path);
+    // SamplesPerPixel in LIDC's implicit VR data set: the tag, a 4-byte length of 2, the value.
+    const std::string spp("\x28\x00\x02\x00\x02\x00\x00\x00", 8);
     const struct {
-        std::string element;  // tag and VR as written (explicit VR little endian)
-        size_t at;            // bytes after them to change
+        std::string find;  // bytes as LIDC writes them
+        size_t at;         // where the change starts, from the start of `find`
         std::string to, says;
+        ErrorCode code = ErrorCode::CorruptData;
     } edits[] = {
-        {std::string("\x02\x00\x10\x00UI", 6), 0, std::string("(I"),
-         "element (0002,0010) has no valid"},
-        {std::string("\x02\x00\x01\x00OB", 6), 4, std::string("\x02\x00\xca\x00", 4),
-         "element (0002,0001) claims 13238274 bytes"},
+        {std::string("\x02\x00\x10\x00UI", 6), 4, "(I",
+         ": file meta element (0002,0010) has no valid"},
+        {std::string("\x02\x00\x01\x00OB", 6), 8, std::string("\x02\x00\xca\x00", 4),
+         ": file meta element (0002,0001) claims 13238274 bytes"},
+        {spp, 8, std::string("\x21\x00", 2), ": field SamplesPerPixel is 33"},
+        {spp, 8, std::string("\x02\x00", 2), ": field SamplesPerPixel is 2"},
+        {spp, 8, std::string("\x03\x00", 2), " has 3 samples per pixel (colour)",
+         ErrorCode::Unsupported},
     };
     for (const auto& e : edits) {
         std::string bytes = original;
-        const size_t at = bytes.find(e.element);
-        ASSERT_NE(at, std::string::npos) << "LIDC's file meta changed";
-        if (e.at == 0)
-            bytes.replace(at + 4, 2, e.to);
-        else
-            bytes.replace(at + 4 + e.at, e.to.size(), e.to);
+        const size_t at = bytes.find(e.find);
+        ASSERT_NE(at, std::string::npos) << "LIDC's slice changed";
+        bytes.replace(at + e.at, e.to.size(), e.to);
         write_file(path, bytes);
-        expect_error(dir, ErrorCode::CorruptData, "slice " + name + ": file meta " + e.says);
+        expect_error(dir, e.code, "slice " + name + e.says);
     }
 }
 

@@ -21,9 +21,9 @@ class TempFileRegistration {
     int m_slot = -1;
 };
 
-/// Handlers for SIGINT, SIGTERM and SIGHUP (those not ignored, as a background job's SIGINT is)
-/// that remove every registered file, then end the process as the signal would have (the same
-/// exit status). The CLI calls it once at start.
+/// Handlers for SIGINT, SIGTERM, SIGHUP and SIGABRT (those not ignored, as a background job's
+/// SIGINT is) that remove every registered file, then end the process as the signal would have
+/// (the same exit status). The CLI calls it once at start.
 void install_temp_file_cleanup();
 
 }  // namespace fathom
