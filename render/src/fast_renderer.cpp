@@ -456,8 +456,8 @@ void octant_runs(const std::vector<uint8_t>& need, int nx, int ny, int nz,
 
 void FastRenderer::Impl::build_tf(const TransferFunction& tf, double step_mm) {
     const auto& pts = tf.points();
-    double lo = pts.empty() ? 0.0 : pts.front().value, hi = pts.empty() ? 1.0 : pts.back().value;
-    if (!(hi > lo)) hi = lo + 1;
+    // Over the TF's span cut to the data's (tf_span): no sample takes values far beyond it.
+    auto [lo, hi] = tf_span(tf, data_span(pool.fvb()));
     // One entry per stored unit (at most 8192), on a grid through 0 so that TF points at whole
     // data values fall on entries. Each entry holds the TF at x_i and its left limit at
     // x_{i+1}: linear interpolation between them then follows the piecewise-linear TF, and an

@@ -6,6 +6,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 
 #include <xsimd/xsimd.hpp>
 
@@ -316,11 +317,48 @@ size_t parse_budget(const std::string& text) {
     return size_t(v * mul);
 }
 
-std::pair<double, double> tf_span(const TransferFunction& tf) {
+std::pair<double, double> data_span(const FvbReader& fvb) {
+    static thread_local uint64_t reader = 0;
+    static thread_local std::pair<double, double> span;
+    if (reader == fvb.serial()) return span;
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (const auto& r : fvb.value_ranges())
+        for (const float v : r)
+            if (std::isfinite(v)) lo = std::min(lo, double(v)), hi = std::max(hi, double(v));
+    span = lo <= hi ? std::pair{lo, hi} : std::pair{0.0, 0.0};
+    reader = fvb.serial();
+    return span;
+}
+
+std::pair<double, double> tf_span(const TransferFunction& tf, std::pair<double, double> data) {
+    // The TF is constant before its first point and after its last, and also up to the last
+    // of the leading points that repeat the first one's colour and opacity (and from the first
+    // of the trailing ones that repeat the last's).
     const auto& p = tf.points();
-    const double lo = p.empty() ? 0.0 : p.front().value;
-    const double hi = p.empty() ? 1.0 : p.back().value;
-    return {lo, hi > lo ? hi : lo + 1.0};
+    const auto same = [](const TfPoint& a, const TfPoint& b) {
+        return a.alpha == b.alpha && a.rgb.x == b.rgb.x && a.rgb.y == b.rgb.y && a.rgb.z == b.rgb.z;
+    };
+    size_t first = 0, last = p.empty() ? 0 : p.size() - 1;
+    while (first < last && same(p[first + 1], p[first])) ++first;
+    while (last > first && same(p[last - 1], p[last])) --last;
+    double lo = p.empty() ? 0.0 : p[first].value;
+    double hi = p.empty() ? 1.0 : p[last].value;
+    // A step at lo (two points at that value): the TF there is the later point's, not the
+    // constant before it, so the span starts a little below, and a table's first entry holds
+    // the constant that clamped lookups below it must give.
+    if (first + 1 < p.size() && p[first + 1].value == lo)
+        lo -= std::max((hi - lo) * 1e-3, std::max(1.0, std::abs(lo)) * 1e-6);
+    const double width = data.second - data.first;
+    const double margin = width > 0 ? width / 2 : std::max(1.0, std::abs(data.first)) * 1e-3;
+    const double d_lo = data.first - margin, d_hi = data.second + margin;
+    if (hi < d_lo || lo > d_hi) {  // the TF is constant over all the data
+        lo = d_lo;
+        hi = d_hi;
+    } else {
+        lo = std::max(lo, d_lo);
+        hi = std::min(hi, d_hi);
+    }
+    return {lo, hi > lo ? hi : lo + std::max(1.0, std::abs(lo)) * 1e-6};
 }
 
 namespace {

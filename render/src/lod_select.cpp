@@ -172,6 +172,7 @@ inline int step_from(uint64_t code) { return 3 - int(code & 3); }
 struct TfTables {
     std::vector<TfPoint> points;
     double depth_mm = 0;
+    std::pair<double, double> data;  ///< the reader's data_span
     std::optional<PerceptualTf> tstar;
     std::optional<TfBins> bins;
 };
@@ -188,13 +189,16 @@ double block_depth_mm(const FvbReader& fvb) {
     const Vec3d sp = fvb.geometry().spacing;
     return 16.0 * (sp.x + sp.y + sp.z) / 3.0;
 }
-const TfTables& tf_tables(const TransferFunction& tf, double depth_mm) {
+const TfTables& tf_tables(const TransferFunction& tf, const FvbReader& fvb) {
     static thread_local TfTables cache;
-    if (cache.tstar && cache.depth_mm == depth_mm && same_points(cache.points, tf.points()))
+    const double depth_mm = block_depth_mm(fvb);
+    const std::pair<double, double> data = data_span(fvb);
+    if (cache.tstar && cache.depth_mm == depth_mm && cache.data == data &&
+        same_points(cache.points, tf.points()))
         return cache;
-    // Over the TF's own span: it is constant beyond its first and last points, so clamped
-    // lookups stay exact, and no pass over the blocks is needed to find the data range.
-    const auto [lo, hi] = tf_span(tf);
+    // Over the TF's span cut to the data's: the TF is constant beyond its first and last
+    // points, and no block holds values beyond the data's, so clamped lookups stay exact.
+    const auto [lo, hi] = tf_span(tf, data);
     cache.tstar.emplace(tf, lo, hi, 1024, depth_mm);
     // The bins reach past the span, so a block wholly beyond it lands in a bin where the TF
     // is constant (flat or empty), never in the edge bin of a ramp.
@@ -202,6 +206,7 @@ const TfTables& tf_tables(const TransferFunction& tf, double depth_mm) {
     cache.bins.emplace(tf, lo - margin, hi + margin);
     cache.points = tf.points();
     cache.depth_mm = depth_mm;
+    cache.data = data;
     return cache;
 }
 
@@ -310,7 +315,7 @@ const BlockGains& block_gains(const FvbReader& fvb, const TransferFunction& tf, 
             for (int i = 0; i < 4; ++i) cache.bucket_bytes[key_bucket(k[size_t(i)])] += step_bytes[i];
         };
         if (by_tf) {
-            const TfTables& t = tf_tables(tf, block_depth_mm(fvb));
+            const TfTables& t = tf_tables(tf, fvb);
             // Classes first, from min and max alone; then the varying blocks' significance
             // in batches (block_significance works across the blocks of a batch at once).
             // Listed into a buffer kept at nb entries (resizing the list itself to nb on every
@@ -488,7 +493,7 @@ void select_lod(const FvbReader& fvb, const TransferFunction& tf, const LodOptio
             const bool occlusion =
                 o.occlusion && o.strategy == LodStrategy::Tf && o.width > 0 && o.height > 0;
             if (occlusion)
-                block_visibility(fvb, g.klass, g.build, *tf_tables(tf, block_depth_mm(fvb)).tstar,
+                block_visibility(fvb, g.klass, g.build, *tf_tables(tf, fvb).tstar,
                                  tf.reference_step_mm(), *o.camera, o.width, o.height, visibility);
             for (size_t v = 0; v < g.varying.size(); ++v) {
                 const size_t b = g.varying[v];

@@ -478,6 +478,52 @@ TEST(FastRenderer, TileCullingGivesTheSameImage) {
     }
 }
 
+TEST(FastRenderer, TfPointsFarBeyondTheDataChangeNothing) {
+    // The same TF with two more points at ±10⁹ HU, each repeating its end's value (so the
+    // function is the same): its tables used to spread their entries over ±10⁹ (8192 entries
+    // 244 000 HU apart, the T* table's 1024 two million apart), so the LOD kept other blocks
+    // and the image lost the bone (ΔE_RMS 54 on the LIDC CT).
+    const FvbReader r(body().path);
+    for (const char* preset : {"bone", "skin"}) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        std::vector<TfPoint> wide = tf.points();
+        TfPoint first = wide.front(), last = wide.back();
+        first.value = -1e9;
+        last.value = 1e9;
+        wide.insert(wide.begin(), first);
+        wide.push_back(last);
+        const TransferFunction far(wide, tf.reference_step_mm());
+        const size_t budget = r.geometry().voxel_count() * 2 / 20;  // 20:1
+        const LodSelection a = select(r, tf, LodStrategy::Tf, budget);
+        const LodSelection b = select(r, far, LodStrategy::Tf, budget);
+        EXPECT_EQ(a.level, b.level) << preset;
+        BlockPool pool(r);
+        pool.apply(a);
+        FastRenderer fr(pool);
+        const Camera cam = Camera::orbit(r.geometry(), 30, 15);
+        const RenderSettings s = settings(48, 96);
+        const Image ia = fr.render(tf, cam, s, fast(InterblockMode::Max, true));
+        const Image ib = fr.render(far, cam, s, fast(InterblockMode::Max, true));
+        EXPECT_EQ(ia.rgba, ib.rgba) << preset;
+    }
+    // A TF that starts with a step at its first point is 0 below it, as the same TF with one
+    // more point before the step: tables over [the step, …] used to give the step's upper
+    // value below it too.
+    const TransferFunction step(
+        {{300, {1, 1, 1}, 0}, {300, {1, 1, 1}, 0.6}, {900, {1, 1, 1}, 0.6}});
+    const TransferFunction before(
+        {{-500, {1, 1, 1}, 0}, {300, {1, 1, 1}, 0}, {300, {1, 1, 1}, 0.6}, {900, {1, 1, 1}, 0.6}});
+    const auto pool = full_pool(r);
+    FastRenderer fr(*pool);
+    const Camera cam = Camera::orbit(r.geometry(), 30, 15);
+    const RenderSettings s = settings(48, 96);
+    const Image a = fr.render(step, cam, s, fast(InterblockMode::Max, true));
+    const Image b = fr.render(before, cam, s, fast(InterblockMode::Max, true));
+    EXPECT_EQ(a.rgba, b.rgba);
+    const ImageDiff d = compare_images(a, render_reference(body().volume, step, cam, s));
+    EXPECT_LT(d.delta_e_rms, 0.5);
+}
+
 TEST(FastRenderer, MaxInterpolationRemovesSeams) {
     const FvbReader r(body().path);
     const TransferFunction tf = TransferFunction::preset("skin");

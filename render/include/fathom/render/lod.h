@@ -165,9 +165,17 @@ struct LodSelection {
     double select_ms = 0;
 };
 
-/// The value range [first point, last point] of a TF (widened to 1 unit when it is a single
-/// value): beyond it the TF is constant, so tables over it answer for every value.
-std::pair<double, double> tf_span(const TransferFunction& tf);
+/// The physical range [min, max] of the values of a .fvb's blocks (from their metadata; NaN ends
+/// left out), kept per reader.
+std::pair<double, double> data_span(const FvbReader& fvb);
+
+/// The span a table of TF values needs: the TF's [first point, last point] (beyond it the TF
+/// is constant; leading and trailing points that repeat their end's colour and opacity left
+/// out), cut to the data's span widened by half its width on each side (values beyond
+/// that do not occur, though a coarse level may overshoot its block's range a little). So a TF
+/// whose points reach far past the data (a point at ±10⁹ HU) does not spread a table's entries
+/// over values no sample can take. Widened to a small width when it would be a single value.
+std::pair<double, double> tf_span(const TransferFunction& tf, std::pair<double, double> data);
 
 /// Significance s(λ) of one block for λ = 1, 2, 4, 8, 16 (s(16) = 0). s(1) is the larger of
 /// thesis eq. 3.2 (the RMS over the block's voxels of |T*(v) − T*(mean)|) and the ΔE between
