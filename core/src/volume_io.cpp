@@ -1144,7 +1144,10 @@ void check_volume_path(const std::string& path, const ReadOptions& options) {
                     path.c_str());
 }
 
-Volume read_volume(const std::string& path, const ReadOptions& options) {
+namespace {
+
+/// read_volume without the rescale check.
+Volume read_any(const std::string& path, const ReadOptions& options) {
     check_volume_path(path, options);
     if (options.raw) return read_raw(path, *options.raw);
     if (fs::is_directory(path)) return read_dicom_series(path, options.series_uid);
@@ -1180,6 +1183,17 @@ Volume read_volume(const std::string& path, const ReadOptions& options) {
                     "%s: unknown file type; fathom reads .nrrd/.nhdr, .mha/.mhd, .nii/.nii.gz, "
                     ".fvb, DICOM folders, and raw voxels with --raw X,Y,Z:type:sx,sy,sz",
                     path.c_str());
+}
+
+}  // namespace
+
+Volume read_volume(const std::string& path, const ReadOptions& options) {
+    Volume v = read_any(path, options);
+    // Every reader's rescale (fathom's NRRD keys, NIfTI scl_slope/scl_inter, DICOM
+    // RescaleSlope/RescaleIntercept): one whose physical values 32-bit floats cannot carry
+    // would render blank or fail later, far from its cause.
+    check_rescale(v.rescale, v.type(), path, "rescale (slope, intercept)");
+    return v;
 }
 
 }  // namespace fathom

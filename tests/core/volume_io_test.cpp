@@ -241,6 +241,22 @@ TEST(BadInput, NrrdInt32OutOfRangeIsRefusedInRangeIsNarrowed) {
     expect_error(dir + "/wide.nrrd", ErrorCode::Unsupported, "wide.nrrd");
 }
 
+TEST(BadInput, ARescaleThatFloatsCannotCarryIsRefusedOnReading) {
+    // Slope 1e308: `info` printed value ranges of -inf..inf and a mean of nan.
+    const std::string dir = scratch_dir("bad");
+    const std::string voxels(2 * 2 * 2 * 2, '\1');
+    write_file(dir + "/ok.nrrd",
+               nrrd_header("2 2 2", "short",
+                           "fathom_rescale_slope:=2\nfathom_rescale_intercept:=-1024\n") +
+                   voxels);
+    EXPECT_EQ(read_volume(dir + "/ok.nrrd").rescale.slope, 2);
+    write_file(dir + "/far.nrrd",
+               nrrd_header("2 2 2", "short",
+                           "fathom_rescale_slope:=1e308\nfathom_rescale_intercept:=3\n") +
+                   voxels);
+    expect_error(dir + "/far.nrrd", ErrorCode::CorruptData, "far.nrrd: field rescale");
+}
+
 TEST(BadInput, MetaImageTruncatedAndWrongHeader) {
     const std::string dir = scratch_dir("bad");
     const std::string hdr = "ObjectType = Image\nNDims = 3\nDimSize = 32 32 32\n"
