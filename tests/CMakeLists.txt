@@ -8,6 +8,7 @@ add_executable(fathom_tests
   core/phantom_test.cpp
   core/volume_test.cpp
   core/volume_io_test.cpp
+  core/header_mutation_test.cpp
   core/dicom_recompress.cpp
   core/slice_positions_test.cpp
   core/camera_test.cpp

@@ -30,6 +30,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <limits>
 #include <map>
 #include <optional>
@@ -301,6 +302,30 @@ NiftiHeader check_nifti(const std::string& path) {
                     path.c_str(), ndim);
     FATHOM_THROW_IF(bitpix <= 0 || bitpix % 8 != 0, CorruptData, "%s: field bitpix is %d",
                     path.c_str(), bitpix);
+    // niftilib prints its own line for a datatype it does not know, and ITK reads the others
+    // as vectors or complex numbers.
+    const int datatype = rd16(70);
+    struct Scalar {
+        int datatype, bitpix;
+    };
+    static constexpr Scalar kScalars[] = {{2, 8},   {4, 16},   {8, 32},   {16, 32},   {64, 64},
+                                          {256, 8}, {512, 16}, {768, 32}, {1024, 64}, {1280, 64}};
+    int scalar_bits = 0;
+    for (const Scalar& t : kScalars)
+        if (t.datatype == datatype) scalar_bits = t.bitpix;
+    const bool other_known = datatype == 32 || datatype == 128 || datatype == 1536 ||
+                             datatype == 1792 || datatype == 2048 || datatype == 2304;
+    FATHOM_THROW_IF(other_known, Unsupported,
+                    "%s: field datatype is %d (complex, RGB or 128-bit voxels); fathom renders "
+                    "scalar volumes only",
+                    path.c_str(), datatype);
+    FATHOM_THROW_IF(
+        scalar_bits == 0, CorruptData,
+        "%s: field datatype is %d, which NIfTI-1 does not define: the header is corrupt",
+        path.c_str(), datatype);
+    FATHOM_THROW_IF(bitpix != scalar_bits, CorruptData,
+                    "%s: field bitpix is %d where datatype %d has %d bits: the header is corrupt",
+                    path.c_str(), bitpix, datatype, scalar_bits);
     double image_bytes = bitpix / 8.0;
     for (int d = 1; d <= ndim; ++d) {
         const int n = rd16(40 + 2 * d);
@@ -443,7 +468,28 @@ void check_metaimage(const std::string& path, size_t image_bytes) {
     }
 }
 
+/// While it lives, std::cout and std::cerr print nothing: ITK's MetaImage library writes its
+/// own lines there ("MetaImage: Read: Cannot open data file") before it fails, and what they
+/// say is in the one message fathom gives.
+class QuietStreams {
+  public:
+    QuietStreams() : m_out(std::cout.rdbuf(&m_null)), m_err(std::cerr.rdbuf(&m_null)) {}
+    ~QuietStreams() {
+        std::cout.rdbuf(m_out);
+        std::cerr.rdbuf(m_err);
+    }
+    QuietStreams(const QuietStreams&) = delete;
+    QuietStreams& operator=(const QuietStreams&) = delete;
+
+  private:
+    struct Null : std::streambuf {
+        int overflow(int c) override { return traits_type::not_eof(c); }
+    } m_null;
+    std::streambuf *m_out, *m_err;
+};
+
 Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool attached_data) {
+    const QuietStreams quiet;
     std::optional<NiftiHeader> nifti;
     if (dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) nifti = check_nifti(path);
     if (dynamic_cast<itk::MetaImageIO*>(io.GetPointer())) check_metaimage_header(path);
