@@ -696,7 +696,8 @@ bool ds_numbers(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int coun
 
 /// Refuses, by file and element, a DICOM file whose file meta information (group 0002, after
 /// the 128-byte preamble and "DICM") does not parse: a value representation that is none, an
-/// undefined length, or a value past the file's end. Debian's GDCM asserts on these (an abort,
+/// undefined length, or a value past the file's end; and one whose data set has a top-level
+/// element longer than the file. Debian's GDCM asserts on these (an abort,
 /// not an error) while it scans the folder, so they are checked before it reads the file.
 /// Files without the "DICM" mark are left to GDCM.
 void check_dicom_meta(const std::string& dir, const fs::path& file) {
@@ -718,6 +719,8 @@ void check_dicom_meta(const std::string& dir, const fs::path& file) {
                                        "UI", "UL", "UN", "UR", "US", "UT", "UV"};
     static const char* const kLong[] = {"OB", "OD", "OF", "OL", "OV", "OW",
                                         "SQ", "UC", "UN", "UR", "UT", "UV"};
+    std::string syntax;      // TransferSyntaxUID
+    uint64_t data_at = 132;  // where the data set starts
     for (size_t at = 132; at + 8 <= head.size() && u16(at) == 0x0002;) {
         const unsigned elem = u16(at + 2);
         const std::string vr = head.substr(at + 4, 2);
@@ -745,7 +748,53 @@ void check_dicom_meta(const std::string& dir, const fs::path& file) {
                         "file's end; the file is truncated or corrupt: restore it from the study, "
                         "or remove it",
                         dir.c_str(), name.c_str(), elem, (unsigned long long)length);
-        at += size_t(length);
+        if (elem == 0x0010 && at + length <= head.size()) {
+            syntax = head.substr(at, size_t(length));
+            while (!syntax.empty() && (syntax.back() == '\0' || syntax.back() == ' '))
+                syntax.pop_back();
+        }
+        data_at = at + size_t(length);
+        at = data_at;
+    }
+    // The data set's top-level elements, up to the pixel data or the first of undefined length
+    // (a sequence or encapsulated pixels, which GDCM parses item by item): a length past the
+    // file's end made GDCM allocate and zero that many bytes (2.4 GB for one damaged slice,
+    // ten seconds) before it found the file short. Big-endian and deflated data sets are left
+    // to GDCM.
+    if (syntax == "1.2.840.10008.1.2.2" || syntax == "1.2.840.10008.1.2.1.99") return;
+    const bool implicit = syntax == "1.2.840.10008.1.2";
+    in.clear();
+    unsigned char e[12];
+    for (uint64_t at = data_at, n = 0; at + 8 <= size && n < 100000; ++n) {
+        in.seekg(std::streamoff(at));
+        if (!in.read(reinterpret_cast<char*>(e), 12) && in.gcount() < 8) return;
+        const unsigned group = e[0] | e[1] << 8, elem = e[2] | e[3] << 8;
+        uint64_t length = 0;
+        if (implicit || group == 0xFFFE) {
+            length =
+                uint64_t(e[4]) | uint64_t(e[5]) << 8 | uint64_t(e[6]) << 16 | uint64_t(e[7]) << 24;
+            at += 8;
+        } else {
+            const std::string vr(reinterpret_cast<const char*>(e + 4), 2);
+            bool is_long = false;
+            for (const char* v : kLong) is_long = is_long || vr == v;
+            if (is_long) {
+                if (in.gcount() < 12) return;
+                length = uint64_t(e[8]) | uint64_t(e[9]) << 8 | uint64_t(e[10]) << 16 |
+                         uint64_t(e[11]) << 24;
+                at += 12;
+            } else {
+                length = uint64_t(e[6]) | uint64_t(e[7]) << 8;
+                at += 8;
+            }
+        }
+        if (length == 0xFFFFFFFFu) return;
+        FATHOM_THROW_IF(at + length > size, CorruptData,
+                        "%s: slice %s: element (%04X,%04X) claims %llu bytes, past the file's end; "
+                        "the file is truncated or corrupt: restore it from the study, or remove it",
+                        dir.c_str(), name.c_str(), group, elem, (unsigned long long)length);
+        if (group == 0x7FE0 && elem == 0x0010) return;
+        at += length;
     }
 }
 

@@ -2,6 +2,7 @@
 // files (numbers replaced by extremes, lines dropped, repeated or inserted, bytes changed,
 // files cut short), each read, and packed when it reads. Every one must end in a volume or in
 // fathom's own Error: a crash, a hang (the test's timeout), or another exception fails it.
+// The same for DICOM: slices of the LIDC CT with bytes of their headers changed or cut short.
 // These mutations found a MetaImage NDims that hung ITK's reader, rescales that rendered
 // blank, and NIfTI datatypes and MetaImage fields that made the libraries print lines of their
 // own; the suite keeps them found.
@@ -14,6 +15,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -217,6 +219,78 @@ TEST(BadInput, MutatedHeadersEndInAVolumeOrAnError) {
     // Both outcomes occur, so the mutations neither all break the files nor all miss them.
     EXPECT_GT(read, 40);
     EXPECT_GT(refused, 40);
+}
+
+TEST(BadInput, MutatedDicomSlicesEndInAVolumeOrAnError) {
+    // Debian's GDCM asserts (aborts the process) on some damaged files: this test dies if a
+    // mutation reaches one that fathom does not check for first. A length past the file's end
+    // made GDCM allocate and zero it (2.4 GB and ten seconds for one slice).
+    FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
+    // Six neighbouring slices, by ImagePositionPatient's z (LIDC is implicit VR little endian:
+    // the tag, a 4-byte length, the text).
+    std::vector<std::pair<double, std::filesystem::path>> slices;
+    for (const auto& e : std::filesystem::directory_iterator(lidc)) {
+        if (e.path().extension() != ".dcm") continue;
+        const std::string head = test::read_file(e.path().string()).substr(0, 4096);
+        const size_t at = head.find(std::string("\x20\x00\x32\x00", 4));
+        ASSERT_NE(at, std::string::npos) << e.path();
+        uint32_t len;
+        std::memcpy(&len, &head[at + 4], 4);
+        const std::string ipp = head.substr(at + 8, len);
+        slices.push_back({std::stod(ipp.substr(ipp.rfind('\\') + 1)), e.path()});
+    }
+    ASSERT_GT(slices.size(), 70u);
+    std::sort(slices.begin(), slices.end());
+    std::vector<std::string> original;
+    std::vector<std::string> names;
+    for (size_t i = 60; i < 66; ++i) {
+        original.push_back(test::read_file(slices[i].second.string()));
+        names.push_back(slices[i].second.filename().string());
+    }
+    const std::string dir = test::scratch_dir("dicom_mutations");
+    std::mt19937 rng(1224);
+    int read = 0, refused = 0;
+    for (int n = 0; n < 60; ++n) {
+        const std::string folder = dir + "/c" + std::to_string(n);
+        std::filesystem::create_directories(folder);
+        std::vector<std::string> files = original;
+        for (int k = 0, edits = 1 + int(rng() % 2); k < edits; ++k) {
+            std::string& f = files[rng() % files.size()];
+            const size_t pixels = f.find(std::string("\xe0\x7f\x10\x00", 4));
+            const size_t end = pixels == std::string::npos ? f.size() : pixels + 12;
+            if (end <= 140) continue;
+            const size_t at = 132 + rng() % (end - 140);
+            switch (rng() % 4) {
+                case 0:
+                    f.resize(rng() % f.size());
+                    break;
+                case 1:
+                    f.replace(at, 4, rng() % 2 ? std::string(4, '\xff') : std::string(4, '\0'));
+                    break;
+                case 2:
+                    f[at] = "-.0123456789e\\ +"[rng() % 16];
+                    break;
+                default:
+                    for (int b = 0; b < 4; ++b) f[132 + rng() % (end - 140)] = char(rng() & 0xff);
+            }
+        }
+        for (size_t i = 0; i < files.size(); ++i)
+            test::write_file(folder + "/" + names[i], files[i]);
+        try {
+            const Volume v = read_volume(folder);
+            EXPECT_GT(v.voxel_count(), 0u) << n;
+            ++read;
+        } catch (const Error& e) {
+            EXPECT_NE(std::string(e.what()).find(folder), std::string::npos)
+                << n << ": the message names no folder: " << e.what();
+            ++refused;
+        } catch (const std::exception& e) {
+            ADD_FAILURE() << n << ": not fathom's error: " << e.what();
+        }
+        std::filesystem::remove_all(folder);
+    }
+    EXPECT_GT(read, 5);
+    EXPECT_GT(refused, 5);
 }
 
 }  // namespace fathom

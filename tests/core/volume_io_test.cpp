@@ -403,7 +403,8 @@ TEST(BadInput, DicomFilesThatGdcmAssertsOnAreRefusedByName) {
     // Debian's GDCM aborts (an assertion, SIGABRT) while scanning a folder that holds a file
     // with a file meta element of no valid VR, a meta value longer than the file, or a
     // SamplesPerPixel of 0, 2 or above 4: found by mutating LIDC slices. Each is refused,
-    // naming the slice and the element; so is a colour image.
+    // naming the slice and the element; so are a colour image and an element longer than the
+    // file.
     FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
     const std::string dir = scratch_dir("lidc_meta");
     const std::vector<std::filesystem::path> slices = dcm_files(lidc);
@@ -424,6 +425,10 @@ TEST(BadInput, DicomFilesThatGdcmAssertsOnAreRefusedByName) {
         {std::string("\x02\x00\x01\x00OB", 6), 8, std::string("\x02\x00\xca\x00", 4),
          ": file meta element (0002,0001) claims 13238274 bytes"},
         {spp, 8, std::string("\x21\x00", 2), ": field SamplesPerPixel is 33"},
+        // Rows with a length of 2.4 GB: GDCM allocated and zeroed it before finding the file
+        // short (ten seconds and 2.4 GB of memory for one slice).
+        {std::string("\x28\x00\x10\x00\x02\x00\x00\x00", 8), 4, std::string("\x00\x00\x00\x90", 4),
+         ": element (0028,0010) claims 2415919104 bytes, past the file's end"},
         {spp, 8, std::string("\x02\x00", 2), ": field SamplesPerPixel is 2"},
         {spp, 8, std::string("\x03\x00", 2), " has 3 samples per pixel (colour)",
          ErrorCode::Unsupported},
