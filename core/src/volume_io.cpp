@@ -361,15 +361,22 @@ NiftiHeader check_nifti(const std::string& path) {
     return {rd16(70), rdf(112), rdf(116)};
 }
 
+/// A MetaImage header: its `key = value` lines up to ElementDataFile (within the file's first
+/// 64 KiB), keys in lower case, and where the data after them starts.
+struct MetaImageHeader {
+    std::map<std::string, std::string> field;
+    size_t data_at = 0;
+};
+
 /// What ITK's MetaImage reader would hang on (NDims = -1), misread (NDims = 3.5 as 3) or answer
-/// with its own lines on stdout before failing: refused first, by field. The header is the
-/// `key = value` lines up to ElementDataFile, within its first 64 KiB.
-void check_metaimage_header(const std::string& path) {
+/// with its own lines on stdout before failing: refused first, by field. Returns the header.
+MetaImageHeader check_metaimage_header(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     std::string head(64 << 10, '\0');
     in.read(head.data(), std::streamsize(head.size()));
     head.resize(size_t(in.gcount()));
-    std::map<std::string, std::string> field;  // lower-case key → value
+    MetaImageHeader header;
+    std::map<std::string, std::string>& field = header.field;
     bool ended = false;
     for (size_t at = 0; at < head.size() && !ended;) {
         const size_t eol = std::min(head.find('\n', at), head.size());
@@ -386,6 +393,7 @@ void check_metaimage_header(const std::string& path) {
         const std::string key = lower(trim(line.substr(0, eq)));
         field[key] = trim(line.substr(eq + 1));
         ended = key == "elementdatafile";
+        header.data_at = std::min(at, head.size());
     }
     FATHOM_THROW_IF(!ended, CorruptData,
                     "%s: no ElementDataFile field in the first 64 KiB: not a MetaImage header",
@@ -440,32 +448,22 @@ void check_metaimage_header(const std::string& path) {
                     "MET_USHORT, MET_INT, MET_UINT, MET_LONG, MET_ULONG, MET_LONG_LONG, "
                     "MET_ULONG_LONG, MET_FLOAT and MET_DOUBLE",
                     path.c_str(), type.c_str());
+    return header;
 }
 
-/// MetaImage with ElementDataFile = LOCAL: the data after the header must be complete.
-void check_metaimage(const std::string& path, size_t image_bytes) {
-    std::ifstream in(path, std::ios::binary);
-    std::string line;
-    bool compressed = false;
-    while (std::getline(in, line)) {
-        const std::string key = lower(line.substr(0, line.find('=')));
-        std::string value = line.find('=') == std::string::npos ? "" : line.substr(line.find('=') + 1);
-        value.erase(0, value.find_first_not_of(" \t"));
-        while (!value.empty() && (value.back() == ' ' || value.back() == '\r')) value.pop_back();
-        if (key.rfind("compresseddata", 0) == 0) compressed = lower(value) == "true";
-        if (key.rfind("elementdatafile", 0) == 0) {
-            if (lower(value) != "local" || compressed) return;
-            const auto pos = in.tellg();
-            std::error_code ec;
-            const size_t total = size_t(fs::file_size(path, ec));
-            const size_t data = pos < 0 ? 0 : total - size_t(pos);
-            FATHOM_THROW_IF(data < image_bytes, CorruptData,
-                            "%s: %zu bytes of voxel data follow the header, %zu are needed; the "
-                            "file is truncated",
-                            path.c_str(), data, image_bytes);
-            return;
-        }
-    }
+/// MetaImage with ElementDataFile = LOCAL, uncompressed: the data after the header must be
+/// complete.
+void check_metaimage(const std::string& path, const MetaImageHeader& header, size_t image_bytes) {
+    const auto compressed = header.field.find("compresseddata");
+    if (compressed != header.field.end() && lower(compressed->second) == "true") return;
+    if (lower(header.field.at("elementdatafile")) != "local") return;
+    std::error_code ec;
+    const size_t total = size_t(fs::file_size(path, ec));
+    const size_t data = ec || total < header.data_at ? 0 : total - header.data_at;
+    FATHOM_THROW_IF(data < image_bytes, CorruptData,
+                    "%s: %zu bytes of voxel data follow the header, %zu are needed; the file is "
+                    "truncated",
+                    path.c_str(), data, image_bytes);
 }
 
 /// While it lives, std::cout and std::cerr print nothing: ITK's MetaImage library writes its
@@ -492,7 +490,8 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
     const QuietStreams quiet;
     std::optional<NiftiHeader> nifti;
     if (dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) nifti = check_nifti(path);
-    if (dynamic_cast<itk::MetaImageIO*>(io.GetPointer())) check_metaimage_header(path);
+    std::optional<MetaImageHeader> meta;
+    if (dynamic_cast<itk::MetaImageIO*>(io.GetPointer())) meta = check_metaimage_header(path);
     io->SetFileName(path);
     try {
         io->ReadImageInformation();
@@ -508,8 +507,7 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
     std::error_code ec;
     const size_t file_bytes = attached_data ? size_t(fs::file_size(path, ec)) : 0;
     check_allocation(path, g, comp, ec ? 0 : file_bytes);
-    if (dynamic_cast<itk::MetaImageIO*>(io.GetPointer()))
-        check_metaimage(path, size_t(io->GetImageSizeInBytes()));
+    if (meta) check_metaimage(path, *meta, size_t(io->GetImageSizeInBytes()));
 
     const unsigned nd = io->GetNumberOfDimensions();
     itk::ImageIORegion region(nd);
@@ -694,21 +692,37 @@ bool ds_numbers(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int coun
     return true;
 }
 
+/// Refuses slice `name` for a SamplesPerPixel (0028,0002) that GDCM's folder scan would assert
+/// on (an abort): 0, 2 or above 4; and for colour (3 or 4), which fathom does not render.
+void refuse_samples_per_pixel(const std::string& dir, const std::string& name, unsigned samples) {
+    FATHOM_THROW_IF(samples == 3 || samples == 4, Unsupported,
+                    "%s: slice %s has %u samples per pixel (colour); fathom renders grayscale "
+                    "(one sample) images only",
+                    dir.c_str(), name.c_str(), samples);
+    FATHOM_THROW_IF(samples != 1, CorruptData,
+                    "%s: slice %s: field SamplesPerPixel is %u; a DICOM image has 1, 3 or 4: the "
+                    "file is corrupt: restore it from the study, or remove it",
+                    dir.c_str(), name.c_str(), samples);
+}
+
 /// Refuses, by file and element, a DICOM file whose file meta information (group 0002, after
 /// the 128-byte preamble and "DICM") does not parse: a value representation that is none, an
 /// undefined length, or a value past the file's end; and one whose data set has a top-level
-/// element longer than the file. Debian's GDCM asserts on these (an abort,
-/// not an error) while it scans the folder, so they are checked before it reads the file.
-/// Files without the "DICM" mark are left to GDCM.
-void check_dicom_meta(const std::string& dir, const fs::path& file) {
+/// element longer than the file, or a SamplesPerPixel refuse_samples_per_pixel refuses. Debian's
+/// GDCM asserts on these (an abort, not an error) while it scans the folder, so they are
+/// checked before it reads the file. Returns whether SamplesPerPixel was met (not in files
+/// without the "DICM" mark, in big-endian or deflated data sets, or past an element of
+/// undefined length: their lengths are left to GDCM, their SamplesPerPixel to
+/// check_dicom_samples).
+bool check_dicom_header(const std::string& dir, const fs::path& file) {
     std::ifstream in(file, std::ios::binary);
     std::string head(1 << 16, '\0');
     in.read(head.data(), std::streamsize(head.size()));
     head.resize(size_t(in.gcount()));
-    if (head.size() < 132 || head.compare(128, 4, "DICM") != 0) return;
+    if (head.size() < 132 || head.compare(128, 4, "DICM") != 0) return false;
     std::error_code ec;
     const uint64_t size = fs::file_size(file, ec);
-    if (ec) return;
+    if (ec) return false;
     const std::string name = file.filename().string();
     auto u16 = [&](size_t at) {
         return unsigned(uint8_t(head[at])) | unsigned(uint8_t(head[at + 1])) << 8;
@@ -761,47 +775,64 @@ void check_dicom_meta(const std::string& dir, const fs::path& file) {
     // file's end made GDCM allocate and zero that many bytes (2.4 GB for one damaged slice,
     // ten seconds) before it found the file short. Big-endian and deflated data sets are left
     // to GDCM.
-    if (syntax == "1.2.840.10008.1.2.2" || syntax == "1.2.840.10008.1.2.1.99") return;
+    if (syntax == "1.2.840.10008.1.2.2" || syntax == "1.2.840.10008.1.2.1.99") return false;
     const bool implicit = syntax == "1.2.840.10008.1.2";
-    in.clear();
+    // Up to `n` bytes at offset `at`, from the first 64 KiB read above when they lie there.
     unsigned char e[12];
-    for (uint64_t at = data_at, n = 0; at + 8 <= size && n < 100000; ++n) {
+    auto read_at = [&](uint64_t at, size_t n) -> size_t {
+        if (at + n <= head.size()) {
+            std::memcpy(e, head.data() + at, n);
+            return n;
+        }
+        in.clear();
         in.seekg(std::streamoff(at));
-        if (!in.read(reinterpret_cast<char*>(e), 12) && in.gcount() < 8) return;
+        in.read(reinterpret_cast<char*>(e), std::streamsize(n));
+        return size_t(in.gcount());
+    };
+    auto u32 = [&](int i) {
+        return uint64_t(e[i]) | uint64_t(e[i + 1]) << 8 | uint64_t(e[i + 2]) << 16 |
+               uint64_t(e[i + 3]) << 24;
+    };
+    bool samples_seen = false;
+    for (uint64_t at = data_at, n = 0; at + 8 <= size && n < 100000; ++n) {
+        const size_t got = read_at(at, 12);
+        if (got < 8) return samples_seen;
         const unsigned group = e[0] | e[1] << 8, elem = e[2] | e[3] << 8;
         uint64_t length = 0;
         if (implicit || group == 0xFFFE) {
-            length =
-                uint64_t(e[4]) | uint64_t(e[5]) << 8 | uint64_t(e[6]) << 16 | uint64_t(e[7]) << 24;
+            length = u32(4);
             at += 8;
         } else {
             const std::string vr(reinterpret_cast<const char*>(e + 4), 2);
             bool is_long = false;
             for (const char* v : kLong) is_long = is_long || vr == v;
             if (is_long) {
-                if (in.gcount() < 12) return;
-                length = uint64_t(e[8]) | uint64_t(e[9]) << 8 | uint64_t(e[10]) << 16 |
-                         uint64_t(e[11]) << 24;
+                if (got < 12) return samples_seen;
+                length = u32(8);
                 at += 12;
             } else {
                 length = uint64_t(e[6]) | uint64_t(e[7]) << 8;
                 at += 8;
             }
         }
-        if (length == 0xFFFFFFFFu) return;
+        if (length == 0xFFFFFFFFu) return samples_seen;
         FATHOM_THROW_IF(at + length > size, CorruptData,
                         "%s: slice %s: element (%04X,%04X) claims %llu bytes, past the file's end; "
                         "the file is truncated or corrupt: restore it from the study, or remove it",
                         dir.c_str(), name.c_str(), group, elem, (unsigned long long)length);
-        if (group == 0x7FE0 && elem == 0x0010) return;
+        if (group == 0x0028 && elem == 0x0002 && length == 2 && read_at(at, 2) == 2) {
+            refuse_samples_per_pixel(dir, name, unsigned(e[0] | e[1] << 8));
+            samples_seen = true;
+        }
+        if (group == 0x7FE0 && elem == 0x0010) return samples_seen;
         at += length;
     }
+    return samples_seen;
 }
 
-/// Refuses a file of the folder whose SamplesPerPixel (0028,0002) GDCM's folder scan would
-/// assert on (an abort): 0, 2 or above 4; and colour images (3 or 4), which fathom does not
-/// render. Reads the data set only up to that element. Files GDCM cannot parse are left to
-/// the scan, which passes over them.
+/// refuse_samples_per_pixel for a file check_dicom_header could not read it in, through GDCM,
+/// reading the data set only up to that element. Files GDCM cannot parse are left to the
+/// scan, which passes over them.
 void check_dicom_samples(const std::string& dir, const fs::path& file) {
     gdcm::Reader r;
     r.SetFileName(file.c_str());
@@ -813,15 +844,7 @@ void check_dicom_samples(const std::string& dir, const fs::path& file) {
     if (!bv || bv->GetLength() < 2) return;
     uint16_t samples;
     std::memcpy(&samples, bv->GetPointer(), 2);
-    const std::string name = file.filename().string();
-    FATHOM_THROW_IF(samples == 3 || samples == 4, Unsupported,
-                    "%s: slice %s has %u samples per pixel (colour); fathom renders grayscale "
-                    "(one sample) images only",
-                    dir.c_str(), name.c_str(), unsigned(samples));
-    FATHOM_THROW_IF(samples != 1, CorruptData,
-                    "%s: slice %s: field SamplesPerPixel is %u; a DICOM image has 1, 3 or 4: the "
-                    "file is corrupt: restore it from the study, or remove it",
-                    dir.c_str(), name.c_str(), unsigned(samples));
+    refuse_samples_per_pixel(dir, file.filename().string(), samples);
 }
 
 /// Checks, before the series reader runs, what GDCM and ITK would let pass: each file's pixel
@@ -1039,10 +1062,8 @@ Volume read_dicom_series(const std::string& dir, const std::string& series_uid) 
     }
 
     for (const auto& e : fs::directory_iterator(scan_dir))
-        if (e.is_regular_file()) {
-            check_dicom_meta(dir, e.path());
+        if (e.is_regular_file() && !check_dicom_header(dir, e.path()))
             check_dicom_samples(dir, e.path());
-        }
     auto names = itk::GDCMSeriesFileNames::New();
     names->SetUseSeriesDetails(false);
     names->SetGlobalWarningDisplay(false);
