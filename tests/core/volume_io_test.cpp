@@ -271,6 +271,30 @@ TEST(BadInput, MetaImageTruncatedAndWrongHeader) {
     expect_error(dir + "/huge.mha", ErrorCode::CorruptData, "huge.mha");
 }
 
+TEST(VolumeIo, CompressedMetaImageReadsLikeTheUncompressedOne) {
+    // CompressedData = True followed by CompressedDataSize (as ITK and Slicer write them): the
+    // truncation check took CompressedDataSize for CompressedData and refused the file as
+    // truncated (its zlib stream is shorter than the voxels).
+    const std::string dir = scratch_dir("mha_zlib");
+    std::string voxels(2 * 4 * 3 * 5, '\0');
+    for (size_t i = 0; i < voxels.size(); i += 2) voxels[i] = char(i * 7);
+    uLongf packed_size = compressBound(uLong(voxels.size()));
+    std::string packed(packed_size, '\0');
+    ASSERT_EQ(compress(reinterpret_cast<Bytef*>(packed.data()), &packed_size,
+                       reinterpret_cast<const Bytef*>(voxels.data()), uLong(voxels.size())),
+              Z_OK);
+    packed.resize(packed_size);
+    const std::string header =
+        "ObjectType = Image\nNDims = 3\nDimSize = 4 3 5\nElementType = MET_SHORT\n";
+    write_file(dir + "/plain.mha", header + "ElementDataFile = LOCAL\n" + voxels);
+    write_file(dir + "/zlib.mha", header + "CompressedData = True\nCompressedDataSize = " +
+                                      std::to_string(packed.size()) +
+                                      "\nElementDataFile = LOCAL\n" + packed);
+    const Volume plain = read_volume(dir + "/plain.mha"), zipped = read_volume(dir + "/zlib.mha");
+    ASSERT_EQ(zipped.dims(), plain.dims());
+    EXPECT_EQ(std::memcmp(zipped.bytes(), plain.bytes(), plain.byte_count()), 0);
+}
+
 TEST(BadInput, MetaImageHeaderFieldsAreCheckedBeforeItkReadsThem) {
     // ITK's MetaImage reader hung on NDims = -1, read NDims = 3.5 as 3, and printed its own
     // lines before failing on NDims = 4 or a missing field. Each is refused first, by field.
