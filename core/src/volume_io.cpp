@@ -977,6 +977,18 @@ void refuse_undecodable_slice(const std::string& dir, const std::vector<std::str
     }
 }
 
+/// A single slice's extent along its normal: its SliceThickness (0018,0050) where that is a
+/// number in (0, 1000] mm, else 0. A series of one slice has no neighbour to take a spacing
+/// from, and ITK gives it 1 mm whatever the slice's thickness.
+double single_slice_thickness(const std::string& file) {
+    gdcm::Reader r;
+    r.SetFileName(file.c_str());
+    if (!r.ReadUpToTag(gdcm::Tag(0x0018, 0x0051))) return 0;
+    double t = 0;
+    if (!ds_numbers(r.GetFile().GetDataSet(), 0x0018, 0x0050, 1, &t)) return 0;
+    return t > 0 && t <= 1000 ? t : 0;
+}
+
 /// The series read by ITK into pixels of type P (what GDCM rescaled them into, or float), as a
 /// volume of the stored integers where the rescale undoes exactly.
 template <class P>
@@ -1000,6 +1012,10 @@ Volume read_series_as(const std::string& dir, const std::string& uid,
         g.dims[a] = int(size[unsigned(a)]);
         g.spacing[a] = img->GetSpacing()[unsigned(a)];
         g.origin[a] = img->GetOrigin()[unsigned(a)];
+    }
+    if (g.dims.z == 1 && files.size() == 1) {
+        const double thickness = single_slice_thickness(files.front());
+        if (thickness > 0) g.spacing.z = thickness;
     }
     if (g.dims.z == 1 && !(g.spacing.z > 0)) g.spacing.z = 1;
     const auto& d = img->GetDirection();

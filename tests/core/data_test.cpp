@@ -1,5 +1,6 @@
 // Every real scan in ../shared/data opens with the dimensions, spacing and value range its
 // README gives. Each test skips with a message when the folder is absent.
+#include "core/dicom_recompress.h"
 #include "test_util.h"
 
 #include <fathom/core/error.h>
@@ -168,6 +169,31 @@ TEST(DatasetDetails, FolderWithTwoSeriesIsRefusedWithTheirUidsAndSeriesPicksOne)
     ReadOptions bad;
     bad.series_uid = "1.2.3.4.5";
     EXPECT_THROW(read_volume(dir, bad), Error);
+}
+
+}  // namespace fathom
+
+namespace fathom {
+
+// A series of one slice has no neighbour to give a spacing along its normal: the slice's
+// SliceThickness does, and ITK's 1 mm stands only where that is absent or not a thickness.
+TEST(DatasetDetails, SingleSliceTakesItsSliceThickness) {
+    FATHOM_REQUIRE_DATA(ct, "lidc_chest_ct_dicom");
+    const std::string slice = ct + "/000002.dcm";
+    const struct {
+        const char* name;
+        const char* thickness;
+        double expected_z;
+    } cases[] = {{"thick", "2.5", 2.5}, {"none", "", 1.0},       {"text", "thick", 1.0},
+                 {"zero", "0", 1.0},    {"negative", "-3", 1.0}, {"huge", "1e9", 1.0}};
+    for (const auto& c : cases) {
+        const std::string dir = test::scratch_dir(std::string("one-slice-") + c.name);
+        test::set_dicom_element(slice, dir + "/slice.dcm", 0x0018, 0x0050, c.thickness);
+        const Volume v = read_volume(dir);
+        EXPECT_EQ(v.dims(), (Vec3i{512, 512, 1})) << c.name;
+        EXPECT_NEAR(v.geometry().spacing.x, 0.78125, 1e-9) << c.name;
+        EXPECT_NEAR(v.geometry().spacing.z, c.expected_z, 1e-9) << c.name;
+    }
 }
 
 }  // namespace fathom
