@@ -3,6 +3,7 @@ add_library(fathom_core
   src/math.cpp
   src/volume.cpp
   src/volume_io.cpp
+  src/dicom_io.cpp
   src/slice_positions.cpp
   src/nrrd_writer.cpp
   src/parallel.cpp
@@ -23,7 +24,8 @@ target_link_libraries(fathom_core
   PUBLIC fathom_opt
   PRIVATE fathom_warnings TBB::tbb PNG::PNG ${CMAKE_DL_LIBS} nlohmann_json::nlohmann_json ZLIB::ZLIB
           ${ITK_LIBRARIES} gdcmMSFF gdcmDSED gdcmCommon)
-# ITK's headers are slow to compile and leak macros: only volume_io.cpp sees them.
+# ITK's headers are slow to compile and leak macros: only volume_io.cpp and dicom_io.cpp see
+# them.
 target_include_directories(fathom_core SYSTEM PRIVATE ${ITK_INCLUDE_DIRS} ${ITKGDCM_INCLUDE_DIRS})
 
 # OpenImageIO, for EXR, TIFF and reading other formats, is a module that image.cpp loads with

@@ -1,6 +1,6 @@
 #pragma once
 // Test data: DICOM slices recompressed through GDCM (the tests' only direct use of GDCM, kept
-// in one file, as volume_io.cpp keeps the library's).
+// in one file, as core/src/dicom_io.cpp keeps the library's).
 #include <cstdint>
 #include <string>
 
