@@ -40,9 +40,9 @@ int victim(BrickCache& c) {
 }
 
 /// Fills `out` (origin at sample (0, 0, 0)) from block b (level n) and its neighbours across
-/// the open sides: a neighbour's samples at the same level, or for nearest-block access at
-/// level 16 a non-resident neighbour's mean (rounded to the stored type, as it stands in no
-/// other stored sample). Rows are n + 2 samples apart.
+/// the open sides: a neighbour's samples at the same level, or at level 16 a non-resident
+/// neighbour's mean (rounded to the stored type, as it stands in no other stored sample).
+/// Rows are n + 2 samples apart.
 template <class T, int n>
 void build(const KernelScene& s, uint32_t b, T* out) {
     const int bx = s.blocks_dim[0], by = s.blocks_dim[1];
@@ -70,7 +70,7 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                              size_t(c[0] + dx)];
                 if (e.level == n) {
                     src[dz + 1][dy + 1][dx + 1] = static_cast<const T*>(e.samples);
-                } else if (e.level == 0 && s.interp == 0) {
+                } else if (e.level == 0) {
                     const float lo = float(std::numeric_limits<T>::min()),
                                 hi = float(std::numeric_limits<T>::max());
                     value[dz + 1][dy + 1][dx + 1] =

@@ -203,12 +203,11 @@ namespace detail {
 
 namespace {
 
-
 /// Per axis and side, how far from block c's faces its fast range must stay so that there the
-/// interblock sum is exactly c's own value. A neighbour b = c + s (s ∈ {−1,0,1}³, not resident
-/// blocks never count) has non-zero weight only where, along every axis a it differs on, p lies
-/// within the blend zone of the pair (b − s_a·e_a, b): closer to the face than that pair's δ on
-/// c's side (min distance: the pair's smaller δ). Keeping p out of that zone on any one of its
+/// interblock sum is exactly c's own value. A neighbour b = c + s (s ∈ {−1,0,1}³; one not
+/// resident counts as its mean) has non-zero weight only where, along every axis a it differs on, p
+/// lies within the blend zone of the pair (b − s_a·e_a, b): closer to the face than that pair's δ
+/// on c's side (min distance: the pair's smaller δ). Keeping p out of that zone on any one of its
 /// axes excludes b, so each neighbour that is not yet excluded shrinks the axis where its zone is
 /// shallowest: face neighbours first (they fix c's own zones), then edges, then corners.
 void fast_depths(const BlockPool& pool, InterblockMode mode, const Vec3i& c, double depth[3][2]) {
@@ -221,8 +220,7 @@ void fast_depths(const BlockPool& pool, InterblockMode mode, const Vec3i& c, dou
             if (std::abs(s.x) + std::abs(s.y) + std::abs(s.z) != order) continue;
             const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
             if (b.x < 0 || b.y < 0 || b.z < 0 || b.x >= g.blocks.x || b.y >= g.blocks.y || b.z >= g.blocks.z) continue;
-            const int lb = level_at(b);
-            if (lb == 0) continue;  // not resident: no weight anywhere
+            const int lb = level_at(b);  // not resident (0): its mean, with δ = ½
             bool excluded = false;
             int best_axis = -1;
             double best = 1e300;
@@ -235,6 +233,7 @@ void fast_depths(const BlockPool& pool, InterblockMode mode, const Vec3i& c, dou
                 double d = s[a] > 0 ? interblock_delta_high(ln) : interblock_delta_low(ln);
                 if (mode == InterblockMode::Min)
                     d = std::min(d, s[a] > 0 ? interblock_delta_low(lb) : interblock_delta_high(lb));
+                if (ln == 0 || lb == 0) d = 0.5;  // a block not resident: pair_edge_weight
                 const int side = s[a] > 0 ? 1 : 0;
                 if (d <= depth[a][side]) excluded = true;
                 else if (d < best) {
@@ -310,8 +309,8 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
             }
             // A side opens for bricks when the nine blocks across it are at this block's level:
             // every mode is then trilinear over the voxel grid at level 16, and `max` over the
-            // blocks' common sample grid at any level. Nearest-block access at level 16 also
-            // reads a non-resident neighbour's mean there, as face_lanes does.
+            // blocks' common sample grid at any level. At level 16 a non-resident neighbour
+            // counts as its mean at full resolution in every mode, so it opens a side too.
             if (level != 16 && interp != InterblockMode::Max) continue;
             uint8_t open = 0;
             for (int a = 0; a < 3; ++a)
@@ -329,7 +328,7 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
                             if (r[u] < 0 || r[v] < 0 || r[u] >= g.blocks[u] || r[v] >= g.blocks[v])
                                 continue;
                             const int lv = blocks[g.index(r.x, r.y, r.z)].level;
-                            all = lv == level || (nearest && level == 16 && lv == 0);
+                            all = lv == level || (level == 16 && lv == 0);
                         }
                     if (all) open |= detail::brick_side(a, side == 1);
                 }
@@ -359,11 +358,12 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
 void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool, const TransferFunction& tf,
                         bool mip, bool per_block_step) {
     // Rays sample the resident blocks only: a block that is not resident stands for its mean
-    // and takes no part in its neighbours' blends, so it is transparent unless its mean is
-    // visible (possible only for a pool filled by hand, not by select_lod). MIP needs them all.
+    // (in its neighbours' blends too), so it is transparent unless its mean is visible
+    // (possible only for a pool filled by hand, not by select_lod). MIP needs them all.
     // A resident block can be skipped too when every value a sample in it can take is
-    // transparent: samples there blend (convexly) its own samples and its resident
-    // neighbours', so their joint range bounds them. RecE and Uni pools hold many such blocks.
+    // transparent: samples there blend (convexly) its own samples, its resident neighbours'
+    // and the means of the others, so their joint range bounds them. RecE and Uni pools hold
+    // many such blocks.
     const BlockGrid& grid = pool.grid();
     const auto& ranges = pool.sample_ranges();
     parallel_for(0, size_t(grid.blocks.z), 4, [&](size_t k0, size_t k1) {
@@ -390,9 +390,12 @@ void mark_needed_blocks(KernelBlockTable& blocks, const BlockPool& pool, const T
                                 if (x < 0 || y < 0 || z < 0 || x >= grid.blocks.x ||
                                     y >= grid.blocks.y || z >= grid.blocks.z)
                                     continue;
-                                const auto& r = ranges[grid.index(x, y, z)];
-                                lo = std::min(lo, r[0]);
-                                hi = std::max(hi, r[1]);
+                                const size_t q = grid.index(x, y, z);
+                                const auto& r = ranges[q];
+                                // A neighbour that is not resident blends in as its mean.
+                                const float m = float(pool.mean(q));
+                                lo = std::min(lo, pool.level(q) ? r[0] : m);
+                                hi = std::max(hi, pool.level(q) ? r[1] : m);
                             }
                     e.needed = uint8_t(!tf.transparent_over(lo, hi));
                 }

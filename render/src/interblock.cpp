@@ -69,6 +69,17 @@ double edge_weight(InterblockMode mode, double x, double da, double db) {
     }
 }
 
+}  // namespace
+
+double pair_edge_weight(InterblockMode mode, int la, int lb, double x) {
+    // With a block that is not resident, in every mode: from half a voxel before the face to
+    // half a voxel past it, as between two full-resolution blocks.
+    if (la == 0 || lb == 0) return std::clamp(x + 0.5, 0.0, 1.0);
+    return edge_weight(mode, x, interblock_delta_high(la), interblock_delta_low(lb));
+}
+
+namespace {
+
 /// Grid coordinates of corner `corner` of the dual cell at lo (bit a set: lo[a] + 1 along axis
 /// a); false for a corner past the grid, along an axis without a pair.
 bool dual_corner(const int (&lo)[3], const bool (&two)[3], int corner, int (&c)[3]) {
@@ -101,8 +112,10 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
         return sample_block(pool, hb, local);
     }
     // A block that is not resident (empty under the TF) is never sampled: inside it the value
-    // is its mean, which the TF makes transparent. Nor does it take part in its neighbours'
-    // blends: a resident block keeps its own samples up to a face it shares with one.
+    // is its mean, which the TF makes transparent. In its neighbours' blends it takes part as
+    // that mean within half a voxel of its faces (pair_edge_weight), as nearest-block access
+    // reads it beside a full-resolution block: the volume's image blends toward its voxels
+    // there, which the pool does not hold.
     const int home_level = pool.level(hb);
     if (home_level == 0) return pool.mean(hb);
     // The 2×2×2 blocks around p on the dual grid (block centres at 16k + 7.5): within one dual
@@ -139,8 +152,7 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
     double sum = 0, wsum = 0;
     for (int corner = 0; corner < 8; ++corner) {
         int c[3];
-        if (!dual_corner(lo, two, corner, c) || pool.level(g.index(c[0], c[1], c[2])) == 0)
-            continue;
+        if (!dual_corner(lo, two, corner, c)) continue;
         double w = 1;
         for (int a = 0; a < 3 && w > 0; ++a) {
             if (!two[a]) continue;
@@ -150,8 +162,7 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
             cb[a] = lo[a] + 1;
             const int la = pool.level(g.index(ca[0], ca[1], ca[2]));
             const int lb = pool.level(g.index(cb[0], cb[1], cb[2]));
-            const double e = edge_weight(mode, from_face[a], interblock_delta_high(la),
-                                         interblock_delta_low(lb));
+            const double e = pair_edge_weight(mode, la, lb, from_face[a]);
             w *= ((corner >> a) & 1) ? e : 1.0 - e;
         }
         if (w <= 0) continue;

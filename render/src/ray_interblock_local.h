@@ -28,6 +28,7 @@ struct DualCellLanes {
     alignas(64) float m[3][4][W], k_lo[3][4][W], k_hi[3][4][W];  ///< edge lines (DualCell)
     alignas(64) float face[3][W];   ///< the face between the cell's blocks: 16(lo + 1) − 0.5
     alignas(64) float level[8][W];  ///< per corner block; 0 = not resident
+    alignas(64) float mean[8][W];   ///< per corner block: what it stands for when not resident
     alignas(64) float inv_f[8][W], last[8][3][W], org[8][3][W];
     alignas(64) float uniform_last[3][W];  ///< uniform_last when the cell is uniform
     const void* samples[8][W];
@@ -67,6 +68,7 @@ void copy_cell(const DualCell& dc, const float cell[3], DualCellLanes<W>& C, int
     for (int corner = 0; corner < 8; ++corner) {
         const KernelBlock& e = *dc.blk[corner];
         C.level[corner][l] = float(e.level);
+        C.mean[corner][l] = e.mean_stored;
         C.inv_f[corner][l] = e.inv_f;
         C.samples[corner][l] = e.samples;
         for (int a = 0; a < 3; ++a) {
@@ -199,13 +201,14 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
     // reload of a corner's words comes long after the scalar stores that wrote them.
     alignas(64) float w[8][W], frac[8][3][W];
     alignas(64) int32_t rows[8][kCornerRows<T>][W];
-    uint32_t use_bits[8];
+    uint32_t use_bits[8],
+        mean_bits[8];  // per corner: lanes that load its cell, lanes that take its mean
     for (int corner = 0; corner < 8; ++corner) {
         const int bx = corner & 1, by = (corner >> 1) & 1, bz = corner >> 2;
         const int pair[3] = {by | bz << 1, bz | bx << 1, bx | by << 1};
         const int bit[3] = {bx, by, bz};
         alignas(64) int32_t base[W], dx[W], dy[W], dz[W];
-        use_bits[corner] = 0;
+        use_bits[corner] = mean_bits[corner] = 0;
         for (int i = 0; i < W; i += L::size) {
             F wc = one;
             for (int a = 0; a < 3; ++a) {
@@ -213,8 +216,11 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
                 wc = a == 0 ? (bit[a] ? e : one - e) : wc * (bit[a] ? e : one - e);
             }
             const F n = L::load(&C.level[corner][i]);
-            const auto use = (wc > zero) & (n > zero) & (L::load(on + i) != zero);
-            L::store(&w[corner][i], L::sel(use, wc, zero));
+            const auto weighed = (wc > zero) & (L::load(on + i) != zero);
+            L::store(&w[corner][i], L::sel(weighed, wc, zero));
+            // A block that is not resident stands for its mean: no cell to load.
+            mean_bits[corner] |= L::bits(weighed & (n == zero)) << i;
+            const auto use = weighed & (n > zero);
             // A corner that no lane of the batch weighs (most samples blend across one face,
             // so two of the eight corners) needs no cell.
             if (!L::any(use)) continue;
@@ -245,13 +251,17 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
     }
     Corners<T, W> cell;
     for (int corner = 0; corner < 8; ++corner) {
-        if (!use_bits[corner]) continue;
-        unpack_corner_rows<L, T, W>(rows[corner], cell);
-        for (int a = 0; a < 3; ++a)
-            for (int i = 0; i < W; i += L::size)
-                L::store(&cell.f[a][i], L::load(&frac[corner][a][i]));
+        if (!(use_bits[corner] | mean_bits[corner])) continue;
+        const bool loads = use_bits[corner] != 0;
+        if (loads) {
+            unpack_corner_rows<L, T, W>(rows[corner], cell);
+            for (int a = 0; a < 3; ++a)
+                for (int i = 0; i < W; i += L::size)
+                    L::store(&cell.f[a][i], L::load(&frac[corner][a][i]));
+        }
         for (int i = 0; i < W; i += L::size) {
-            const F v = trilinear_at<L>(cell, i);
+            const F v = L::sel(L::load(&C.level[corner][i]) == zero, L::load(&C.mean[corner][i]),
+                               loads ? trilinear_at<L>(cell, i) : zero);
             const F wc = L::load(&w[corner][i]);
             const auto use = wc > zero;
             L::store(sum + i, L::load(sum + i) + L::sel(use, wc * v, zero));

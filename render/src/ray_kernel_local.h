@@ -30,9 +30,8 @@ namespace fathom::detail::FATHOM_KERNEL_NS {
 /// neighbours by index offset (what full_resolution_value computes from the position alone),
 /// in value[l] (stored units; see put_lanes). Each corner's block and voxel offsets are
 /// computed in SIMD; only its loads and the blend are per lane. When a corner's block is not
-/// resident, nearest-block access takes its mean and the interblock modes renormalize over
-/// the resident corners. Returns the lanes it wrote: not those whose cell is not next to
-/// their block (gradient positions far outside it).
+/// resident, its mean stands for the voxel (every mode). Returns the lanes it wrote: not those
+/// whose cell is not next to their block (gradient positions far outside it).
 template <class L, class T, int W>
 uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits,
                     const float* const pos[3], float* value) {
@@ -74,31 +73,16 @@ uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits,
         const int l = __builtin_ctz(left);
         const KernelBlock* home = s.blocks + (P.cell[l][2] * sz + P.cell[l][1] * sy + P.cell[l][0]);
         float c[8];
-        uint32_t absent = 0;  // corners whose block is not resident
         for (int corner = 0; corner < 8; ++corner) {
             const KernelBlock& e = home[block_off[corner][l]];
             if (e.level == 0) {
                 c[corner] = e.mean_stored;
-                absent |= 1u << corner;
             } else {
                 c[corner] = float(static_cast<const T*>(e.samples)[voxel_off[corner][l]]);
             }
         }
         const float f[3] = {frac[0][l], frac[1][l], frac[2][l]};
-        if (absent == 0 || s.interp == 0) {
-            value[l] = trilinear(c, f);
-            continue;
-        }
-        float sum = 0, wsum = 0;
-        for (int corner = 0; corner < 8; ++corner) {
-            if ((absent >> corner) & 1) continue;
-            const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
-            const float w =
-                (hx ? f[0] : 1 - f[0]) * (hy ? f[1] : 1 - f[1]) * (hz ? f[2] : 1 - f[2]);
-            sum += w * c[corner];
-            wsum += w;
-        }
-        value[l] = wsum > 0 ? sum / wsum : 0.0f;
+        value[l] = trilinear(c, f);
     }
     return done;
 }

@@ -152,8 +152,10 @@ inline const EdgeLines& edge_lines(int mode) {
             for (int a = 0; a < 6; ++a)
                 for (int b = 0; b < 6; ++b) {
                     const int la = a ? 1 << (a - 1) : 0, lb = b ? 1 << (b - 1) : 0;
-                    edge_line(mode, delta_high(la), delta_low(lb), t[size_t(mode)].k_lo[a][b],
-                              t[size_t(mode)].k_hi[a][b], t[size_t(mode)].m[a][b]);
+                    // With a block not resident: e = x + ½ in every mode (pair_edge_weight).
+                    edge_line(la && lb ? mode : 1, delta_high(la), delta_low(lb),
+                              t[size_t(mode)].k_lo[a][b], t[size_t(mode)].k_hi[a][b],
+                              t[size_t(mode)].m[a][b]);
                 }
         return t;
     }();
@@ -325,8 +327,8 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
     const KernelBlock* const* blk = dc.blk;
     const bool full = dc.full;
     // Where every block of the dual cell is at full resolution or not resident, all δ are 0.5
-    // and the blend is exactly trilinear over the voxel grid, renormalized over the voxels of
-    // resident blocks.
+    // and the blend is exactly trilinear over the voxel grid, a block that is not resident
+    // standing for its mean.
     if (full) {
         int i0[3], i1[3];
         float f[3];
@@ -340,10 +342,12 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
             const int i = corner & 1 ? i1[0] : i0[0], j = corner & 2 ? i1[1] : i0[1], k = corner & 4 ? i1[2] : i0[2];
             // The voxel's block is one of the cell's: bit a is its block index less lo[a].
             const int bx = (i >> 4) - lo[0], by = (j >> 4) - lo[1], bz = (k >> 4) - lo[2];
-            const KernelBlock& e = (bx | by | bz) >> 1 ? block_at(s, i >> 4, j >> 4, k >> 4) : *blk[bx | by << 1 | bz << 2];
-            if (e.level == 0) continue;
+            const KernelBlock& e = (bx | by | bz) >> 1 ? block_at(s, i >> 4, j >> 4, k >> 4)
+                                                       : *blk[bx | by << 1 | bz << 2];
             const float w = (corner & 1 ? f[0] : 1 - f[0]) * (corner & 2 ? f[1] : 1 - f[1]) * (corner & 4 ? f[2] : 1 - f[2]);
-            sum += w * float(static_cast<const T*>(e.samples)[((k & 15) * 16 + (j & 15)) * 16 + (i & 15)]);
+            sum += w * (e.level == 0 ? e.mean_stored
+                                     : float(static_cast<const T*>(
+                                           e.samples)[((k & 15) * 16 + (j & 15)) * 16 + (i & 15)]));
             wsum += w;
         }
         if (wsum > 0) return sum / wsum;
@@ -367,10 +371,11 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
         const float w = (bx ? ex : 1.0f - ex) * (by ? ey : 1.0f - ey) * (bz ? ez : 1.0f - ez);
         if (w <= 0) continue;
         const KernelBlock& e = *blk[corner];
-        if (e.level == 0) continue;
-        const float v = e.level == 1 ? float(*static_cast<const T*>(e.samples))
-                                     : block_value<T>(e, p[0] - float((lo[0] + bx) * 16), p[1] - float((lo[1] + by) * 16),
-                                                      p[2] - float((lo[2] + bz) * 16));
+        const float v = e.level == 0   ? e.mean_stored
+                        : e.level == 1 ? float(*static_cast<const T*>(e.samples))
+                                       : block_value<T>(e, p[0] - float((lo[0] + bx) * 16),
+                                                        p[1] - float((lo[1] + by) * 16),
+                                                        p[2] - float((lo[2] + bz) * 16));
         sum += w * v;
         wsum += w;
     }
@@ -380,8 +385,7 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
 }
 
 /// Trilinear over the voxel grid at clamped p, where every block the cell touches is at level
-/// 16 or not resident: the latter count as their mean for nearest-block access and are left
-/// out (renormalized) for interblock interpolation, as the general paths would do there.
+/// 16 or not resident: the latter count as their mean, as the general paths do there.
 template <class T> float full_resolution_value(const KernelScene& s, const float p[3]) {
     int i0[3], b0[3], b1[3], o0[3], o1[3];
     float f[3];
@@ -402,10 +406,8 @@ template <class T> float full_resolution_value(const KernelScene& s, const float
                                         size_t(hx ? b1[0] : b0[0])];
         const float w = (hx ? f[0] : 1 - f[0]) * (hy ? f[1] : 1 - f[1]) * (hz ? f[2] : 1 - f[2]);
         if (e.level == 0) {
-            if (s.interp == 0) {
-                sum += w * e.mean_stored;
-                wsum += w;
-            }
+            sum += w * e.mean_stored;
+            wsum += w;
             continue;
         }
         const int x = hx ? o1[0] : o0[0], y = hy ? o1[1] : o0[1], z = hz ? o1[2] : o0[2];

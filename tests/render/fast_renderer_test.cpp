@@ -96,6 +96,47 @@ TEST(FastRenderer, AgreesWithTheOracleAtFullResolution) {
         }
 }
 
+TEST(FastRenderer, EveryModeIsTrilinearBesideEmptyBlocksAtFullResolution) {
+    // Without a budget the TF's empty blocks are left out of the pool. Beside a full-resolution
+    // block each stands for its mean at full resolution in every mode (the volume's image
+    // blends toward its voxels there), so every interblock mode is then trilinear over the
+    // voxel grid, as nearest-block access is. Before, `max`, `split` and `min` left the empty
+    // block out, keeping the resident block's own samples up to the face: ΔE_max 17 against
+    // nearest on the LIDC bone frame.
+    const FvbReader r(body().path);
+    const Camera cam = Camera::orbit(r.geometry(), 30, 15);
+    for (const char* preset : {"bone", "skin"}) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        BlockPool culled(r);
+        culled.apply(select(r, tf, LodStrategy::Tf, size_t(1) << 40));
+        size_t empty = 0;
+        for (size_t b = 0; b < r.block_count(); ++b) empty += culled.level(b) == 0;
+        ASSERT_GT(empty, 0u) << preset;
+        FastRenderer fr(culled);
+        for (bool shade : {false, true}) {
+            RenderSettings s = settings(48, 96);
+            s.shade = shade;
+            const Image nearest = fr.render(tf, cam, s, fast(InterblockMode::Nearest));
+            for (InterblockMode mode :
+                 {InterblockMode::Min, InterblockMode::Split, InterblockMode::Max}) {
+                const std::string what = std::string(preset) + " " + interblock_mode_name(mode) +
+                                         (shade ? " shaded" : "");
+                // Float rounding, and the bricks' apron holds the mean rounded to the stored type.
+                EXPECT_LT(compare_images(fr.render(tf, cam, s, fast(mode)), nearest).delta_e_max,
+                          0.05)
+                    << what;
+                EXPECT_LT(
+                    compare_images(render_reference(culled, tf, cam, s, nullptr, nullptr, mode),
+                                   render_reference(culled, tf, cam, s, nullptr, nullptr,
+                                                    InterblockMode::Nearest))
+                        .delta_e_max,
+                    0.05)
+                    << what << " (reference)";
+            }
+        }
+    }
+}
+
 TEST(FastRenderer, AgreesWithTheOracleForEveryStoredType) {
     // The kernels read 8-bit samples one by one and 16-bit ones in x-neighbour pairs (signed
     // and unsigned split apart differently): the body phantom restored as uint8 (HU / 8 + 128)

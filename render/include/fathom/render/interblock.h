@@ -21,8 +21,8 @@ const char* interblock_mode_name(InterblockMode m);
 
 /// How far (voxels) the sample boundary of a block at `level` lies inside its low and high
 /// faces: 0.5 and 16/level − 0.5 (samples on voxels s·16/level); 8 for a one-voxel block; 0.5
-/// for a block that is not resident (level 0), which takes no weight but bounds its
-/// neighbours' blend zones like a full-resolution block.
+/// for a block that is not resident (level 0), which blends in as its mean beside a
+/// full-resolution block (pair_edge_weight).
 double interblock_delta_low(int level);
 double interblock_delta_high(int level);
 
@@ -37,11 +37,20 @@ double sample_block(const BlockPool& pool, size_t b, const Vec3d& local);
 /// low-pass is centred on even samples), so its sample boundary lies 0.5 voxel inside its low
 /// face and 16/n − 0.5 inside its high face; a one-voxel block is constant and takes δ = 8 on
 /// both faces, as if its sample sat at the centre (DESIGN.md's δ = 8/n). Inside the home
-/// block's boundary sampling is plain trilinear within that block. Between two facing boundaries, −δ_A and +δ_B about the face, each of up to 8
-/// blocks contributes its value at the nearest point of its own sample box, weighted by the
-/// product over axes of the edge weights of `mode`. A block that is not resident (empty under
-/// the TF) is never sampled: inside it the value is its mean, and it takes no part in its
-/// neighbours' blends (a resident block keeps its own samples up to the face). All modes but Nearest are C⁰ across every face at every pair of levels.
+/// block's boundary sampling is plain trilinear within that block. Between two facing boundaries,
+/// −δ_A and +δ_B about the face, each of up to 8 blocks contributes its value at the nearest point
+/// of its own sample box, weighted by the product over axes of the edge weights of `mode`
+/// (pair_edge_weight). A block that is not resident (empty under the TF) is never sampled: inside
+/// it the value is its mean, and in its neighbours' blends it stands for that mean within half a
+/// voxel of the face, as a full-resolution block would (trilinear toward its mean beside a
+/// full-resolution block, as nearest-block access reads it; a coarser block keeps its own samples
+/// up to half a voxel from the face). All modes but Nearest are C⁰ across every face at every pair
+/// of levels.
 double sample_interblock(const BlockPool& pool, const Vec3d& p, InterblockMode mode);
+
+/// The weight of the upper block of a pair at levels la (lower) and lb (upper), for x voxels
+/// above their face, under `mode`: DESIGN.md's edge weights between −δ_high(la) and
+/// +δ_low(lb), or, when either block is not resident, clamp(x + ½, 0, 1) in every mode.
+double pair_edge_weight(InterblockMode mode, int la, int lb, double x);
 
 }  // namespace fathom
