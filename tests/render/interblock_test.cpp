@@ -76,6 +76,31 @@ TEST(Interblock, ContinuousAcrossFacesAtEveryPairOfLevels) {
         }
 }
 
+TEST(Interblock, ContinuousBesideABlockNotResident) {
+    // A block that is not resident blends in as its mean within half a voxel of its faces:
+    // along lines through the resident blocks that pass within that distance of its faces
+    // and edges (never into it), every mode stays C⁰ at every pair of levels around it.
+    const FvbReader r(smooth_fvb());
+    const int lv[] = {1, 2, 4, 8, 16};
+    const double eps = 2e-3;
+    const std::pair<int, Vec3d> lines[] = {
+        {0, {0, 15.3, 15.2}}, {0, {0, 22.0, 15.4}}, {1, {20.1, 0, 15.3}}, {2, {15.2, 22.4, 0}}};
+    for (int la : lv)
+        for (int lb : lv) {
+            BlockPool pool(r);
+            pool.apply(levels(r, {la, lb, lb, la, lb, la, la, 0}));  // block (1, 1, 1) out
+            ASSERT_EQ(pool.level(7), 0);
+            for (InterblockMode mode :
+                 {InterblockMode::Min, InterblockMode::Split, InterblockMode::Max})
+                for (const auto& [axis, p0] : lines) {
+                    const double jump = max_jump(pool, mode, p0, axis, eps);
+                    ASSERT_LT(jump, 2000.0 * eps / 0.5 + 1e-6)
+                        << interblock_mode_name(mode) << " levels " << la << "/" << lb << " axis "
+                        << axis;
+                }
+        }
+}
+
 TEST(Interblock, NearestBlockJumpsAtMixedLevels) {
     // The property above can fail: nearest-block access has seams.
     const FvbReader r(smooth_fvb());
