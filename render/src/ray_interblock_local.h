@@ -201,8 +201,8 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
     // reload of a corner's words comes long after the scalar stores that wrote them.
     alignas(64) float w[8][W], frac[8][3][W];
     alignas(64) int32_t rows[8][kCornerRows<T>][W];
-    uint32_t use_bits[8],
-        mean_bits[8];  // per corner: lanes that load its cell, lanes that take its mean
+    // Per corner: the lanes that load its cell, and the lanes that take its block's mean.
+    uint32_t use_bits[8], mean_bits[8];
     for (int corner = 0; corner < 8; ++corner) {
         const int bx = corner & 1, by = (corner >> 1) & 1, bz = corner >> 2;
         const int pair[3] = {by | bz << 1, bz | bx << 1, bx | by << 1};

@@ -26,16 +26,18 @@ struct KernelBlock {
     /// that octant leaves the cube in one jump.
     uint8_t octant_run[8] = {0, 0, 0, 0, 0, 0, 0, 0};
     /// 1 when it and all 26 neighbours are at level 16 or not resident: near its faces every
-    /// interpolation mode is then trilinear over the voxel grid (renormalized over resident
-    /// voxels, or with the means for nearest-block access).
+    /// interpolation mode is then trilinear over the voxel grid, a block not resident standing
+    /// for its mean.
     uint8_t full_neighbourhood = 0;
     /// The sides (brick_side bits) whose nine neighbours across are all at this block's level
     /// (level 16, or with `max` any level), where the blend is trilinear over the blocks'
     /// common sample grid and a brick's apron lets the fast path run up to the face. 0: none.
     uint8_t brick_open = 0;
-    /// Through a brick, the sides (brick_side bits) whose clamp band (next to blocks not
-    /// resident) is cut back to the block's own samples: there it would meet another axis's
-    /// open band, where the interblock modes renormalize over blocks no apron stands for.
+    /// Through a brick, the sides (brick_side bits) whose clamp band (a fast range reaching
+    /// past the block's last sample toward a face) is cut back to the block's own samples:
+    /// there it would meet another axis's open band, where the blend takes in blocks no apron
+    /// stands for. (Blocks not resident blend in as their mean within half a voxel of a face,
+    /// as full-resolution ones do, so they no longer make such a band themselves.)
     uint8_t brick_clip = 0;
 };
 
