@@ -220,7 +220,7 @@ void fast_depths(const BlockPool& pool, InterblockMode mode, const Vec3i& c, dou
             if (std::abs(s.x) + std::abs(s.y) + std::abs(s.z) != order) continue;
             const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
             if (b.x < 0 || b.y < 0 || b.z < 0 || b.x >= g.blocks.x || b.y >= g.blocks.y || b.z >= g.blocks.z) continue;
-            const int lb = level_at(b);  // not resident (0): its mean, with δ = ½
+            const int lb = level_at(b);  // not resident (0): its mean, δ = ½ (pair_mode)
             bool excluded = false;
             int best_axis = -1;
             double best = 1e300;
@@ -231,9 +231,9 @@ void fast_depths(const BlockPool& pool, InterblockMode mode, const Vec3i& c, dou
                 const int ln = level_at(near);
                 // The near block of the pair faces b across its high (s = +1) or low face.
                 double d = s[a] > 0 ? interblock_delta_high(ln) : interblock_delta_low(ln);
-                if (mode == InterblockMode::Min)
-                    d = std::min(d, s[a] > 0 ? interblock_delta_low(lb) : interblock_delta_high(lb));
-                if (ln == 0 || lb == 0) d = 0.5;  // a block not resident: pair_edge_weight
+                if (pair_mode(mode, ln, lb) == InterblockMode::Min)
+                    d = std::min(d,
+                                 s[a] > 0 ? interblock_delta_low(lb) : interblock_delta_high(lb));
                 const int side = s[a] > 0 ? 1 : 0;
                 if (d <= depth[a][side]) excluded = true;
                 else if (d < best) {

@@ -71,11 +71,13 @@ double edge_weight(InterblockMode mode, double x, double da, double db) {
 
 }  // namespace
 
+InterblockMode pair_mode(InterblockMode mode, int la, int lb) {
+    return la == 0 || lb == 0 ? InterblockMode::Min : mode;
+}
+
 double pair_edge_weight(InterblockMode mode, int la, int lb, double x) {
-    // With a block that is not resident, in every mode: from half a voxel before the face to
-    // half a voxel past it, as between two full-resolution blocks.
-    if (la == 0 || lb == 0) return std::clamp(x + 0.5, 0.0, 1.0);
-    return edge_weight(mode, x, interblock_delta_high(la), interblock_delta_low(lb));
+    return edge_weight(pair_mode(mode, la, lb), x, interblock_delta_high(la),
+                       interblock_delta_low(lb));
 }
 
 namespace {

@@ -259,9 +259,12 @@ void interblock_lanes(const KernelScene& s, const DeferredLane* lanes, uint32_t 
                 for (int i = 0; i < W; i += L::size)
                     L::store(&cell.f[a][i], L::load(&frac[corner][a][i]));
         }
+        const bool means = mean_bits[corner] != 0;
         for (int i = 0; i < W; i += L::size) {
-            const F v = L::sel(L::load(&C.level[corner][i]) == zero, L::load(&C.mean[corner][i]),
-                               loads ? trilinear_at<L>(cell, i) : zero);
+            const F t = loads ? trilinear_at<L>(cell, i) : zero;
+            const F v =
+                means ? L::sel(L::load(&C.level[corner][i]) == zero, L::load(&C.mean[corner][i]), t)
+                      : t;
             const F wc = L::load(&w[corner][i]);
             const auto use = wc > zero;
             L::store(sum + i, L::load(sum + i) + L::sel(use, wc * v, zero));

@@ -152,7 +152,7 @@ inline const EdgeLines& edge_lines(int mode) {
             for (int a = 0; a < 6; ++a)
                 for (int b = 0; b < 6; ++b) {
                     const int la = a ? 1 << (a - 1) : 0, lb = b ? 1 << (b - 1) : 0;
-                    // With a block not resident: e = x + ½ in every mode (pair_edge_weight).
+                    // A pair with a block not resident blends by min (pair_mode).
                     edge_line(la && lb ? mode : 1, delta_high(la), delta_low(lb),
                               t[size_t(mode)].k_lo[a][b], t[size_t(mode)].k_hi[a][b],
                               t[size_t(mode)].m[a][b]);
@@ -371,11 +371,11 @@ float interblock_value(const KernelScene& s, const float p[3], const int home[3]
         const float w = (bx ? ex : 1.0f - ex) * (by ? ey : 1.0f - ey) * (bz ? ez : 1.0f - ez);
         if (w <= 0) continue;
         const KernelBlock& e = *blk[corner];
-        const float v = e.level == 0   ? e.mean_stored
-                        : e.level == 1 ? float(*static_cast<const T*>(e.samples))
-                                       : block_value<T>(e, p[0] - float((lo[0] + bx) * 16),
-                                                        p[1] - float((lo[1] + by) * 16),
-                                                        p[2] - float((lo[2] + bz) * 16));
+        // block_value gives a block not resident its mean.
+        const float v = e.level == 1 ? float(*static_cast<const T*>(e.samples))
+                                     : block_value<T>(e, p[0] - float((lo[0] + bx) * 16),
+                                                      p[1] - float((lo[1] + by) * 16),
+                                                      p[2] - float((lo[2] + bz) * 16));
         sum += w * v;
         wsum += w;
     }

@@ -48,9 +48,14 @@ double sample_block(const BlockPool& pool, size_t b, const Vec3d& local);
 /// of levels.
 double sample_interblock(const BlockPool& pool, const Vec3d& p, InterblockMode mode);
 
-/// The weight of the upper block of a pair at levels la (lower) and lb (upper), for x voxels
-/// above their face, under `mode`: DESIGN.md's edge weights between −δ_high(la) and
-/// +δ_low(lb), or, when either block is not resident, clamp(x + ½, 0, 1) in every mode.
+/// The mode a pair of blocks at levels la (lower) and lb (upper) blends by: `mode`, or minimum
+/// distance when either is not resident (level 0, δ = ½), so that a block not resident
+/// reaches half a voxel into its neighbour whatever the neighbour's level.
+InterblockMode pair_mode(InterblockMode mode, int la, int lb);
+
+/// The weight of the upper block of such a pair for x voxels above their face: DESIGN.md's
+/// edge weight of pair_mode between −δ_high(la) and +δ_low(lb) (clamp(x + ½, 0, 1) beside a
+/// block not resident).
 double pair_edge_weight(InterblockMode mode, int la, int lb, double x);
 
 }  // namespace fathom
