@@ -369,6 +369,28 @@ NiftiHeader check_nifti(const std::string& path) {
         std::memcpy(&f32, &v, 4);
         return double(f32);
     };
+    // ITK takes the voxel-to-patient matrix apart by SVD (vnl_svd), which aborts on a value
+    // that is not finite and does not return for one near the float range: the fields it is
+    // built from must be finite and within a kilometre. pixdim gives the spacing in every
+    // case; the quaternion and offsets count with a qform_code, the rows with an sform_code.
+    constexpr double kGeometryLimit = 1e6;
+    auto check_geometry = [&](int off, const char* field, int index) {
+        const double v = rdf(off);
+        FATHOM_THROW_IF(!std::isfinite(v) || std::abs(v) > kGeometryLimit, CorruptData,
+                        "%s: field %s[%d] is %g; it must be finite and within ±%g: the header is "
+                        "corrupt",
+                        path.c_str(), field, index, v, kGeometryLimit);
+    };
+    for (int d = 1; d <= ndim; ++d) check_geometry(76 + 4 * d, "pixdim", d);
+    if (rd16(252) > 0) {  // qform_code
+        for (int i = 0; i < 3; ++i) check_geometry(256 + 4 * i, "quatern_bcd", i);
+        for (int i = 0; i < 3; ++i) check_geometry(268 + 4 * i, "qoffset_xyz", i);
+    }
+    if (rd16(254) > 0) {  // sform_code
+        static constexpr const char* kRows[3] = {"srow_x", "srow_y", "srow_z"};
+        for (int r = 0; r < 3; ++r)
+            for (int i = 0; i < 4; ++i) check_geometry(280 + 16 * r + 4 * i, kRows[r], i);
+    }
     return {rd16(70), rdf(112), rdf(116)};
 }
 

@@ -152,6 +152,11 @@ std::string nifti_of(const Volume& v) {
     std::memcpy(&h[76], pixdim, sizeof pixdim);
     put(108, 352.0f);  // vox_offset
     put(112, 1.0f);    // scl_slope
+    // Both orientations in use (qform_code, sform_code = scanner), so that mutations of the
+    // quaternion and the rows reach the reader: the identity rotation, and rows of the spacing.
+    put(252, int16_t(1));
+    put(254, int16_t(1));
+    for (int r = 0; r < 3; ++r) put(280 + 16 * r + 4 * r, pixdim[1 + r]);
     std::memcpy(&h[344], "n+1", 4);
     return h + std::string(reinterpret_cast<const char*>(v.bytes()), v.byte_count());
 }
@@ -219,6 +224,42 @@ TEST(BadInput, MutatedHeadersEndInAVolumeOrAnError) {
     // Both outcomes occur, so the mutations neither all break the files nor all miss them.
     EXPECT_GT(read, 40);
     EXPECT_GT(refused, 40);
+}
+
+TEST(BadInput, NiftiOrientationsItkCannotTakeApartAreRefused) {
+    // ITK's NIfTI reader takes the orientation matrix apart by SVD (vnl_svd), which aborted
+    // the process on a value that is not finite and spun for minutes on one near the float
+    // range. Each must end in fathom's error naming the file and the field.
+    const std::string dir = test::scratch_dir("nifti_orientation");
+    PhantomSpec spec;
+    spec.dims = {20, 18, 15};
+    spec.spacing = {3.6, 3.6, 6};
+    const std::string nii = nifti_of(make_body_phantom(spec));
+    const std::string path = dir + "/o.nii";
+    test::write_file(path, nii);
+    EXPECT_EQ(read_volume(path).dims(), Vec3i(20, 18, 15));  // the base file reads
+    struct Case {
+        size_t offset;
+        float value;
+        const char* field;
+    };
+    const Case cases[] = {{280 + 4, NAN, "srow_x[1]"},      {312 + 12, INFINITY, "srow_z[3]"},
+                          {296 + 4, -1.7e38f, "srow_y[1]"}, {256, NAN, "quatern_bcd[0]"},
+                          {272, 1e30f, "qoffset_xyz[1]"},   {84, NAN, "pixdim[2]"}};
+    for (const Case& c : cases) {
+        std::string bytes = nii;
+        std::memcpy(&bytes[c.offset], &c.value, 4);
+        test::write_file(path, bytes);
+        try {
+            read_volume(path);
+            ADD_FAILURE() << c.field << " = " << c.value << " was read";
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ErrorCode::CorruptData) << e.what();
+            const std::string what = e.what();
+            EXPECT_NE(what.find(path), std::string::npos) << what;
+            EXPECT_NE(what.find(c.field), std::string::npos) << what;
+        }
+    }
 }
 
 TEST(BadInput, MutatedDicomSlicesEndInAVolumeOrAnError) {
