@@ -35,14 +35,21 @@ namespace {
 
 using IOComponent = itk::IOComponentEnum;
 
-/// The `count` numbers of decimal-string element (group, elem) of ds; false when it is absent
-/// or holds anything else.
-bool ds_numbers(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int count, double* out) {
+/// What a decimal-string element holds: nothing (absent, or empty as a type 2 element may
+/// be), its `count` finite numbers, or anything else.
+enum class Numbers { Absent, Valid, Malformed };
+
+/// The `count` numbers of decimal-string element (group, elem) of ds into out; `text` (when
+/// given) gets the element's value as written.
+Numbers ds_field(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int count, double* out,
+                 std::string* text_out = nullptr) {
     const gdcm::Tag tag(group, elem);
-    if (!ds.FindDataElement(tag)) return false;
+    if (!ds.FindDataElement(tag)) return Numbers::Absent;
     const gdcm::ByteValue* bv = ds.GetDataElement(tag).GetByteValue();
-    if (!bv) return false;
+    if (!bv) return Numbers::Absent;
     const std::string text(bv->GetPointer(), bv->GetLength());
+    if (text_out) *text_out = text;
+    if (text.find_first_not_of(std::string(" \0", 2)) == std::string::npos) return Numbers::Absent;
     size_t at = 0;
     for (int i = 0; i < count; ++i) {
         const size_t end = std::min(text.find('\\', at), text.size());
@@ -50,10 +57,35 @@ bool ds_numbers(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int coun
         while (b < e && (text[b] == ' ' || text[b] == '+')) ++b;
         while (e > b && (text[e - 1] == ' ' || text[e - 1] == '\0')) --e;
         const auto r = std::from_chars(text.data() + b, text.data() + e, out[i]);
-        if (r.ec != std::errc() || r.ptr != text.data() + e || !std::isfinite(out[i])) return false;
-        if (i + 1 < count && end == text.size()) return false;
+        if (r.ec != std::errc() || r.ptr != text.data() + e || !std::isfinite(out[i]))
+            return Numbers::Malformed;
+        if (i + 1 < count && end == text.size()) return Numbers::Malformed;
         at = end + 1;
     }
+    return Numbers::Valid;
+}
+
+/// ds_field, true for its numbers; false when the element is absent. Throws CorruptData
+/// naming slice `name` and the element when it holds anything but `count` finite numbers (a
+/// reader would take a default for it: 1 mm, an unrotated slice at the origin, no rescale),
+/// or (`positive`) a number that is not above 0.
+bool slice_numbers(const gdcm::DataSet& ds, const std::string& dir, const std::string& name,
+                   uint16_t group, uint16_t elem, const char* field, int count, double* out,
+                   bool positive = false) {
+    std::string text;
+    const Numbers got = ds_field(ds, group, elem, count, out, &text);
+    if (got == Numbers::Absent) return false;
+    bool ok = got == Numbers::Valid;
+    for (int i = 0; i < count && ok && positive; ++i) ok = out[i] > 0;
+    while (!text.empty() && (text.back() == ' ' || text.back() == '\0')) text.pop_back();
+    const std::string want = (count == 1 ? std::string("a") : std::to_string(count)) +
+                             (positive ? " positive number" : " finite number") +
+                             (count == 1 ? "" : "s");
+    FATHOM_THROW_IF(!ok, CorruptData,
+                    "%s: slice %s has %s (%04x,%04x) '%s', not %s: the file is damaged; "
+                    "restore it or remove it from the folder",
+                    dir.c_str(), name.c_str(), field, unsigned(group), unsigned(elem),
+                    text.substr(0, 64).c_str(), want.c_str());
     return true;
 }
 
@@ -261,7 +293,15 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
         Frame frame;
         frame.rows = rows;
         frame.cols = cols;
-        frame.spaced = ds_numbers(ds, 0x0028, 0x0030, 2, frame.spacing);
+        frame.spaced =
+            slice_numbers(ds, dir, name, 0x0028, 0x0030, "PixelSpacing", 2, frame.spacing, true);
+        double rescale;
+        slice_numbers(ds, dir, name, 0x0028, 0x1052, "RescaleIntercept", 1, &rescale);
+        if (slice_numbers(ds, dir, name, 0x0028, 0x1053, "RescaleSlope", 1, &rescale))
+            FATHOM_THROW_IF(rescale == 0, CorruptData,
+                            "%s: slice %s has RescaleSlope (0028,1053) 0, which maps every "
+                            "pixel to one value: the file is damaged; restore it or remove it",
+                            dir.c_str(), name.c_str());
         if (&f == &files.front()) first = frame;
         // Another size fails deep in ITK; another spacing would be read as the first one's.
         FATHOM_THROW_IF(rows != first.rows || cols != first.cols, CorruptData,
@@ -307,8 +347,12 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
         same = same && format == first.format;
         detail::SlicePosition slice;
         slice.name = name;
-        placed = placed && ds_numbers(ds, 0x0020, 0x0032, 3, slice.position) &&
-                 ds_numbers(ds, 0x0020, 0x0037, 6, slice.orientation);
+        // Both checked first, so that a damaged one is refused whichever the other is.
+        const bool position =
+            slice_numbers(ds, dir, name, 0x0020, 0x0032, "ImagePositionPatient", 3, slice.position);
+        const bool orientation = slice_numbers(ds, dir, name, 0x0020, 0x0037,
+                                               "ImageOrientationPatient", 6, slice.orientation);
+        placed = placed && position && orientation;
         if (placed) slices.push_back(std::move(slice));
     }
     if (placed) detail::check_slice_positions(dir, slices, unread);
@@ -351,7 +395,7 @@ double single_slice_thickness(const std::string& file) {
     r.SetFileName(file.c_str());
     if (!r.ReadUpToTag(gdcm::Tag(0x0018, 0x0051))) return 0;
     double t = 0;
-    if (!ds_numbers(r.GetFile().GetDataSet(), 0x0018, 0x0050, 1, &t)) return 0;
+    if (ds_field(r.GetFile().GetDataSet(), 0x0018, 0x0050, 1, &t) != Numbers::Valid) return 0;
     return t > 0 && t <= 1000 ? t : 0;
 }
 

@@ -196,4 +196,45 @@ TEST(DatasetDetails, SingleSliceTakesItsSliceThickness) {
     }
 }
 
+TEST(DatasetDetails, DamagedSliceGeometryAndRescaleAreRefused) {
+    // ITK and GDCM take a default for a geometry or rescale element they cannot parse (an
+    // unrotated slice at the origin, 1 mm pixels, no rescale): the volume would be read in the
+    // wrong place, size or units. Each must end in fathom's error naming the slice and field;
+    // an absent element keeps its meaning (no geometry to check, no rescale).
+    FATHOM_REQUIRE_DATA(ct, "lidc_chest_ct_dicom");
+    const std::string slice = ct + "/000002.dcm";
+    const struct {
+        const char* name;
+        uint16_t group, elem;
+        const char* value;
+        const char* field;  // null: reads
+    } cases[] = {
+        {"iop-nan", 0x0020, 0x0037, "nan\\nan\\nan\\nan\\nan\\nan", "ImageOrientationPatient"},
+        {"iop-five", 0x0020, 0x0037, "1\\0\\0\\0\\1", "ImageOrientationPatient"},
+        {"iop-none", 0x0020, 0x0037, "", nullptr},
+        {"ipp-text", 0x0020, 0x0032, "abc\\0\\0", "ImagePositionPatient"},
+        {"spacing-zero", 0x0028, 0x0030, "0\\0", "PixelSpacing"},
+        {"spacing-negative", 0x0028, 0x0030, "0.7\\-0.7", "PixelSpacing"},
+        {"slope-inf", 0x0028, 0x1053, "inf", "RescaleSlope"},
+        {"slope-zero", 0x0028, 0x1053, "0", "RescaleSlope"},
+        {"intercept-nan", 0x0028, 0x1052, "nan", "RescaleIntercept"},
+        {"intercept-other", 0x0028, 0x1052, "-1000", nullptr},
+    };
+    for (const auto& c : cases) {
+        const std::string dir = test::scratch_dir(std::string("damaged-slice-") + c.name);
+        test::set_dicom_element(slice, dir + "/slice.dcm", c.group, c.elem, c.value);
+        try {
+            const Volume v = read_volume(dir);
+            EXPECT_EQ(c.field, nullptr) << c.name << " was read";
+            EXPECT_EQ(v.dims(), (Vec3i{512, 512, 1})) << c.name;
+        } catch (const Error& e) {
+            ASSERT_NE(c.field, nullptr) << c.name << ": " << e.what();
+            EXPECT_EQ(e.code(), ErrorCode::CorruptData) << e.what();
+            const std::string what = e.what();
+            EXPECT_NE(what.find("slice.dcm"), std::string::npos) << what;
+            EXPECT_NE(what.find(c.field), std::string::npos) << what;
+        }
+    }
+}
+
 }  // namespace fathom
