@@ -63,7 +63,11 @@ Camera Camera::orbit(const VolumeGeometry& g, double azimuth_deg, double elevati
     FATHOM_THROW_IF(perspective && !(fov_deg > 0 && fov_deg < 170), InvalidArgument,
                     "--perspective: the field of view must be in (0, 170) degrees, got %g",
                     fov_deg);
-    const double az = azimuth_deg * std::numbers::pi / 180.0;
+    FATHOM_THROW_IF(!std::isfinite(azimuth_deg) || !std::isfinite(elevation_deg), InvalidArgument,
+                    "--azimuth and --elevation must be finite, got %g and %g", azimuth_deg,
+                    elevation_deg);
+    // Whole turns first: in radians a huge angle overflows (1e308° to inf, a NaN camera).
+    const double az = std::fmod(azimuth_deg, 360.0) * std::numbers::pi / 180.0;
     const double el = elevation_deg * std::numbers::pi / 180.0;
     // LPS: the anterior direction is −y, superior +z, the patient's left +x.
     const Vec3d toward_eye{std::cos(el) * std::sin(az), -std::cos(el) * std::cos(az), std::sin(el)};

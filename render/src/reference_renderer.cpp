@@ -18,6 +18,13 @@ double StepSize::resolve_mm(const VolumeGeometry& g) const {
                     "--step must be positive, got %g%s", value, in_voxels ? "vox" : "mm");
     FATHOM_THROW_IF(mm < 1e-4 * g.min_spacing(), InvalidArgument,
                     "--step %g mm is below 1/10000 of a voxel; use a larger step", mm);
+    // Samples sit on multiples of the step along each ray: one longer than the volume is
+    // across would leave every ray without a sample, and the image blank.
+    const double across = 2 * g.radius();
+    FATHOM_THROW_IF(mm > across, InvalidArgument,
+                    "--step %g mm is longer than the volume is across (%.1f mm); use a smaller "
+                    "step",
+                    mm, across);
     return mm;
 }
 

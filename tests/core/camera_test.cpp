@@ -138,7 +138,20 @@ TEST(CameraRays, PixelBoundsHoldEveryPixelWhoseRayMeetsTheHull) {
     EXPECT_TRUE(CameraRays(c, w, h).pixel_bounds(behind, 1, b));
 }
 
+TEST(Camera, HugeAzimuthsAreWholeTurnsAway) {
+    // In radians 1e308° overflows to infinity, which gave a camera of NaNs and a blank image.
+    for (const double az : {1e308, -1e308, 36000000.0 + 30, 1e20}) {
+        const Camera c = Camera::orbit(cube(), az, 20);
+        const Camera same = Camera::orbit(cube(), std::fmod(az, 360.0), 20);
+        expect_near(c.eye, same.eye);
+        expect_near(c.up, same.up);
+    }
+    expect_near(Camera::orbit(cube(), 36000000.0 + 30, 0).eye, Camera::orbit(cube(), 30, 0).eye);
+}
+
 TEST(Camera, RejectsNonsense) {
+    EXPECT_THROW(Camera::orbit(cube(), NAN, 0), Error);
+    EXPECT_THROW(Camera::orbit(cube(), INFINITY, 0), Error);
     EXPECT_THROW(Camera::orbit(cube(), 0, 0, 0.0), Error);
     EXPECT_THROW(Camera::orbit(cube(), 0, 0, 1.0, true, 0.0), Error);
 }

@@ -188,11 +188,22 @@ TEST(ReferenceRenderer, NoNanOrInfOnHardCases) {
                 for (auto [az, el] : {std::pair{0.0, 0.0}, {90.0, 0.0}, {0.0, 90.0}, {33.0, 47.0}}) {
                     for (double stepv : {0.01, 0.5, 50.0}) {
                         s.step = {stepv, true};
+                        // A step longer than the volume is across is refused (no ray would
+                        // take a sample); a large one within it is a hard case.
+                        if (stepv * c.vol.geometry().min_spacing() >
+                            2 * c.vol.geometry().radius()) {
+                            EXPECT_THROW(
+                                render_reference(c.vol, *tf,
+                                                 Camera::orbit(c.vol.geometry(), az, el), s),
+                                Error);
+                            continue;
+                        }
                         const Image img =
                             render_reference(c.vol, *tf, Camera::orbit(c.vol.geometry(), az, el), s);
                         ASSERT_TRUE(all_finite(img)) << c.name << " az " << az << " step " << stepv;
                     }
                 }
+                s.step = {2 * c.vol.geometry().radius(), false};  // the longest step taken
                 Camera inside;
                 inside.eye = c.vol.geometry().centre();
                 inside.target = inside.eye + Vec3d(1, 0.3, 0.2);
@@ -247,6 +258,10 @@ TEST(ReferenceRenderer, RejectsBadSettings) {
     s = small();
     s.step = {-1, false};
     EXPECT_THROW(render_reference(v, tf, Camera::orbit(v.geometry(), 0, 0), s), Error);
+    // A step longer than the volume is across (8 mm cube: 13.9 mm) leaves every ray without a
+    // sample: refused, where one just shorter is taken.
+    EXPECT_THROW(StepSize({14, false}).resolve_mm(v.geometry()), Error);
+    EXPECT_DOUBLE_EQ(StepSize({13, false}).resolve_mm(v.geometry()), 13);
     EXPECT_THROW(StepSize::parse("fast"), Error);
     EXPECT_DOUBLE_EQ(StepSize::parse("0.25mm").value, 0.25);
     EXPECT_TRUE(StepSize::parse("0.5vox").in_voxels);

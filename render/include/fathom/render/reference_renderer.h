@@ -17,7 +17,8 @@ namespace fathom {
 struct StepSize {
     double value = 0.5;
     bool in_voxels = true;  ///< true: value × smallest spacing; false: value in mm
-    /// The step in mm for a geometry; throws InvalidArgument when not positive.
+    /// The step in mm for a geometry; throws InvalidArgument when not positive, below 1/10000
+    /// of a voxel or longer than the volume is across.
     double resolve_mm(const VolumeGeometry& g) const;
     /// Parses "0.5mm", "0.5vox" or a plain number (mm).
     static StepSize parse(const std::string& text);
