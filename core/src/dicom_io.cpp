@@ -60,21 +60,26 @@ Numbers ds_field(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int cou
         if (r.ec != std::errc() || r.ptr != text.data() + e || !std::isfinite(out[i]))
             return Numbers::Malformed;
         if (i + 1 < count && end == text.size()) return Numbers::Malformed;
+        // No more values than the element's multiplicity (a second RescaleIntercept).
+        if (i + 1 == count && end != text.size()) return Numbers::Malformed;
         at = end + 1;
     }
     return Numbers::Valid;
 }
 
 /// ds_field, true for its numbers; false when the element is absent. Throws CorruptData
-/// naming slice `name` and the element when it holds anything but `count` finite numbers (a
-/// reader would take a default for it: 1 mm, an unrotated slice at the origin, no rescale),
-/// or (`positive`) a number that is not above 0.
+/// naming slice `name` and the element when it is empty or holds anything but `count` finite
+/// numbers (a reader would take a default for it: 1 mm, an unrotated slice at the origin, no
+/// rescale), or (`positive`) a number that is not above 0.
 bool slice_numbers(const gdcm::DataSet& ds, const std::string& dir, const std::string& name,
                    uint16_t group, uint16_t elem, const char* field, int count, double* out,
                    bool positive = false) {
     std::string text;
     const Numbers got = ds_field(ds, group, elem, count, out, &text);
-    if (got == Numbers::Absent) return false;
+    // Present but empty counts as damaged: these are type 1 elements (a value is required)
+    // in every image module that has them; ITK took a default for an empty one.
+    const gdcm::Tag tag(group, elem);
+    if (got == Numbers::Absent && !ds.FindDataElement(tag)) return false;
     bool ok = got == Numbers::Valid;
     for (int i = 0; i < count && ok && positive; ++i) ok = out[i] > 0;
     while (!text.empty() && (text.back() == ' ' || text.back() == '\0')) text.pop_back();
@@ -290,6 +295,20 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
         FATHOM_THROW_IF(rows <= 0 || cols <= 0 || bits <= 0 || !ds.FindDataElement(pixel_tag),
                         CorruptData, "%s: slice %s lacks Rows, Columns, BitsAllocated or PixelData",
                         dir.c_str(), name.c_str());
+        // GDCM's folder scan leaves out a slice of another BitsAllocated (a stack with a slice
+        // missing, silently, at either end) and takes any PixelRepresentation but 0 as signed.
+        const long stored = us(0x0101), high = us(0x0102), sign = us(0x0103);
+        const char* bad = bits != 8 && bits != 16 && bits != 32 ? "BitsAllocated (0028,0100)"
+                          : stored == 0 || stored > bits        ? "BitsStored (0028,0101)"
+                          : high >= bits                        ? "HighBit (0028,0102)"
+                          : sign > 1                            ? "PixelRepresentation (0028,0103)"
+                                                                : nullptr;
+        FATHOM_THROW_IF(bad, CorruptData,
+                        "%s: slice %s has BitsAllocated %ld, BitsStored %ld, HighBit %ld, "
+                        "PixelRepresentation %ld: %s is not a valid value (8, 16 or 32 bits "
+                        "allocated, 1 to that many stored, a representation of 0 or 1): the "
+                        "file is damaged; restore it or remove it from the folder",
+                        dir.c_str(), name.c_str(), bits, stored, high, sign, bad);
         Frame frame;
         frame.rows = rows;
         frame.cols = cols;
@@ -352,7 +371,21 @@ bool check_dicom_files(const std::string& dir, const std::vector<std::string>& f
             slice_numbers(ds, dir, name, 0x0020, 0x0032, "ImagePositionPatient", 3, slice.position);
         const bool orientation = slice_numbers(ds, dir, name, 0x0020, 0x0037,
                                                "ImageOrientationPatient", 6, slice.orientation);
-        placed = placed && position && orientation;
+        // A slice without them among slices with them would leave the stack unchecked, and
+        // the series reader would place the slices as best it can.
+        FATHOM_THROW_IF(position != orientation, CorruptData,
+                        "%s: slice %s has %s but not %s: the file is damaged; restore it or "
+                        "remove it from the folder",
+                        dir.c_str(), name.c_str(),
+                        position ? "ImagePositionPatient" : "ImageOrientationPatient",
+                        position ? "ImageOrientationPatient" : "ImagePositionPatient");
+        FATHOM_THROW_IF(&f != &files.front() && position != placed, CorruptData,
+                        "%s: slice %s %s ImagePositionPatient where slice %s %s: the slices of "
+                        "a series must all say where they lie; restore the damaged one or "
+                        "remove it from the folder",
+                        dir.c_str(), name.c_str(), position ? "has" : "lacks", first_name.c_str(),
+                        placed ? "has it" : "lacks it");
+        placed = position;
         if (placed) slices.push_back(std::move(slice));
     }
     if (placed) detail::check_slice_positions(dir, slices, unread);
@@ -460,6 +493,32 @@ class KeepHeapForSlices {
 
 }  // namespace
 
+/// Throws CorruptData for a file of the folder (in `scan_dir`, unwrapped when `gz`) that the
+/// series scan left out although it belongs to series `uid`: GDCM's scanner drops a slice it
+/// cannot take as an image, and a stack missing its end slice shows no gap.
+void refuse_dropped_slices(const std::string& dir, const std::string& scan_dir,
+                           const std::string& uid, const std::vector<std::string>& unread,
+                           bool gz) {
+    for (const std::string& original : unread) {
+        std::string name = original;
+        if (gz && ends_with(lower(name), ".gz")) name.resize(name.size() - 3);
+        gdcm::Reader r;
+        r.SetFileName((fs::path(scan_dir) / name).c_str());
+        const gdcm::Tag series(0x0020, 0x000e);
+        if (!r.ReadUpToTag(series)) continue;  // not DICOM: a README, a DICOMDIR's notes
+        const gdcm::DataSet& ds = r.GetFile().GetDataSet();
+        if (!ds.FindDataElement(series)) continue;
+        const gdcm::ByteValue* bv = ds.GetDataElement(series).GetByteValue();
+        if (!bv) continue;
+        std::string text(bv->GetPointer(), bv->GetLength());
+        while (!text.empty() && (text.back() == ' ' || text.back() == '\0')) text.pop_back();
+        FATHOM_THROW_IF(text == uid, CorruptData,
+                        "%s: %s belongs to series %s but cannot be read as one of its slices: "
+                        "the file is damaged; restore it or remove it from the folder",
+                        dir.c_str(), original.c_str(), uid.c_str());
+    }
+}
+
 Volume read_dicom_series(const std::string& dir, const std::string& series_uid) {
     const KeepHeapForSlices heap;
     // GDCM's own error and warning lines (source file, line, function) would come before
@@ -540,6 +599,7 @@ Volume read_dicom_series(const std::string& dir, const std::string& series_uid) 
         }
         std::sort(unread.begin(), unread.end());
     }
+    refuse_dropped_slices(dir, scan_dir, uid, unread, any_gz);
     const bool same_format = check_dicom_files(dir, files, unread);
 
     auto io = itk::GDCMImageIO::New();

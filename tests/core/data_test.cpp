@@ -6,6 +6,7 @@
 #include <fathom/core/error.h>
 #include <fathom/core/volume_io.h>
 
+#include <cstring>
 #include <filesystem>
 #include <sstream>
 
@@ -206,18 +207,22 @@ TEST(DatasetDetails, DamagedSliceGeometryAndRescaleAreRefused) {
     const struct {
         const char* name;
         uint16_t group, elem;
-        const char* value;
+        std::string value;  // empty: the element removed
         const char* field;  // null: reads
     } cases[] = {
         {"iop-nan", 0x0020, 0x0037, "nan\\nan\\nan\\nan\\nan\\nan", "ImageOrientationPatient"},
         {"iop-five", 0x0020, 0x0037, "1\\0\\0\\0\\1", "ImageOrientationPatient"},
-        {"iop-none", 0x0020, 0x0037, "", nullptr},
+        {"iop-none", 0x0020, 0x0037, "", "ImageOrientationPatient"},  // IPP without it
+        {"ipp-empty", 0x0020, 0x0032, " ", "ImagePositionPatient"},
         {"ipp-text", 0x0020, 0x0032, "abc\\0\\0", "ImagePositionPatient"},
         {"spacing-zero", 0x0028, 0x0030, "0\\0", "PixelSpacing"},
         {"spacing-negative", 0x0028, 0x0030, "0.7\\-0.7", "PixelSpacing"},
         {"slope-inf", 0x0028, 0x1053, "inf", "RescaleSlope"},
         {"slope-zero", 0x0028, 0x1053, "0", "RescaleSlope"},
         {"intercept-nan", 0x0028, 0x1052, "nan", "RescaleIntercept"},
+        {"intercept-two", 0x0028, 0x1052, "-1024\\0", "RescaleIntercept"},
+        {"representation", 0x0028, 0x0103, std::string("\x02\x00", 2), "PixelRepresentation"},
+        {"bits-stored", 0x0028, 0x0101, std::string("\x11\x00", 2), "BitsStored"},
         {"intercept-other", 0x0028, 0x1052, "-1000", nullptr},
     };
     for (const auto& c : cases) {
@@ -233,6 +238,54 @@ TEST(DatasetDetails, DamagedSliceGeometryAndRescaleAreRefused) {
             const std::string what = e.what();
             EXPECT_NE(what.find("slice.dcm"), std::string::npos) << what;
             EXPECT_NE(what.find(c.field), std::string::npos) << what;
+        }
+    }
+}
+
+TEST(DatasetDetails, ASliceTheSeriesScanLeavesOutIsRefused) {
+    // GDCM's folder scan drops a slice it cannot take as an image (here BitsAllocated 12)
+    // from the series: at either end of the stack no gap shows, and the volume was read one
+    // slice short without a word.
+    FATHOM_REQUIRE_DATA(ct, "lidc_chest_ct_dicom");
+    // The slice at the top of the stack, by ImagePositionPatient's z (LIDC is implicit VR
+    // little endian: the tag, a 4-byte length, the text).
+    std::string top;
+    double top_z = -1e300;
+    for (const auto& e : std::filesystem::directory_iterator(ct)) {
+        if (e.path().extension() != ".dcm") continue;
+        const std::string head = test::read_file(e.path().string()).substr(0, 4096);
+        const size_t at = head.find(std::string("\x20\x00\x32\x00", 4));
+        ASSERT_NE(at, std::string::npos) << e.path();
+        uint32_t len;
+        std::memcpy(&len, &head[at + 4], 4);
+        const std::string ipp = head.substr(at + 8, len);
+        const double z = std::stod(ipp.substr(ipp.rfind('\\') + 1));
+        if (z > top_z) {
+            top_z = z;
+            top = e.path().filename().string();
+        }
+    }
+    // BitsAllocated 11313 and BitsStored 24942 (two bytes of text over them): the scan drops
+    // the slice. BitsAllocated 12 alone: it stays, and GDCM's raw codec asserted (aborting
+    // the process) on reading it.
+    const uint16_t kAllocated[] = {11313, 12}, kStored[] = {24942, 12};
+    for (int c = 0; c < 2; ++c) {
+        const std::string dir = test::scratch_dir("dropped-slice-" + std::to_string(c));
+        for (const auto& e : std::filesystem::directory_iterator(ct))
+            if (e.path().extension() == ".dcm" && e.path().filename() != top)
+                std::filesystem::copy_file(e.path(), dir + "/" + e.path().filename().string());
+        const uint16_t bits = kAllocated[c], stored = kStored[c];
+        test::set_dicom_element(ct + "/" + top, dir + "/half.tmp", 0x0028, 0x0100,
+                                std::string(reinterpret_cast<const char*>(&bits), 2));
+        test::set_dicom_element(dir + "/half.tmp", dir + "/" + top, 0x0028, 0x0101,
+                                std::string(reinterpret_cast<const char*>(&stored), 2));
+        std::filesystem::remove(dir + "/half.tmp");
+        try {
+            read_volume(dir);
+            ADD_FAILURE() << "read with slice " << top << " at BitsAllocated " << bits;
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ErrorCode::CorruptData) << e.what();
+            EXPECT_NE(std::string(e.what()).find(top), std::string::npos) << e.what();
         }
     }
 }
