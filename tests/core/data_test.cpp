@@ -247,24 +247,10 @@ TEST(DatasetDetails, ASliceTheSeriesScanLeavesOutIsRefused) {
     // from the series: at either end of the stack no gap shows, and the volume was read one
     // slice short without a word.
     FATHOM_REQUIRE_DATA(ct, "lidc_chest_ct_dicom");
-    // The slice at the top of the stack, by ImagePositionPatient's z (LIDC is implicit VR
-    // little endian: the tag, a 4-byte length, the text).
-    std::string top;
-    double top_z = -1e300;
-    for (const auto& e : std::filesystem::directory_iterator(ct)) {
-        if (e.path().extension() != ".dcm") continue;
-        const std::string head = test::read_file(e.path().string()).substr(0, 4096);
-        const size_t at = head.find(std::string("\x20\x00\x32\x00", 4));
-        ASSERT_NE(at, std::string::npos) << e.path();
-        uint32_t len;
-        std::memcpy(&len, &head[at + 4], 4);
-        const std::string ipp = head.substr(at + 8, len);
-        const double z = std::stod(ipp.substr(ipp.rfind('\\') + 1));
-        if (z > top_z) {
-            top_z = z;
-            top = e.path().filename().string();
-        }
-    }
+    // The slice at the top of the stack, by ImagePositionPatient's z.
+    const auto slices = test::slices_by_z(ct);
+    ASSERT_FALSE(slices.empty());
+    const std::string top = std::filesystem::path(slices.back().second).filename().string();
     // BitsAllocated 11313 and BitsStored 24942 (two bytes of text over them): the scan drops
     // the slice. BitsAllocated 12 alone: it stays, and GDCM's raw codec asserted (aborting
     // the process) on reading it.

@@ -7,7 +7,35 @@
 #include <gdcmWriter.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <filesystem>
+#include <sstream>
+
 namespace fathom::test {
+
+std::vector<std::pair<double, std::string>> slices_by_z(const std::string& dir) {
+    std::vector<std::pair<double, std::string>> slices;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) {
+        if (e.path().extension() != ".dcm") continue;
+        gdcm::Reader reader;
+        reader.SetFileName(e.path().c_str());
+        const gdcm::Tag ipp(0x0020, 0x0032);
+        EXPECT_TRUE(reader.ReadUpToTag(ipp)) << e.path();
+        const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+        const gdcm::ByteValue* bv =
+            ds.FindDataElement(ipp) ? ds.GetDataElement(ipp).GetByteValue() : nullptr;
+        EXPECT_NE(bv, nullptr) << e.path() << " has no ImagePositionPatient";
+        if (!bv) continue;
+        std::string text(bv->GetPointer(), bv->GetLength());
+        std::replace(text.begin(), text.end(), '\\', ' ');
+        std::istringstream in(text);
+        double x = 0, y = 0, z = 0;
+        in >> x >> y >> z;
+        slices.push_back({z, e.path().string()});
+    }
+    std::sort(slices.begin(), slices.end());
+    return slices;
+}
 
 void recompress_dicom(const std::string& in, const std::string& out, const std::string& codec) {
     gdcm::ImageReader reader;

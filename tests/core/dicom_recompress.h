@@ -3,6 +3,8 @@
 // in one file, as core/src/dicom_io.cpp keeps the library's).
 #include <cstdint>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace fathom::test {
 
@@ -15,5 +17,9 @@ void recompress_dicom(const std::string& in, const std::string& out, const std::
 /// calling test when GDCM cannot.
 void set_dicom_element(const std::string& in, const std::string& out, uint16_t group, uint16_t elem,
                        const std::string& value);
+
+/// The .dcm files of folder `dir` with ImagePositionPatient's z, lowest first. Fails the
+/// calling test for a file without one.
+std::vector<std::pair<double, std::string>> slices_by_z(const std::string& dir);
 
 }  // namespace fathom::test

@@ -6,6 +6,7 @@
 // These mutations found a MetaImage NDims that hung ITK's reader, rescales that rendered
 // blank, and NIfTI datatypes and MetaImage fields that made the libraries print lines of their
 // own; the suite keeps them found.
+#include "core/dicom_recompress.h"
 #include "test_util.h"
 
 #include <fathom/codec/fvb.h>
@@ -267,26 +268,14 @@ TEST(BadInput, MutatedDicomSlicesEndInAVolumeOrAnError) {
     // mutation reaches one that fathom does not check for first. A length past the file's end
     // made GDCM allocate and zero it (2.4 GB and ten seconds for one slice).
     FATHOM_REQUIRE_DATA(lidc, "lidc_chest_ct_dicom");
-    // Six neighbouring slices, by ImagePositionPatient's z (LIDC is implicit VR little endian:
-    // the tag, a 4-byte length, the text).
-    std::vector<std::pair<double, std::filesystem::path>> slices;
-    for (const auto& e : std::filesystem::directory_iterator(lidc)) {
-        if (e.path().extension() != ".dcm") continue;
-        const std::string head = test::read_file(e.path().string()).substr(0, 4096);
-        const size_t at = head.find(std::string("\x20\x00\x32\x00", 4));
-        ASSERT_NE(at, std::string::npos) << e.path();
-        uint32_t len;
-        std::memcpy(&len, &head[at + 4], 4);
-        const std::string ipp = head.substr(at + 8, len);
-        slices.push_back({std::stod(ipp.substr(ipp.rfind('\\') + 1)), e.path()});
-    }
+    // Six neighbouring slices, by ImagePositionPatient's z.
+    const auto slices = test::slices_by_z(lidc);
     ASSERT_GT(slices.size(), 70u);
-    std::sort(slices.begin(), slices.end());
     std::vector<std::string> original;
     std::vector<std::string> names;
     for (size_t i = 60; i < 66; ++i) {
-        original.push_back(test::read_file(slices[i].second.string()));
-        names.push_back(slices[i].second.filename().string());
+        original.push_back(test::read_file(slices[i].second));
+        names.push_back(std::filesystem::path(slices[i].second).filename().string());
     }
     const std::string dir = test::scratch_dir("dicom_mutations");
     std::mt19937 rng(1224);
