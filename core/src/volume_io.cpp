@@ -793,6 +793,60 @@ void check_volume_path(const std::string& path, const ReadOptions& options) {
 
 namespace {
 
+/// Millimetres per unit of a NRRD header's "space units" (or, with "spacings", "units"):
+/// ITK's reader takes every length as millimetres. 1 where the header names none (or "").
+/// Throws CorruptData for a unit that is not a length, or for axes in different units.
+double nrrd_length_unit(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::string line, units;
+    for (int n = 0; n < 4096 && std::getline(in, line) && line.size() < 65536; ++n) {
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        if (line.empty()) break;
+        const size_t colon = line.find(':');
+        if (colon == std::string::npos || line.compare(colon, 2, ": ") != 0) continue;
+        const std::string key = lower(line.substr(0, colon));
+        if (key == "space units" || (key == "units" && units.empty()))
+            units = line.substr(colon + 2);
+    }
+    double scale = 0;
+    for (size_t at = units.find('"'); at != std::string::npos; at = units.find('"', at + 1)) {
+        const size_t end = units.find('"', at + 1);
+        if (end == std::string::npos) break;
+        const std::string unit = lower(units.substr(at + 1, end - at - 1));
+        at = end;
+        static const std::pair<const char*, double> kLengths[] = {
+            {"", 1},      {"mm", 1},          {"millimeter", 1}, {"millimeters", 1},
+            {"cm", 10},   {"centimeter", 10}, {"m", 1000},       {"meter", 1000},
+            {"um", 1e-3}, {"micron", 1e-3},   {"microns", 1e-3}, {"micrometer", 1e-3},
+            {"nm", 1e-6}};
+        double f = 0;
+        for (const auto& [name, mm] : kLengths)
+            if (unit == name) f = mm;
+        FATHOM_THROW_IF(f == 0, CorruptData,
+                        "%s: field space units names \"%s\", which is not a length fathom knows "
+                        "(mm, cm, m, um, nm)",
+                        path.c_str(), unit.c_str());
+        if (unit.empty()) continue;
+        FATHOM_THROW_IF(scale != 0 && f != scale, Unsupported,
+                        "%s: field space units mixes lengths (%s); give every axis one unit",
+                        path.c_str(), units.c_str());
+        scale = f;
+    }
+    return scale == 0 ? 1 : scale;
+}
+
+/// A NRRD volume with its lengths in millimetres (nrrd_length_unit).
+Volume in_millimetres(Volume v, const std::string& header) {
+    const double mm = nrrd_length_unit(header);
+    if (mm != 1) {
+        VolumeGeometry& g = v.geometry();
+        g.spacing = g.spacing * mm;
+        g.origin = g.origin * mm;
+        g.validate(header);
+    }
+    return v;
+}
+
 /// read_volume without the rescale check.
 Volume read_any(const std::string& path, const ReadOptions& options) {
     check_volume_path(path, options);
@@ -804,15 +858,16 @@ Volume read_any(const std::string& path, const ReadOptions& options) {
         if (ends_with(name, ".nrrd") || ends_with(name, ".nhdr")) {
             const bool attached = ends_with(name, ".nrrd");
             try {
-                return read_with_io(path, itk::NrrdImageIO::New().GetPointer(), attached);
+                return in_millimetres(
+                    read_with_io(path, itk::NrrdImageIO::New().GetPointer(), attached), path);
             } catch (const Error& e) {
                 if (std::string(e.what()).find("SpacingStatusScalarWithSpace") == std::string::npos)
                     throw;
                 TempDir tmp;
                 const auto patched = patch_nrrd_header(path, tmp.path);
                 if (!patched) throw;
-                Volume v = read_with_io(*patched, itk::NrrdImageIO::New().GetPointer(), false);
-                return v;
+                return in_millimetres(
+                    read_with_io(*patched, itk::NrrdImageIO::New().GetPointer(), false), path);
             }
         }
         if (ends_with(name, ".mha")) return read_with_io(path, itk::MetaImageIO::New().GetPointer(), true);

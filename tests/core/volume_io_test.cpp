@@ -225,6 +225,47 @@ TEST(BadInput, NrrdTruncatedWrongHeaderHugeDims) {
     expect_error(dir + "/rgb.nrrd", ErrorCode::Unsupported, "rgb.nrrd");
 }
 
+TEST(VolumeIo, NrrdLengthsInOtherUnitsAreReadAsMillimetres) {
+    // ITK's NRRD reader takes every length as millimetres whatever "space units" says: a
+    // volume in centimetres read ten times too small, one in microns a thousand times too big.
+    const std::string dir = scratch_dir("units");
+    const std::string head =
+        "NRRD0004\ntype: short\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: raw\n";
+    const std::string voxels(4 * 4 * 4 * 2, '\0');
+    const std::string space =
+        "space: left-posterior-superior\n"
+        "space directions: (0.5,0,0) (0,0.5,0) (0,0,2)\n"
+        "space origin: (1,2,3)\n";
+    const struct {
+        const char* name;
+        std::string fields;
+        double mm;  // per unit; 0: refused
+        ErrorCode error;
+    } cases[] = {
+        {"none", space, 1, {}},
+        {"mm", space + "space units: \"mm\" \"mm\" \"mm\"\n", 1, {}},
+        {"cm", space + "space units: \"cm\" \"cm\" \"cm\"\n", 10, {}},
+        {"microns", space + "space units: \"microns\" \"microns\" \"microns\"\n", 1e-3, {}},
+        {"per-axis", "spacings: 0.5 0.5 2\nunits: \"cm\" \"cm\" \"cm\"\n", 10, {}},
+        {"seconds", space + "space units: \"mm\" \"mm\" \"s\"\n", 0, ErrorCode::CorruptData},
+        {"mixed", space + "space units: \"mm\" \"cm\" \"mm\"\n", 0, ErrorCode::Unsupported},
+    };
+    for (const auto& c : cases) {
+        const std::string path = dir + "/" + c.name + ".nrrd";
+        write_file(path, head + c.fields + "\n" + voxels);
+        if (c.mm == 0) {
+            expect_error(path, c.error, std::string(c.name) + ".nrrd");
+            continue;
+        }
+        const VolumeGeometry g = read_volume(path).geometry();
+        EXPECT_NEAR(g.spacing.x, 0.5 * c.mm, 1e-12) << c.name;
+        EXPECT_NEAR(g.spacing.z, 2 * c.mm, 1e-12) << c.name;
+        if (c.fields.find("origin") != std::string::npos) {
+            EXPECT_NEAR(g.origin.z, 3 * c.mm, 1e-12) << c.name;
+        }
+    }
+}
+
 TEST(BadInput, NrrdInt32OutOfRangeIsRefusedInRangeIsNarrowed) {
     const std::string dir = scratch_dir("bad");
     std::string data(4 * 8, '\0');
