@@ -61,10 +61,12 @@ std::string itk_reason(const itk::ExceptionObject& e) {
             last_nrrd = c == std::string::npos ? l.substr(std::min<size_t>(7, l.size())) : l.substr(c + 2);
             continue;
         }
-        // "itk::ERROR: NrrdImageIO(0x...): Method: text" -> "text"
+        // "itk::ERROR: NrrdImageIO(0x...): Method: text" -> "text" (also "ITK ERROR: ...")
         for (int i = 0; i < 2; ++i) {
             const size_t c = l.find("): ");
-            if (l.rfind("itk::ERROR", 0) == 0 && c != std::string::npos) l = l.substr(c + 3);
+            if ((l.rfind("itk::ERROR", 0) == 0 || l.rfind("ITK ERROR", 0) == 0) &&
+                c != std::string::npos)
+                l = l.substr(c + 3);
         }
         lines.push_back(l);
     }
@@ -455,20 +457,36 @@ MetaImageHeader check_metaimage_header(const std::string& path) {
                     "%s: field NDims is '%s'; fathom reads images of 1 to 3 dimensions",
                     path.c_str(), nd_text.c_str());
     const size_t n = size_t(nd[0]);
-    for (const auto& [key, name] :
-         {std::pair{"dimsize", "DimSize"}, std::pair{"elementspacing", "ElementSpacing"},
-          std::pair{"elementsize", "ElementSize"}}) {
+    // The geometry too: MetaIO fails on a number it cannot parse with only "File cannot be
+    // read ... Invalid argument", naming no field.
+    struct Numeric {
+        const char* key;
+        const char* name;
+        size_t count;
+    };
+    const Numeric numeric[] = {{"dimsize", "DimSize", n},
+                               {"elementspacing", "ElementSpacing", n},
+                               {"elementsize", "ElementSize", n},
+                               {"offset", "Offset", n},
+                               {"position", "Position", n},
+                               {"origin", "Origin", n},
+                               {"centerofrotation", "CenterOfRotation", n},
+                               {"transformmatrix", "TransformMatrix", n * n},
+                               {"rotation", "Rotation", n * n},
+                               {"orientation", "Orientation", n * n}};
+    for (const auto& [key, name, count] : numeric) {
         if (std::string(key) != "dimsize" && !field.count(key)) continue;
         const std::string& text = need(key, name);
         const std::vector<double> v = numbers(text);
-        bool ok = v.size() == n;
+        bool ok = v.size() == count;
         for (double x : v)
             ok = ok && std::isfinite(x) &&
                  (std::string(key) != "dimsize" ||
                   (x >= 1 && x <= 2147483647.0 && x == std::floor(x)));
-        FATHOM_THROW_IF(!ok, CorruptData, "%s: field %s is '%s'; it needs %zu %s (NDims)",
-                        path.c_str(), name, text.c_str(), n,
-                        std::string(key) == "dimsize" ? "positive whole numbers" : "numbers");
+        FATHOM_THROW_IF(!ok, CorruptData, "%s: field %s is '%s'; it needs %zu %s (NDims%s)",
+                        path.c_str(), name, text.c_str(), count,
+                        std::string(key) == "dimsize" ? "positive whole numbers" : "finite numbers",
+                        count == n ? "" : " squared");
     }
     const std::string& type = need("elementtype", "ElementType");
     static const char* const kTypes[] = {
