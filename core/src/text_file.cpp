@@ -5,6 +5,7 @@
 #include <sys/statvfs.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -58,10 +59,13 @@ void check_free_space(const std::string& path, double bytes) {
     struct statvfs fs {};
     if (::statvfs(dir.c_str(), &fs) != 0) return;
     const double free_bytes = double(fs.f_bavail) * double(fs.f_frsize);
+    // In the unit that shows both figures (a small output on a full disk is not "0.0 GB").
+    const double unit = std::max(bytes, free_bytes) >= 1e9 ? 1e9 : 1e6;
     FATHOM_THROW_IF(bytes > free_bytes, Io,
-                    "%s: the output needs %.1f GB and its folder's disk has %.1f GB free; free "
+                    "%s: the output needs %.1f %s and its folder's disk has %.1f %s free; free "
                     "space or write elsewhere",
-                    path.c_str(), bytes / 1e9, free_bytes / 1e9);
+                    path.c_str(), bytes / unit, unit == 1e9 ? "GB" : "MB", free_bytes / unit,
+                    unit == 1e9 ? "GB" : "MB");
 }
 
 void check_not_input(const std::string& path, const std::string& input, const char* flag) {
