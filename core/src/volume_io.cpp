@@ -350,15 +350,91 @@ NiftiHeader check_nifti(const std::string& path) {
                     path.c_str(), image_bytes);
     const size_t need = size_t(vox_offset) + size_t(image_bytes);
     size_t have = 0;
+    // Floating-point voxels are checked here, as every other reader checks them: ITK's NIfTI
+    // reader hands back a NaN as 0 (water, in a CT), without a word.
+    const int float_bytes = datatype == 16 ? 4 : datatype == 64 ? 8 : 0;
+    unsigned char carry[8];
+    int carried = 0;
+    auto check_one = [&](const unsigned char* bytes, size_t end_offset) {
+        unsigned char b[8];
+        std::memcpy(b, bytes, size_t(float_bytes));
+        if (swap) std::reverse(b, b + float_bytes);
+        double v;
+        if (float_bytes == 4) {
+            float f;
+            std::memcpy(&f, b, 4);
+            v = f;
+        } else {
+            std::memcpy(&v, b, 8);
+        }
+        FATHOM_THROW_IF(!std::isfinite(v), CorruptData, "%s: voxel %zu is not a finite number",
+                        path.c_str(), (end_offset - size_t(vox_offset)) / size_t(float_bytes) - 1);
+    };
+    auto check_floats = [&](const char* data, size_t n) {
+        // The bytes of this chunk that lie among the voxels, from file offset `have`; a value
+        // split between chunks waits in `carry`.
+        size_t at = std::max(have, size_t(vox_offset));
+        const size_t end = std::min(have + n, need);
+        const auto* p = reinterpret_cast<const unsigned char*>(data);
+        while (at < end && carried > 0) {
+            carry[carried++] = p[at++ - have];
+            if (carried == float_bytes) {
+                carried = 0;
+                check_one(carry, at);
+            }
+        }
+        // In runs of 1024 values, by their exponent bits (all set: NaN or infinity), without a
+        // branch per value; a run that holds one is walked value by value for the message.
+        const uint64_t mask = float_bytes == 4 ? (swap ? 0x0000807full : 0x7f800000ull)
+                                               : (swap ? 0xf07full : 0x7ff0000000000000ull);
+        while (at + size_t(float_bytes) <= end) {
+            const size_t count = std::min<size_t>(1024, (end - at) / size_t(float_bytes));
+            const unsigned char* q = p + (at - have);
+            bool bad = false;
+            if (float_bytes == 4) {
+                for (size_t i = 0; i < count; ++i) {
+                    uint32_t w;
+                    std::memcpy(&w, q + 4 * i, 4);
+                    bad |= (w & uint32_t(mask)) == uint32_t(mask);
+                }
+            } else {
+                for (size_t i = 0; i < count; ++i) {
+                    uint64_t w;
+                    std::memcpy(&w, q + 8 * i, 8);
+                    bad |= (w & mask) == mask;
+                }
+            }
+            if (bad)
+                for (size_t i = 0; i < count; ++i)
+                    check_one(q + i * size_t(float_bytes), at + (i + 1) * size_t(float_bytes));
+            at += count * size_t(float_bytes);
+        }
+        while (at < end) carry[carried++] = p[at++ - have];
+    };
     if (ends_with(lower(path), ".gz")) {
         // Inflate only as far as the voxels reach: ITK reads no further.
-        inflate(path, std::numeric_limits<size_t>::max(), [&](const char*, size_t n) {
+        inflate(path, std::numeric_limits<size_t>::max(), [&](const char* data, size_t n) {
+            if (float_bytes) check_floats(data, n);
             have += n;
             return have < need;
         });
     } else {
         std::error_code ec;
         have = size_t(fs::file_size(path, ec));
+        if (float_bytes && !ec && have >= need) {
+            std::ifstream in(path, std::ios::binary);
+            std::vector<char> buf(1 << 20);
+            size_t read = 0;
+            std::swap(have, read);  // check_floats counts from the file's start
+            while (have < need) {
+                in.read(buf.data(), std::streamsize(buf.size()));
+                const size_t n = size_t(in.gcount());
+                if (n == 0) break;
+                check_floats(buf.data(), n);
+                have += n;
+            }
+            have = read;
+        }
     }
     FATHOM_THROW_IF(have < need, CorruptData,
                     "%s: the file holds %zu bytes but its header needs %zu; it is truncated",

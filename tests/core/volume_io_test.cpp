@@ -379,6 +379,69 @@ TEST(BadInput, MetaImageHeaderFieldsAreCheckedBeforeItkReadsThem) {
     for (const auto& c : bad) expect_error(c.path, c.code, c.path + ": " + c.says);
 }
 
+TEST(BadInput, NiftiFloatVoxelsMustBeFinite) {
+    // ITK's NIfTI reader handed back a NaN voxel as 0 (water, in a CT) without a word, where
+    // every other reader refuses it. 2.6 MB of float32, so that the check crosses the chunks
+    // it reads in (1 MiB, or 256 KiB inflated), also with the voxels at an offset that splits
+    // values between chunks.
+    const std::string dir = scratch_dir("nifti_floats");
+    const int nx = 128, ny = 128, nz = 40;
+    auto nii = [&](int vox_offset, std::vector<float> voxels, bool big_endian) {
+        std::string h(size_t(vox_offset), '\0');
+        auto put = [&](size_t at, auto v) {
+            std::memcpy(&h[at], &v, sizeof v);
+            if (big_endian) std::reverse(h.begin() + long(at), h.begin() + long(at + sizeof v));
+        };
+        put(0, int32_t(348));
+        const int16_t dim[8] = {3, int16_t(nx), int16_t(ny), int16_t(nz), 1, 1, 1, 1};
+        for (int i = 0; i < 8; ++i) put(40 + 2 * size_t(i), dim[i]);
+        put(70, int16_t(16));  // DT_FLOAT
+        put(72, int16_t(32));
+        for (int i = 0; i < 8; ++i) put(76 + 4 * size_t(i), 1.0f);  // pixdim
+        put(108, float(vox_offset));
+        put(112, 1.0f);
+        std::memcpy(&h[344], "n+1\0", 4);
+        std::string data(reinterpret_cast<const char*>(voxels.data()), voxels.size() * 4);
+        if (big_endian)
+            for (size_t i = 0; i < data.size(); i += 4) std::reverse(&data[i], &data[i] + 4);
+        return h + data;
+    };
+    std::vector<float> ramp(size_t(nx) * ny * nz);
+    for (size_t i = 0; i < ramp.size(); ++i) ramp[i] = float(i % 3000) - 1000.0f;
+    const struct {
+        const char* name;
+        int vox_offset;
+        size_t at;  // the voxel made non-finite; SIZE_MAX: none
+        float value;
+        bool big_endian = false;
+    } cases[] = {{"ok", 352, SIZE_MAX, 0},
+                 {"nan", 352, 5, NAN},
+                 {"inf", 352, 400000, INFINITY},
+                 {"split-ok", 354, SIZE_MAX, 0},
+                 {"split-nan", 354, 300000, -NAN},
+                 {"big-ok", 352, SIZE_MAX, 0, true},
+                 {"big-inf", 352, 654000, -INFINITY, true}};
+    for (const auto& c : cases) {
+        std::vector<float> voxels = ramp;
+        if (c.at != SIZE_MAX) voxels[c.at] = c.value;
+        const std::string bytes = nii(c.vox_offset, voxels, c.big_endian);
+        const std::string plain = dir + "/" + c.name + ".nii", packed = plain + ".gz";
+        write_file(plain, bytes);
+        gzFile gz = gzopen(packed.c_str(), "wb");
+        ASSERT_NE(gz, nullptr);
+        gzwrite(gz, bytes.data(), unsigned(bytes.size()));
+        gzclose(gz);
+        for (const std::string& path : {plain, packed}) {
+            if (c.at == SIZE_MAX) {
+                EXPECT_EQ(read_volume(path).dims(), Vec3i(nx, ny, nz)) << path;
+            } else {
+                expect_error(path, ErrorCode::CorruptData,
+                             "voxel " + std::to_string(c.at) + " is not a finite number");
+            }
+        }
+    }
+}
+
 TEST(BadInput, NiftiTruncatedWrongHeaderHugeDims) {
     const std::string dir = scratch_dir("bad");
     // A minimal NIfTI-1 single-file header: sizeof_hdr, dim[], datatype, bitpix, vox_offset.
