@@ -242,7 +242,8 @@ Volume copy_buffer(const std::string& source, const VolumeGeometry& g, const std
 }
 
 /// Streams the inflated bytes of a gzip file to `sink(data, n)`, which returns false to stop
-/// early. Throws CorruptData on a damaged or truncated stream, or past `limit` bytes.
+/// early (or throws). Throws CorruptData on a damaged or truncated stream, or past `limit`
+/// bytes.
 template <class Sink>
 void inflate(const std::string& path, size_t limit, const Sink& sink) {
     gzFile f = gzopen(path.c_str(), "rb");
@@ -263,7 +264,14 @@ void inflate(const std::string& path, size_t limit, const Sink& sink) {
             gzclose(f);
             FATHOM_THROW(CorruptData, "%s: inflates beyond %zu bytes; refusing", path.c_str(), limit);
         }
-        if (!sink(buf.data(), size_t(n))) {
+        bool more;
+        try {
+            more = sink(buf.data(), size_t(n));
+        } catch (...) {  // the sink's refusal: the stream is still open
+            gzclose(f);
+            throw;
+        }
+        if (!more) {
             gzclose(f);
             return;
         }
