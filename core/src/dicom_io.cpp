@@ -35,9 +35,15 @@ namespace {
 
 using IOComponent = itk::IOComponentEnum;
 
-/// What a decimal-string element holds: nothing (absent, or empty as a type 2 element may
-/// be), its `count` finite numbers, or anything else.
-enum class Numbers { Absent, Valid, Malformed };
+/// A DICOM value without its padding (trailing spaces, or a NUL for UIDs).
+std::string unpadded(std::string text) {
+    while (!text.empty() && (text.back() == ' ' || text.back() == '\0')) text.pop_back();
+    return text;
+}
+
+/// What a decimal-string element holds: it is absent, present with no value (as a type 2
+/// element may be), its `count` finite numbers, or anything else.
+enum class Numbers { Absent, Empty, Valid, Malformed };
 
 /// The `count` numbers of decimal-string element (group, elem) of ds into out; `text` (when
 /// given) gets the element's value as written.
@@ -46,10 +52,10 @@ Numbers ds_field(const gdcm::DataSet& ds, uint16_t group, uint16_t elem, int cou
     const gdcm::Tag tag(group, elem);
     if (!ds.FindDataElement(tag)) return Numbers::Absent;
     const gdcm::ByteValue* bv = ds.GetDataElement(tag).GetByteValue();
-    if (!bv) return Numbers::Absent;
+    if (!bv) return Numbers::Empty;
     const std::string text(bv->GetPointer(), bv->GetLength());
     if (text_out) *text_out = text;
-    if (text.find_first_not_of(std::string(" \0", 2)) == std::string::npos) return Numbers::Absent;
+    if (text.find_first_not_of(std::string(" \0", 2)) == std::string::npos) return Numbers::Empty;
     size_t at = 0;
     for (int i = 0; i < count; ++i) {
         const size_t end = std::min(text.find('\\', at), text.size());
@@ -76,13 +82,12 @@ bool slice_numbers(const gdcm::DataSet& ds, const std::string& dir, const std::s
                    bool positive = false) {
     std::string text;
     const Numbers got = ds_field(ds, group, elem, count, out, &text);
-    // Present but empty counts as damaged: these are type 1 elements (a value is required)
-    // in every image module that has them; ITK took a default for an empty one.
-    const gdcm::Tag tag(group, elem);
-    if (got == Numbers::Absent && !ds.FindDataElement(tag)) return false;
+    // Empty counts as damaged: these are type 1 elements (a value is required) in every image
+    // module that has them; ITK took a default for an empty one.
+    if (got == Numbers::Absent) return false;
     bool ok = got == Numbers::Valid;
     for (int i = 0; i < count && ok && positive; ++i) ok = out[i] > 0;
-    while (!text.empty() && (text.back() == ' ' || text.back() == '\0')) text.pop_back();
+    text = unpadded(text);
     const std::string want = (count == 1 ? std::string("a") : std::to_string(count)) +
                              (positive ? " positive number" : " finite number") +
                              (count == 1 ? "" : "s");
@@ -165,9 +170,7 @@ bool check_dicom_header(const std::string& dir, const fs::path& file) {
                         "or remove it",
                         dir.c_str(), name.c_str(), elem, (unsigned long long)length);
         if (elem == 0x0010 && at + length <= head.size()) {
-            syntax = head.substr(at, size_t(length));
-            while (!syntax.empty() && (syntax.back() == '\0' || syntax.back() == ' '))
-                syntax.pop_back();
+            syntax = unpadded(head.substr(at, size_t(length)));
         }
         data_at = at + size_t(length);
         at = data_at;
@@ -491,8 +494,6 @@ class KeepHeapForSlices {
     KeepHeapForSlices& operator=(const KeepHeapForSlices&) = delete;
 };
 
-}  // namespace
-
 /// Throws CorruptData for a file of the folder (in `scan_dir`, unwrapped when `gz`) that the
 /// series scan left out although it belongs to series `uid`: GDCM's scanner drops a slice it
 /// cannot take as an image, and a stack missing its end slice shows no gap.
@@ -510,14 +511,15 @@ void refuse_dropped_slices(const std::string& dir, const std::string& scan_dir,
         if (!ds.FindDataElement(series)) continue;
         const gdcm::ByteValue* bv = ds.GetDataElement(series).GetByteValue();
         if (!bv) continue;
-        std::string text(bv->GetPointer(), bv->GetLength());
-        while (!text.empty() && (text.back() == ' ' || text.back() == '\0')) text.pop_back();
-        FATHOM_THROW_IF(text == uid, CorruptData,
+        FATHOM_THROW_IF(unpadded(std::string(bv->GetPointer(), bv->GetLength())) == uid,
+                        CorruptData,
                         "%s: %s belongs to series %s but cannot be read as one of its slices: "
                         "the file is damaged; restore it or remove it from the folder",
                         dir.c_str(), original.c_str(), uid.c_str());
     }
 }
+
+}  // namespace
 
 Volume read_dicom_series(const std::string& dir, const std::string& series_uid) {
     const KeepHeapForSlices heap;

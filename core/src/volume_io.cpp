@@ -378,14 +378,14 @@ NiftiHeader check_nifti(const std::string& path) {
         FATHOM_THROW_IF(!std::isfinite(v), CorruptData, "%s: voxel %zu is not a finite number",
                         path.c_str(), (end_offset - size_t(vox_offset)) / size_t(float_bytes) - 1);
     };
-    auto check_floats = [&](const char* data, size_t n) {
-        // The bytes of this chunk that lie among the voxels, from file offset `have`; a value
+    auto check_floats = [&](size_t offset, const char* data, size_t n) {
+        // The bytes of this chunk (at file offset `offset`) that lie among the voxels; a value
         // split between chunks waits in `carry`.
-        size_t at = std::max(have, size_t(vox_offset));
-        const size_t end = std::min(have + n, need);
+        size_t at = std::max(offset, size_t(vox_offset));
+        const size_t end = std::min(offset + n, need);
         const auto* p = reinterpret_cast<const unsigned char*>(data);
         while (at < end && carried > 0) {
-            carry[carried++] = p[at++ - have];
+            carry[carried++] = p[at++ - offset];
             if (carried == float_bytes) {
                 carried = 0;
                 check_one(carry, at);
@@ -397,7 +397,7 @@ NiftiHeader check_nifti(const std::string& path) {
                                                : (swap ? 0xf07full : 0x7ff0000000000000ull);
         while (at + size_t(float_bytes) <= end) {
             const size_t count = std::min<size_t>(1024, (end - at) / size_t(float_bytes));
-            const unsigned char* q = p + (at - have);
+            const unsigned char* q = p + (at - offset);
             bool bad = false;
             if (float_bytes == 4) {
                 for (size_t i = 0; i < count; ++i) {
@@ -417,12 +417,12 @@ NiftiHeader check_nifti(const std::string& path) {
                     check_one(q + i * size_t(float_bytes), at + (i + 1) * size_t(float_bytes));
             at += count * size_t(float_bytes);
         }
-        while (at < end) carry[carried++] = p[at++ - have];
+        while (at < end) carry[carried++] = p[at++ - offset];
     };
     if (ends_with(lower(path), ".gz")) {
         // Inflate only as far as the voxels reach: ITK reads no further.
         inflate(path, std::numeric_limits<size_t>::max(), [&](const char* data, size_t n) {
-            if (float_bytes) check_floats(data, n);
+            if (float_bytes) check_floats(have, data, n);
             have += n;
             return have < need;
         });
@@ -432,16 +432,13 @@ NiftiHeader check_nifti(const std::string& path) {
         if (float_bytes && !ec && have >= need) {
             std::ifstream in(path, std::ios::binary);
             std::vector<char> buf(1 << 20);
-            size_t read = 0;
-            std::swap(have, read);  // check_floats counts from the file's start
-            while (have < need) {
+            for (size_t offset = 0; offset < need;) {
                 in.read(buf.data(), std::streamsize(buf.size()));
                 const size_t n = size_t(in.gcount());
                 if (n == 0) break;
-                check_floats(buf.data(), n);
-                have += n;
+                check_floats(offset, buf.data(), n);
+                offset += n;
             }
-            have = read;
         }
     }
     FATHOM_THROW_IF(have < need, CorruptData,
@@ -727,30 +724,45 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
 /// Some classic datasets (VTK's headsq) combine "space:" with per-axis "spacings:", which the
 /// NRRD spec forbids and NrrdIO rejects. Rewrite such a header into a temporary folder, with
 /// the data file(s) given as absolute paths, and let ITK read that. The input is untouched.
-std::optional<std::string> patch_nrrd_header(const std::string& path, const fs::path& tmpdir) {
+/// The lines of a NRRD header, up to the blank line that ends it (without line ends); none
+/// when it runs past 4096 lines or a line past 64 KiB.
+std::optional<std::vector<std::string>> nrrd_header_lines(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     std::vector<std::string> lines;
     std::string line;
-    bool has_space = false, has_spacings = false, has_directions = false, has_data_file = false;
-    size_t header_lines = 0;
     while (std::getline(in, line)) {
-        ++header_lines;
         if (!line.empty() && line.back() == '\r') line.pop_back();
         if (line.empty()) break;
-        if (header_lines > 4096 || line.size() > 65536) return std::nullopt;
-        const std::string key = lower(line.substr(0, line.find(':')));
+        if (lines.size() >= 4096 || line.size() > 65536) return std::nullopt;
+        lines.push_back(line);
+    }
+    return lines;
+}
+
+/// The lower-case field name of a NRRD header line ("space directions" of
+/// "space directions: ...").
+std::string nrrd_key(const std::string& line) {
+    return lower(line.substr(0, line.find(':')));
+}
+
+std::optional<std::string> patch_nrrd_header(const std::string& path, const fs::path& tmpdir) {
+    const auto header = nrrd_header_lines(path);
+    if (!header) return std::nullopt;
+    const std::vector<std::string>& lines = *header;
+    bool has_space = false, has_spacings = false, has_directions = false, has_data_file = false;
+    for (const std::string& line : lines) {
+        const std::string key = nrrd_key(line);
         has_space = has_space || key == "space";
         has_spacings = has_spacings || key == "spacings";
         has_directions = has_directions || key == "space directions";
         has_data_file = has_data_file || key == "data file" || key == "datafile";
-        lines.push_back(line);
     }
     if (!(has_space && has_spacings && !has_directions)) return std::nullopt;
     const fs::path dir = fs::absolute(fs::path(path)).parent_path();
     std::ostringstream out;
     for (size_t i = 0; i < lines.size(); ++i) {
         const std::string& l = lines[i];
-        const std::string key = lower(l.substr(0, l.find(':')));
+        const std::string key = nrrd_key(l);
         if (key == "space") continue;  // keep the per-axis spacings, drop the conflicting space
         if (key == "data file" || key == "datafile") {
             std::string value = l.substr(l.find(':') + 1);
@@ -768,7 +780,7 @@ std::optional<std::string> patch_nrrd_header(const std::string& path, const fs::
     }
     if (!has_data_file) {
         out << "data file: " << fs::absolute(fs::path(path)).string() << "\n";
-        out << "line skip: " << header_lines << "\n";
+        out << "line skip: " << lines.size() + 1 << "\n";  // the header and its blank line
     }
     out << "\n";
     const std::string patched = (tmpdir / "patched.nhdr").string();
@@ -899,16 +911,12 @@ namespace {
 /// ITK's reader takes every length as millimetres. 1 where the header names none (or "").
 /// Throws CorruptData for a unit that is not a length, or for axes in different units.
 double nrrd_length_unit(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::string line, units;
-    for (int n = 0; n < 4096 && std::getline(in, line) && line.size() < 65536; ++n) {
-        if (!line.empty() && line.back() == '\r') line.pop_back();
-        if (line.empty()) break;
-        const size_t colon = line.find(':');
-        if (colon == std::string::npos || line.compare(colon, 2, ": ") != 0) continue;
-        const std::string key = lower(line.substr(0, colon));
+    std::string units;
+    // ITK has read the header by now; one it would refuse has no units to find here.
+    for (const std::string& line : nrrd_header_lines(path).value_or(std::vector<std::string>{})) {
+        const std::string key = nrrd_key(line);
         if (key == "space units" || (key == "units" && units.empty()))
-            units = line.substr(colon + 2);
+            units = line.substr(line.find(':') + 1);
     }
     double scale = 0;
     for (size_t at = units.find('"'); at != std::string::npos; at = units.find('"', at + 1)) {
