@@ -80,23 +80,27 @@ EmbreeSkip::~EmbreeSkip() {
 
 void EmbreeSkip::build(const KernelBlock* blocks, size_t count, const int blocks_dim[3],
                        const int dims[3]) {
-    m_prim_block.clear();
     m_boxes.clear();
+    // A float ray within rounding of a face may lie on the other side of it from the double
+    // ray the kernel marches, so the boxes are a little larger than the blocks: Embree then
+    // finds every block the ray may enter, and the kernel's DDA decides which it does.
+    constexpr float kGrow = 1.0f / 64;
     const size_t nx = size_t(blocks_dim[0]), nxy = nx * size_t(blocks_dim[1]);
     for (size_t b = 0; b < count; ++b) {
         if (!blocks[b].needed) continue;
         const int c[3] = {int(b % nx), int((b / nx) % size_t(blocks_dim[1])), int(b / nxy)};
-        m_prim_block.push_back(uint32_t(b));
-        for (int a = 0; a < 3; ++a) m_boxes.push_back(float(c[a] * 16) - 0.5f);
-        for (int a = 0; a < 3; ++a) m_boxes.push_back(std::min(float(c[a] * 16) + 15.5f, float(dims[a]) - 0.5f));
+        for (int a = 0; a < 3; ++a) m_boxes.push_back(float(c[a] * 16) - 0.5f - kGrow);
+        for (int a = 0; a < 3; ++a)
+            m_boxes.push_back(std::min(float(c[a] * 16) + 15.5f, float(dims[a]) - 0.5f) + kGrow);
     }
+    const size_t boxes = m_boxes.size() / 6;
     RTCDevice dev = static_cast<RTCDevice>(m_device);
     if (m_scene) rtcReleaseScene(static_cast<RTCScene>(m_scene));
     RTCScene scene = rtcNewScene(dev);
     rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_MEDIUM);
-    if (!m_prim_block.empty()) {
+    if (boxes > 0) {
         RTCGeometry geom = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_USER);
-        rtcSetGeometryUserPrimitiveCount(geom, unsigned(m_prim_block.size()));
+        rtcSetGeometryUserPrimitiveCount(geom, unsigned(boxes));
         rtcSetGeometryUserData(geom, m_boxes.data());
         rtcSetGeometryBoundsFunction(geom, box_bounds, nullptr);
         rtcSetGeometryIntersectFunction(geom, box_intersect);
@@ -108,7 +112,7 @@ void EmbreeSkip::build(const KernelBlock* blocks, size_t count, const int blocks
     m_scene = scene;
     FATHOM_THROW_IF(rtcGetDeviceError(dev) != RTC_ERROR_NONE, Unsupported,
                     "Embree could not build the skipping BVH over %zu blocks; use --skip dda",
-                    m_prim_block.size());
+                    boxes);
 }
 
 }  // namespace fathom::detail

@@ -14,11 +14,11 @@ class EmbreeSkip {
     ~EmbreeSkip();
     EmbreeSkip(const EmbreeSkip&) = delete;
     EmbreeSkip& operator=(const EmbreeSkip&) = delete;
-    /// Rebuilds the BVH over the needed blocks (index-space boxes clipped to the volume).
+    /// Rebuilds the BVH over the needed blocks: index-space boxes clipped to the volume and
+    /// grown by 1/64 voxel, so that a float ray within rounding of a block is told of it.
     void build(const KernelBlock* blocks, size_t count, const int blocks_dim[3], const int dims[3]);
-    /// The committed scene (RTCScene) and, per primitive, its block index.
+    /// The committed scene (RTCScene).
     void* scene() const { return m_scene; }
-    const uint32_t* prim_block() const { return m_prim_block.data(); }
     /// Whether this Embree build traces 16-wide packets natively (else two 8-wide calls).
     bool native16() const { return m_native16; }
 
@@ -26,7 +26,6 @@ class EmbreeSkip {
     void* m_device = nullptr;
     void* m_scene = nullptr;
     bool m_native16 = false;
-    std::vector<uint32_t> m_prim_block;
     std::vector<float> m_boxes;  ///< 6 floats per primitive: lo xyz, hi xyz
 };
 

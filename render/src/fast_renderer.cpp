@@ -583,7 +583,6 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
         embree_valid = true;
     }
     sc.embree_scene = sc.embree ? embree->scene() : nullptr;
-    sc.prim_block = sc.embree ? embree->prim_block() : nullptr;
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 

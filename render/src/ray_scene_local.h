@@ -82,8 +82,7 @@ struct KernelScene {
     double needed_lo[3] = {-0.5, -0.5, -0.5}, needed_hi[3] = {1e300, 1e300, 1e300};
     // Empty-space skipping: the block DDA, or an Embree BVH over the needed blocks.
     bool embree = false;
-    void* embree_scene = nullptr;          ///< RTCScene
-    const uint32_t* prim_block = nullptr;  ///< Embree primitive → block index
+    void* embree_scene = nullptr;  ///< RTCScene
 };
 
 /// What a batch of packets cost; summed over tiles.

@@ -125,6 +125,21 @@ template <int W> void set_cell_bounds(RayPacket<W>& P, int l) {
     }
 }
 
+/// Puts lane l's DDA at t on its ray: the cell there (clamped to the grid), its steps and
+/// bounds.
+template <int W>
+void start_dda(const KernelScene& s, RayPacket<W>& P, int l, double t) {
+    for (int a = 0; a < 3; ++a) {
+        const double p = P.o[l][a] + P.d[l][a] * t;
+        P.cell[l][a] = imax(0, imin(int(__builtin_floor((p + 0.5) / 16.0)), s.blocks_dim[a] - 1));
+        const double d = P.d[l][a];
+        P.step[l][a] = d > 1e-300 ? 1 : (d < -1e-300 ? -1 : 0);
+        P.tdelta[l][a] = P.step[l][a] ? 16.0 / __builtin_fabs(d) : 1e300;
+    }
+    P.octant[l] = (P.step[l][0] < 0) | (P.step[l][1] < 0) << 1 | (P.step[l][2] < 0) << 2;
+    set_cell_bounds(P, l);
+}
+
 /// Jumps lane l out of the cube of h blocks a side that starts at its cell and reaches along
 /// its direction (all of them known not needed) into the cell it enters next; false when that
 /// is past the ray's end or the grid.
@@ -169,7 +184,9 @@ template <int W> bool next_block(const KernelScene& s, RayPacket<W>& P, int l, b
             int a = 0;
             if (P.tmax[l][1] < P.tmax[l][a]) a = 1;
             if (P.tmax[l][2] < P.tmax[l][a]) a = 2;
-            P.t_in[l] = P.tmax[l][a];
+            // Never back in t: rounding may start a ray in the cell past a face it crosses
+            // before it enters the volume.
+            P.t_in[l] = dmax(P.t_in[l], P.tmax[l][a]);
             if (P.t_in[l] >= P.t_end[l]) return false;
             P.cell[l][a] += P.step[l][a];
             if (P.cell[l][a] < 0 || P.cell[l][a] >= s.blocks_dim[a]) return false;
@@ -251,18 +268,18 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
     }
 }
 
-/// Finds, for every lane in `want`, the next needed block from its t_in with one Embree
-/// packet query (rtcIntersect1/8/16; two 16-lane queries for 32 lanes), entering it; lanes whose
-/// block holds no sample of its step ask again from its exit. Lanes that find none are deactivated.
+/// Finds, for every lane in `want`, the next needed block from its t_in: one Embree packet
+/// query (rtcIntersect1/8/16; two 16-lane queries for 32 lanes) jumps to where it may begin,
+/// and the lane's DDA enters it from there. Lanes that find none are deactivated.
 template <int W> void embree_next(const KernelScene& s, RayPacket<W>& P, bool* want, KernelCounters& n) {
     RTCScene scene = static_cast<RTCScene>(s.embree_scene);
-    for (;;) {
+    {
         bool any = false;
         for (int l = 0; l < W; ++l) any = any || want[l];
         if (!any) return;
         RTCIntersectContext ctx;
         rtcInitIntersectContext(&ctx);
-        unsigned prim[W];
+        float t_hit[W];
         bool hit[W];
         if constexpr (W == 1) {
             RTCRayHit rh;
@@ -280,7 +297,7 @@ template <int W> void embree_next(const KernelScene& s, RayPacket<W>& P, bool* w
             rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
             rtcIntersect1(scene, &ctx, &rh);
             hit[0] = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
-            prim[0] = rh.hit.primID;
+            t_hit[0] = rh.ray.tfar;
         } else {
             // One rtcIntersect8 or rtcIntersect16 per 8 or 16 lanes (two for 32 lanes).
             constexpr int Q = W == 8 ? 8 : 16;
@@ -314,7 +331,7 @@ template <int W> void embree_next(const KernelScene& s, RayPacket<W>& P, bool* w
                 }
                 for (int q = 0; q < Q; ++q) {
                     hit[base + q] = rh.hit.geomID[q] != RTC_INVALID_GEOMETRY_ID;
-                    prim[base + q] = rh.hit.primID[q];
+                    t_hit[base + q] = rh.ray.tfar[q];
                 }
             }
         }
@@ -325,37 +342,14 @@ template <int W> void embree_next(const KernelScene& s, RayPacket<W>& P, bool* w
                 P.active[l] = 0;
                 continue;
             }
-            const uint32_t b = s.prim_block[prim[l]];
-            const int bx = int(b % uint32_t(s.blocks_dim[0]));
-            const int by = int((b / uint32_t(s.blocks_dim[0])) % uint32_t(s.blocks_dim[1]));
-            const int bz = int(b / (uint32_t(s.blocks_dim[0]) * uint32_t(s.blocks_dim[1])));
-            P.cell[l][0] = bx;
-            P.cell[l][1] = by;
-            P.cell[l][2] = bz;
-            // The block's interval in double precision: its box is [16c − 0.5, 16c + 15.5].
-            double lo[3], hi[3], t0, t1;
-            // Embree found the block's box; along an axis the ray does not move it is inside.
-            for (int a = 0; a < 3; ++a) {
-                const bool flat = __builtin_fabs(P.d[l][a]) < 1e-300;
-                lo[a] = flat ? -1e300 : P.cell[l][a] * 16.0 - 0.5;
-                hi[a] = flat ? 1e300 : P.cell[l][a] * 16.0 + 15.5;
-            }
-            if (!clip_box(P.o[l], P.d[l], lo, hi, t0, t1)) t0 = t1 = P.t_in[l];
-            t0 = dmax(t0, P.t_in[l]);
-            t1 = dmin(t1, P.t_end[l]);
-            P.t_in[l] = t0;
-            if (t1 > t0 && enter_block(s, P, l, block_at(s, bx, by, bz), t1, n)) {
-                P.active[l] = 1;
-                continue;
-            }
-            // No sample here: ask again from just past this block.
-            // Strictly forward in float, so Embree cannot return the same block.
-            P.t_in[l] = dmax(t1, t0);
-            P.t_query[l] = dmax(P.t_in[l], P.t_query[l]) * (1 + 1e-6) + 1e-6;
-            if (P.t_query[l] < P.t_end[l])
-                want[l] = true;
-            else
-                P.active[l] = 0;
+            // Embree's float boxes (a little larger than the blocks) say where the next
+            // needed block may begin. The double DDA decides from just before there which
+            // cells the ray is in: near a face a float ray can lie on the other side of it
+            // (a direction's part of 1e-16 rounds away), where Embree's block is not the ray's.
+            const double t = dmax(P.t_in[l], double(t_hit[l]) * (1 - 1e-6) - 1e-6);
+            P.t_in[l] = t;
+            start_dda(s, P, l, t);
+            P.active[l] = next_block(s, P, l, true, n) ? 1.0f : 0.0f;
         }
     }
 }
@@ -392,16 +386,7 @@ template <int W> bool start_lane(const KernelScene& s, RayPacket<W>& P, int l, c
     P.t_in[l] = t0;
     P.t_end[l] = t1;
     if (s.embree) return true;  // the packet's first Embree query finds its block
-    for (int a = 0; a < 3; ++a) {
-        const double p = P.o[l][a] + P.d[l][a] * t0;
-        const int c = imax(0, imin(int(__builtin_floor((p + 0.5) / 16.0)), s.blocks_dim[a] - 1));
-        P.cell[l][a] = c;
-        const double d = P.d[l][a];
-        P.step[l][a] = d > 1e-300 ? 1 : (d < -1e-300 ? -1 : 0);
-        P.tdelta[l][a] = P.step[l][a] ? 16.0 / __builtin_fabs(d) : 1e300;
-    }
-    P.octant[l] = (P.step[l][0] < 0) | (P.step[l][1] < 0) << 1 | (P.step[l][2] < 0) << 2;
-    set_cell_bounds(P, l);
+    start_dda(s, P, l, t0);
     return next_block(s, P, l, true, n);
 }
 

@@ -691,6 +691,46 @@ TEST(FastRendererHardCases, RaysAlongBlockFacesAndAxes) {
     }
 }
 
+TEST(FastRendererHardCases, RaysAlmostAlongBlockFaces) {
+    // Orbit cameras at azimuth 180 or 270 give directions whose x or y part is about 1e-16
+    // (sin 180°, cos 270° in double), and an odd image puts its central ray through the
+    // volume's centre, which lies on a block face when the volume is 32 voxels wide. Such a
+    // ray starts its DDA in whichever cell rounding picks and may cross the face "behind" its
+    // entry point: it must not step back in t and sample outside the volume.
+    const FvbReader r(body().path);
+    const auto pool = full_pool(r);
+    const VolumeGeometry& g = r.geometry();
+    const TransferFunction tf = TransferFunction::preset("skin");
+    for (double eps : {1e-16, -1e-16, 1e-17, -1e-17, 1e-18, -1e-18, -1e-9})
+        for (int axis = 0; axis < 2; ++axis) {
+            Camera cam;
+            cam.target = g.index_to_patient({15.5, 15.5, 15.5});
+            Vec3d dir{eps, eps, 1};
+            dir[axis] = 1;
+            cam.eye = cam.target - normalize(dir) * 1000.0;
+            cam.up = Vec3d{0, 0, 1};
+            cam.view_height_mm = 33 * g.spacing.z;
+            char what[64];
+            std::snprintf(what, sizeof what, "eps %g axis %d", eps, axis);
+            expect_agrees(*pool, body().volume, tf, cam, settings(33, 33), what);
+        }
+    // The orbit cameras themselves, over a volume 64 voxels wide at 1 mm, whose centre lies
+    // on a block face in x and y; an odd image puts its middle column on that face.
+    PhantomSpec spec;
+    spec.dims = {64, 64, 48};
+    spec.spacing = {1, 1, 1};
+    const Packed p = pack(make_body_phantom(spec), "face64");
+    const FvbReader r64(p.path);
+    const auto pool64 = full_pool(r64);
+    for (double az : {180.0, 270.0})
+        for (double el : {30.0, 45.0, 89.0}) {
+            const Camera cam = Camera::orbit(r64.geometry(), az, el);
+            char what[64];
+            std::snprintf(what, sizeof what, "orbit azimuth %g elevation %g", az, el);
+            expect_agrees(*pool64, p.volume, tf, cam, settings(61, 61), what);
+        }
+}
+
 TEST(FastRendererHardCases, CameraInsideAndGrazingRays) {
     const FvbReader r(body().path);
     const auto pool = full_pool(r);
