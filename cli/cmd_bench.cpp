@@ -119,6 +119,12 @@ Command add_bench(CLI::App& app) {
                 const bool is_fvb = o->input.raw.empty() && is_fvb_file(o->file);
                 if (!is_fvb) temp = std::make_unique<TempPack>(o->file, o->input);
                 FvbReader fvb(temp ? temp->path : o->file);
+                // Every TF of the report is in HU (report_tf).
+                const auto [lo, hi] = fvb_value_range(fvb);
+                warn_if_not_hounsfield("bench report", o->file, r.tfs, fvb.modality(), fvb.units(),
+                                       lo, hi,
+                                       "the report's speed and error figures still hold, for "
+                                       "TFs that show this volume's values arbitrarily");
                 Progress progress("report");
                 r.progress = [&](size_t done, size_t total) {
                     progress.update(double(done), double(total));

@@ -2,10 +2,12 @@
 
 #include <fathom/core/color.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <sstream>
 #include <vector>
 
@@ -57,6 +59,25 @@ double to_double(const std::string& s, const std::string& flag) {
 
 std::vector<std::string> split_list(const std::string& text) {
     return split_commas(text);
+}
+
+void warn_if_not_hounsfield(const char* command, const std::string& file,
+                            const std::vector<std::string>& hu_tfs, const std::string& modality,
+                            const std::string& units, double lo, double hi, const char* remedy) {
+    if (hu_tfs.empty() || units == "HU" || modality == "CT") return;
+    const bool known_other = !modality.empty() && modality != "OT";
+    if (!known_other && lo <= -500) return;  // air is there: CT values without a units tag
+    const bool many = hu_tfs.size() > 1;
+    std::string names;
+    for (const std::string& n : hu_tfs) names += (names.empty() ? "'" : ", '") + n + "'";
+    const std::string what =
+        known_other ? "this volume is " + modality : "this volume's values reach no air";
+    std::fprintf(stderr,
+                 "fathom %s: warning: %s: TF%s %s %s in Hounsfield units (CT), but %s (values "
+                 "%g..%g, %s), so the image%s will not show the tissue %s named for; %s\n",
+                 command, file.c_str(), many ? "s" : "", names.c_str(), many ? "are" : "is",
+                 what.c_str(), lo, hi, units.empty() ? "units unknown" : units.c_str(),
+                 many ? "s" : "", many ? "they are" : "it is", remedy);
 }
 
 namespace {
@@ -196,6 +217,15 @@ void add_input_options(CLI::App& sub, InputOptions& in) {
 }  // namespace fathom::cli
 
 namespace fathom::cli {
+
+std::pair<double, double> fvb_value_range(const FvbReader& fvb) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (const auto& r : fvb.value_ranges()) {
+        lo = std::min(lo, double(r[0]));
+        hi = std::max(hi, double(r[1]));
+    }
+    return {lo, hi};
+}
 
 Volume load_volume(const std::string& path, const InputOptions& in) {
     if (in.raw.empty() && is_fvb_file(path)) return FvbReader(path).decode_volume(16);

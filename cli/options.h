@@ -4,6 +4,7 @@
 #include <fathom/core/math.h>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace fathom::cli {
@@ -33,6 +34,15 @@ double to_double(const std::string& text, const std::string& flag);
 /// "a,b,c" → {"a", "b", "c"} (empty parts kept, so callers can refuse them by name).
 std::vector<std::string> split_list(const std::string& text);
 
+/// Warns (one line on stderr; the command goes on) when TFs whose ramps are in Hounsfield units
+/// (`hu_tfs`: the presets a command is about to use; none, no warning) meet a volume whose
+/// values are not HU: one whose modality is known and is not CT, or whose units are unknown
+/// and whose values reach no air (none below -500; CT air is -1000 HU). Such an image shows a
+/// box or nothing where the preset's name promises skin or bone. `remedy` ends the line.
+void warn_if_not_hounsfield(const char* command, const std::string& file,
+                            const std::vector<std::string>& hu_tfs, const std::string& modality,
+                            const std::string& units, double lo, double hi, const char* remedy);
+
 /// The command line as typed (set once by main), for reports that say how they were made.
 void set_command_line(int argc, char** argv);
 const std::string& command_line();
@@ -41,6 +51,10 @@ const std::string& command_line();
 }  // namespace fathom::cli
 
 #include <fathom/core/volume_io.h>
+
+namespace fathom {
+class FvbReader;
+}
 
 namespace CLI {
 class App;
@@ -66,6 +80,9 @@ struct InputOptions {
     void check(const std::string& path) const;
 };
 void add_input_options(CLI::App& sub, InputOptions& in);
+
+/// The smallest and largest physical value of a .fvb's blocks (from their metadata).
+std::pair<double, double> fvb_value_range(const FvbReader& fvb);
 
 /// Reads a volume file, DICOM folder or (decoded at full resolution) a .fvb file.
 Volume load_volume(const std::string& path, const InputOptions& in);

@@ -465,6 +465,68 @@ TEST(Cli, RawInputNeedsTheRightSize) {
     EXPECT_EQ(run_fathom("info '" + dir + "/v.raw' --raw 4,4:int16").exit_code, 2);
 }
 
+TEST(Cli, HounsfieldPresetsOnValuesThatAreNotHuWarn) {
+    const std::string dir = scratch_dir("units");
+    // 16³ voxels: a bright cube in a dark field, as MR shows tissue; no value is air in HU.
+    std::string mr(16 * 16 * 16, char(10));
+    for (int z = 4; z < 12; ++z)
+        for (int y = 4; y < 12; ++y)
+            for (int x = 4; x < 12; ++x) mr[size_t((z * 16 + y) * 16 + x)] = char(200);
+    const std::string header =
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 16 16 16\n"
+        "spacings: 1 1 1\nencoding: raw\n";
+    write_file(dir + "/mr.nrrd", header + "fathom_modality:=MR\n\n" + mr);
+    write_file(dir + "/plain.nrrd", header + "\n" + mr);
+    // The same shape in HU-like values without a units tag: air at -1000 is there.
+    std::string ct;
+    for (char c : mr) {
+        const int16_t v = c == char(200) ? int16_t(400) : int16_t(-1000);
+        ct.append(reinterpret_cast<const char*>(&v), 2);
+    }
+    write_file(dir + "/ct.nrrd",
+               "NRRD0004\ntype: short\ndimension: 3\nsizes: 16 16 16\n"
+               "spacings: 1 1 1\nencoding: raw\nendian: little\n\n" +
+                   ct);
+    write_file(dir + "/tf.json",
+               R"({"name": "mr", "points": [{"value": 100, "color": [1, 1, 1], "alpha": 0},)"
+               R"({"value": 200, "color": [1, 1, 1], "alpha": 1}]})");
+    struct Case {
+        std::string args;
+        std::string warning;  ///< what the one warning names; empty: no warning
+    };
+    const std::vector<Case> cases = {
+        {"render '" + dir + "/mr.nrrd' --tf skin", "this volume is MR"},
+        {"render '" + dir + "/mr.nrrd' --tf bone --reference", "this volume is MR"},
+        {"render '" + dir + "/plain.nrrd' --tf bone", "values reach no air (values 10..200"},
+        {"bench report '" + dir +
+             "/plain.nrrd' --tfs skin,bone --ratios 1 --strategies tf "
+             "--interps max --sizes 16 --views 1 --repeats 1 --no-fixed-step-baseline",
+         "TFs 'skin', 'bone' are in Hounsfield units"},
+        {"render '" + dir + "/mr.nrrd' --tf '" + dir + "/tf.json'", ""},
+        {"render '" + dir + "/ct.nrrd' --tf bone", ""},
+        {"render '" + small_phantom() + "' --tf skin", ""},
+    };
+    for (const Case& c : cases) {
+        const bool report = c.args.rfind("bench", 0) == 0;
+        const std::string out = dir + (report ? "/report" : "/a.png");
+        const auto r = run_fathom(c.args + (report ? "" : " --size 16x16") + " -o '" + out + "'");
+        EXPECT_EQ(r.exit_code, 0) << c.args << "\n" << r.out;
+        EXPECT_TRUE(fs::exists(out)) << c.args;
+        size_t warnings = 0;
+        for (size_t at = r.out.find("warning"); at != std::string::npos;
+             at = r.out.find("warning", at + 1))
+            ++warnings;
+        if (c.warning.empty()) {
+            EXPECT_EQ(warnings, 0u) << c.args << "\n" << r.out;
+        } else {
+            EXPECT_EQ(warnings, 1u) << c.args << "\n" << r.out;
+            EXPECT_NE(r.out.find(c.warning), std::string::npos) << c.args << "\n" << r.out;
+            EXPECT_NE(r.out.find("Hounsfield"), std::string::npos) << r.out;
+        }
+        fs::remove_all(out);
+    }
+}
+
 }  // namespace fathom
 
 namespace fathom {
