@@ -268,17 +268,18 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
             for (int a = 0; a < 3; ++a) {
                 e.last[a] = uint8_t(n ? (ext[a] + f - 1) / f - 1 : 0);
                 if (nearest) {
-                    // Coarse blocks clamp to their own samples; full-resolution blocks read their
-                    // neighbours' voxels across a face (the pooled reference's nearest-block
-                    // access).
-                    e.fast_lo[a] = n == 16 && c[a] > 0 ? 0.0f : -kInf;
-                    e.fast_hi[a] = n == 16 && c[a] + 1 < g.blocks[a] ? 15.0f : kInf;
-                } else if (n == 0) {
-                    e.fast_lo[a] = -kInf;  // not resident: its mean everywhere, no blending
-                    e.fast_hi[a] = kInf;
+                    // Coarse blocks clamp to their own samples; full-resolution blocks, and
+                    // blocks not resident (a full-resolution block of their mean, where
+                    // gradients sample), read their neighbours' voxels across a face (the
+                    // pooled reference's nearest-block access).
+                    const bool voxels = n == 16 || n == 0;
+                    e.fast_lo[a] = voxels && c[a] > 0 ? 0.0f : -kInf;
+                    e.fast_hi[a] = voxels && c[a] + 1 < g.blocks[a] ? 15.0f : kInf;
                 }
             }
-            if (!nearest && n != 0) {
+            if (!nearest) {
+                // A block that is not resident blends too (its mean, δ = ½): gradients sample
+                // it within half a voxel of a resident neighbour.
                 double depth[3][2];
                 fast_depths(pool, interp, c, depth);
                 for (int a = 0; a < 3; ++a) {

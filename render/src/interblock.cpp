@@ -108,18 +108,20 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMod
     const Vec3d local{p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16};
     if (mode == InterblockMode::Nearest) {
         // A full-resolution block interpolates between voxels, reading its neighbours' nearest
-        // coarse samples across its faces; a coarse block clamps to its own samples.
-        if (pool.level(hb) == 16)
+        // coarse samples across its faces; a coarse block clamps to its own samples. A block
+        // that is not resident reads as a full-resolution block of its mean, so that within
+        // half a voxel of a resident neighbour (where gradients sample) it blends toward it as
+        // that neighbour blends toward it.
+        if (pool.level(hb) == 16 || pool.level(hb) == 0)
             return trilinear([&](int i, int j, int k) { return pool.voxel(i, j, k); }, p, g.dims);
         return sample_block(pool, hb, local);
     }
-    // A block that is not resident (empty under the TF) is never sampled: inside it the value
-    // is its mean, which the TF makes transparent. In its neighbours' blends it takes part as
-    // that mean within half a voxel of its faces (pair_edge_weight), as nearest-block access
-    // reads it beside a full-resolution block: the volume's image blends toward its voxels
-    // there, which the pool does not hold.
+    // A block that is not resident (empty under the TF) is never marched, but gradients sample
+    // it. It takes part in every blend as its mean, within half a voxel of its faces
+    // (pair_edge_weight), on both sides of them, so the blend stays C⁰ there: beside a
+    // full-resolution block that is trilinear over the voxel grid, as nearest-block access
+    // reads it. The volume's image blends toward its voxels there, which the pool does not hold.
     const int home_level = pool.level(hb);
-    if (home_level == 0) return pool.mean(hb);
     // The 2×2×2 blocks around p on the dual grid (block centres at 16k + 7.5): within one dual
     // cell the set of blocks and their pairings stay fixed, so every weight below moves
     // continuously with p; cells change only at block centres, deep inside a sample boundary,

@@ -206,6 +206,40 @@ TEST(FastRenderer, AgreesWithThePooledReferenceAtEveryInterpolation) {
     }
 }
 
+TEST(FastRenderer, ShadedFramesAgreeWithThePooledReferenceBesideEmptyBlocks) {
+    // Gradients sample one voxel either side of a surface, so at a bone surface beside a block
+    // the TF leaves out (not resident) they read that block within half a voxel of its face.
+    // Both renderers must give it the same value there, whichever path the kernel takes (the
+    // full-neighbourhood face path blended toward the mean, the position-based one had read
+    // the bare mean, and so had the reference: dE up to 20 on such pixels).
+    PhantomSpec spec;
+    spec.dims = {77, 61, 93};
+    spec.spacing = {2.1, 2.7, 3.3};
+    const Packed p = pack(make_body_phantom(spec), "shaded_empty");
+    const FvbReader r(p.path);
+    for (const char* preset : {"bone", "vessels"}) {
+        const TransferFunction tf = TransferFunction::preset(preset);
+        BlockPool pool(r);
+        pool.apply(select(r, tf, LodStrategy::Tf, size_t(1) << 40));
+        size_t empty = 0;
+        for (size_t b = 0; b < r.block_count(); ++b) empty += pool.level(b) == 0;
+        ASSERT_GT(empty, 0u) << preset;
+        FastRenderer fr(pool);
+        for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Max})
+            for (double az : {58.0, 87.0, 174.0, 203.0}) {
+                const Camera cam = Camera::orbit(r.geometry(), az, az > 100 ? -33 : 26);
+                RenderSettings s = settings(64, 64);
+                s.shade = true;
+                FastOptions o = fast(mode);
+                o.shade_alpha_threshold = 0;  // every sample shaded, as the reference does
+                const Image ref = render_reference(pool, tf, cam, s, nullptr, nullptr, mode);
+                const ImageDiff d = compare_images(fr.render(tf, cam, s, o), ref);
+                EXPECT_LT(d.delta_e_max, 1.0)
+                    << preset << " " << interblock_mode_name(mode) << " azimuth " << az;
+            }
+    }
+}
+
 TEST(FastRenderer, AgreesWithTheOracleOnRealCt) {
     FATHOM_REQUIRE_DATA(path, "lidc_chest_ct_dicom");
     const Packed ct = pack(read_volume(path), "lidc");

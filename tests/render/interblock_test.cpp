@@ -77,14 +77,16 @@ TEST(Interblock, ContinuousAcrossFacesAtEveryPairOfLevels) {
 }
 
 TEST(Interblock, ContinuousBesideABlockNotResident) {
-    // A block that is not resident blends in as its mean within half a voxel of its faces:
-    // along lines through the resident blocks that pass within that distance of its faces
-    // and edges (never into it), every mode stays C⁰ at every pair of levels around it.
+    // A block that is not resident blends in as its mean within half a voxel of its faces, on
+    // both sides: along lines through the resident blocks that pass within that distance of
+    // its faces and edges, and along lines that enter it (gradients sample there), every mode
+    // stays C⁰ at every pair of levels around it.
     const FvbReader r(smooth_fvb());
     const int lv[] = {1, 2, 4, 8, 16};
     const double eps = 2e-3;
     const std::pair<int, Vec3d> lines[] = {
-        {0, {0, 15.3, 15.2}}, {0, {0, 22.0, 15.4}}, {1, {20.1, 0, 15.3}}, {2, {15.2, 22.4, 0}}};
+        {0, {0, 15.3, 15.2}}, {0, {0, 22.0, 15.4}}, {1, {20.1, 0, 15.3}}, {2, {15.2, 22.4, 0}},
+        {0, {0, 20.0, 20.0}}, {1, {23.4, 0, 19.1}}, {2, {15.7, 21.3, 0}}};
     for (int la : lv)
         for (int lb : lv) {
             BlockPool pool(r);
