@@ -56,6 +56,17 @@ std::unique_ptr<BlockPool> full_pool(const FvbReader& r) {
     return pool;
 }
 
+/// Every block the TF needs at 16 and the others left out, as `fathom render` without a
+/// budget pools them; the volume must have some of the latter.
+std::unique_ptr<BlockPool> culled_pool(const FvbReader& r, const TransferFunction& tf) {
+    auto pool = std::make_unique<BlockPool>(r);
+    pool->apply(select(r, tf, LodStrategy::Tf, size_t(1) << 40));
+    size_t empty = 0;
+    for (size_t b = 0; b < r.block_count(); ++b) empty += pool->level(b) == 0;
+    EXPECT_GT(empty, 0u) << tf.name() << ": no block left out";
+    return pool;
+}
+
 /// Blocks at a repeating pattern of levels, for seams and interblock paths.
 LodSelection mixed_levels(const FvbReader& r, const std::vector<int>& lv) {
     return test::fixed_levels(r, [&](size_t b) { return lv[(b * 7 + b / 5) % lv.size()]; });
@@ -107,11 +118,8 @@ TEST(FastRenderer, EveryModeIsTrilinearBesideEmptyBlocksAtFullResolution) {
     const Camera cam = Camera::orbit(r.geometry(), 30, 15);
     for (const char* preset : {"bone", "skin"}) {
         const TransferFunction tf = TransferFunction::preset(preset);
-        BlockPool culled(r);
-        culled.apply(select(r, tf, LodStrategy::Tf, size_t(1) << 40));
-        size_t empty = 0;
-        for (size_t b = 0; b < r.block_count(); ++b) empty += culled.level(b) == 0;
-        ASSERT_GT(empty, 0u) << preset;
+        const auto pool = culled_pool(r, tf);
+        const BlockPool& culled = *pool;
         FastRenderer fr(culled);
         for (bool shade : {false, true}) {
             RenderSettings s = settings(48, 96);
@@ -219,11 +227,8 @@ TEST(FastRenderer, ShadedFramesAgreeWithThePooledReferenceBesideEmptyBlocks) {
     const FvbReader r(p.path);
     for (const char* preset : {"bone", "vessels"}) {
         const TransferFunction tf = TransferFunction::preset(preset);
-        BlockPool pool(r);
-        pool.apply(select(r, tf, LodStrategy::Tf, size_t(1) << 40));
-        size_t empty = 0;
-        for (size_t b = 0; b < r.block_count(); ++b) empty += pool.level(b) == 0;
-        ASSERT_GT(empty, 0u) << preset;
+        const auto culled = culled_pool(r, tf);
+        const BlockPool& pool = *culled;
         FastRenderer fr(pool);
         for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Max})
             for (double az : {58.0, 87.0, 174.0, 203.0}) {
