@@ -261,6 +261,7 @@ template <int W>
 void reset_lane(RayPacket<W>& P, int l) {
     P.r[l] = P.g[l] = P.b[l] = P.a[l] = 0;
     P.vmax[l] = -3.0e38f;
+    P.unshaded[l] = 0;
     P.k[l] = P.kstep[l] = P.table[l] = 0;
     P.t_exit_f[l] = 0;
     P.dual[l].invalidate();
@@ -423,10 +424,20 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
             } else {
                 classify<L, W>(s, v, P.table, P.active, r, g, b, a);
                 if (s.shade) {
+                    // A sample of α at or below the threshold is left unshaded (lit as if it
+                    // faced the light) only while the weight such samples add to the pixel
+                    // stays within kUnshadedWeight; then the lane shades every sample. So
+                    // faint samples cannot add up: a TF with a faint floor left thousands of
+                    // them unshaded along each ray (dE_RMS 1.2-1.8 against the reference).
+                    constexpr float kUnshadedWeight = 1.0f / 1024;
                     bool any = false;
                     for (int l = 0; l < W; ++l) {
-                        shade_mask[l] =
-                            (P.active[l] != 0 && a[l] > s.shade_alpha_threshold) ? 1.0f : 0.0f;
+                        const bool on = P.active[l] != 0;
+                        const float w = (1.0f - P.a[l]) * a[l];
+                        const bool skip =
+                            a[l] <= s.shade_alpha_threshold && P.unshaded[l] + w <= kUnshadedWeight;
+                        if (on && skip) P.unshaded[l] += w;
+                        shade_mask[l] = on && !skip ? 1.0f : 0.0f;
                         any = any || shade_mask[l] != 0;
                     }
                     lap(n.sample_cycles);

@@ -32,6 +32,7 @@ template <int W> struct RayPacket {
     alignas(64) float active[W]; ///< 1 while the lane marches
     alignas(64) float r[W], g[W], b[W], a[W];  ///< accumulated premultiplied colour, opacity
     alignas(64) float vmax[W];   ///< MIP: largest value so far
+    alignas(64) float unshaded[W];  ///< weight (1 − A)·α of its samples left unshaded so far
     // The block each lane marches through, cached when it enters (SoA).
     alignas(64) float blk_org[3][W];   ///< index of the block's first voxel
     alignas(64) float blk_lo[3][W], blk_hi[3][W];  ///< fast range, local voxel coordinates

@@ -245,6 +245,30 @@ TEST(FastRenderer, ShadedFramesAgreeWithThePooledReferenceBesideEmptyBlocks) {
     }
 }
 
+TEST(FastRenderer, FaintSamplesCannotAddUpUnshaded) {
+    // A TF with a faint floor everywhere (α 0.0005 per mm, below the shading threshold at this
+    // step) and an opaque bone ramp: each ray takes hundreds of faint samples. Left unshaded
+    // (lit as if facing the light) they added up to dE_RMS 1.2-1.8 against the reference; the
+    // weight left unshaded per pixel is now bounded.
+    const FvbReader r(body().path);
+    const auto pool = full_pool(r);
+    const Vec3d white{1, 1, 1};
+    const TransferFunction tf(
+        {{-3000, white, 0.0005}, {200, white, 0.0005}, {700, white, 0.8}, {4000, white, 0.8}}, 1.0,
+        "faint floor");
+    FastRenderer fr(*pool);
+    for (double az : {30.0, 120.0}) {
+        const Camera cam = Camera::orbit(r.geometry(), az, 20);
+        RenderSettings s = settings(48, 64);
+        s.shade = true;
+        s.step = StepSize{1.0, false};  // 1 mm: α 0.0005 a sample
+        const Image ref = render_reference(body().volume, tf, cam, s);
+        const ImageDiff d = compare_images(fr.render(tf, cam, s, fast(InterblockMode::Max)), ref);
+        EXPECT_LT(d.delta_e_rms, 0.1) << "azimuth " << az;
+        EXPECT_LT(d.delta_e_max, 1.0) << "azimuth " << az;
+    }
+}
+
 TEST(FastRenderer, AgreesWithTheOracleOnRealCt) {
     FATHOM_REQUIRE_DATA(path, "lidc_chest_ct_dicom");
     const Packed ct = pack(read_volume(path), "lidc");
