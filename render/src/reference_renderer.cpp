@@ -4,6 +4,7 @@
 #include <fathom/render/interblock.h>
 #include <fathom/render/reference_renderer.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -73,6 +74,7 @@ template <class T> struct TrilinearSampler {
     double operator()(const Vec3d& p) const {
         return trilinear([this](int i, int j, int k) { return fetch(i, j, k); }, p, {nx, ny, nz});
     }
+    double marched(const Vec3d& p) const { return (*this)(p); }
 };
 
 /// TrilinearSampler over a pool that holds every block at level 16: the voxel (i, j, k)
@@ -89,13 +91,28 @@ struct PoolVoxelSampler {
     double operator()(const Vec3d& p) const {
         return trilinear([this](int i, int j, int k) { return fetch(i, j, k); }, p, {nx, ny, nz});
     }
+    double marched(const Vec3d& p) const { return (*this)(p); }
 };
 
-/// Nearest-block access or interblock interpolation over the pool (thesis §3.1.4).
+/// Nearest-block access or interblock interpolation over the pool (thesis §3.1.4). A ray is
+/// not marched through a block that is not resident (the TF leaves it out, so its mean, all
+/// the pool holds of it, is transparent), as the fast renderer's skipping never enters one:
+/// marched() answers that mean there. Gradients take the blend itself, which reaches half a
+/// voxel into such a block from a resident neighbour.
 struct InterblockSampler {
     const BlockPool& pool;
     InterblockMode mode;
     double operator()(const Vec3d& p) const { return sample_interblock(pool, p, mode); }
+    double marched(const Vec3d& p) const {
+        const BlockGrid& g = pool.grid();
+        int home[3];
+        for (int a = 0; a < 3; ++a)
+            home[a] = std::min(
+                g.blocks[a] - 1,
+                int(std::floor((std::clamp(p[a], 0.0, double(g.dims[a] - 1)) + 0.5) / 16.0)));
+        const size_t b = g.index(home[0], home[1], home[2]);
+        return pool.level(b) == 0 ? pool.mean(b) : (*this)(p);
+    }
 };
 
 /// Ray/box overlap in index space; the box spans voxel faces [-0.5, n-0.5]. False also for a
@@ -149,7 +166,7 @@ RayResult march(const Sampler& sampler, const VolumeGeometry& g, const Rescale& 
     for (long long k = k_begin; k <= k_end; ++k) {
         const double t = double(k) * step_mm;
         const Vec3d p = o + d * t;
-        const double v = rs.to_physical(sampler(p));
+        const double v = rs.to_physical(sampler.marched(p));
         ++r.samples;
         if (s.mode == RenderMode::Mip) {
             max_value = std::max(max_value, v);

@@ -196,19 +196,24 @@ TEST(FastRenderer, AgreesWithThePooledReferenceAtEveryInterpolation) {
     const Camera cam = Camera::orbit(r.geometry(), 60, 20);
     for (const char* preset : {"skin", "bone"}) {
         const TransferFunction tf = TransferFunction::preset(preset);
-        BlockPool culled(r), mixed(r);
+        BlockPool culled(r), mixed(r), coarse(r);
         culled.apply(select(r, tf, LodStrategy::Tf, size_t(1) << 40));
         mixed.apply(mixed_levels(r, {1, 2, 4, 8, 16, 16}));
-        for (BlockPool* pool : {&culled, &mixed}) {
+        // Coarse blocks beside ones the TF leaves out: rays march neither into the latter.
+        coarse.apply(select(r, tf, LodStrategy::Tf, 48 << 10));
+        for (BlockPool* pool : {&culled, &mixed, &coarse}) {
             FastRenderer fr(*pool);
             for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Min,
                                         InterblockMode::Split, InterblockMode::Max}) {
                 const RenderSettings s = settings(40, 80);
                 const Image ref = render_reference(*pool, tf, cam, s, nullptr, nullptr, mode);
                 const ImageDiff d = compare_images(fr.render(tf, cam, s, fast(mode)), ref);
-                EXPECT_LT(d.delta_e_rms, 0.3) << preset << " " << interblock_mode_name(mode)
-                                              << (pool == &culled ? " culled" : " mixed");
-                EXPECT_EQ(d.delta_e6, 0.0) << preset << " " << interblock_mode_name(mode);
+                const char* what = pool == &culled  ? " culled"
+                                   : pool == &mixed ? " mixed"
+                                                    : " coarse";
+                EXPECT_LT(d.delta_e_rms, 0.3)
+                    << preset << " " << interblock_mode_name(mode) << what;
+                EXPECT_EQ(d.delta_e6, 0.0) << preset << " " << interblock_mode_name(mode) << what;
             }
         }
     }
@@ -283,6 +288,36 @@ TEST(FastRenderer, AgreesWithTheOracleOnRealCt) {
                                            render_reference(ct.volume, tf, cam, s));
         EXPECT_LT(d.delta_e_rms, 0.5) << preset;
         EXPECT_EQ(d.delta_e6, 0.0) << preset;
+    }
+}
+
+TEST(FastRenderer, AgreesWithThePooledReferenceOnCoarseRealCt) {
+    // At 64 KiB most of the chest is at levels 1-4, beside blocks the TF leaves out. Neither
+    // renderer marches into those (the reference takes their mean there, which the TF hides),
+    // though gradients read the blend half a voxel into them. Frames a fuzz found.
+    FATHOM_REQUIRE_DATA(path, "lidc_chest_ct_dicom");
+    const Packed ct = pack(read_volume(path), "lidc_coarse");
+    const FvbReader r(ct.path);
+    struct Case {
+        const char* preset;
+        InterblockMode mode;
+        double azimuth, elevation, zoom;
+        int width, height;
+    } cases[] = {{"vessels", InterblockMode::Max, 201.24, -65.57, 1, 128, 80},
+                 {"bone", InterblockMode::Split, 136.75, 90, 2, 61, 97},
+                 {"vessels", InterblockMode::Min, 180, 0, 0.5, 128, 80}};
+    for (const Case& c : cases) {
+        const TransferFunction tf = TransferFunction::preset(c.preset);
+        BlockPool pool(r);
+        pool.apply(select(r, tf, LodStrategy::Tf, 64 << 10));
+        FastRenderer fr(pool);
+        const Camera cam = Camera::orbit(r.geometry(), c.azimuth, c.elevation, c.zoom, false, 30,
+                                         double(c.width) / c.height);
+        const RenderSettings s = settings(c.width, c.height);
+        const Image ref = render_reference(pool, tf, cam, s, nullptr, nullptr, c.mode);
+        const ImageDiff d = compare_images(fr.render(tf, cam, s, fast(c.mode)), ref);
+        EXPECT_LT(d.delta_e_rms, 0.3) << c.preset << " azimuth " << c.azimuth;
+        EXPECT_EQ(d.delta_e6, 0.0) << c.preset << " azimuth " << c.azimuth;
     }
 }
 
