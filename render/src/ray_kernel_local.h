@@ -104,10 +104,12 @@ inline uint32_t lane_bits(const float* flag) {
 /// relative to a slab base measured no faster than those on the project's machine
 /// (BENCHMARKS.md).
 /// Lanes outside their block, or outside its fast range (near a face that blends), take the
-/// position-based path. Positions need not be the march's own: gradients use it too.
+/// position-based path. Positions need not be the march's own: gradients use it too (`marched`
+/// false: a block that is not resident then blends toward its neighbours near its faces).
 template <class L, class T, int W>
 void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
-                  const float* pz, const float* mask, float* out, uint64_t& slow) {
+                  const float* pz, const float* mask, float* out, uint64_t& slow,
+                  bool marched = false) {
     alignas(64) int32_t base[W], dx[W], dy[W], dz[W], at[W];
     Corners<T, W> k;
     const float* pos[3] = {px, py, pz};
@@ -177,8 +179,8 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
             }
             ++slow;
             ib_bits |= 1u << l;
-        } else if (!fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l],
-                                     &deferred[l])) {
+        } else if (!fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l], &deferred[l],
+                                     marched)) {
             ib_bits |= 1u << l;
         }
     }
@@ -414,7 +416,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
                 L::store(py + i, L::load(P.org_y + i) + L::load(P.dir_y + i) * t);
                 L::store(pz + i, L::load(P.org_z + i) + L::load(P.dir_z + i) * t);
             }
-            sample_march<L, T, W>(s, P, px, py, pz, P.active, v, n.slow_samples);
+            sample_march<L, T, W>(s, P, px, py, pz, P.active, v, n.slow_samples, true);
             if (s.mip) {
                 for (int i = 0; i < W; i += L::size) {
                     const auto act = L::load(P.active + i) != L::set(0.0f);

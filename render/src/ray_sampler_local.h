@@ -433,7 +433,8 @@ struct DeferredLane {
 };
 template <class T, int W>
 bool fetch_lane(const KernelScene& s, float x, float y, float z, Corners<T, W>& k, int l,
-                uint64_t& slow, DualCell* cell = nullptr, DeferredLane* defer = nullptr) {
+                uint64_t& slow, DualCell* cell = nullptr, DeferredLane* defer = nullptr,
+                bool marched = false) {
     const float p[3] = {fclamp(x, 0.0f, float(s.dims[0] - 1)), fclamp(y, 0.0f, float(s.dims[1] - 1)),
                         fclamp(z, 0.0f, float(s.dims[2] - 1))};
     int home[3];
@@ -447,7 +448,10 @@ bool fetch_lane(const KernelScene& s, float x, float y, float z, Corners<T, W>& 
     for (int a = 0; a < 3; ++a) fast = fast && local[a] >= e.fast_lo[a] && local[a] <= e.fast_hi[a];
     if (!fast || e.level == 0) {
         float v;
-        if (fast) {
+        // A ray marches a block that is not resident as its mean (as the pooled reference
+        // does; only MIP and hand-filled pools march one); gradients take the blend that
+        // reaches half a voxel into it.
+        if (fast || (marched && e.level == 0)) {
             v = e.mean_stored;
         } else {
             ++slow;

@@ -303,9 +303,11 @@ TEST(FastRenderer, AgreesWithThePooledReferenceOnCoarseRealCt) {
         InterblockMode mode;
         double azimuth, elevation, zoom;
         int width, height;
-    } cases[] = {{"vessels", InterblockMode::Max, 201.24, -65.57, 1, 128, 80},
-                 {"bone", InterblockMode::Split, 136.75, 90, 2, 61, 97},
-                 {"vessels", InterblockMode::Min, 180, 0, 0.5, 128, 80}};
+        bool mip;  ///< MIP marches every block, those left out too, as their mean
+    } cases[] = {{"vessels", InterblockMode::Max, 201.24, -65.57, 1, 128, 80, false},
+                 {"bone", InterblockMode::Split, 136.75, 90, 2, 61, 97, false},
+                 {"vessels", InterblockMode::Min, 180, 0, 0.5, 128, 80, false},
+                 {"vessels", InterblockMode::Nearest, 270, 45, 1, 96, 96, true}};
     for (const Case& c : cases) {
         const TransferFunction tf = TransferFunction::preset(c.preset);
         BlockPool pool(r);
@@ -313,7 +315,8 @@ TEST(FastRenderer, AgreesWithThePooledReferenceOnCoarseRealCt) {
         FastRenderer fr(pool);
         const Camera cam = Camera::orbit(r.geometry(), c.azimuth, c.elevation, c.zoom, false, 30,
                                          double(c.width) / c.height);
-        const RenderSettings s = settings(c.width, c.height);
+        RenderSettings s = settings(c.width, c.height);
+        if (c.mip) s.mode = RenderMode::Mip;
         const Image ref = render_reference(pool, tf, cam, s, nullptr, nullptr, c.mode);
         const ImageDiff d = compare_images(fr.render(tf, cam, s, fast(c.mode)), ref);
         EXPECT_LT(d.delta_e_rms, 0.3) << c.preset << " azimuth " << c.azimuth;
