@@ -234,16 +234,15 @@ Command add_render(CLI::App& app) {
                 }
                 const VolumeGeometry& geom = pooled ? fvb->geometry() : vol->geometry();
                 {
-                    const auto names = TransferFunction::preset_names();
-                    const bool preset = std::find(names.begin(), names.end(), o->tf) != names.end();
                     const auto [lo, hi] = pooled ? fvb_value_range(*fvb) : vol->physical_range();
-                    warn_if_not_hounsfield(
-                        "render", o->file,
-                        preset ? std::vector<std::string>{o->tf} : std::vector<std::string>{},
-                        pooled ? fvb->modality() : vol->modality,
-                        pooled ? fvb->units() : vol->units, lo, hi,
-                        "give a TF in the volume's own values with --tf "
-                        "FILE.json ('fathom info' shows their histogram)");
+                    warn_if_not_hounsfield("render", o->file,
+                                           TransferFunction::is_preset(o->tf)
+                                               ? std::vector<std::string>{o->tf}
+                                               : std::vector<std::string>{},
+                                           pooled ? fvb->modality() : vol->modality,
+                                           pooled ? fvb->units() : vol->units, lo, hi,
+                                           "give a TF in the volume's own values with --tf "
+                                           "FILE.json ('fathom info' shows their histogram)");
                 }
                 const double load_ms = std::chrono::duration<double, std::milli>(
                                            std::chrono::steady_clock::now() - t_load)

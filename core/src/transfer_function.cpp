@@ -506,10 +506,13 @@ std::vector<std::string> TransferFunction::preset_names() {
     return {"bodybag", "skin", "bone", "vessels", "soft"};
 }
 
-TransferFunction TransferFunction::load(const std::string& preset_or_path) {
+bool TransferFunction::is_preset(const std::string& name) {
     const auto names = preset_names();
-    if (std::find(names.begin(), names.end(), preset_or_path) != names.end())
-        return preset(preset_or_path);
+    return std::find(names.begin(), names.end(), name) != names.end();
+}
+
+TransferFunction TransferFunction::load(const std::string& preset_or_path) {
+    if (is_preset(preset_or_path)) return preset(preset_or_path);
     std::error_code ec;
     const bool looks_like_path = preset_or_path.find('/') != std::string::npos ||
                                  std::filesystem::path(preset_or_path).has_extension() ||

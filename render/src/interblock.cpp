@@ -96,14 +96,20 @@ bool dual_corner(const int (&lo)[3], const bool (&two)[3], int corner, int (&c)[
 
 }  // namespace
 
+Vec3i nearest_block(const BlockGrid& g, const Vec3d& p) {
+    Vec3i home;
+    for (int a = 0; a < 3; ++a)
+        home[a] =
+            std::min(g.blocks[a] - 1,
+                     int(std::floor((std::clamp(p[a], 0.0, double(g.dims[a] - 1)) + 0.5) / 16.0)));
+    return home;
+}
+
 double sample_interblock(const BlockPool& pool, const Vec3d& p_in, InterblockMode mode) {
     const BlockGrid& g = pool.grid();
     Vec3d p;
     for (int a = 0; a < 3; ++a) p[a] = std::clamp(p_in[a], 0.0, double(g.dims[a] - 1));
-    // The block holding the nearest voxel, per axis.
-    int home[3];
-    for (int a = 0; a < 3; ++a)
-        home[a] = std::min(g.blocks[a] - 1, int(std::floor((p[a] + 0.5) / 16.0)));
+    const Vec3i home = nearest_block(g, p);
     const size_t hb = g.index(home[0], home[1], home[2]);
     const Vec3d local{p.x - home[0] * 16, p.y - home[1] * 16, p.z - home[2] * 16};
     if (mode == InterblockMode::Nearest) {

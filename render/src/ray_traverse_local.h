@@ -274,84 +274,82 @@ template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, 
 /// and the lane's DDA enters it from there. Lanes that find none are deactivated.
 template <int W> void embree_next(const KernelScene& s, RayPacket<W>& P, bool* want, KernelCounters& n) {
     RTCScene scene = static_cast<RTCScene>(s.embree_scene);
-    {
-        bool any = false;
-        for (int l = 0; l < W; ++l) any = any || want[l];
-        if (!any) return;
-        RTCIntersectContext ctx;
-        rtcInitIntersectContext(&ctx);
-        float t_hit[W];
-        bool hit[W];
-        if constexpr (W == 1) {
-            RTCRayHit rh;
-            rh.ray.org_x = P.org_x[0];
-            rh.ray.org_y = P.org_y[0];
-            rh.ray.org_z = P.org_z[0];
-            rh.ray.dir_x = P.dir_x[0];
-            rh.ray.dir_y = P.dir_y[0];
-            rh.ray.dir_z = P.dir_z[0];
-            rh.ray.tnear = float(P.t_query[0]);
-            rh.ray.tfar = float(P.t_end[0]);
-            rh.ray.time = 0;
-            rh.ray.mask = ~0u;
-            rh.ray.flags = 0;
-            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-            rtcIntersect1(scene, &ctx, &rh);
-            hit[0] = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
-            t_hit[0] = rh.ray.tfar;
-        } else {
-            // One rtcIntersect8 or rtcIntersect16 per 8 or 16 lanes (two for 32 lanes).
-            constexpr int Q = W == 8 ? 8 : 16;
-            using RayHit = std::conditional_t<Q == 8, RTCRayHit8, RTCRayHit16>;
-            for (int base = 0; base < W; base += Q) {
-                alignas(64) RayHit rh;
-                alignas(64) int valid[Q];
-                bool any_here = false;
-                for (int q = 0; q < Q; ++q) {
-                    const int l = base + q;
-                    any_here = any_here || want[l];
-                    valid[q] = want[l] ? -1 : 0;
-                    rh.ray.org_x[q] = P.org_x[l];
-                    rh.ray.org_y[q] = P.org_y[l];
-                    rh.ray.org_z[q] = P.org_z[l];
-                    rh.ray.dir_x[q] = P.dir_x[l];
-                    rh.ray.dir_y[q] = P.dir_y[l];
-                    rh.ray.dir_z[q] = P.dir_z[l];
-                    rh.ray.tnear[q] = want[l] ? float(P.t_query[l]) : 0.0f;
-                    rh.ray.tfar[q] = want[l] ? float(P.t_end[l]) : -1.0f;
-                    rh.ray.time[q] = 0;
-                    rh.ray.mask[q] = ~0u;
-                    rh.ray.flags[q] = 0;
-                    rh.hit.geomID[q] = RTC_INVALID_GEOMETRY_ID;
-                }
-                if (any_here) {
-                    if constexpr (Q == 8)
-                        rtcIntersect8(valid, scene, &ctx, &rh);
-                    else
-                        rtcIntersect16(valid, scene, &ctx, &rh);
-                }
-                for (int q = 0; q < Q; ++q) {
-                    hit[base + q] = rh.hit.geomID[q] != RTC_INVALID_GEOMETRY_ID;
-                    t_hit[base + q] = rh.ray.tfar[q];
-                }
+    bool any = false;
+    for (int l = 0; l < W; ++l) any = any || want[l];
+    if (!any) return;
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    float t_hit[W];
+    bool hit[W];
+    if constexpr (W == 1) {
+        RTCRayHit rh;
+        rh.ray.org_x = P.org_x[0];
+        rh.ray.org_y = P.org_y[0];
+        rh.ray.org_z = P.org_z[0];
+        rh.ray.dir_x = P.dir_x[0];
+        rh.ray.dir_y = P.dir_y[0];
+        rh.ray.dir_z = P.dir_z[0];
+        rh.ray.tnear = float(P.t_query[0]);
+        rh.ray.tfar = float(P.t_end[0]);
+        rh.ray.time = 0;
+        rh.ray.mask = ~0u;
+        rh.ray.flags = 0;
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(scene, &ctx, &rh);
+        hit[0] = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+        t_hit[0] = rh.ray.tfar;
+    } else {
+        // One rtcIntersect8 or rtcIntersect16 per 8 or 16 lanes (two for 32 lanes).
+        constexpr int Q = W == 8 ? 8 : 16;
+        using RayHit = std::conditional_t<Q == 8, RTCRayHit8, RTCRayHit16>;
+        for (int base = 0; base < W; base += Q) {
+            alignas(64) RayHit rh;
+            alignas(64) int valid[Q];
+            bool any_here = false;
+            for (int q = 0; q < Q; ++q) {
+                const int l = base + q;
+                any_here = any_here || want[l];
+                valid[q] = want[l] ? -1 : 0;
+                rh.ray.org_x[q] = P.org_x[l];
+                rh.ray.org_y[q] = P.org_y[l];
+                rh.ray.org_z[q] = P.org_z[l];
+                rh.ray.dir_x[q] = P.dir_x[l];
+                rh.ray.dir_y[q] = P.dir_y[l];
+                rh.ray.dir_z[q] = P.dir_z[l];
+                rh.ray.tnear[q] = want[l] ? float(P.t_query[l]) : 0.0f;
+                rh.ray.tfar[q] = want[l] ? float(P.t_end[l]) : -1.0f;
+                rh.ray.time[q] = 0;
+                rh.ray.mask[q] = ~0u;
+                rh.ray.flags[q] = 0;
+                rh.hit.geomID[q] = RTC_INVALID_GEOMETRY_ID;
+            }
+            if (any_here) {
+                if constexpr (Q == 8)
+                    rtcIntersect8(valid, scene, &ctx, &rh);
+                else
+                    rtcIntersect16(valid, scene, &ctx, &rh);
+            }
+            for (int q = 0; q < Q; ++q) {
+                hit[base + q] = rh.hit.geomID[q] != RTC_INVALID_GEOMETRY_ID;
+                t_hit[base + q] = rh.ray.tfar[q];
             }
         }
-        for (int l = 0; l < W; ++l) {
-            if (!want[l]) continue;
-            want[l] = false;
-            if (!hit[l]) {
-                P.active[l] = 0;
-                continue;
-            }
-            // Embree's float boxes (a little larger than the blocks) say where the next
-            // needed block may begin. The double DDA decides from just before there which
-            // cells the ray is in: near a face a float ray can lie on the other side of it
-            // (a direction's part of 1e-16 rounds away), where Embree's block is not the ray's.
-            const double t = dmax(P.t_in[l], double(t_hit[l]) * (1 - 1e-6) - 1e-6);
-            P.t_in[l] = t;
-            start_dda(s, P, l, t);
-            P.active[l] = next_block(s, P, l, true, n) ? 1.0f : 0.0f;
+    }
+    for (int l = 0; l < W; ++l) {
+        if (!want[l]) continue;
+        want[l] = false;
+        if (!hit[l]) {
+            P.active[l] = 0;
+            continue;
         }
+        // Embree's float boxes (a little larger than the blocks) say where the next
+        // needed block may begin. The double DDA decides from just before there which
+        // cells the ray is in: near a face a float ray can lie on the other side of it
+        // (a direction's part of 1e-16 rounds away), where Embree's block is not the ray's.
+        const double t = dmax(P.t_in[l], double(t_hit[l]) * (1 - 1e-6) - 1e-6);
+        P.t_in[l] = t;
+        start_dda(s, P, l, t);
+        P.active[l] = next_block(s, P, l, true, n) ? 1.0f : 0.0f;
     }
 }
 

@@ -4,7 +4,6 @@
 #include <fathom/render/interblock.h>
 #include <fathom/render/reference_renderer.h>
 
-#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -104,13 +103,8 @@ struct InterblockSampler {
     InterblockMode mode;
     double operator()(const Vec3d& p) const { return sample_interblock(pool, p, mode); }
     double marched(const Vec3d& p) const {
-        const BlockGrid& g = pool.grid();
-        int home[3];
-        for (int a = 0; a < 3; ++a)
-            home[a] = std::min(
-                g.blocks[a] - 1,
-                int(std::floor((std::clamp(p[a], 0.0, double(g.dims[a] - 1)) + 0.5) / 16.0)));
-        const size_t b = g.index(home[0], home[1], home[2]);
+        const Vec3i home = nearest_block(pool.grid(), p);
+        const size_t b = pool.grid().index(home.x, home.y, home.z);
         return pool.level(b) == 0 ? pool.mean(b) : (*this)(p);
     }
 };

@@ -37,6 +37,8 @@ class TransferFunction {
     /// A built-in CT preset: bodybag, skin, bone, vessels, soft. InvalidArgument otherwise.
     static TransferFunction preset(const std::string& name);
     static std::vector<std::string> preset_names();
+    /// Whether `name` is one of preset_names() (whose ramps are in HU).
+    static bool is_preset(const std::string& name);
     /// A preset name or a .json path.
     static TransferFunction load(const std::string& preset_or_path);
 

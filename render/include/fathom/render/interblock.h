@@ -26,6 +26,10 @@ const char* interblock_mode_name(InterblockMode m);
 double interblock_delta_low(int level);
 double interblock_delta_high(int level);
 
+/// Grid coordinates of the block holding the voxel nearest p (continuous voxel index, clamped
+/// into the volume): the block nearest-block access reads, and the home of every blend.
+Vec3i nearest_block(const BlockGrid& g, const Vec3d& p);
+
 /// The physical value of block b alone at `local` voxel coordinates within it: trilinear
 /// between its own samples (sample s on voxel s·16/n), clamped to its sample box; the block
 /// mean when it is not resident.
@@ -40,12 +44,13 @@ double sample_block(const BlockPool& pool, size_t b, const Vec3d& local);
 /// block's boundary sampling is plain trilinear within that block. Between two facing boundaries,
 /// −δ_A and +δ_B about the face, each of up to 8 blocks contributes its value at the nearest point
 /// of its own sample box, weighted by the product over axes of the edge weights of `mode`
-/// (pair_edge_weight). A block that is not resident (empty under the TF) is never sampled: inside
-/// it the value is its mean, and in its neighbours' blends it stands for that mean within half a
-/// voxel of the face, as a full-resolution block would (trilinear toward its mean beside a
-/// full-resolution block, as nearest-block access reads it; a coarser block keeps its own samples
-/// up to half a voxel from the face). All modes but Nearest are C⁰ across every face at every pair
-/// of levels.
+/// (pair_edge_weight). A block that is not resident (empty under the TF) stands for its mean:
+/// deep inside it that is the value, and within half a voxel of its faces, on both sides, it
+/// blends as a full-resolution block would (trilinear toward its mean beside a full-resolution
+/// block, as nearest-block access reads it; a coarser block keeps its own samples up to half a
+/// voxel from the face). Rays are not marched through it (the renderers read its mean there),
+/// but gradients sample these bands. All modes but Nearest are C⁰ across every face at every
+/// pair of levels.
 double sample_interblock(const BlockPool& pool, const Vec3d& p, InterblockMode mode);
 
 /// The mode a pair of blocks at levels la (lower) and lb (upper) blends by: `mode`, or minimum
