@@ -25,6 +25,7 @@ add_executable(fathom_tests
   render/fast_renderer_test.cpp
   render/ray_kernel_test.cpp
   render/ray_traverse_test.cpp
+  render/ray_brick_test.cpp
   cli/cli_test.cpp
   bench/report_test.cpp
 )

@@ -312,7 +312,9 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
             // every mode is then trilinear over the voxel grid at level 16, and `max` over the
             // blocks' common sample grid at any level. At level 16 a non-resident neighbour
             // counts as its mean at full resolution in every mode, so it opens a side too.
-            if (level != 16 && interp != InterblockMode::Max) continue;
+            // A one-voxel block never does: its sample blends from the block's centre (δ = 8),
+            // not from the voxel s·16/n = 0 where a brick's cells would put it.
+            if ((level != 16 && interp != InterblockMode::Max) || level == 1) continue;
             uint8_t open = 0;
             for (int a = 0; a < 3; ++a)
                 for (int side = 0; side < 2; ++side) {

@@ -88,6 +88,9 @@ inline bool clip_box(const double o[3], const double d[3], const double lo[3], c
 
 template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
                                   double t_exit, KernelCounters& n);
+template <int W>
+void cache_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
+                 KernelCounters& n);
 
 /// The largest float below 15.5, a block's box's top in local voxel coordinates.
 constexpr float kBoxTop = 15.5f - 0x1p-20f;
@@ -213,60 +216,66 @@ template <int W> bool next_block(const KernelScene& s, RayPacket<W>& P, int l, b
 /// when no sample of the block's step falls there.
 template <int W> bool enter_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
                                   double t_exit, KernelCounters& n) {
-    {
-        const double ks = double(1 << e.step_table);
-        const double k = __builtin_ceil(P.t_in[l] / (s.step_mm * ks)) * ks;
-        if (k * s.step_mm >= t_exit) return false;
-        P.t_exit[l] = t_exit;
-        P.t_exit_f[l] = float(t_exit * (1 - 1e-6) - 1e-6);
-        P.k[l] = float(k);
-        P.kstep[l] = float(ks);
-        P.table[l] = float(e.step_table);
+    const double ks = double(1 << e.step_table);
+    const double k = __builtin_ceil(P.t_in[l] / (s.step_mm * ks)) * ks;
+    if (k * s.step_mm >= t_exit) return false;
+    P.t_exit[l] = t_exit;
+    P.t_exit_f[l] = float(t_exit * (1 - 1e-6) - 1e-6);
+    P.k[l] = float(k);
+    P.kstep[l] = float(ks);
+    P.table[l] = float(e.step_table);
+    cache_block(s, P, l, e, n);
+    ++n.blocks_visited;
+    return true;
+}
+
+/// Caches block e (the lane's cell) in lane l's block fields, pinning its brick when it has
+/// one: what sample_march reads for the lane.
+template <int W>
+void cache_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock& e,
+                 KernelCounters& n) {
+    for (int a = 0; a < 3; ++a) {
+        P.blk_org[a][l] = float(P.cell[l][a] * 16);
+        P.blk_last[a][l] = float(e.last[a]);
+        P.blk_first[a][l] = 0;
+        // A block that is not resident (visible mean, hand-made pools only) takes the
+        // position-based path. The fast range is kept inside the block's box [−0.5, 15.5)
+        // (kBoxTop: the largest float below 15.5), so that one pair of tests holds both.
+        P.blk_lo[a][l] = e.level ? (e.fast_lo[a] < -0.5f ? -0.5f : e.fast_lo[a]) : 1e30f;
+        P.blk_hi[a][l] = e.level ? (e.fast_hi[a] > kBoxTop ? kBoxTop : e.fast_hi[a]) : -1e30f;
+    }
+    P.blk_inv_f[l] = e.inv_f;
+    P.blk_row[l] = float(e.level);
+    P.blk_samples[l] = e.samples;
+    P.blk_in_brick[l] = 0;
+    brick_release(P, l);
+    if (e.brick_open && P.bricks) {
+        // Through the brick, the fast range reaches each open side's face: the cell there
+        // takes its upper (or lower) corners from the apron, the neighbour's samples.
+        P.blk_brick[l] =
+            brick_acquire(*P.bricks, s, uint32_t(&e - s.blocks), e.level, &P.blk_samples[l], n);
+        P.blk_row[l] = float(e.level + 2);
+        P.blk_in_brick[l] = 1;
+        // Exact in float: below kBricks · kBrickBytes / 2 < 2^24.
+        P.blk_at[l] = float(size_t(P.blk_brick[l]) * (kBrickBytes / 2) + brick_centre(e.level));
+        const float top = 16.0f - float(1 << e.shift);  // the last sample's local position
         for (int a = 0; a < 3; ++a) {
-            P.blk_org[a][l] = float(P.cell[l][a] * 16);
-            P.blk_last[a][l] = float(e.last[a]);
-            P.blk_first[a][l] = 0;
-            // A block that is not resident (visible mean, hand-made pools only) takes the
-            // position-based path. The fast range is kept inside the block's box [−0.5, 15.5)
-            // (kBoxTop: the largest float below 15.5), so that one pair of tests holds both.
-            P.blk_lo[a][l] = e.level ? (e.fast_lo[a] < -0.5f ? -0.5f : e.fast_lo[a]) : 1e30f;
-            P.blk_hi[a][l] = e.level ? (e.fast_hi[a] > kBoxTop ? kBoxTop : e.fast_hi[a]) : -1e30f;
-        }
-        P.blk_inv_f[l] = e.inv_f;
-        P.blk_row[l] = float(e.level);
-        P.blk_samples[l] = e.samples;
-        P.blk_in_brick[l] = 0;
-        brick_release(P, l);
-        if (e.brick_open && P.bricks) {
-            // Through the brick, the fast range reaches each open side's face: the cell there
-            // takes its upper (or lower) corners from the apron, the neighbour's samples.
-            P.blk_brick[l] =
-                brick_acquire(*P.bricks, s, uint32_t(&e - s.blocks), e.level, &P.blk_samples[l], n);
-            P.blk_row[l] = float(e.level + 2);
-            P.blk_in_brick[l] = 1;
-            // Exact in float: below kBricks · kBrickBytes / 2 < 2^24.
-            P.blk_at[l] = float(size_t(P.blk_brick[l]) * (kBrickBytes / 2) + brick_centre(e.level));
-            const float top = 16.0f - float(1 << e.shift);  // the last sample's local position
-            for (int a = 0; a < 3; ++a) {
-                if (e.brick_open & brick_side(a, false)) {
-                    P.blk_first[a][l] = -1;
-                    P.blk_lo[a][l] = -0.5f;
-                } else if (e.brick_clip & brick_side(a, false)) {
-                    P.blk_lo[a][l] = 0;
-                }
-                if (e.brick_open & brick_side(a, true)) {
-                    P.blk_last[a][l] = float(e.level);
-                    P.blk_hi[a][l] = kBoxTop;
-                } else if (e.brick_clip & brick_side(a, true)) {
-                    P.blk_hi[a][l] = top;
-                }
+            if (e.brick_open & brick_side(a, false)) {
+                P.blk_first[a][l] = -1;
+                P.blk_lo[a][l] = -0.5f;
+            } else if (e.brick_clip & brick_side(a, false)) {
+                P.blk_lo[a][l] = 0;
+            }
+            if (e.brick_open & brick_side(a, true)) {
+                P.blk_last[a][l] = float(e.level);
+                P.blk_hi[a][l] = kBoxTop;
+            } else if (e.brick_clip & brick_side(a, true)) {
+                P.blk_hi[a][l] = top;
             }
         }
-        P.blk_n[l] = e.level;
-        P.blk_full[l] = e.full_neighbourhood != 0;
-        ++n.blocks_visited;
-        return true;
     }
+    P.blk_n[l] = e.level;
+    P.blk_full[l] = e.full_neighbourhood != 0;
 }
 
 /// Finds, for every lane in `want`, the next needed block from its t_in: one Embree packet

@@ -1,0 +1,147 @@
+// White-box: what a lane reads while it marches through a block, through the block's brick
+// (its copy with an apron from the neighbours) or without one, is the interblock function the
+// reference renderer samples (interblock.cpp, in double), at the march's positions and at the
+// gradients' (one voxel off, possibly outside the block).
+#define FATHOM_KERNEL_NS brick_test
+#include "../../render/src/kernel_tables_local.h"
+#include "../../render/src/ray_kernel_local.h"
+
+#include "render_test_util.h"
+
+#include <fathom/codec/fvb.h>
+#include <fathom/render/interblock.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <random>
+
+namespace fathom {
+
+namespace {
+
+namespace k = detail::brick_test;
+
+/// A kernel scene over a pool, with bricks or without, and one lane to march with.
+struct MarchView {
+    detail::KernelBlockTable blocks;
+    detail::KernelScene scene;
+    std::unique_ptr<k::RayPacket<1>> P = std::make_unique<k::RayPacket<1>>();
+    detail::KernelCounters counters;
+
+    MarchView(const FvbReader& r, const BlockPool& pool, InterblockMode mode, bool bricks) {
+        detail::build_kernel_blocks(pool, mode, blocks);
+        scene.blocks = blocks.data();
+        for (int a = 0; a < 3; ++a) {
+            scene.blocks_dim[a] = r.grid().blocks[a];
+            scene.dims[a] = r.geometry().dims[a];
+        }
+        const VoxelType vt = r.stored_type();
+        scene.stored_type = vt == VoxelType::UInt8 ? 0 : (vt == VoxelType::Int16 ? 1 : 2);
+        scene.slope = float(pool.rescale().slope);
+        scene.intercept = float(pool.rescale().intercept);
+        scene.interp = int(mode);
+        // A fresh epoch per view: a brick's content depends on the pool and the mode.
+        static uint64_t epoch = 1000;
+        scene.brick_epoch = bricks ? ++epoch : 0;
+        P->bricks = bricks ? &detail::thread_bricks(scene) : nullptr;
+        P->blk_brick[0] = -1;
+        P->dual[0].invalidate();
+    }
+    ~MarchView() { k::brick_release(*P, 0); }
+
+    /// The lane enters the block at grid coordinates c.
+    void enter(const Vec3i& c) {
+        for (int a = 0; a < 3; ++a) P->cell[0][a] = c[a];
+        const detail::KernelBlock& e =
+            blocks[(size_t(c.z) * size_t(scene.blocks_dim[1]) + size_t(c.y)) *
+                       size_t(scene.blocks_dim[0]) +
+                   size_t(c.x)];
+        k::cache_block(scene, *P, 0, e, counters);
+    }
+    /// The value the lane reads at p (index space) from the block it marches through.
+    float operator()(const float p[3], bool marched) {
+        const float mask = 1;
+        float out = 0;
+        uint64_t slow = 0;
+        const auto run = [&](auto sample) {
+            using T = decltype(sample);
+            k::sample_march<k::ScalarLanes, T, 1>(scene, *P, &p[0], &p[1], &p[2], &mask, &out, slow,
+                                                  marched);
+        };
+        if (scene.stored_type == 0)
+            run(uint8_t{});
+        else if (scene.stored_type == 1)
+            run(int16_t{});
+        else
+            run(uint16_t{});
+        return out;
+    }
+};
+
+}  // namespace
+
+TEST(RayBrick, MarchAndGradientSamplesAreTheInterblockFunction) {
+    // Blocks at mixed levels, some at one level over whole neighbourhoods (their bricks open
+    // sides), some not resident; a volume whose edge blocks are cut short.
+    const FvbReader r(
+        test::packed_phantom({72, 68, 70}, {8, 8, 8}, test::scratch_dir("brick") + "/mixed.fvb"));
+    const BlockGrid& g = r.grid();
+    std::mt19937 rng(5);
+    for (InterblockMode mode : {InterblockMode::Min, InterblockMode::Split, InterblockMode::Max}) {
+        for (int pattern = 0; pattern < 4; ++pattern) {
+            const int coarse[4] = {4, 2, 8, 1};
+            BlockPool pool(r);
+            pool.apply(test::fixed_levels(r, [&](size_t b) {
+                const Vec3i c = g.coord(b);
+                // Slabs of one level, with a few blocks not resident and a few at another level.
+                const int h = (c.x * 7 + c.y * 3 + c.z * 5 + pattern) % 11;
+                if (h == 0) return 0;
+                if (h == 1) return 16;
+                if (h == 2) return 1;
+                return c.z < 2 ? coarse[pattern] : 16;
+            }));
+            MarchView bricked(r, pool, mode, true), plain(r, pool, mode, false);
+            std::uniform_real_distribution<float> u(-0.5f, 15.5f);
+            int opened = 0;
+            for (size_t b = 0; b < g.count(); ++b) {
+                if (pool.level(b) == 0) continue;
+                opened += bricked.blocks[b].brick_open != 0;
+                const Vec3i c = g.coord(b);
+                bricked.enter(c);
+                plain.enter(c);
+                for (int i = 0; i < 300; ++i) {
+                    float p[3];
+                    for (int a = 0; a < 3; ++a)
+                        p[a] = std::min(float(c[a] * 16) + u(rng), float(g.dims[a] - 1));
+                    // The march's position, then a gradient's one voxel off on each axis.
+                    for (int q = 0; q < 7; ++q) {
+                        float s[3] = {p[0], p[1], p[2]};
+                        if (q > 0) s[(q - 1) / 2] += (q % 2) ? 1.0f : -1.0f;
+                        const bool marched = q == 0;
+                        const Vec3d at{s[0], s[1], s[2]};
+                        const double want = sample_interblock(pool, at, mode);
+                        const float got[2] = {bricked(s, marched), plain(s, marched)};
+                        for (int v = 0; v < 2; ++v) {
+                            // A brick holds a left-out neighbour's mean rounded to the stored
+                            // type (half a unit, and the phantom's slope is 1).
+                            ASSERT_NEAR(got[v], want, 0.51)
+                                << interblock_mode_name(mode) << " pattern " << pattern
+                                << (v ? " without" : " with") << " bricks, block " << c.x << ","
+                                << c.y << "," << c.z << " (level " << pool.level(b) << ", open "
+                                << int(bricked.blocks[b].brick_open) << ") at " << s[0] << ","
+                                << s[1] << "," << s[2] << (marched ? " marched" : " gradient");
+                        }
+                    }
+                }
+            }
+            if (mode == InterblockMode::Max) {
+                EXPECT_GT(opened, 0) << "no brick opened a side";
+            }
+        }
+    }
+}
+
+}  // namespace fathom
