@@ -120,7 +120,7 @@ Command add_bench(CLI::App& app) {
                 if (!is_fvb) temp = std::make_unique<TempPack>(o->file, o->input);
                 FvbReader fvb(temp ? temp->path : o->file);
                 // Every TF of the report is in HU (report_tf).
-                const auto [lo, hi] = fvb_value_range(fvb);
+                const auto [lo, hi] = fvb.value_range();
                 warn_if_not_hounsfield("bench report", o->file, r.tfs, fvb.modality(), fvb.units(),
                                        lo, hi,
                                        "the report's speed and error figures still hold, for "

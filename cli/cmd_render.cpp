@@ -234,7 +234,7 @@ Command add_render(CLI::App& app) {
                 }
                 const VolumeGeometry& geom = pooled ? fvb->geometry() : vol->geometry();
                 {
-                    const auto [lo, hi] = pooled ? fvb_value_range(*fvb) : vol->physical_range();
+                    const auto [lo, hi] = pooled ? fvb->value_range() : vol->physical_range();
                     warn_if_not_hounsfield("render", o->file,
                                            TransferFunction::is_preset(o->tf)
                                                ? std::vector<std::string>{o->tf}

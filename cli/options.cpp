@@ -218,15 +218,6 @@ void add_input_options(CLI::App& sub, InputOptions& in) {
 
 namespace fathom::cli {
 
-std::pair<double, double> fvb_value_range(const FvbReader& fvb) {
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (const auto& r : fvb.value_ranges()) {
-        lo = std::min(lo, double(r[0]));
-        hi = std::max(hi, double(r[1]));
-    }
-    return {lo, hi};
-}
-
 Volume load_volume(const std::string& path, const InputOptions& in) {
     if (in.raw.empty() && is_fvb_file(path)) return FvbReader(path).decode_volume(16);
     return read_volume(path, in.resolve());

@@ -81,9 +81,6 @@ struct InputOptions {
 };
 void add_input_options(CLI::App& sub, InputOptions& in);
 
-/// The smallest and largest physical value of a .fvb's blocks (from their metadata).
-std::pair<double, double> fvb_value_range(const FvbReader& fvb);
-
 /// Reads a volume file, DICOM folder or (decoded at full resolution) a .fvb file.
 Volume load_volume(const std::string& path, const InputOptions& in);
 

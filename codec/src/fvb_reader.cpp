@@ -48,6 +48,7 @@ struct FvbReader::Impl {
     std::vector<BlockEntry> table;  ///< from the block index
     std::vector<BlockMeta> meta;
     std::vector<std::array<float, 2>> ranges;  ///< per block {min, max}
+    double value_lo = 0, value_hi = 0;         ///< over every block
     const uint8_t* streams = nullptr;
     uint64_t serial = 0;
 
@@ -174,6 +175,8 @@ FvbReader::FvbReader(const std::string& path) : m_impl(std::make_unique<Impl>())
                         "%s: block index: block %zu: its table entry or metadata is inconsistent",
                         f, b);
         m.ranges[b] = {md.min, md.max};
+        m.value_lo = b ? std::min(m.value_lo, double(md.min)) : double(md.min);
+        m.value_hi = b ? std::max(m.value_hi, double(md.max)) : double(md.max);
     }
     m.modality = fixed_string(h.modality, sizeof h.modality);
     m.units = fixed_string(h.units, sizeof h.units);
@@ -207,6 +210,10 @@ std::span<const BlockMeta> FvbReader::metas() const {
     return m_impl->meta;
 }
 std::span<const std::array<float, 2>> FvbReader::value_ranges() const { return m_impl->ranges; }
+
+std::pair<double, double> FvbReader::value_range() const {
+    return {m_impl->value_lo, m_impl->value_hi};
+}
 const BlockEntry& FvbReader::entry(size_t b) const { return m_impl->table[b]; }
 size_t FvbReader::stream_bytes() const { return size_t(m_impl->h.streams_bytes); }
 size_t FvbReader::index_bytes() const {

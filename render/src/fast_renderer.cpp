@@ -574,6 +574,10 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     sc.diffuse = float(s.diffuse);
     sc.specular = float(s.specular);
     sc.shininess = float(s.shininess);
+    const auto [value_lo, value_hi] = pool.fvb().value_range();
+    const GradientFade fade = gradient_fade(value_lo, value_hi, pool.rescale());
+    sc.fade_lo = float(fade.lo);
+    sc.fade_scale = fade.hi > fade.lo ? float(1.0 / (fade.hi - fade.lo)) : 1e30f;
     sc.profile = o.profile;
     sc.brick_epoch = o.bricks ? table_epoch : 0;
     sc.table_epoch = table_epoch;

@@ -243,13 +243,18 @@ void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* 
         const auto ny = gx * L::set(g10) + gy * L::set(g11) + gz * L::set(g12);
         const auto nz = gx * L::set(g20) + gy * L::set(g21) + gz * L::set(g22);
         const auto len = L::sqrt(nx * nx + ny * ny + nz * nz);
-        const auto ok = (len > L::set(1e-9f)) & (L::load(mask + i) != L::set(0.0f));
-        const auto inv = L::set(1.0f) / L::max(len, L::set(1e-9f));
+        // GradientFade (reference_renderer.h): lit as flat below rounding's gradients.
+        const auto fade = L::min(L::max((L::sqrt(gx * gx + gy * gy + gz * gz) - L::set(s.fade_lo)) *
+                                            L::set(s.fade_scale),
+                                        L::set(0.0f)),
+                                 L::set(1.0f));
+        const auto w = L::sel(L::load(mask + i) != L::set(0.0f), fade, L::set(0.0f));
+        const auto inv = L::set(1.0f) / L::max(len, L::set(1e-30f));
         const auto ndl = L::abs(
             (nx * L::load(P.view_x + i) + ny * L::load(P.view_y + i) + nz * L::load(P.view_z + i)) *
             inv);
-        const auto diffuse = L::sel(ok, ndl, L::set(1.0f));
-        const auto spec = L::sel(ok, L::pow(ndl, L::set(s.shininess)), L::set(0.0f));
+        const auto diffuse = L::set(1.0f) + w * (ndl - L::set(1.0f));
+        const auto spec = w * L::pow(ndl, L::set(s.shininess));
         const auto k = L::set(s.ambient) + L::set(s.diffuse) * diffuse;
         const auto add = L::set(s.specular) * spec;
         L::store(r + i, L::load(r + i) * k + add);

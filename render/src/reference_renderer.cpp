@@ -49,6 +49,21 @@ StepSize StepSize::parse(const std::string& text) {
     return s;
 }
 
+GradientFade gradient_fade(double lo, double hi, const Rescale& rescale) {
+    const double scale = std::max(std::abs(lo), std::abs(hi)) + std::abs(rescale.intercept);
+    if (!std::isfinite(scale)) return {};
+    return {scale * 0x1p-17, scale * 0x1p-14};
+}
+
+namespace {
+
+GradientFade gradient_fade(const FvbReader& fvb, const Rescale& rescale) {
+    const auto [lo, hi] = fvb.value_range();
+    return gradient_fade(lo, hi, rescale);
+}
+
+}  // namespace
+
 void RenderSettings::validate() const {
     FATHOM_THROW_IF(width < 1 || height < 1 || width > 32768 || height > 32768, InvalidArgument,
                     "--size %dx%d: width and height must be in 1..32768", width, height);
@@ -138,8 +153,8 @@ struct RayResult {
 
 template <class Sampler>
 RayResult march(const Sampler& sampler, const VolumeGeometry& g, const Rescale& rs,
-                const Mat3& to_index, const TransferFunction& tf, const RenderSettings& s,
-                double step_mm, const Ray& ray) {
+                const GradientFade& fade, const Mat3& to_index, const TransferFunction& tf,
+                const RenderSettings& s, double step_mm, const Ray& ray) {
     RayResult r;
     const Vec3d o = to_index * (ray.origin - g.origin);
     const Vec3d d = to_index * ray.dir;  // index units per mm
@@ -181,13 +196,13 @@ RayResult march(const Sampler& sampler, const VolumeGeometry& g, const Rescale& 
                 gi[ax] = 0.5 * (sampler(p + e) - sampler(p - e)) * rs.slope;
             }
             const Vec3d grad = grad_to_patient * (gi * inv_spacing);
-            const double len = length(grad);
+            const double len = length(grad), w = fade.weight(length(gi));
             double diffuse = 1.0, spec = 0.0;
-            if (len > 1e-9) {
+            if (w > 0) {
                 // Headlight: the light comes from the eye, so L = V = −ray direction, H = L.
                 const double ndl = std::abs(dot(grad / len, ray.dir));
-                diffuse = ndl;
-                spec = std::pow(ndl, s.shininess);
+                diffuse = 1.0 + w * (ndl - 1.0);
+                spec = w * std::pow(ndl, s.shininess);
             }
             rgb = rgb * (s.ambient + s.diffuse * diffuse) + Vec3d(1, 1, 1) * (s.specular * spec);
         }
@@ -210,8 +225,8 @@ namespace {
 
 template <class Sampler>
 Image render_with(const Sampler& sampler, const VolumeGeometry& g, const Rescale& rescale,
-                  const TransferFunction& tf, const Camera& camera, const RenderSettings& settings,
-                  RenderStats* stats, std::vector<double>* depth) {
+                  const GradientFade& fade, const TransferFunction& tf, const Camera& camera,
+                  const RenderSettings& settings, RenderStats* stats, std::vector<double>* depth) {
     settings.validate();
     const auto start = std::chrono::steady_clock::now();
     const double step_mm = settings.step.resolve_mm(g);
@@ -230,7 +245,8 @@ Image render_with(const Sampler& sampler, const VolumeGeometry& g, const Rescale
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
                 const Ray ray = camera_rays.ray(x, y);
-                const RayResult r = march(sampler, g, rescale, to_index, tf, settings, step_mm, ray);
+                const RayResult r =
+                    march(sampler, g, rescale, fade, to_index, tf, settings, step_mm, ray);
                 tile_samples += r.samples;
                 tile_rays += r.samples > 0;
                 const Vec3d c = r.color + settings.background * (1.0 - r.alpha);
@@ -265,7 +281,9 @@ Image render_reference(const Volume& volume, const TransferFunction& tf, const C
         using T = std::remove_const_t<std::remove_pointer_t<decltype(data)>>;
         const TrilinearSampler<T> sampler{data, g.dims.x, g.dims.y, g.dims.z, size_t(g.dims.x),
                                           size_t(g.dims.x) * size_t(g.dims.y)};
-        return render_with(sampler, g, volume.rescale, tf, camera, settings, stats, depth);
+        const auto [lo, hi] = volume.physical_range();
+        return render_with(sampler, g, volume.rescale, gradient_fade(lo, hi, volume.rescale), tf,
+                           camera, settings, stats, depth);
     });
 }
 
@@ -291,7 +309,8 @@ Image render_reference_full(const BlockPool& pool, const TransferFunction& tf, c
                                           g.dims.x,
                                           g.dims.y,
                                           g.dims.z};
-        return render_with(sampler, g, pool.rescale(), tf, camera, settings, stats, depth);
+        return render_with(sampler, g, pool.rescale(), gradient_fade(fvb, pool.rescale()), tf,
+                           camera, settings, stats, depth);
     };
     switch (fvb.stored_type()) {
         case VoxelType::UInt8:
@@ -311,7 +330,8 @@ Image render_reference(const BlockPool& pool, const TransferFunction& tf, const 
                        std::vector<double>* depth, InterblockMode interp) {
     const VolumeGeometry& g = pool.fvb().geometry();
     const InterblockSampler sampler{pool, interp};
-    return render_with(sampler, g, Rescale{}, tf, camera, settings, stats, depth);
+    return render_with(sampler, g, Rescale{}, gradient_fade(pool.fvb(), pool.rescale()), tf, camera,
+                       settings, stats, depth);
 }
 
 }  // namespace fathom

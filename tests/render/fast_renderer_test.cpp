@@ -324,6 +324,51 @@ TEST(FastRenderer, AgreesWithThePooledReferenceOnCoarseRealCt) {
     }
 }
 
+TEST(FastRenderer, AgreesWithThePooledReferenceOnCoarseShadedMr) {
+    // The XA30 phantom at 64 KiB: blocks of one voxel beside others at one voxel (bricks must
+    // not open there), and wide fields so nearly flat that a float gradient's direction is
+    // rounding noise (GradientFade lights them as flat in both renderers). The fuzz's frame.
+    FATHOM_REQUIRE_DATA(path, "xa30i_mr_t1w_sag_dicom_gz");
+    const Packed mr = pack(read_volume(path), "xa30_coarse");
+    const FvbReader r(mr.path);
+    const TransferFunction tf = TransferFunction::preset("skin");
+    BlockPool pool(r);
+    pool.apply(select(r, tf, LodStrategy::Tf, 64 << 10));
+    FastRenderer fr(pool);
+    const Camera cam = Camera::orbit(r.geometry(), 13.157, -60.582, 1, false, 30, 61.0 / 97);
+    RenderSettings s = settings(61, 97, 0.25);
+    s.shade = true;
+    for (InterblockMode mode : {InterblockMode::Max, InterblockMode::Min}) {
+        const Image ref = render_reference(pool, tf, cam, s, nullptr, nullptr, mode);
+        const ImageDiff d = compare_images(fr.render(tf, cam, s, fast(mode)), ref);
+        EXPECT_LT(d.delta_e_rms, 0.3) << interblock_mode_name(mode);
+        EXPECT_EQ(d.delta_e6, 0.0) << interblock_mode_name(mode);
+    }
+}
+
+TEST(GradientFade, LightsFlatFieldsAsFlatAndRealGradientsByTheirNormal) {
+    // CT: −1024 … 3071 HU stored with intercept −1024.
+    const GradientFade f = gradient_fade(-1024, 3071, Rescale{1, -1024});
+    EXPECT_NEAR(f.lo, 4095.0 / 131072, 1e-12);
+    EXPECT_NEAR(f.hi, 4095.0 / 16384, 1e-12);
+    EXPECT_EQ(f.weight(0), 0.0);
+    EXPECT_EQ(f.weight(f.lo), 0.0);
+    EXPECT_EQ(f.weight(f.hi), 1.0);
+    EXPECT_EQ(f.weight(1.0), 1.0);  // 1 HU per voxel: below CT's noise, and lit by its normal
+    // Continuous and monotone between.
+    double prev = 0;
+    for (double g = f.lo; g <= f.hi * 1.01; g += (f.hi - f.lo) / 1000) {
+        const double w = f.weight(g);
+        EXPECT_GE(w, prev);
+        EXPECT_LE(w - prev, 1.01 / 1000);
+        prev = w;
+    }
+    // Data with no range of their own still light their real gradients.
+    const GradientFade zero = gradient_fade(0, 0, Rescale{});
+    EXPECT_EQ(zero.weight(0), 0.0);
+    EXPECT_EQ(zero.weight(1e-12), 1.0);
+}
+
 TEST(FastRenderer, EveryIsaAndWidthGivesTheScalarImage) {
     const FvbReader r(body().path);
     BlockPool pool(r);

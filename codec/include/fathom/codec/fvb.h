@@ -14,6 +14,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <utility>
 
 namespace fathom {
 
@@ -131,6 +132,8 @@ class FvbReader {
     /// a pass that needs only the value ranges (the LOD classification) reads a tenth of the
     /// bytes. Built when the file is opened.
     std::span<const std::array<float, 2>> value_ranges() const;
+    /// The lowest and highest physical value of the volume (over every block).
+    std::pair<double, double> value_range() const;
     const BlockEntry& entry(size_t b) const;
     size_t stream_bytes() const;
     size_t index_bytes() const;  ///< the compressed block index (table and metadata)

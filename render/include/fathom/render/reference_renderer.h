@@ -41,6 +41,24 @@ struct RenderSettings {
     void validate() const;
 };
 
+/// Where shading fades in with the gradient's magnitude g (physical units per voxel): a sample
+/// is lit as flat (diffuse 1, no specular) for g ≤ lo, fully by its normal for g ≥ hi, and by
+/// the blend w = (g − lo)/(hi − lo) between. Below lo a gradient is as small as the renderers'
+/// rounding (the fast renderer's 32-bit floats) can make of a flat field, so its direction is
+/// noise: lo = S·2^-17 and hi = S·2^-14, S the largest |physical value| of the volume plus
+/// |intercept| (the size of the numbers the samples' float arithmetic rounds: about 0.02 to
+/// 0.17 HU per voxel for CT). Only a field flat to within that is lit as flat.
+struct GradientFade {
+    double lo = 0, hi = 0;
+    /// w for magnitude g.
+    double weight(double g) const {
+        if (g >= hi) return g > 0 ? 1.0 : 0.0;
+        return g <= lo ? 0.0 : (g - lo) / (hi - lo);
+    }
+};
+/// The fade for a volume of physical values in [lo, hi] stored with `rescale`.
+GradientFade gradient_fade(double lo, double hi, const Rescale& rescale);
+
 /// What a frame cost.
 struct RenderStats {
     double wall_ms = 0;
