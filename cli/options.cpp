@@ -160,10 +160,23 @@ ReadOptions InputOptions::resolve() const {
     ReadOptions r;
     if (!raw.empty()) r.raw = parse_raw_spec(raw);
     r.series_uid = series;
+    if (!spacing.empty()) {
+        const Vec3d s = parse_vec3(spacing, "--spacing");
+        for (int a = 0; a < 3; ++a)
+            FATHOM_THROW_IF(!(s[a] > 0), InvalidArgument,
+                            "--spacing '%s': every spacing must be positive (mm)", spacing.c_str());
+        r.spacing = s;
+    }
     return r;
 }
 
 void InputOptions::check(const std::string& path) const {
+    FATHOM_THROW_IF(!spacing.empty() && !raw.empty(), InvalidArgument,
+                    "--spacing and --raw: give the spacing in --raw's X,Y,Z:type:sx,sy,sz");
+    FATHOM_THROW_IF(!spacing.empty() && raw.empty() && is_fvb_file(path), InvalidArgument,
+                    "--spacing: '%s' is a .fvb file, which keeps the spacing it was packed with; "
+                    "give --spacing to 'fathom pack'",
+                    path.c_str());
     if (series.empty()) return;
     FATHOM_THROW_IF(!raw.empty(), InvalidArgument,
                     "--series and --raw: a raw file holds no series");
@@ -212,6 +225,9 @@ void add_input_options(CLI::App& sub, InputOptions& in) {
                    "Read FILE as headerless voxels: X,Y,Z:type:sx,sy,sz[:be] with type uint8, "
                    "int16, uint16 or float32 and spacing in mm");
     sub.add_option("--series", in.series, "SeriesInstanceUID to read from a DICOM folder");
+    sub.add_option("--spacing", in.spacing,
+                   "Voxel spacing SX,SY,SZ in mm instead of the file's: for a file that gives "
+                   "none (a NIfTI pixdim of 0) or a wrong one");
 }
 
 }  // namespace fathom::cli

@@ -70,10 +70,11 @@ CLI::Validator positive_number();
 CLI::Validator finite_number();
 CLI::Validator non_negative_number();
 
-/// The options every command that reads a volume shares: --raw and --series.
+/// The options every command that reads a volume shares: --raw, --series and --spacing.
 struct InputOptions {
     std::string raw;
     std::string series;
+    std::string spacing;
     ReadOptions resolve() const;
     /// InvalidArgument when an option cannot apply to input `path`: --series for anything but a
     /// DICOM folder (it used to be ignored without a word), or with --raw.

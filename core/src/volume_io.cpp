@@ -289,7 +289,7 @@ struct NiftiHeader {
 
 /// NIfTI-1 sanity before ITK sees the file (ITK accepts short files and bad magic), and the
 /// header fields needed to keep stored integers beside scl_slope/scl_inter.
-NiftiHeader check_nifti(const std::string& path) {
+NiftiHeader check_nifti(const std::string& path, bool spacing_given) {
     gzFile f = gzopen(path.c_str(), "rb");
     FATHOM_THROW_IF(!f, Io, "%s: cannot open", path.c_str());
     unsigned char h[348];
@@ -465,6 +465,14 @@ NiftiHeader check_nifti(const std::string& path) {
                         path.c_str(), field, index, v, kGeometryLimit);
     };
     for (int d = 1; d <= ndim; ++d) check_geometry(76 + 4 * d, "pixdim", d);
+    // A spacing of 0 says it is unknown: niftilib would take 1 mm without a word, and a body
+    // would render stretched or squashed.
+    for (int d = 1; d <= std::min(ndim, 3) && !spacing_given; ++d)
+        FATHOM_THROW_IF(
+            !(rdf(76 + 4 * d) > 0), CorruptData,
+            "%s: field pixdim[%d] is %g: the voxel spacing is missing or invalid; give it with "
+            "--spacing SX,SY,SZ (mm)",
+            path.c_str(), d, rdf(76 + 4 * d));
     if (rd16(252) > 0) {  // qform_code
         for (int i = 0; i < 3; ++i) check_geometry(256 + 4 * i, "quatern_bcd", i);
         for (int i = 0; i < 3; ++i) check_geometry(268 + 4 * i, "qoffset_xyz", i);
@@ -618,10 +626,13 @@ class QuietStreams {
     std::streambuf *m_out, *m_err;
 };
 
-Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool attached_data) {
+/// Reads `path` with `io`; `spacing`, when given, replaces the file's (in its own units).
+Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool attached_data,
+                    const std::optional<Vec3d>& spacing = {}) {
     const QuietStreams quiet;
     std::optional<NiftiHeader> nifti;
-    if (dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) nifti = check_nifti(path);
+    if (dynamic_cast<itk::NiftiImageIO*>(io.GetPointer()))
+        nifti = check_nifti(path, spacing.has_value());
     std::optional<MetaImageHeader> meta;
     if (dynamic_cast<itk::MetaImageIO*>(io.GetPointer())) meta = check_metaimage_header(path);
     io->SetFileName(path);
@@ -635,6 +646,7 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
                     "%s: %u components per voxel; fathom renders scalar volumes only",
                     path.c_str(), io->GetNumberOfComponents());
     VolumeGeometry g = geometry_from_io(path, *io);
+    if (spacing) g.spacing = *spacing;
     const size_t comp = io->GetComponentSize();
     std::error_code ec;
     const size_t file_bytes = attached_data ? size_t(fs::file_size(path, ec)) : 0;
@@ -957,36 +969,56 @@ Volume in_millimetres(Volume v, const std::string& header) {
     return v;
 }
 
+/// v with `spacing` for its own, when given (checked as a header's would be).
+Volume with_spacing(Volume v, const std::optional<Vec3d>& spacing, const std::string& path) {
+    if (!spacing) return v;
+    v.geometry().spacing = *spacing;
+    v.geometry().validate(path + ": --spacing");
+    return v;
+}
+
 /// read_volume without the rescale check.
 Volume read_any(const std::string& path, const ReadOptions& options) {
     check_volume_path(path, options);
+    FATHOM_THROW_IF(options.raw && options.spacing, InvalidArgument,
+                    "--spacing and --raw: give the spacing in --raw's X,Y,Z:type:sx,sy,sz");
     if (options.raw) return read_raw(path, *options.raw);
-    if (fs::is_directory(path)) return read_dicom_series(path, options.series_uid);
+    const std::optional<Vec3d>& spacing = options.spacing;
+    if (fs::is_directory(path))
+        return with_spacing(read_dicom_series(path, options.series_uid), spacing, path);
 
     const std::string name = lower(fs::path(path).filename().string());
     try {
         if (ends_with(name, ".nrrd") || ends_with(name, ".nhdr")) {
             const bool attached = ends_with(name, ".nrrd");
             try {
-                return in_millimetres(
-                    read_with_io(path, itk::NrrdImageIO::New().GetPointer(), attached), path);
+                return with_spacing(
+                    in_millimetres(
+                        read_with_io(path, itk::NrrdImageIO::New().GetPointer(), attached), path),
+                    spacing, path);
             } catch (const Error& e) {
                 if (std::string(e.what()).find("SpacingStatusScalarWithSpace") == std::string::npos)
                     throw;
                 TempDir tmp;
                 const auto patched = patch_nrrd_header(path, tmp.path);
                 if (!patched) throw;
-                return in_millimetres(
-                    read_with_io(*patched, itk::NrrdImageIO::New().GetPointer(), false), path);
+                return with_spacing(
+                    in_millimetres(
+                        read_with_io(*patched, itk::NrrdImageIO::New().GetPointer(), false), path),
+                    spacing, path);
             }
         }
-        if (ends_with(name, ".mha")) return read_with_io(path, itk::MetaImageIO::New().GetPointer(), true);
-        if (ends_with(name, ".mhd")) return read_with_io(path, itk::MetaImageIO::New().GetPointer(), false);
+        if (ends_with(name, ".mha"))
+            return read_with_io(path, itk::MetaImageIO::New().GetPointer(), true, spacing);
+        if (ends_with(name, ".mhd"))
+            return read_with_io(path, itk::MetaImageIO::New().GetPointer(), false, spacing);
         if (ends_with(name, ".nii") || ends_with(name, ".nii.gz"))
-            return read_with_io(path, itk::NiftiImageIO::New().GetPointer(), true);
+            return read_with_io(path, itk::NiftiImageIO::New().GetPointer(), true, spacing);
         if (ends_with(name, ".dcm") || ends_with(name, ".dcm.gz")) {
             // A single DICOM file: read the series it belongs to from its folder.
-            return read_dicom_series(fs::path(path).parent_path().string(), options.series_uid);
+            return with_spacing(
+                read_dicom_series(fs::path(path).parent_path().string(), options.series_uid),
+                spacing, path);
         }
     } catch (const itk::ExceptionObject& e) {
         FATHOM_THROW(CorruptData, "%s: %s", path.c_str(), itk_reason(e).c_str());

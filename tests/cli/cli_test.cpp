@@ -225,6 +225,25 @@ TEST(Cli, OutputsAreNamedForWhatTheyHoldAndSeriesIsForFolders) {
     EXPECT_EQ(run_fathom("phantom --dims 8,8,8 -o '" + dir + "/x.NRRD'").exit_code, 0);
 }
 
+TEST(Cli, SpacingReplacesTheFilesAndIsRefusedWhereItCannotApply) {
+    const std::string& p = small_phantom();
+    const std::string dir = scratch_dir("spacing");
+    const auto info = run_fathom("info '" + p + "' --spacing 0.5,0.75,2.5");
+    EXPECT_EQ(info.exit_code, 0) << info.out;
+    EXPECT_NE(info.out.find("0.5 x 0.75 x 2.5 mm"), std::string::npos) << info.out;
+    ASSERT_EQ(run_fathom("pack '" + p + "' -o '" + dir + "/p.fvb'").exit_code, 0);
+    for (const auto& [args, needs] :
+         {std::pair<std::string, std::string>{
+              "render '" + dir + "/p.fvb' -o '" + dir + "/x.png' --spacing 1,1,1",
+              "keeps the spacing it was packed with"},
+          {"info '" + p + "' --spacing 0,1,1", "every spacing must be positive"},
+          {"info '" + p + "' --spacing 1,1", "three comma-separated numbers"},
+          {"info '" + p + "' --spacing 1,1,1 --raw 8,8,8:int16:1,1,1", "--spacing and --raw"}}) {
+        expect_refused(args, 2, needs);
+    }
+    EXPECT_FALSE(fs::exists(dir + "/x.png"));
+}
+
 TEST(Cli, StoppedCommandsLeaveNoTemporaryFiles) {
     // `kill` (SIGTERM) while a command holds a temporary file: a render's temporary .fvb of a
     // plain volume (hundreds of MB for a full body, and the packer's own temporary file) and

@@ -132,6 +132,14 @@ std::string mutate_nifti(std::string file, std::mt19937& rng) {
     return file;
 }
 
+/// The small phantom the mutated files are made of.
+Volume base_phantom() {
+    PhantomSpec spec;
+    spec.dims = {20, 18, 15};
+    spec.spacing = {3.6, 3.6, 6};
+    return make_body_phantom(spec);
+}
+
 /// A small NIfTI-1 single file (int16) of v's voxels.
 std::string nifti_of(const Volume& v) {
     std::string h(352, '\0');
@@ -166,10 +174,7 @@ std::string nifti_of(const Volume& v) {
 
 TEST(BadInput, MutatedHeadersEndInAVolumeOrAnError) {
     const std::string dir = test::scratch_dir("mutations");
-    PhantomSpec spec;
-    spec.dims = {20, 18, 15};
-    spec.spacing = {3.6, 3.6, 6};
-    const Volume v = make_body_phantom(spec);
+    const Volume v = base_phantom();
     write_nrrd(dir + "/base.nrrd", v);
     const std::string nrrd = test::read_file(dir + "/base.nrrd");
     const size_t nrrd_data = nrrd.find("\n\n") + 2;
@@ -232,10 +237,7 @@ TEST(BadInput, NiftiOrientationsItkCannotTakeApartAreRefused) {
     // the process on a value that is not finite and spun for minutes on one near the float
     // range. Each must end in fathom's error naming the file and the field.
     const std::string dir = test::scratch_dir("nifti_orientation");
-    PhantomSpec spec;
-    spec.dims = {20, 18, 15};
-    spec.spacing = {3.6, 3.6, 6};
-    const std::string nii = nifti_of(make_body_phantom(spec));
+    const std::string nii = nifti_of(base_phantom());
     const std::string path = dir + "/o.nii";
     test::write_file(path, nii);
     EXPECT_EQ(read_volume(path).dims(), Vec3i(20, 18, 15));  // the base file reads
@@ -261,6 +263,48 @@ TEST(BadInput, NiftiOrientationsItkCannotTakeApartAreRefused) {
             EXPECT_NE(what.find(c.field), std::string::npos) << what;
         }
     }
+}
+
+TEST(BadInput, NiftiWithoutASpacingIsRefusedUnlessOneIsGiven) {
+    // niftilib reads a pixdim of 0 as 1 mm without a word: a body would render squashed.
+    const std::string dir = test::scratch_dir("mutations");
+    const Volume v = base_phantom();
+    std::string nii = nifti_of(v);
+    const int16_t no_code = 0;
+    std::memcpy(&nii[252], &no_code, 2);  // qform_code and sform_code 0: pixdim alone
+    std::memcpy(&nii[254], &no_code, 2);
+    const std::string path = dir + "/no_spacing.nii";
+    for (const auto& [offset, field] : {std::pair{80, "pixdim[1]"}, std::pair{88, "pixdim[3]"}}) {
+        std::string bytes = nii;
+        const float zero = 0;
+        std::memcpy(&bytes[size_t(offset)], &zero, 4);
+        test::write_file(path, bytes);
+        try {
+            read_volume(path);
+            ADD_FAILURE() << field << " = 0 was read";
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ErrorCode::CorruptData) << e.what();
+            const std::string what = e.what();
+            EXPECT_NE(what.find(path), std::string::npos) << what;
+            EXPECT_NE(what.find(field), std::string::npos) << what;
+            EXPECT_NE(what.find("--spacing"), std::string::npos) << what;
+        }
+        ReadOptions given;
+        given.spacing = Vec3d{0.5, 0.7, 2.5};
+        const Volume read = read_volume(path, given);
+        EXPECT_EQ(read.geometry().spacing, *given.spacing) << field;
+        EXPECT_EQ(read.dims(), v.dims());
+        ASSERT_EQ(read.byte_count(), v.byte_count());
+        EXPECT_EQ(std::memcmp(read.bytes(), v.bytes(), v.byte_count()), 0) << field;
+    }
+    // The given spacing replaces a file's own too, and a nonsense one is refused.
+    test::write_file(path, nii);
+    ReadOptions given;
+    given.spacing = Vec3d{1, 1, 1};
+    EXPECT_EQ(read_volume(path, given).geometry().spacing, Vec3d(1, 1, 1));
+    EXPECT_EQ(read_volume(path).geometry().spacing, Vec3d(3.6f, 3.6f, 6));
+    given.spacing = Vec3d{1, 1, 1e9};
+    EXPECT_THROW(read_volume(path, given), Error);
 }
 
 TEST(BadInput, MutatedDicomSlicesEndInAVolumeOrAnError) {

@@ -25,6 +25,9 @@ RawSpec parse_raw_spec(const std::string& text);
 struct ReadOptions {
     std::optional<RawSpec> raw;  ///< read `path` as headerless raw voxels
     std::string series_uid;      ///< pick one series from a DICOM folder
+    /// The voxel spacing (mm) to use instead of the file's: for a file that gives none (a
+    /// NIfTI pixdim of 0, refused without it) or a wrong one. Not with `raw`, which has its own.
+    std::optional<Vec3d> spacing;
 };
 
 /// Throws what read_volume would before opening `path`: Io when it does not exist,
