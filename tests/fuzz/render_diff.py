@@ -12,9 +12,14 @@ A developer's tool, not part of CI (a round of 100 frames takes minutes). Usage:
 
     tests/fuzz/render_diff.py FATHOM_EXE VOLUME.fvb [VOLUME.fvb ...] [--frames N] [--seed S]
 
-Known, by design (README "Sampling"): `nearest` is discontinuous at block faces, so rays that
-run exactly along a face (odd image sizes at azimuth 0/90/180/270) may pick the other side in
-float than in double.
+Known, by design, and shown by a tiny change of angle making the frame agree (BENCHMARKS.md,
+sessions 31-32):
+- `nearest` is discontinuous at block faces, so rays that run exactly along a face (the middle
+  column of odd image sizes at azimuth 0/90/180/270, rays along an axis at elevation ±90) may
+  pick the other side in float than in double;
+- early termination is a threshold: a ray whose opacity lands on it stops a sample sooner in
+  one renderer's rounding than in the other's, which shows at single pixels with
+  --early-termination well below the default 0.99 and long steps.
 """
 import argparse
 import json
