@@ -314,8 +314,9 @@ TEST(Fvb, PackingRefusesARescaleThatFloatsCannotCarryNamingTheInput) {
             EXPECT_EQ(e.code(), ErrorCode::CorruptData);
             const std::string what = e.what();
             EXPECT_NE(what.find("cannot hold"), std::string::npos) << what;
-            if (!in_memory)
+            if (!in_memory) {
                 EXPECT_NE(what.find(dir + "/far.nrrd: field rescale"), std::string::npos) << what;
+            }
         }
         EXPECT_FALSE(std::filesystem::exists(dir + "/far.fvb"));
     }
