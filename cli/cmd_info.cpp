@@ -50,6 +50,8 @@ int fvb_info(const std::string& path, bool json) {
         j["file"] = path;
         j["dims"] = {g.dims.x, g.dims.y, g.dims.z};
         j["spacing_mm"] = {g.spacing.x, g.spacing.y, g.spacing.z};
+        j["origin_mm"] = {g.origin.x, g.origin.y, g.origin.z};
+        j["direction"] = g.direction.m;
         j["blocks"] = r.block_count();
         j["lossless"] = r.lossless();
         j["format_version"] = r.format_version();

@@ -570,6 +570,11 @@ TEST(Cli, PackInfoUnpackRenderFvb) {
     r = run_fathom("unpack '" + fvb + "' --level 16 -o '" + dir + "/back.nrrd'");
     ASSERT_EQ(r.exit_code, 0) << r.out;
     const auto a = nlohmann::json::parse(run_fathom("info '" + small_phantom() + "' --json").out);
+    // The .fvb keeps where the volume lies (scripts place cameras with it).
+    for (const char* key : {"dims", "origin_mm", "direction"}) {
+        ASSERT_TRUE(j.contains(key)) << key;
+        EXPECT_EQ(j[key], a[key]) << key;
+    }
     const auto b = nlohmann::json::parse(run_fathom("info '" + dir + "/back.nrrd' --json").out);
     EXPECT_EQ(a["dims"], b["dims"]);
     EXPECT_EQ(a["physical_range"], b["physical_range"]);

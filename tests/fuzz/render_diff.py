@@ -4,9 +4,10 @@
 Renders random frames of the given .fvb files twice through `fathom render`: with the fast
 renderer (--fixed-step, so both take the same samples) and with --reference on the same pool
 (the same --budget, --lod, --interp and --view-lod), then judges each pair with
-`fathom compare --json` against issue 5's tolerance: ΔE_RMS < 0.5 and ΔE6 = 0. Orbits
-(--frames) are compared frame by frame. Each failure is printed with both command lines, so it
-can be rerun by hand.
+`fathom compare --json` against issue 5's tolerance: ΔE_RMS < 0.5 and ΔE6 = 0. Cameras are
+orbits (axis-aligned and odd angles, zooms, perspective) or explicit eyes inside or beside the
+volume (placed with `fathom info --json`); orbits (--frames) are compared frame by frame. Each
+failure is printed with both command lines, so it can be rerun by hand.
 
 A developer's tool, not part of CI (a round of 100 frames takes minutes). Usage:
 
@@ -36,17 +37,43 @@ BUDGETS = ["64KiB", "256KiB", "1MiB", "4MiB", "4GiB"]
 ISAS = ["", "scalar", "sse42", "avx2", "avx512"]
 
 
-def random_frame(rng):
+def volume_box(fathom, vol):
+    """The volume's geometry from `fathom info --json`: a function from fractions of its index
+    extent (0..1 per axis) to patient coordinates (mm)."""
+    p = subprocess.run([fathom, "info", vol, "--json"], capture_output=True, text=True, check=True)
+    j = json.loads(p.stdout)
+    dims, sp, org, d = j["dims"], j["spacing_mm"], j["origin_mm"], j["direction"]
+    flat = [x for row in d for x in row] if isinstance(d[0], list) else d
+
+    def at(f):
+        idx = [f[a] * (dims[a] - 1) * sp[a] for a in range(3)]
+        return [org[r] + sum(flat[3 * r + c] * idx[c] for c in range(3)) for r in range(3)]
+    return at
+
+
+def random_frame(rng, box):
     """Arguments shared by both renderers, and the fast renderer's own."""
     shared = ["--tf", rng.choice(PRESETS)]
     w, h = rng.choice([(61, 97), (64, 64), (97, 61), (128, 80), (33, 33)])
     shared += ["--size", f"{w}x{h}"]
-    az = rng.choice([0, 90, 180, 270, 45, 360 + 17.5, rng.uniform(-400, 400)])
-    el = rng.choice([90, -90, 0, rng.uniform(-90, 90)])
-    shared += ["--azimuth", f"{az:.3f}", "--elevation", f"{el:.3f}"]
-    shared += ["--zoom", f"{rng.choice([0.5, 1, 1, 2, 3.5]):g}"]
-    if rng.random() < 0.25:
-        shared += ["--perspective", f"{rng.choice([20, 45, 90]):g}"]
+    if rng.random() < 0.15:
+        # A camera inside (or just beside) the volume, looking at another point of it.
+        eye = box([rng.uniform(-0.1, 1.1) for _ in range(3)])
+        target = box([rng.uniform(0.2, 0.8) for _ in range(3)])
+        if max(abs(a - b) for a, b in zip(eye, target)) < 1e-3:
+            target[0] += 10
+        shared += ["--eye", ",".join(f"{v:.4f}" for v in eye),
+                   "--target", ",".join(f"{v:.4f}" for v in target),
+                   "--perspective", f"{rng.choice([45, 90, 120]):g}"]
+        if abs(eye[0] - target[0]) < 1e-6 and abs(eye[1] - target[1]) < 1e-6:
+            shared += ["--up", "0,1,0"]
+    else:
+        az = rng.choice([0, 90, 180, 270, 45, 360 + 17.5, rng.uniform(-400, 400)])
+        el = rng.choice([90, -90, 0, rng.uniform(-90, 90)])
+        shared += ["--azimuth", f"{az:.3f}", "--elevation", f"{el:.3f}"]
+        shared += ["--zoom", f"{rng.choice([0.5, 1, 1, 2, 3.5]):g}"]
+        if rng.random() < 0.25:
+            shared += ["--perspective", f"{rng.choice([20, 45, 90]):g}"]
     shared += ["--step", rng.choice(["0.1vox", "0.25vox", "0.5vox", "1vox", "3mm"])]
     mip = rng.random() < 0.15
     if mip:
@@ -94,9 +121,10 @@ def main():
     work = tempfile.mkdtemp(prefix="render_diff-")
     failures = checked = refused = 0
     for vol in args.volumes:
+        box = volume_box(args.fathom, vol)
         for i in range(args.frames):
-            shared, fast, isa = random_frame(rng)
-            orbit = rng.random() < args.orbits
+            shared, fast, isa = random_frame(rng, box)
+            orbit = rng.random() < args.orbits and "--eye" not in shared
             if orbit:
                 shared += ["--frames", f"orbit:{rng.choice([3, 4, 5])}"]
             stem = os.path.join(work, f"{os.getpid()}_{i}")
