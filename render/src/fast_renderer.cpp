@@ -247,6 +247,65 @@ void fast_depths(const BlockPool& pool, InterblockMode mode, const Vec3i& c, dou
 
 }  // namespace
 
+/// The sides a coarse block's brick may open under `max` interpolation (level n < 16, not 1):
+/// a side whose face neighbour is at level n, when every other block of the nine across it
+/// either is at level n with every side it lies across open too (its samples are then in the
+/// brick's apron, and the blend there is trilinear over the common grid), or weighs 0 wherever
+/// the brick serves: excluded, as fast_depths excludes, on an axis other than the side's whose
+/// sides toward it are not open (so the fast range there stays within the block's own depth
+/// `depth`, from fast_depths). Opening a side can take such an exclusion away from another
+/// side, so sides are closed until every open one holds; the sides of `nine` (all nine across at
+/// level n) always hold. `level_at` gives a grid position's level, −1 outside the grid.
+template <class LevelAt>
+uint8_t max_brick_sides(const Vec3i& c, int n, uint8_t nine, uint8_t face,
+                        const double (&depth)[3][2], const LevelAt& level_at) {
+    const auto bit = [](int a, int s) { return detail::brick_side(a, s > 0); };
+    uint8_t open = face | nine;
+    for (bool changed = true; changed;) {
+        changed = false;
+        for (int a = 0; a < 3; ++a)
+            for (int sa = -1; sa <= 1; sa += 2) {
+                if (!(open & bit(a, sa)) || (nine & bit(a, sa))) continue;
+                const int u = (a + 1) % 3, v = (a + 2) % 3;
+                bool holds = true;
+                for (int su = -1; su <= 1 && holds; ++su)
+                    for (int sv = -1; sv <= 1 && holds; ++sv) {
+                        if (su == 0 && sv == 0) continue;
+                        Vec3i s{0, 0, 0};
+                        s[a] = sa;
+                        s[u] = su;
+                        s[v] = sv;
+                        const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
+                        const int lb = level_at(b);
+                        if (lb < 0) continue;
+                        bool across_open = true, excluded = false;
+                        for (int w : {u, v}) {
+                            if (s[w] == 0) continue;
+                            if (open & bit(w, s[w])) {
+                                continue;
+                            }
+                            across_open = false;
+                            Vec3i near = b;
+                            near[w] = c[w];
+                            const int ln = level_at(near);
+                            double d =
+                                s[w] > 0 ? interblock_delta_high(ln) : interblock_delta_low(ln);
+                            if (pair_mode(InterblockMode::Max, ln, lb) == InterblockMode::Min)
+                                d = std::min(d, s[w] > 0 ? interblock_delta_low(lb)
+                                                         : interblock_delta_high(lb));
+                            excluded = excluded || d <= depth[w][s[w] > 0 ? 1 : 0];
+                        }
+                        holds = excluded || (across_open && lb == n);
+                    }
+                if (!holds) {
+                    open &= uint8_t(~bit(a, sa));
+                    changed = true;
+                }
+            }
+    }
+    return open;
+}
+
 void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlockTable& blocks) {
     const BlockGrid& g = pool.grid();
     const size_t nb = g.count();
@@ -312,15 +371,23 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
             // every mode is then trilinear over the voxel grid at level 16, and `max` over the
             // blocks' common sample grid at any level. At level 16 a non-resident neighbour
             // counts as its mean at full resolution in every mode, so it opens a side too.
+            // Below 16 (`max`) the face neighbour alone decides, with the edges and corners
+            // between open sides (max_brick_sides).
             // A one-voxel block never does: its sample blends from the block's centre (δ = 8),
             // not from the voxel s·16/n = 0 where a brick's cells would put it.
             if ((level != 16 && interp != InterblockMode::Max) || level == 1) continue;
-            uint8_t open = 0;
+            const auto level_at = [&](const Vec3i& r) {
+                for (int a = 0; a < 3; ++a)
+                    if (r[a] < 0 || r[a] >= g.blocks[a]) return -1;
+                return int(blocks[g.index(r.x, r.y, r.z)].level);
+            };
+            uint8_t open = 0, face = 0;
             for (int a = 0; a < 3; ++a)
                 for (int side = 0; side < 2; ++side) {
                     Vec3i q = c;
                     q[a] += side ? 1 : -1;
                     if (q[a] < 0 || q[a] >= g.blocks[a]) continue;
+                    if (level_at(q) == level) face |= detail::brick_side(a, side == 1);
                     const int u = (a + 1) % 3, v = (a + 2) % 3;
                     bool all = true;
                     for (int du = -1; du <= 1 && all; ++du)
@@ -328,13 +395,17 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
                             Vec3i r = q;
                             r[u] += du;
                             r[v] += dv;
-                            if (r[u] < 0 || r[v] < 0 || r[u] >= g.blocks[u] || r[v] >= g.blocks[v])
-                                continue;
-                            const int lv = blocks[g.index(r.x, r.y, r.z)].level;
+                            const int lv = level_at(r);
+                            if (lv < 0) continue;
                             all = lv == level || (level == 16 && lv == 0);
                         }
                     if (all) open |= detail::brick_side(a, side == 1);
                 }
+            if (level != 16) {
+                double depth[3][2];
+                fast_depths(pool, interp, c, depth);
+                open = max_brick_sides(c, level, open, face, depth, level_at);
+            }
             // A band where the block clamps to its own samples because the neighbours across
             // are not resident (the interblock modes renormalize over the others) would meet
             // another axis's open band at their common edge, where the blocks across the open

@@ -51,7 +51,7 @@ def volume_box(fathom, vol):
     return at
 
 
-def random_frame(rng, box):
+def random_frame(rng, box, interps):
     """Arguments shared by both renderers, and the fast renderer's own."""
     shared = ["--tf", rng.choice(PRESETS)]
     w, h = rng.choice([(61, 97), (64, 64), (97, 61), (128, 80), (33, 33)])
@@ -82,7 +82,7 @@ def random_frame(rng, box):
         shared += ["--shade"]
     if rng.random() < 0.3:
         shared += ["--early-termination", f"{rng.choice([0.5, 0.9, 1]):g}"]
-    shared += ["--budget", rng.choice(BUDGETS), "--interp", rng.choice(INTERP)]
+    shared += ["--budget", rng.choice(BUDGETS), "--interp", rng.choice(interps)]
     if rng.random() < 0.2:
         shared += ["--lod", rng.choice(["rece", "uni"])]
     if rng.random() < 0.25:
@@ -116,6 +116,7 @@ def main():
     ap.add_argument("--frames", type=int, default=50, help="random frames per volume")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--orbits", type=float, default=0.1, help="share of frames that are orbits")
+    ap.add_argument("--interps", default=",".join(INTERP), help="the --interp values to draw from")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     work = tempfile.mkdtemp(prefix="render_diff-")
@@ -123,7 +124,7 @@ def main():
     for vol in args.volumes:
         box = volume_box(args.fathom, vol)
         for i in range(args.frames):
-            shared, fast, isa = random_frame(rng, box)
+            shared, fast, isa = random_frame(rng, box, args.interps.split(","))
             orbit = rng.random() < args.orbits and "--eye" not in shared
             if orbit:
                 shared += ["--frames", f"orbit:{rng.choice([3, 4, 5])}"]

@@ -17,6 +17,7 @@
 #include <cmath>
 #include <memory>
 #include <random>
+#include <string>
 
 namespace fathom {
 
@@ -81,6 +82,57 @@ struct MarchView {
     }
 };
 
+/// What the reference reads at p: the interblock function, but a ray marches a block that is
+/// not resident as its mean (InterblockSampler::marched).
+double expected(const BlockPool& pool, const Vec3d& p, InterblockMode mode, bool marched) {
+    const Vec3i home = nearest_block(pool.grid(), p);
+    const size_t b = pool.grid().index(home.x, home.y, home.z);
+    if (marched && pool.level(b) == 0) return pool.mean(b);
+    return sample_interblock(pool, p, mode);
+}
+
+/// Enters a lane into every resident block of `pool`, with its brick and without, and checks
+/// what it reads at `per_block` random march positions and at the gradients' positions one
+/// voxel off on each axis against the reference. A brick holds a left-out neighbour's mean
+/// rounded to the stored type: `tolerance` allows half a stored unit. Returns the blocks whose
+/// bricks open a side.
+int check_pool(const FvbReader& r, const BlockPool& pool, InterblockMode mode, int per_block,
+               double tolerance, const std::string& what, std::mt19937& rng) {
+    const BlockGrid& g = r.grid();
+    MarchView bricked(r, pool, mode, true), plain(r, pool, mode, false);
+    std::uniform_real_distribution<float> u(-0.5f, 15.5f);
+    int opened = 0;
+    for (size_t b = 0; b < g.count(); ++b) {
+        if (pool.level(b) == 0) continue;
+        opened += bricked.blocks[b].brick_open != 0;
+        const Vec3i c = g.coord(b);
+        bricked.enter(c);
+        plain.enter(c);
+        for (int i = 0; i < per_block; ++i) {
+            float p[3];
+            for (int a = 0; a < 3; ++a)
+                p[a] = std::min(float(c[a] * 16) + u(rng), float(g.dims[a] - 1));
+            for (int q = 0; q < 7; ++q) {
+                float s[3] = {p[0], p[1], p[2]};
+                if (q > 0) s[(q - 1) / 2] += (q % 2) ? 1.0f : -1.0f;
+                const bool marched = q == 0;
+                const double want = expected(pool, Vec3d{s[0], s[1], s[2]}, mode, marched);
+                const float got[2] = {bricked(s, marched), plain(s, marched)};
+                for (int v = 0; v < 2; ++v) {
+                    EXPECT_NEAR(got[v], want, tolerance)
+                        << what << " " << interblock_mode_name(mode) << (v ? " without" : " with")
+                        << " bricks, block " << c.x << "," << c.y << "," << c.z << " (level "
+                        << pool.level(b) << ", open " << int(bricked.blocks[b].brick_open)
+                        << ") at " << s[0] << "," << s[1] << "," << s[2]
+                        << (marched ? " marched" : " gradient");
+                    if (std::abs(got[v] - want) > tolerance) return opened;  // one report
+                }
+            }
+        }
+    }
+    return opened;
+}
+
 }  // namespace
 
 TEST(RayBrick, MarchAndGradientSamplesAreTheInterblockFunction) {
@@ -103,45 +155,33 @@ TEST(RayBrick, MarchAndGradientSamplesAreTheInterblockFunction) {
                 if (h == 2) return 1;
                 return c.z < 2 ? coarse[pattern] : 16;
             }));
-            MarchView bricked(r, pool, mode, true), plain(r, pool, mode, false);
-            std::uniform_real_distribution<float> u(-0.5f, 15.5f);
-            int opened = 0;
-            for (size_t b = 0; b < g.count(); ++b) {
-                if (pool.level(b) == 0) continue;
-                opened += bricked.blocks[b].brick_open != 0;
-                const Vec3i c = g.coord(b);
-                bricked.enter(c);
-                plain.enter(c);
-                for (int i = 0; i < 300; ++i) {
-                    float p[3];
-                    for (int a = 0; a < 3; ++a)
-                        p[a] = std::min(float(c[a] * 16) + u(rng), float(g.dims[a] - 1));
-                    // The march's position, then a gradient's one voxel off on each axis.
-                    for (int q = 0; q < 7; ++q) {
-                        float s[3] = {p[0], p[1], p[2]};
-                        if (q > 0) s[(q - 1) / 2] += (q % 2) ? 1.0f : -1.0f;
-                        const bool marched = q == 0;
-                        const Vec3d at{s[0], s[1], s[2]};
-                        const double want = sample_interblock(pool, at, mode);
-                        const float got[2] = {bricked(s, marched), plain(s, marched)};
-                        for (int v = 0; v < 2; ++v) {
-                            // A brick holds a left-out neighbour's mean rounded to the stored
-                            // type (half a unit, and the phantom's slope is 1).
-                            ASSERT_NEAR(got[v], want, 0.51)
-                                << interblock_mode_name(mode) << " pattern " << pattern
-                                << (v ? " without" : " with") << " bricks, block " << c.x << ","
-                                << c.y << "," << c.z << " (level " << pool.level(b) << ", open "
-                                << int(bricked.blocks[b].brick_open) << ") at " << s[0] << ","
-                                << s[1] << "," << s[2] << (marched ? " marched" : " gradient");
-                        }
-                    }
-                }
-            }
+            // The phantom's slope is 1: half a stored unit.
+            const int opened =
+                check_pool(r, pool, mode, 300, 0.51, "pattern " + std::to_string(pattern), rng);
             if (mode == InterblockMode::Max) {
                 EXPECT_GT(opened, 0) << "no brick opened a side";
             }
         }
     }
+}
+
+TEST(RayBrick, CoarseRealCtPoolsReadTheInterblockFunction) {
+    // The pools the LOD selection makes of a real CT at 64 KiB and 1 MiB: coarse blocks beside
+    // blocks left out and blocks at other levels, where `max` bricks open sides beside air.
+    FATHOM_REQUIRE_DATA(path, "lidc_chest_ct_dicom");
+    const std::string fvb = test::scratch_dir("brick") + "/lidc.fvb";
+    pack_volume(read_volume(path), fvb);
+    const FvbReader r(fvb);
+    std::mt19937 rng(9);
+    for (const char* preset : {"skin", "bodybag"})
+        for (size_t budget : {size_t(64) << 10, size_t(1) << 20}) {
+            const TransferFunction tf = TransferFunction::preset(preset);
+            BlockPool pool(r);
+            pool.apply(test::select(r, tf, LodStrategy::Tf, budget));
+            const int opened = check_pool(r, pool, InterblockMode::Max, 20, 0.51,
+                                          std::string(preset) + " " + std::to_string(budget), rng);
+            EXPECT_GT(opened, 1000) << preset << " " << budget;
+        }
 }
 
 }  // namespace fathom
