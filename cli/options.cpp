@@ -171,8 +171,7 @@ ReadOptions InputOptions::resolve() const {
 }
 
 void InputOptions::check(const std::string& path) const {
-    FATHOM_THROW_IF(!spacing.empty() && !raw.empty(), InvalidArgument,
-                    "--spacing and --raw: give the spacing in --raw's X,Y,Z:type:sx,sy,sz");
+    // (--spacing with --raw is read_volume's to refuse.)
     FATHOM_THROW_IF(!spacing.empty() && raw.empty() && is_fvb_file(path), InvalidArgument,
                     "--spacing: '%s' is a .fvb file, which keeps the spacing it was packed with; "
                     "give --spacing to 'fathom pack'",

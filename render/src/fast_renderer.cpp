@@ -402,8 +402,14 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
                     if (all) open |= detail::brick_side(a, side == 1);
                 }
             if (level != 16) {
+                // fast_depths' depths, as the first pass left them in the fast range (exact in
+                // float: halves and 8); −∞ on the volume's faces, where no block lies across.
+                const KernelBlock& k = blocks[b];
                 double depth[3][2];
-                fast_depths(pool, interp, c, depth);
+                for (int a = 0; a < 3; ++a) {
+                    depth[a][0] = double(k.fast_lo[a]) + 0.5;
+                    depth[a][1] = 15.5 - double(k.fast_hi[a]);
+                }
                 open = max_brick_sides(c, level, open, face, depth, level_at);
             }
             // A band where the block clamps to its own samples because the neighbours across
@@ -534,7 +540,7 @@ void octant_runs(const std::vector<uint8_t>& need, int nx, int ny, int nz,
 void FastRenderer::Impl::build_tf(const TransferFunction& tf, double step_mm) {
     const auto& pts = tf.points();
     // Over the TF's span cut to the data's (tf_span): no sample takes values far beyond it.
-    auto [lo, hi] = tf_span(tf, data_span(pool.fvb()));
+    auto [lo, hi] = tf_span(tf, pool.fvb().value_range());
     // One entry per stored unit (at most 8192), on a grid through 0 so that TF points at whole
     // data values fall on entries. Each entry holds the TF at x_i and its left limit at
     // x_{i+1}: linear interpolation between them then follows the piecewise-linear TF, and an

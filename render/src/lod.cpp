@@ -317,19 +317,6 @@ size_t parse_budget(const std::string& text) {
     return size_t(v * mul);
 }
 
-std::pair<double, double> data_span(const FvbReader& fvb) {
-    static thread_local uint64_t reader = 0;
-    static thread_local std::pair<double, double> span;
-    if (reader == fvb.serial()) return span;
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (const auto& r : fvb.value_ranges())
-        for (const float v : r)
-            if (std::isfinite(v)) lo = std::min(lo, double(v)), hi = std::max(hi, double(v));
-    span = lo <= hi ? std::pair{lo, hi} : std::pair{0.0, 0.0};
-    reader = fvb.serial();
-    return span;
-}
-
 std::pair<double, double> tf_span(const TransferFunction& tf, std::pair<double, double> data) {
     // The TF is constant before its first point and after its last, and also up to the last
     // of the leading points that repeat the first one's colour and opacity (and from the first

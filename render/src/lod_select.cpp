@@ -172,7 +172,7 @@ inline int step_from(uint64_t code) { return 3 - int(code & 3); }
 struct TfTables {
     std::vector<TfPoint> points;
     double depth_mm = 0;
-    std::pair<double, double> data;  ///< the reader's data_span
+    std::pair<double, double> data;  ///< the reader's value_range
     std::optional<PerceptualTf> tstar;
     std::optional<TfBins> bins;
 };
@@ -192,7 +192,7 @@ double block_depth_mm(const FvbReader& fvb) {
 const TfTables& tf_tables(const TransferFunction& tf, const FvbReader& fvb) {
     static thread_local TfTables cache;
     const double depth_mm = block_depth_mm(fvb);
-    const std::pair<double, double> data = data_span(fvb);
+    const std::pair<double, double> data = fvb.value_range();
     if (cache.tstar && cache.depth_mm == depth_mm && cache.data == data &&
         same_points(cache.points, tf.points()))
         return cache;

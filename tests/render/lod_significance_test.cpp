@@ -52,7 +52,7 @@ TEST(LodSignificance, BatchesMatchOneBlockAtATimeAndTheFormulaInDouble) {
     size_t compared = 0;
     for (const char* preset : {"bone", "skin", "bodybag"}) {
         const TransferFunction tf = TransferFunction::preset(preset);
-        const auto [lo, hi] = tf_span(tf, data_span(r));
+        const auto [lo, hi] = tf_span(tf, r.value_range());
         const PerceptualTf tstar(tf, lo, hi, 1024, 16.0 * (sp.x + sp.y + sp.z) / 3.0);
         // Blocks that are not all one value (the others have s = 0 throughout).
         std::vector<const BlockMeta*> metas;
@@ -91,7 +91,7 @@ TEST(LodSignificance, HistogramLanesAreTheOneBlockSumsBitForBit) {
     size_t compared = 0;
     for (const char* preset : {"bone", "skin", "bodybag"}) {
         const TransferFunction tf = TransferFunction::preset(preset);
-        const auto [lo, hi] = tf_span(tf, data_span(r));
+        const auto [lo, hi] = tf_span(tf, r.value_range());
         const PerceptualTf tstar(tf, lo, hi, 1024, 40.0);
         std::vector<const BlockMeta*> metas;
         for (size_t b = 0; b < r.block_count(); ++b)

@@ -319,7 +319,7 @@ TEST(Lod, SelectionEqualsTheGreedyHeapOfTheThesis) {
             } catch (const Error&) {
                 continue;
             }
-            const auto [lo, hi] = tf_span(tf, data_span(r));
+            const auto [lo, hi] = tf_span(tf, r.value_range());
             const Vec3d sp = r.geometry().spacing;
             const PerceptualTf tstar(tf, lo, hi, 1024, 16.0 * (sp.x + sp.y + sp.z) / 3.0);
             const size_t bytes[5] = {2, 16, 128, 1024, 8192};

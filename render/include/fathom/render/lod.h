@@ -165,10 +165,6 @@ struct LodSelection {
     double select_ms = 0;
 };
 
-/// The physical range [min, max] of the values of a .fvb's blocks (from their metadata; NaN ends
-/// left out), kept per reader.
-std::pair<double, double> data_span(const FvbReader& fvb);
-
 /// The span a table of TF values needs: the TF's [first point, last point] (beyond it the TF
 /// is constant; leading and trailing points that repeat their end's colour and opacity left
 /// out), cut to the data's span widened by half its width on each side (values beyond
