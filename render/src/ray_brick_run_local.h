@@ -3,6 +3,7 @@
 // packet's state in registers. Part of the per-ISA kernel, included by ray_kernel_local.h
 // under the including file's FATHOM_KERNEL_NS (see there).
 #include "brick_cache_local.h"
+#include "ray_march_local.h"
 #include "ray_sampler_local.h"
 #include "ray_scene_local.h"
 #include "ray_traverse_local.h"
@@ -27,11 +28,80 @@ uint32_t brick16_lanes(const RayPacket<W>& P) {
     return bits;
 }
 
-/// Whole unshaded march steps of a packet whose live lanes (`live_bits`) all march through
-/// level-16 bricks of 16-bit samples: sample_march's fast range test and brick gathers,
-/// classify, the compositing and the advance of trace_stream, with the same operations in the
-/// same order (so each sample and colour is what the general step gives), but with the
-/// packet's position and colour in registers and none of the general step's lane sorting.
+/// The shading of a brick run's step (kShade): shade's central differences, each of the six
+/// positions read from the lanes' bricks where every lane of `on_bits` reads it in its fast
+/// range (brick_run's gathers and blend, so the values sample_march gives there), else through
+/// sample_march; then light. rgb holds the lanes' TF colours and is lit in place.
+template <class L, class T, int W>
+void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const pos[3],
+                    const float* on, uint32_t on_bits, float (*rgb)[W], uint64_t& slow) {
+    using F = decltype(L::set(0.0f));
+    constexpr int B = W / L::size;
+    constexpr bool is_signed = std::is_signed_v<T>;
+    constexpr int32_t offset[4] = {0, kBrickRow, kBrickSlab, kBrickSlab + kBrickRow};
+    const auto zero = L::set(0.0f), slope = L::set(s.slope), icpt = L::set(s.intercept);
+    alignas(64) float q[3][W], value[2][W], grad[3][W];
+    for (int axis = 0; axis < 3; ++axis) {
+        for (int side = 0; side < 2; ++side) {
+            gradient_positions<W>(pos, axis, side, q);
+            // The fast-range test first: a position that some lane reads outside it goes to
+            // sample_march for every lane (its slow path for those, its brick gathers for the
+            // others: one pass, not two).
+            F c0[B][3], f[B][3];
+            uint32_t ok_bits = 0;
+            for (int b = 0; b < B; ++b) {
+                const int i = b * L::size;
+                auto ok = L::load(on + i) != zero;
+                for (int a = 0; a < 3; ++a) {
+                    const auto local = L::load(&q[a][i]) - L::load(&P.blk_org[a][i]);
+                    ok = ok & (local >= L::load(&P.blk_lo[a][i])) &
+                         (local <= L::load(&P.blk_hi[a][i]));
+                    const auto c = L::min(L::max(local, L::load(&P.blk_first[a][i])),
+                                          L::load(&P.blk_last[a][i]));
+                    c0[b][a] = L::floor(c);
+                    f[b][a] = c - c0[b][a];
+                }
+                ok_bits |= L::bits(ok) << i;
+            }
+            if (ok_bits != on_bits) {
+                // Near a face that blends, or past the brick: the general path.
+                sample_march<L, T, W>(s, P, q[0], q[1], q[2], on, value[side], slow);
+                continue;
+            }
+            for (int b = 0; b < B; ++b) {
+                const int i = b * L::size;
+                const auto ok = L::load(on + i) != zero;
+                const auto row = L::load(P.blk_row + i);
+                const auto at =
+                    (c0[b][2] * row + c0[b][1]) * row + c0[b][0] + L::load(P.blk_at + i);
+                F c[8];
+                for (int r = 0; r < 4; ++r)
+                    L::gather_pair(P.bricks->data, at, offset[r], ok, is_signed, c[2 * r],
+                                   c[2 * r + 1]);
+                L::store(&value[side][i], trilinear_lanes<L>(c, f[b]) * slope + icpt);
+            }
+        }
+        for (int i = 0; i < W; i += L::size)
+            L::store(&grad[axis][i],
+                     (L::load(&value[0][i]) - L::load(&value[1][i])) * L::set(0.5f));
+    }
+    for (int i = 0; i < W; i += L::size) {
+        const F g[3] = {L::load(&grad[0][i]), L::load(&grad[1][i]), L::load(&grad[2][i])},
+                view[3] = {L::load(P.view_x + i), L::load(P.view_y + i), L::load(P.view_z + i)};
+        auto r = L::load(&rgb[0][i]), gr = L::load(&rgb[1][i]), b = L::load(&rgb[2][i]);
+        light<L>(s, g, L::load(on + i) != zero, view, r, gr, b);
+        L::store(&rgb[0][i], r);
+        L::store(&rgb[1][i], gr);
+        L::store(&rgb[2][i], b);
+    }
+}
+
+/// Whole march steps of a packet whose live lanes (`live_bits`) all march through level-16
+/// bricks of 16-bit samples: sample_march's fast range test and brick gathers, classify, with
+/// kShade the shading (shade_run_step), the compositing and the advance of trace_stream, with
+/// the same operations in the same order (so each sample and colour is what the general step
+/// gives), but with the packet's position and colour in registers and none of the general
+/// step's lane sorting.
 /// Only what is redundant here is left out: the box test (enter_block keeps the fast range
 /// inside the box) and the scale by blk_inv_f (1 at level 16).
 /// Stops before a step in which a marching lane leaves its fast range (the general step takes
@@ -39,7 +109,7 @@ uint32_t brick16_lanes(const RayPacket<W>& P) {
 /// and parks: it takes no further step, its state as the general step would leave it. The run
 /// stops after the step at which kParkLimit lanes, or all, have parked, and sets `flagged`
 /// when any has. Returns the steps taken; P.k and the colours are up to date.
-template <class L, class T, int W, int kParkLimit>
+template <class L, class T, int W, int kParkLimit, bool kShade>
 int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* check,
               bool& flagged, KernelCounters& n) {
     using F = decltype(L::set(0.0f));
@@ -72,6 +142,8 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
         cb[b] = L::load(P.b + i);
         ca[b] = L::load(P.a + i);
     }
+    // With kShade: the step's sample positions, and its colours before shading.
+    alignas(64) float pos[kShade ? 3 : 1][W], rgb[kShade ? 3 : 1][W], shade_on[kShade ? W : 1];
     int steps = 0;
     flagged = false;
     while (!flagged) {
@@ -84,6 +156,7 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             F c0[3];
             for (int a = 0; a < 3; ++a) {
                 const auto x = L::load(org[a] + i) + L::load(dir[a] + i) * t;
+                if constexpr (kShade) L::store(&pos[a][i], x);
                 const auto local = x - L::load(&P.blk_org[a][i]);
                 // The fast range, which lies in the block's box (enter_block).
                 ok = ok & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i]));
@@ -116,11 +189,41 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             L::store(fr + i, fraction);
             L::store_int(entry + i, record);
         }
+        F alpha[kShade ? B : 1];
+        if constexpr (kShade) {
+            // classify's colours, and trace_stream's choice of the lanes to shade.
+            uint32_t shade_bits = 0;
+            for (int b = 0; b < B; ++b) {
+                const int i = b * L::size;
+                const auto act = L::load(on_run + i) != zero;
+                F rgba[4];
+                tf.colour(entry + i, L::load(fr + i), act, rgba);
+                const auto w = (one - ca[b]) * rgba[3];
+                const auto unshaded = L::load(P.unshaded + i);
+                const auto skip = (rgba[3] <= L::set(s.shade_alpha_threshold)) &
+                                  (unshaded + w <= L::set(kUnshadedWeight));
+                L::store(P.unshaded + i, L::sel(act & skip, unshaded + w, unshaded));
+                const auto on = act & !skip;
+                L::store(shade_on + i, L::sel(on, one, zero));
+                shade_bits |= L::bits(on) << i;
+                for (int c = 0; c < 3; ++c) L::store(&rgb[c][i], rgba[c]);
+                alpha[b] = rgba[3];
+            }
+            if (shade_bits) {
+                const float* p[3] = {pos[0], pos[1], pos[2]};
+                shade_run_step<L, T, W>(s, P, p, shade_on, shade_bits, rgb, n.slow_samples);
+            }
+        }
         for (int b = 0; b < B; ++b) {
             const int i = b * L::size;
             const auto act = L::load(on_run + i) != zero;
             F rgba[4];
-            tf.colour(entry + i, L::load(fr + i), act, rgba);
+            if constexpr (kShade) {
+                for (int c = 0; c < 3; ++c) rgba[c] = L::load(&rgb[c][i]);
+                rgba[3] = alpha[b];
+            } else {
+                tf.colour(entry + i, L::load(fr + i), act, rgba);
+            }
             composite<L>(act, rgba, cr[b], cg[b], cb[b], ca[b]);
             const auto next = k[b] + L::load(P.kstep + i);
             k[b] = L::sel(act, next, k[b]);

@@ -543,10 +543,10 @@ TEST(FastRenderer, BricksGiveTheFacePathImage) {
 }
 
 TEST(FastRenderer, BrickRunsGiveTheGeneralStepImage) {
-    // Brick runs (whole unshaded steps while every lane of a packet samples a level-16 brick)
-    // repeat the general step's operations in its order: the same image bit for bit, for every
-    // SIMD ISA, packet width, step mode and partial packet, and most samples taken in runs
-    // where every block is at full resolution.
+    // Brick runs (whole steps while every lane of a packet samples a level-16 brick, shaded or
+    // not) repeat the general step's operations in its order: the same image bit for bit, for
+    // every SIMD ISA, packet width, step mode, shading and partial packet, and most samples
+    // taken in runs where every block is at full resolution.
     const FvbReader r(body().path);
     const auto full = full_pool(r);
     BlockPool mixed(r);
@@ -560,19 +560,22 @@ TEST(FastRenderer, BrickRunsGiveTheGeneralStepImage) {
             for (Isa isa : supported_isas()) {
                 if (isa == Isa::Scalar) continue;  // runs are SIMD only
                 for (int w : packet_widths(isa))
-                    for (bool per_block : {false, true}) {
+                    for (int mode = 0; mode < 3; ++mode) {
+                        // Per-block step, fixed step, and shaded with the per-block step.
+                        const bool per_block = mode != 1, shade = mode == 2;
                         FastOptions on = fast(InterblockMode::Max, per_block), off = on;
                         on.isa = off.isa = isa;
                         on.packet_width = off.packet_width = w;
                         off.brick_runs = false;
                         RenderStats st;
                         FastStats with, without;
-                        const RenderSettings s = settings(60, 72);
+                        RenderSettings s = settings(60, 72);
+                        s.shade = shade;
                         const Image a = fr.render(tf, cam, s, on, &st, &with);
                         const Image b = fr.render(tf, cam, s, off, nullptr, &without);
-                        const std::string what = std::string(preset) + " " + isa_name(isa) +
-                                                 " W=" + std::to_string(w) +
-                                                 (per_block ? " per-block step" : "");
+                        const std::string what =
+                            std::string(preset) + " " + isa_name(isa) + " W=" + std::to_string(w) +
+                            (per_block ? " per-block step" : "") + (shade ? " shaded" : "");
                         EXPECT_TRUE(a.rgba == b.rgba) << what;
                         EXPECT_EQ(without.run_samples, 0u) << what;
                         if (pool == full.get()) {

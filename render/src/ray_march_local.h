@@ -1,0 +1,287 @@
+#pragma once
+// One step of the packet's samples, through the general path: the march's values (the fast
+// range, bricks and the face and interblock paths), the TF lookup and the shading. Part of
+// the per-ISA kernel, included by ray_brick_run_local.h and ray_kernel_local.h under the
+// including file's FATHOM_KERNEL_NS (see ray_kernel_local.h).
+#include "ray_interblock_local.h"
+#include "ray_sampler_local.h"
+#include "ray_scene_local.h"
+#include "ray_traverse_local.h"
+
+#include <cstdint>
+
+#ifndef FATHOM_KERNEL_NS
+#error "define FATHOM_KERNEL_NS before including ray_march_local.h"
+#endif
+
+namespace fathom::detail::FATHOM_KERNEL_NS {
+
+// ---------------------------------------------------------------------------------------
+// Sampling, classification, shading and compositing.
+
+/// The values near a face of their block of lanes `bits`, whose blocks are
+/// full_neighbourhood: trilinear over the voxel grid, the corners read from the block and its
+/// neighbours by index offset (what full_resolution_value computes from the position alone),
+/// in value[l] (stored units; see put_lanes). Each corner's block and voxel offsets are
+/// computed in SIMD; only its loads and the blend are per lane. When a corner's block is not
+/// resident, its mean stands for the voxel (every mode). Returns the lanes it wrote: not those
+/// whose cell is not next to their block (gradient positions far outside it).
+template <class L, class T, int W>
+uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits,
+                    const float* const pos[3], float* value) {
+    alignas(64) int32_t block_off[8][W], voxel_off[8][W];
+    alignas(64) float frac[3][W];
+    const float block_stride[3] = {1.0f, float(s.blocks_dim[0]),
+                                   float(s.blocks_dim[0]) * float(s.blocks_dim[1])};
+    const float voxel_stride[3] = {1.0f, 16.0f, 256.0f};
+    const auto zero = L::set(0.0f), one = L::set(1.0f), fifteen = L::set(15.0f);
+    uint32_t near_bits = 0;
+    for (int i = 0; i < W; i += L::size) {
+        if (L::size == 1 && !((bits >> i) & 1)) continue;  // one lane per batch: only those asked
+        decltype(L::set(0.0f)) b[2][3], v[2][3];
+        auto near = zero == zero;
+        for (int a = 0; a < 3; ++a) {
+            const auto top = L::set(float(s.dims[a] - 1));
+            const auto x = L::min(L::max(L::load(pos[a] + i), zero), top);
+            const auto i0 = L::floor(x), i1 = L::min(i0 + one, top);
+            const auto org = L::load(&P.blk_org[a][i]);
+            const auto l0 = i0 - org, l1 = i1 - org;
+            near = near & (l0 >= L::set(-1.0f)) & (l1 <= L::set(16.0f));
+            L::store(&frac[a][i], x - i0);
+            // Below the block: the lower neighbour's last voxel; above: the upper's first.
+            b[0][a] = L::sel(l0 < zero, L::set(-block_stride[a]), zero);
+            b[1][a] = L::sel(l1 > fifteen, L::set(block_stride[a]), zero);
+            v[0][a] = L::sel(l0 < zero, fifteen, l0) * L::set(voxel_stride[a]);
+            v[1][a] = L::sel(l1 > fifteen, zero, l1) * L::set(voxel_stride[a]);
+        }
+        near_bits |= L::bits(near) << i;
+        for (int corner = 0; corner < 8; ++corner) {
+            const int hx = corner & 1, hy = (corner >> 1) & 1, hz = corner >> 2;
+            L::store_int(&block_off[corner][i], b[hx][0] + b[hy][1] + b[hz][2]);
+            L::store_int(&voxel_off[corner][i], v[hx][0] + v[hy][1] + v[hz][2]);
+        }
+    }
+    const uint32_t done = bits & near_bits;
+    const ptrdiff_t sy = s.blocks_dim[0], sz = sy * ptrdiff_t(s.blocks_dim[1]);
+    for (uint32_t left = done; left; left &= left - 1) {
+        const int l = __builtin_ctz(left);
+        const KernelBlock* home = s.blocks + (P.cell[l][2] * sz + P.cell[l][1] * sy + P.cell[l][0]);
+        float c[8];
+        for (int corner = 0; corner < 8; ++corner) {
+            const KernelBlock& e = home[block_off[corner][l]];
+            if (e.level == 0) {
+                c[corner] = e.mean_stored;
+            } else {
+                c[corner] = float(static_cast<const T*>(e.samples)[voxel_off[corner][l]]);
+            }
+        }
+        const float f[3] = {frac[0][l], frac[1][l], frac[2][l]};
+        value[l] = trilinear(c, f);
+    }
+    return done;
+}
+
+/// Bit l set where lane l's flag is non-zero (one compare and mask move per batch).
+template <class L, int W>
+inline uint32_t lane_bits(const float* flag) {
+    uint32_t bits = 0;
+    for (int i = 0; i < W; i += L::size) bits |= L::bits(L::load(flag + i) != L::set(0.0f)) << i;
+    return bits;
+}
+
+/// Physical values at the lanes' sample positions, from the block each lane is marching
+/// through: local coordinates, the fast-range test, the trilinear fractions and the corners'
+/// sample offsets in SIMD, then only the loads per fast lane (four 32-bit pairs for 16-bit
+/// samples), then the SIMD conversion and blend. When every fast lane marches through a
+/// level-16 brick (the common case at full resolution), the pairs are four gathers from the
+/// thread's bricks instead (load_brick_corners); elsewhere the loads are per lane, as gathers
+/// relative to a slab base measured no faster than those on the project's machine
+/// (BENCHMARKS.md).
+/// Lanes outside their block, or outside its fast range (near a face that blends), take the
+/// position-based path. Positions need not be the march's own: gradients use it too (`marched`
+/// false: a block that is not resident then blends toward its neighbours near its faces).
+template <class L, class T, int W>
+void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
+                  const float* pz, const float* mask, float* out, uint64_t& slow,
+                  bool marched = false) {
+    alignas(64) int32_t base[W], dx[W], dy[W], dz[W], at[W];
+    Corners<T, W> k;
+    const float* pos[3] = {px, py, pz};
+    const auto zero = L::set(0.0f), one = L::set(1.0f);
+    uint32_t mask_bits = 0, fast_bits = 0, inbox_bits = 0, brick16_bits = 0;
+    for (int i = 0; i < W; i += L::size) {
+        auto ok = L::load(mask + i) != zero;
+        mask_bits |= L::bits(ok) << i;
+        // In the lane's block and the volume: where fetch_lane would find that block again.
+        auto in = ok;
+        // Samples per row: the block's n, or a brick's.
+        const auto n = L::load(P.blk_row + i);
+        const auto in_brick = L::load(P.blk_in_brick + i) != zero;
+        brick16_bits |= L::bits(in_brick & (n == L::set(float(kBrickRow)))) << i;
+        decltype(L::set(0.0f)) c0[3], next[3];
+        for (int a = 0; a < 3; ++a) {
+            const auto x = L::load(pos[a] + i);
+            const auto local = x - L::load(&P.blk_org[a][i]);
+            const auto box = (local >= L::set(-0.5f)) & (local < L::set(15.5f));
+            in = in & box & (x >= zero) & (x <= L::set(float(s.dims[a] - 1)));
+            ok = ok & box & (local >= L::load(&P.blk_lo[a][i])) &
+                 (local <= L::load(&P.blk_hi[a][i]));
+            const auto last = L::load(&P.blk_last[a][i]);
+            const auto c =
+                L::min(L::max(local * L::load(P.blk_inv_f + i), L::load(&P.blk_first[a][i])), last);
+            c0[a] = L::floor(c);
+            L::store(&k.f[a][i], c - c0[a]);
+            next[a] = L::sel(c0[a] < last, one, zero);
+        }
+        // Offsets within ±18³: exact in float. In a brick a cell on the last sample of an axis
+        // reads the next sample too: its fraction there is 0, and the cache is padded.
+        const auto cell = (c0[2] * n + c0[1]) * n + c0[0];
+        L::store_int(base + i, cell);
+        L::store_int(at + i, cell + L::load(P.blk_at + i));
+        L::store_int(dx + i, L::sel(in_brick, one, next[0]));
+        L::store_int(dy + i, L::sel(in_brick, one, next[1]) * n);
+        L::store_int(dz + i, L::sel(in_brick, one, next[2]) * n * n);
+        fast_bits |= L::bits(ok) << i;
+        inbox_bits |= L::bits(in) << i;
+    }
+    const uint32_t slow_bits = mask_bits & ~fast_bits;
+    if (sizeof(T) == 2 && fast_bits != 0 && (fast_bits & ~brick16_bits) == 0)
+        load_brick_corners<L, T, W>(P.bricks->data, at, fast_bits, k);  // the common case
+    else
+        load_corners<L, T, W>(P.blk_samples, base, dx, dy, dz, fast_bits, k);
+    uint32_t full_bits = 0;
+    for (uint32_t bits = slow_bits; bits; bits &= bits - 1) {
+        const int l = __builtin_ctz(bits);
+        full_bits |= uint32_t(P.blk_full[l]) << l;
+    }
+    alignas(64) float value[W];
+    const uint32_t face_bits = full_bits ? face_lanes<L, T, W>(s, P, full_bits, pos, value) : 0;
+    slow += uint64_t(__builtin_popcount(face_bits));
+    DeferredLane deferred[W];
+    uint32_t ib_bits = 0;
+    for (uint32_t bits = slow_bits & ~face_bits; bits; bits &= bits - 1) {
+        const int l = __builtin_ctz(bits);
+        if (s.interp != 0 && ((inbox_bits >> l) & 1) && !P.blk_full[l] && P.blk_n[l] != 0) {
+            // What fetch_lane would decide, known here: the position is in the volume and in
+            // the lane's own resident block, outside its fast range, and that block is not
+            // full_neighbourhood, so the lane blends with interblock_value. (Routing these
+            // lanes through fetch_lane, even with their block passed in, made skin and bodybag
+            // frames 8-15 % slower: its per-lane range test and call.)
+            for (int a = 0; a < 3; ++a) {
+                deferred[l].p[a] = pos[a][l];
+                deferred[l].home[a] = P.cell[l][a];
+            }
+            ++slow;
+            ib_bits |= 1u << l;
+        } else if (!fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l], &deferred[l],
+                                     marched)) {
+            ib_bits |= 1u << l;
+        }
+    }
+    if (ib_bits) interblock_lanes<L, T, W>(s, deferred, ib_bits, P.dual, P.cells, value);
+    blend_corners<L, T, W>(s, k, out);
+    put_lanes(s, face_bits | ib_bits, value, out);
+}
+
+/// TF colour and α (per the lane's step) at physical values v: linear between table entries,
+/// each lane's record of two entries loaded whole and the batch transposed in registers
+/// (load_records). Masked-off lanes read entry 0 and get 0. (Gathers for the entries were
+/// tried and measured slower than these loads on the project's machine.)
+template <class L, int W>
+void classify(const KernelScene& s, const float* v, const float* table, const float* mask, float* r,
+              float* g, float* b, float* a) {
+    alignas(64) float fr[W];
+    alignas(64) int32_t entry[W];
+    const TfLanes<L> tf(s.tf);
+    const auto zero = L::set(0.0f);
+    for (int i = 0; i < W; i += L::size) {
+        decltype(L::set(0.0f)) fraction, record;
+        tf.position(L::load(v + i), L::load(table + i), L::load(mask + i) != zero, fraction,
+                    record);
+        L::store(fr + i, fraction);
+        L::store_int(entry + i, record);
+    }
+    float* out[4] = {r, g, b, a};
+    for (int i = 0; i < W; i += L::size) {
+        decltype(L::set(0.0f)) rgba[4];
+        tf.colour(entry + i, L::load(fr + i), L::load(mask + i) != zero, rgba);
+        for (int c = 0; c < 4; ++c) L::store(out[c] + i, rgba[c]);
+    }
+}
+
+/// Samples of α at or below KernelScene::shade_alpha_threshold are left unshaded (lit as if
+/// they faced the light) only while the weight (1 − A)·α such samples add to the pixel stays
+/// within this; then the lane shades every sample. So faint samples cannot add up: a TF with a
+/// faint floor left thousands of them unshaded along each ray (dE_RMS 1.2-1.8 against the
+/// reference).
+constexpr float kUnshadedWeight = 1.0f / 1024;
+
+/// Blinn–Phong with a headlight (L = V = −ray, H = L) of the colours r, g, b, from gradients
+/// g (in stored-sample physical units per voxel, see shade) in the lanes where `on` holds;
+/// others keep their colour.
+template <class L, class F, class M>
+void light(const KernelScene& s, const F g[3], M on, const F view[3], F& r, F& gr, F& b) {
+    const double* G = s.grad_to_patient;
+    const float g00 = float(G[0]), g01 = float(G[1]), g02 = float(G[2]), g10 = float(G[3]),
+                g11 = float(G[4]), g12 = float(G[5]), g20 = float(G[6]), g21 = float(G[7]),
+                g22 = float(G[8]);
+    const auto gx = g[0], gy = g[1], gz = g[2];
+    // The samples are physical; grad_to_patient holds 1/spacing and the direction cosines.
+    const auto nx = gx * L::set(g00) + gy * L::set(g01) + gz * L::set(g02);
+    const auto ny = gx * L::set(g10) + gy * L::set(g11) + gz * L::set(g12);
+    const auto nz = gx * L::set(g20) + gy * L::set(g21) + gz * L::set(g22);
+    const auto len = L::sqrt(nx * nx + ny * ny + nz * nz);
+    // GradientFade (reference_renderer.h): lit as flat below rounding's gradients.
+    const auto fade = L::min(
+        L::max((L::sqrt(gx * gx + gy * gy + gz * gz) - L::set(s.fade_lo)) * L::set(s.fade_scale),
+               L::set(0.0f)),
+        L::set(1.0f));
+    const auto w = L::sel(on, fade, L::set(0.0f));
+    const auto inv = L::set(1.0f) / L::max(len, L::set(1e-30f));
+    const auto ndl = L::abs((nx * view[0] + ny * view[1] + nz * view[2]) * inv);
+    const auto diffuse = L::set(1.0f) + w * (ndl - L::set(1.0f));
+    const auto spec = w * L::pow(ndl, L::set(s.shininess));
+    const auto k = L::set(s.ambient) + L::set(s.diffuse) * diffuse;
+    const auto add = L::set(s.specular) * spec;
+    r = r * k + add;
+    gr = gr * k + add;
+    b = b * k + add;
+}
+
+/// The positions one voxel from p along `axis`, above (side 0) or below (side 1): where the
+/// central differences sample.
+template <int W>
+void gradient_positions(const float* const pos[3], int axis, int side, float (*q)[W]) {
+    for (int l = 0; l < W; ++l)
+        for (int c = 0; c < 3; ++c)
+            q[c][l] = pos[c][l] + (c == axis ? (side ? -1.0f : 1.0f) : 0.0f);
+}
+
+/// Blinn–Phong with a headlight (light), from central-difference gradients one voxel apart
+/// through the same sampler, for the lanes with α above the threshold.
+template <class L, class T, int W>
+void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py, const float* pz,
+           const float* mask, float* r, float* g, float* b, uint64_t& slow) {
+    alignas(64) float q[3][W], vp[W], vm[W], grad[3][W];
+    const float* pos[3] = {px, py, pz};
+    for (int axis = 0; axis < 3; ++axis) {
+        for (int side = 0; side < 2; ++side) {
+            gradient_positions<W>(pos, axis, side, q);
+            sample_march<L, T, W>(s, P, q[0], q[1], q[2], mask, side ? vm : vp, slow);
+        }
+        for (int i = 0; i < W; i += L::size)
+            L::store(&grad[axis][i], (L::load(vp + i) - L::load(vm + i)) * L::set(0.5f));
+    }
+    for (int i = 0; i < W; i += L::size) {
+        const decltype(L::set(
+            0.0f)) gv[3] = {L::load(&grad[0][i]), L::load(&grad[1][i]), L::load(&grad[2][i])},
+                   view[3] = {L::load(P.view_x + i), L::load(P.view_y + i), L::load(P.view_z + i)};
+        auto R = L::load(r + i), G = L::load(g + i), B = L::load(b + i);
+        light<L>(s, gv, L::load(mask + i) != L::set(0.0f), view, R, G, B);
+        L::store(r + i, R);
+        L::store(g + i, G);
+        L::store(b + i, B);
+    }
+}
+
+}  // namespace fathom::detail::FATHOM_KERNEL_NS
