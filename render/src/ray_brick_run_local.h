@@ -28,10 +28,23 @@ uint32_t brick16_lanes(const RayPacket<W>& P) {
     return bits;
 }
 
+/// The lanes a brick run's step shades, as shade_run_step reads them: the fields of their
+/// blocks and positions, `batches` batches of them. Either the packet's own arrays, or copies
+/// of the shading lanes' packed at the front (lane[j] the packet lane of copy j).
+template <int W>
+struct ShadeLanes {
+    alignas(64) float org[3][W], lo[3][W], hi[3][W], first[3][W], last[3][W], pos[3][W];
+    alignas(64) float row[W], at[W], on[W], view[3][W], rgb[3][W];
+    int lane[W];
+};
+
 /// The shading of a brick run's step (kShade): shade's central differences, each of the six
-/// positions read from the lanes' bricks where every lane of `on_bits` reads it in its fast
-/// range (brick_run's gathers and blend, so the values sample_march gives there), else through
-/// sample_march; then light. rgb holds the lanes' TF colours and is lit in place.
+/// positions read from the lanes' bricks where every shading lane reads it in its fast range
+/// (brick_run's gathers and blend, so the values sample_march gives there), else through
+/// sample_march for the packet; then light. rgb holds the lanes' TF colours and is lit in
+/// place. When the shading lanes fill fewer batches than the packet, they are packed first,
+/// so that the gathers and the lighting run for those batches only (the same operations per
+/// lane, so the same values).
 template <class L, class T, int W>
 void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const pos[3],
                     const float* on, uint32_t on_bits, float (*rgb)[W], uint64_t& slow) {
@@ -40,60 +53,107 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
     constexpr bool is_signed = std::is_signed_v<T>;
     constexpr int32_t offset[4] = {0, kBrickRow, kBrickSlab, kBrickSlab + kBrickRow};
     const auto zero = L::set(0.0f), slope = L::set(s.slope), icpt = L::set(s.intercept);
+    const int count = __builtin_popcount(on_bits);
+    const int batches = (count + L::size - 1) / L::size;
+    const bool packed = batches < B;
+    // The layout the gathers read: the packet's arrays, or the packed copies.
+    ShadeLanes<W> c;
+    if (packed) {
+        int j = 0;
+        for (uint32_t left = on_bits; left; left &= left - 1, ++j) c.lane[j] = __builtin_ctz(left);
+        for (; j < batches * L::size; ++j) c.lane[j] = c.lane[0];  // padding, masked off
+        for (j = 0; j < batches * L::size; ++j) {
+            const int l = c.lane[j];
+            for (int a = 0; a < 3; ++a) {
+                c.org[a][j] = P.blk_org[a][l];
+                c.lo[a][j] = P.blk_lo[a][l];
+                c.hi[a][j] = P.blk_hi[a][l];
+                c.first[a][j] = P.blk_first[a][l];
+                c.last[a][j] = P.blk_last[a][l];
+                c.pos[a][j] = pos[a][l];
+                c.rgb[a][j] = rgb[a][l];
+            }
+            c.view[0][j] = P.view_x[l];
+            c.view[1][j] = P.view_y[l];
+            c.view[2][j] = P.view_z[l];
+            c.row[j] = P.blk_row[l];
+            c.at[j] = P.blk_at[l];
+            c.on[j] = j < count ? 1.0f : 0.0f;
+        }
+    }
+    const float(*org)[W] = packed ? c.org : P.blk_org;
+    const float(*lo)[W] = packed ? c.lo : P.blk_lo;
+    const float(*hi)[W] = packed ? c.hi : P.blk_hi;
+    const float(*first)[W] = packed ? c.first : P.blk_first;
+    const float(*last)[W] = packed ? c.last : P.blk_last;
+    const float* const at_pos[3] = {packed ? c.pos[0] : pos[0], packed ? c.pos[1] : pos[1],
+                                    packed ? c.pos[2] : pos[2]};
+    const float *at_of = packed ? c.at : P.blk_at, *row_of = packed ? c.row : P.blk_row,
+                *on_of = packed ? c.on : on;
+    const uint32_t bits = !packed ? on_bits : count >= 32 ? ~0u : (1u << count) - 1u;
+    const int nb = packed ? batches : B;
     alignas(64) float q[3][W], value[2][W], grad[3][W];
     for (int axis = 0; axis < 3; ++axis) {
         for (int side = 0; side < 2; ++side) {
-            gradient_positions<W>(pos, axis, side, q);
+            gradient_positions<W>(at_pos, axis, side, q);
             // The fast-range test first: a position that some lane reads outside it goes to
             // sample_march for every lane (its slow path for those, its brick gathers for the
             // others: one pass, not two).
             F c0[B][3], f[B][3];
             uint32_t ok_bits = 0;
-            for (int b = 0; b < B; ++b) {
+            for (int b = 0; b < nb; ++b) {
                 const int i = b * L::size;
-                auto ok = L::load(on + i) != zero;
+                auto ok = L::load(on_of + i) != zero;
                 for (int a = 0; a < 3; ++a) {
-                    const auto local = L::load(&q[a][i]) - L::load(&P.blk_org[a][i]);
-                    ok = ok & (local >= L::load(&P.blk_lo[a][i])) &
-                         (local <= L::load(&P.blk_hi[a][i]));
-                    const auto c = L::min(L::max(local, L::load(&P.blk_first[a][i])),
-                                          L::load(&P.blk_last[a][i]));
-                    c0[b][a] = L::floor(c);
-                    f[b][a] = c - c0[b][a];
+                    const auto local = L::load(&q[a][i]) - L::load(org[a] + i);
+                    ok = ok & (local >= L::load(lo[a] + i)) & (local <= L::load(hi[a] + i));
+                    const auto x =
+                        L::min(L::max(local, L::load(first[a] + i)), L::load(last[a] + i));
+                    c0[b][a] = L::floor(x);
+                    f[b][a] = x - c0[b][a];
                 }
                 ok_bits |= L::bits(ok) << i;
             }
-            if (ok_bits != on_bits) {
+            if (ok_bits != bits) {
                 // Near a face that blends, or past the brick: the general path.
-                sample_march<L, T, W>(s, P, q[0], q[1], q[2], on, value[side], slow);
+                alignas(64) float qp[3][W], v[W];
+                gradient_positions<W>(pos, axis, side, qp);
+                sample_march<L, T, W>(s, P, qp[0], qp[1], qp[2], on, v, slow);
+                for (int j = 0; j < nb * L::size; ++j) value[side][j] = v[packed ? c.lane[j] : j];
                 continue;
             }
-            for (int b = 0; b < B; ++b) {
+            for (int b = 0; b < nb; ++b) {
                 const int i = b * L::size;
-                const auto ok = L::load(on + i) != zero;
-                const auto row = L::load(P.blk_row + i);
-                const auto at =
-                    (c0[b][2] * row + c0[b][1]) * row + c0[b][0] + L::load(P.blk_at + i);
-                F c[8];
+                const auto ok = L::load(on_of + i) != zero;
+                const auto row = L::load(row_of + i);
+                const auto at = (c0[b][2] * row + c0[b][1]) * row + c0[b][0] + L::load(at_of + i);
+                F k[8];
                 for (int r = 0; r < 4; ++r)
-                    L::gather_pair(P.bricks->data, at, offset[r], ok, is_signed, c[2 * r],
-                                   c[2 * r + 1]);
-                L::store(&value[side][i], trilinear_lanes<L>(c, f[b]) * slope + icpt);
+                    L::gather_pair(P.bricks->data, at, offset[r], ok, is_signed, k[2 * r],
+                                   k[2 * r + 1]);
+                L::store(&value[side][i], trilinear_lanes<L>(k, f[b]) * slope + icpt);
             }
         }
-        for (int i = 0; i < W; i += L::size)
+        for (int i = 0; i < nb * L::size; i += L::size)
             L::store(&grad[axis][i],
                      (L::load(&value[0][i]) - L::load(&value[1][i])) * L::set(0.5f));
     }
-    for (int i = 0; i < W; i += L::size) {
+    float* const out[3] = {packed ? c.rgb[0] : rgb[0], packed ? c.rgb[1] : rgb[1],
+                           packed ? c.rgb[2] : rgb[2]};
+    const float* const view[3] = {packed ? c.view[0] : P.view_x, packed ? c.view[1] : P.view_y,
+                                  packed ? c.view[2] : P.view_z};
+    for (int i = 0; i < nb * L::size; i += L::size) {
         const F g[3] = {L::load(&grad[0][i]), L::load(&grad[1][i]), L::load(&grad[2][i])},
-                view[3] = {L::load(P.view_x + i), L::load(P.view_y + i), L::load(P.view_z + i)};
-        auto r = L::load(&rgb[0][i]), gr = L::load(&rgb[1][i]), b = L::load(&rgb[2][i]);
-        light<L>(s, g, L::load(on + i) != zero, view, r, gr, b);
-        L::store(&rgb[0][i], r);
-        L::store(&rgb[1][i], gr);
-        L::store(&rgb[2][i], b);
+                v[3] = {L::load(view[0] + i), L::load(view[1] + i), L::load(view[2] + i)};
+        auto r = L::load(out[0] + i), gr = L::load(out[1] + i), b = L::load(out[2] + i);
+        light<L>(s, g, L::load(on_of + i) != zero, v, r, gr, b);
+        L::store(out[0] + i, r);
+        L::store(out[1] + i, gr);
+        L::store(out[2] + i, b);
     }
+    if (packed)
+        for (int j = 0; j < count; ++j)
+            for (int a = 0; a < 3; ++a) rgb[a][c.lane[j]] = c.rgb[a][j];
 }
 
 /// Whole march steps of a packet whose live lanes (`live_bits`) all march through level-16
