@@ -651,6 +651,10 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     sc.diffuse = float(s.diffuse);
     sc.specular = float(s.specular);
     sc.shininess = float(s.shininess);
+    sc.shininess_whole =
+        s.shininess >= 1 && s.shininess <= 256 && s.shininess == std::floor(s.shininess)
+            ? int(s.shininess)
+            : 0;
     const auto [value_lo, value_hi] = pool.fvb().value_range();
     const GradientFade fade = gradient_fade(value_lo, value_hi, pool.rescale());
     sc.fade_lo = float(fade.lo);

@@ -216,6 +216,20 @@ void classify(const KernelScene& s, const float* v, const float* table, const fl
 /// reference).
 constexpr float kUnshadedWeight = 1.0f / 1024;
 
+/// x^shininess for x in [0, 1]: by squarings when the power is a whole number (a few
+/// multiplications instead of pow's logarithm and exponential; within float rounding of pow).
+template <class L, class F>
+F specular_power(const KernelScene& s, F x) {
+    int n = s.shininess_whole;
+    if (n == 0) return L::pow(x, L::set(s.shininess));
+    F result = L::set(1.0f);
+    for (F base = x;; base = base * base) {
+        if (n & 1) result = result * base;
+        n >>= 1;
+        if (n == 0) return result;
+    }
+}
+
 /// Blinn–Phong with a headlight (L = V = −ray, H = L) of the colours r, g, b, from gradients
 /// g (in stored-sample physical units per voxel, see shade) in the lanes where `on` holds;
 /// others keep their colour.
@@ -240,7 +254,7 @@ void light(const KernelScene& s, const F g[3], M on, const F view[3], F& r, F& g
     const auto inv = L::set(1.0f) / L::max(len, L::set(1e-30f));
     const auto ndl = L::abs((nx * view[0] + ny * view[1] + nz * view[2]) * inv);
     const auto diffuse = L::set(1.0f) + w * (ndl - L::set(1.0f));
-    const auto spec = w * L::pow(ndl, L::set(s.shininess));
+    const auto spec = w * specular_power<L>(s, ndl);
     const auto k = L::set(s.ambient) + L::set(s.diffuse) * diffuse;
     const auto add = L::set(s.specular) * spec;
     r = r * k + add;

@@ -68,6 +68,8 @@ struct KernelScene {
     float early_termination = 0.99f;
     float shade_alpha_threshold = 1e-3f;  ///< α below which a sample is not shaded
     float ambient = 0.3f, diffuse = 0.7f, specular = 0.25f, shininess = 32;
+    /// shininess when it is a whole number in [1, 256] (the specular power by squarings), else 0.
+    int shininess_whole = 32;
     /// GradientFade's lo and 1/(hi − lo) (reference_renderer.h), per voxel.
     float fade_lo = 0, fade_scale = 1e30f;
     float background[3] = {0, 0, 0};
