@@ -55,13 +55,15 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
     const auto zero = L::set(0.0f), slope = L::set(s.slope), icpt = L::set(s.intercept);
     const int count = __builtin_popcount(on_bits);
     const int batches = (count + L::size - 1) / L::size;
-    const bool packed = batches < B;
+    // (A packet of one batch has nothing to pack; on_bits is never 0 here.)
+    const bool packed = B > 1 && count > 0 && batches < B;
     // The layout the gathers read: the packet's arrays, or the packed copies.
     ShadeLanes<W> c;
     if (packed) {
         int j = 0;
         for (uint32_t left = on_bits; left; left &= left - 1, ++j) c.lane[j] = __builtin_ctz(left);
-        for (; j < batches * L::size; ++j) c.lane[j] = c.lane[0];  // padding, masked off
+        const int pad = c.lane[0];
+        for (; j < batches * L::size; ++j) c.lane[j] = pad;  // padding, masked off
         for (j = 0; j < batches * L::size; ++j) {
             const int l = c.lane[j];
             for (int a = 0; a < 3; ++a) {
