@@ -549,11 +549,14 @@ TEST(FastRenderer, BrickRunsGiveTheGeneralStepImage) {
     // taken in runs where every block is at full resolution.
     const FvbReader r(body().path);
     const auto full = full_pool(r);
-    BlockPool mixed(r);
+    BlockPool mixed(r), culled(r);
     mixed.apply(mixed_levels(r, {16, 16, 16, 8}));
+    // The TF's empty blocks left out, as in a render without a budget: bricks beside them
+    // close their sides, and shaded runs send more gradient positions to sample_march.
+    culled.apply(select(r, TransferFunction::preset("skin"), LodStrategy::Tf, size_t(1) << 40));
     const Camera cam = Camera::orbit(r.geometry(), 35, 25);
     int checked = 0;
-    for (const BlockPool* pool : {full.get(), &mixed}) {
+    for (const BlockPool* pool : {full.get(), &mixed, &culled}) {
         FastRenderer fr(*pool);
         for (const char* preset : {"soft", "skin"}) {
             const TransferFunction tf = TransferFunction::preset(preset);
