@@ -37,9 +37,13 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-import vtk
-from vtk.util import numpy_support
+try:
+    import numpy as np
+    import vtk
+    from vtk.util import numpy_support
+except ImportError as e:
+    sys.exit(f"render_peers.py: {e}: run it with Debian's /usr/bin/python3 after "
+             "`apt-get install python3-vtk9 python3-numpy xvfb`")
 
 
 def srgb_to_linear(c):
