@@ -319,7 +319,8 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
             const int n = pool.level(b);
             e.level = uint8_t(n);
             e.samples = pool.block_samples(b);
-            e.mean_stored = float(rs.to_stored(pool.mean(b)));
+            // A whole number (BlockPool::mean), recovered exactly from the rounded float.
+            e.mean_stored = float(std::nearbyint(rs.to_stored(pool.mean(b))));
             const int f = n ? 16 / n : 16;
             e.inv_f = 1.0f / float(f);
             e.shift = uint8_t(log2i(f));

@@ -129,7 +129,7 @@ TEST(FastRenderer, EveryModeIsTrilinearBesideEmptyBlocksAtFullResolution) {
                  {InterblockMode::Min, InterblockMode::Split, InterblockMode::Max}) {
                 const std::string what = std::string(preset) + " " + interblock_mode_name(mode) +
                                          (shade ? " shaded" : "");
-                // Float rounding, and the bricks' apron holds the mean rounded to the stored type.
+                // Float rounding (a left-out block's mean is a stored value: BlockPool::mean).
                 EXPECT_LT(compare_images(fr.render(tf, cam, s, fast(mode)), nearest).delta_e_max,
                           0.05)
                     << what;
@@ -484,8 +484,8 @@ TEST(FastRenderer, ImageIsBitIdenticalForAnyThreadCount) {
 TEST(FastRenderer, BricksGiveTheFacePathImage) {
     // Bricks (per-thread copies of full-resolution blocks with their neighbours' voxels as an
     // apron) must change where a sample is computed, not what it is: the same image within
-    // float rounding (and, next to non-resident blocks with nearest-block access, a mean
-    // rounded to the stored type) as the face path, and the face path nearly unused where every
+    // float rounding as the face path (a left-out block's mean, which the apron holds, is a
+    // stored value: BlockPool::mean), and the face path nearly unused where every
     // block is at full resolution. Dimensions not multiples of 16 put bricks at cut edges.
     const FvbReader r(body().path);
     const TransferFunction tf = TransferFunction::preset("skin");

@@ -93,9 +93,11 @@ double expected(const BlockPool& pool, const Vec3d& p, InterblockMode mode, bool
 
 /// Enters a lane into every resident block of `pool`, with its brick and without, and checks
 /// what it reads at `per_block` random march positions and at the gradients' positions one
-/// voxel off on each axis against the reference. A brick holds a left-out neighbour's mean
-/// rounded to the stored type: `tolerance` allows half a stored unit. Returns the blocks whose
-/// bricks open a side.
+/// voxel off on each axis against the reference, within `tolerance` (the float blend's
+/// rounding: a left-out block stands for its mean rounded to a stored value, BlockPool::mean,
+/// which a brick's apron holds exactly). Past the volume's last voxel, where the kernel and the
+/// reference clamp a gradient's position differently, half a stored unit is allowed. Returns
+/// the blocks whose bricks open a side.
 int check_pool(const FvbReader& r, const BlockPool& pool, InterblockMode mode, int per_block,
                double tolerance, const std::string& what, std::mt19937& rng) {
     const BlockGrid& g = r.grid();
@@ -118,14 +120,18 @@ int check_pool(const FvbReader& r, const BlockPool& pool, InterblockMode mode, i
                 const bool marched = q == 0;
                 const double want = expected(pool, Vec3d{s[0], s[1], s[2]}, mode, marched);
                 const float got[2] = {bricked(s, marched), plain(s, marched)};
+                bool inside = true;
+                for (int a = 0; a < 3; ++a)
+                    inside = inside && s[a] >= 0 && s[a] <= float(g.dims[a] - 1);
+                const double allowed = inside ? tolerance : std::max(tolerance, 0.51);
                 for (int v = 0; v < 2; ++v) {
-                    EXPECT_NEAR(got[v], want, tolerance)
+                    EXPECT_NEAR(got[v], want, allowed)
                         << what << " " << interblock_mode_name(mode) << (v ? " without" : " with")
                         << " bricks, block " << c.x << "," << c.y << "," << c.z << " (level "
                         << pool.level(b) << ", open " << int(bricked.blocks[b].brick_open)
                         << ") at " << s[0] << "," << s[1] << "," << s[2]
                         << (marched ? " marched" : " gradient");
-                    if (std::abs(got[v] - want) > tolerance) return opened;  // one report
+                    if (std::abs(got[v] - want) > allowed) return opened;  // one report
                 }
             }
         }
@@ -155,9 +161,8 @@ TEST(RayBrick, MarchAndGradientSamplesAreTheInterblockFunction) {
                 if (h == 2) return 1;
                 return c.z < 2 ? coarse[pattern] : 16;
             }));
-            // The phantom's slope is 1: half a stored unit.
             const int opened =
-                check_pool(r, pool, mode, 300, 0.51, "pattern " + std::to_string(pattern), rng);
+                check_pool(r, pool, mode, 300, 0.05, "pattern " + std::to_string(pattern), rng);
             if (mode == InterblockMode::Max) {
                 EXPECT_GT(opened, 0) << "no brick opened a side";
             }
@@ -178,7 +183,7 @@ TEST(RayBrick, CoarseRealCtPoolsReadTheInterblockFunction) {
             const TransferFunction tf = TransferFunction::preset(preset);
             BlockPool pool(r);
             pool.apply(test::select(r, tf, LodStrategy::Tf, budget));
-            const int opened = check_pool(r, pool, InterblockMode::Max, 20, 0.51,
+            const int opened = check_pool(r, pool, InterblockMode::Max, 20, 0.05,
                                           std::string(preset) + " " + std::to_string(budget), rng);
             EXPECT_GT(opened, 1000) << preset << " " << budget;
         }

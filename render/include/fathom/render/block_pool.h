@@ -43,7 +43,8 @@ class BlockPool {
     double voxel(int i, int j, int k) const;
     /// Physical value of coarse sample (x, y, z) of resident block b (each < its level).
     double sample(size_t b, int x, int y, int z) const;
-    /// Physical mean of block b (what a non-resident block stands for).
+    /// Physical mean of block b rounded to the nearest stored value (what a non-resident block
+    /// stands for: a value its voxels could hold, so that a brick's apron carries it exactly).
     double mean(size_t b) const { return m_mean[b]; }
     /// Per block, the physical {min, max} of its resident samples as decoded (a coarse level's
     /// approximation may leave the block's metadata range), kept by apply() as it decodes;
