@@ -16,6 +16,20 @@ size_t voxel_bytes(VoxelType type) {
     return 0;
 }
 
+std::pair<double, double> voxel_limits(VoxelType type) {
+    switch (type) {
+        case VoxelType::UInt8:
+            return {0.0, 255.0};
+        case VoxelType::Int16:
+            return {-32768.0, 32767.0};
+        case VoxelType::UInt16:
+            return {0.0, 65535.0};
+        case VoxelType::Float32:
+            break;
+    }
+    return {-double(std::numeric_limits<float>::max()), double(std::numeric_limits<float>::max())};
+}
+
 const char* voxel_type_name(VoxelType type) {
     switch (type) {
     case VoxelType::UInt8: return "uint8";
@@ -88,10 +102,7 @@ void check_rescale(const Rescale& r, VoxelType stored, const std::string& source
                     "and non-zero, the intercept finite",
                     source.c_str(), field, r.slope, r.intercept);
     if (stored == VoxelType::Float32) return;
-    const double lo = stored == VoxelType::Int16 ? -32768.0 : 0.0;
-    const double hi = stored == VoxelType::UInt8   ? 255.0
-                      : stored == VoxelType::Int16 ? 32767.0
-                                                   : 65535.0;
+    const auto [lo, hi] = voxel_limits(stored);
     const double big = std::max(std::abs(r.to_physical(lo)), std::abs(r.to_physical(hi)));
     FATHOM_THROW_IF(big > 1e30 || std::abs(r.slope) < big * 0x1p-22, CorruptData,
                     "%s: field %s (slope %g, intercept %g) maps %s values to physical values up "

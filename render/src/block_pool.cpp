@@ -22,10 +22,7 @@ BlockPool::BlockPool(const FvbReader& fvb)
       m_range(fvb.block_count(), {INFINITY, -INFINITY}) {
     // A block left out stands for its mean rounded to a stored value, so that every path
     // (the face path, the interblock blend, a brick's apron of 16-bit samples) reads one value.
-    const double lo = m_fvb.stored_type() == VoxelType::Int16 ? -32768.0 : 0.0,
-                 hi = m_fvb.stored_type() == VoxelType::UInt8   ? 255.0
-                      : m_fvb.stored_type() == VoxelType::Int16 ? 32767.0
-                                                                : 65535.0;
+    const auto [lo, hi] = voxel_limits(fvb.stored_type());
     for (size_t b = 0; b < fvb.block_count(); ++b) {
         const double stored = std::nearbyint(m_rescale.to_stored(fvb.meta(b).mean));
         m_mean[b] = float(m_rescale.to_physical(std::clamp(stored, lo, hi)));

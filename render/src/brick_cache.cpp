@@ -5,9 +5,7 @@
 #include <x86intrin.h>
 
 #include <algorithm>
-#include <cmath>
 #include <cstring>
-#include <limits>
 #include <memory>
 
 namespace fathom::detail {
@@ -41,7 +39,7 @@ int victim(BrickCache& c) {
 
 /// Fills `out` (origin at sample (0, 0, 0)) from block b (level n) and its neighbours across
 /// the open sides: a neighbour's samples at the same level, or at level 16 a non-resident
-/// neighbour's mean (rounded to the stored type, as it stands in no other stored sample).
+/// neighbour's mean (a stored value, BlockPool::mean, so the apron holds it exactly).
 /// Rows are n + 2 samples apart.
 template <class T, int n>
 void build(const KernelScene& s, uint32_t b, T* out) {
@@ -71,10 +69,8 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                 if (e.level == n) {
                     src[dz + 1][dy + 1][dx + 1] = static_cast<const T*>(e.samples);
                 } else if (e.level == 0) {
-                    const float lo = float(std::numeric_limits<T>::min()),
-                                hi = float(std::numeric_limits<T>::max());
-                    value[dz + 1][dy + 1][dx + 1] =
-                        T(std::nearbyint(std::min(std::max(e.mean_stored, lo), hi)));
+                    // A stored value already (BlockPool::mean): exact in T.
+                    value[dz + 1][dy + 1][dx + 1] = T(e.mean_stored);
                     fill[dz + 1][dy + 1][dx + 1] = true;
                 }
             }

@@ -372,8 +372,9 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
             // every mode is then trilinear over the voxel grid at level 16, and `max` over the
             // blocks' common sample grid at any level. At level 16 a non-resident neighbour
             // counts as its mean at full resolution in every mode, so it opens a side too.
-            // Below 16 (`max`) the face neighbour alone decides, with the edges and corners
-            // between open sides (max_brick_sides).
+            // Below 16 (`max`) a side whose face neighbour is at the block's level may open too,
+            // when each other block across it is in the apron or weighs nothing where the brick
+            // serves (max_brick_sides).
             // A one-voxel block never does: its sample blends from the block's centre (δ = 8),
             // not from the voxel s·16/n = 0 where a brick's cells would put it.
             if ((level != 16 && interp != InterblockMode::Max) || level == 1) continue;

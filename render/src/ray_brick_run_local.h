@@ -28,6 +28,36 @@ uint32_t brick16_lanes(const RayPacket<W>& P) {
     return bits;
 }
 
+/// A level-16 brick lane's cell on one axis at local coordinate `local`: its first sample c0
+/// and fraction f (the position clamped to [first, last], sample_march's operations at level
+/// 16, where blk_inv_f is 1), and whether `local` lies in the fast range [lo, hi].
+template <class L, class F>
+auto brick_axis(F local, F lo, F hi, F first, F last, F& c0, F& f) {
+    const F c = L::min(L::max(local, first), last);
+    c0 = L::floor(c);
+    f = c - c0;
+    return (local >= lo) & (local <= hi);
+}
+
+/// The index in the thread's bricks of the cell at c0 of a brick whose sample (0, 0, 0) is at
+/// `base`, rows `row` samples apart (exact in float).
+template <class F>
+F brick_at(const F c0[3], F row, F base) {
+    return (c0[2] * row + c0[1]) * row + c0[0] + base;
+}
+
+/// The physical value at the cells `at` (fractions f) of 16-bit bricks in the lanes where `on`
+/// holds (others get the intercept): four x-pair gathers, then blend_corners's blend and
+/// rescale.
+template <class L, class T, class F, class M>
+F brick_value(const void* arena, F at, const F f[3], M on, F slope, F icpt) {
+    constexpr int32_t offset[4] = {0, kBrickRow, kBrickSlab, kBrickSlab + kBrickRow};
+    F c[8];
+    for (int r = 0; r < 4; ++r)
+        L::gather_pair(arena, at, offset[r], on, std::is_signed_v<T>, c[2 * r], c[2 * r + 1]);
+    return trilinear_lanes<L>(c, f) * slope + icpt;
+}
+
 /// The lanes a brick run's step shades, as shade_run_step reads them: the fields of their
 /// blocks and positions, `batches` batches of them. Either the packet's own arrays, or copies
 /// of the shading lanes' packed at the front (lane[j] the packet lane of copy j).
@@ -50,8 +80,6 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
                     const float* on, uint32_t on_bits, float (*rgb)[W], uint64_t& slow) {
     using F = decltype(L::set(0.0f));
     constexpr int B = W / L::size;
-    constexpr bool is_signed = std::is_signed_v<T>;
-    constexpr int32_t offset[4] = {0, kBrickRow, kBrickSlab, kBrickSlab + kBrickRow};
     const auto zero = L::set(0.0f), slope = L::set(s.slope), icpt = L::set(s.intercept);
     const int count = __builtin_popcount(on_bits);
     const int batches = (count + L::size - 1) / L::size;
@@ -101,19 +129,18 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
             // The fast-range test first: a position that some lane reads outside it goes to
             // sample_march for every lane (its slow path for those, its brick gathers for the
             // others: one pass, not two).
-            F c0[B][3], f[B][3];
+            F at[B], f[B][3];
             uint32_t ok_bits = 0;
             for (int b = 0; b < nb; ++b) {
                 const int i = b * L::size;
                 auto ok = L::load(on_of + i) != zero;
-                for (int a = 0; a < 3; ++a) {
-                    const auto local = L::load(&q[a][i]) - L::load(org[a] + i);
-                    ok = ok & (local >= L::load(lo[a] + i)) & (local <= L::load(hi[a] + i));
-                    const auto x =
-                        L::min(L::max(local, L::load(first[a] + i)), L::load(last[a] + i));
-                    c0[b][a] = L::floor(x);
-                    f[b][a] = x - c0[b][a];
-                }
+                F c0[3];
+                for (int a = 0; a < 3; ++a)
+                    ok = ok & brick_axis<L>(L::load(&q[a][i]) - L::load(org[a] + i),
+                                            L::load(lo[a] + i), L::load(hi[a] + i),
+                                            L::load(first[a] + i), L::load(last[a] + i), c0[a],
+                                            f[b][a]);
+                at[b] = brick_at(c0, L::load(row_of + i), L::load(at_of + i));
                 ok_bits |= L::bits(ok) << i;
             }
             if (ok_bits != bits) {
@@ -126,14 +153,9 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
             }
             for (int b = 0; b < nb; ++b) {
                 const int i = b * L::size;
-                const auto ok = L::load(on_of + i) != zero;
-                const auto row = L::load(row_of + i);
-                const auto at = (c0[b][2] * row + c0[b][1]) * row + c0[b][0] + L::load(at_of + i);
-                F k[8];
-                for (int r = 0; r < 4; ++r)
-                    L::gather_pair(P.bricks->data, at, offset[r], ok, is_signed, k[2 * r],
-                                   k[2 * r + 1]);
-                L::store(&value[side][i], trilinear_lanes<L>(k, f[b]) * slope + icpt);
+                L::store(&value[side][i],
+                         brick_value<L, T>(P.bricks->data, at[b], f[b], L::load(on_of + i) != zero,
+                                           slope, icpt));
             }
         }
         for (int i = 0; i < nb * L::size; i += L::size)
@@ -176,8 +198,6 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
               bool& flagged, KernelCounters& n) {
     using F = decltype(L::set(0.0f));
     constexpr int B = W / L::size;
-    constexpr bool is_signed = std::is_signed_v<T>;
-    constexpr int32_t offset[4] = {0, kBrickRow, kBrickSlab, kBrickSlab + kBrickRow};
     const TfLanes<L> tf(s.tf);
     const auto zero = L::set(0.0f), one = L::set(1.0f), step = L::set(float(s.step_mm));
     const auto slope = L::set(s.slope), icpt = L::set(s.intercept),
@@ -219,17 +239,12 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             for (int a = 0; a < 3; ++a) {
                 const auto x = L::load(org[a] + i) + L::load(dir[a] + i) * t;
                 if constexpr (kShade) L::store(&pos[a][i], x);
-                const auto local = x - L::load(&P.blk_org[a][i]);
                 // The fast range, which lies in the block's box (enter_block).
-                ok = ok & (local >= L::load(&P.blk_lo[a][i])) & (local <= L::load(&P.blk_hi[a][i]));
-                // Level 16: a sample per voxel (blk_inv_f is 1).
-                const auto c =
-                    L::min(L::max(local, L::load(&P.blk_first[a][i])), L::load(&P.blk_last[a][i]));
-                c0[a] = L::floor(c);
-                f[b][a] = c - c0[a];
+                ok = ok & brick_axis<L>(x - L::load(&P.blk_org[a][i]), L::load(&P.blk_lo[a][i]),
+                                        L::load(&P.blk_hi[a][i]), L::load(&P.blk_first[a][i]),
+                                        L::load(&P.blk_last[a][i]), c0[a], f[b][a]);
             }
-            const auto row = L::load(P.blk_row + i);
-            at[b] = (c0[2] * row + c0[1]) * row + c0[0] + L::load(P.blk_at + i);
+            at[b] = brick_at(c0, L::load(P.blk_row + i), L::load(P.blk_at + i));
             ok_bits |= L::bits(ok) << i;
         }
         if (ok_bits != (kParkLimit > 1 ? live_bits & ~parked : live_bits)) break;
@@ -240,12 +255,8 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
         for (int b = 0; b < B; ++b) {
             const int i = b * L::size;
             const auto on = L::load(on_run + i) != zero;
-            F c[8];
-            for (int r = 0; r < 4; ++r)
-                L::gather_pair(P.bricks->data, at[b], offset[r], on, is_signed, c[2 * r],
-                               c[2 * r + 1]);
             // blend_corners's blend and rescale, then classify's table position.
-            const auto v = trilinear_lanes<L>(c, f[b]) * slope + icpt;
+            const auto v = brick_value<L, T>(P.bricks->data, at[b], f[b], on, slope, icpt);
             F fraction, record;
             tf.position(v, L::load(P.table + i), on, fraction, record);
             L::store(fr + i, fraction);

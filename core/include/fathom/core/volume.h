@@ -18,6 +18,8 @@ enum class VoxelType : uint8_t { UInt8, Int16, UInt16, Float32 };
 
 /// Bytes per voxel of a type.
 size_t voxel_bytes(VoxelType type);
+/// The smallest and largest value a voxel of an integer type holds (±FLT_MAX for Float32).
+std::pair<double, double> voxel_limits(VoxelType type);
 /// "uint8", "int16", "uint16" or "float32".
 const char* voxel_type_name(VoxelType type);
 /// Parses a voxel type name; throws InvalidArgument naming `field` otherwise.
