@@ -246,6 +246,9 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--unshaded", action="store_true")
     args = ap.parse_args()
+    for what, path in (("FATHOM", args.fathom), ("VOLUME.fvb", args.fvb)):
+        if not os.path.isfile(path):
+            sys.exit(f"render_peers.py: {what} '{path}' is not a file")
     os.makedirs(args.out, exist_ok=True)
     nrrd = os.path.join(args.out, "volume.nrrd")
     if not os.path.exists(nrrd):
