@@ -39,16 +39,17 @@ int victim(BrickCache& c) {
 
 /// Fills `out` (origin at sample (0, 0, 0)) from block b (level n) and its neighbours across
 /// the open sides: a neighbour's samples at the same level, or at level 16 a non-resident
-/// neighbour's mean (a stored value, BlockPool::mean, so the apron holds it exactly).
-/// Rows are n + 2 samples apart.
-template <class T, int n>
+/// neighbour's mean (a stored value, BlockPool::mean, so the apron holds it exactly), kApron
+/// samples deep (fewer for a block of fewer samples). Rows are n + 2 kApron samples apart.
+template <class T, int n, int kApron>
 void build(const KernelScene& s, uint32_t b, T* out) {
     const int bx = s.blocks_dim[0], by = s.blocks_dim[1];
     const int c[3] = {int(b % uint32_t(bx)), int((b / uint32_t(bx)) % uint32_t(by)),
                       int(b / (uint32_t(bx) * uint32_t(by)))};
     const KernelBlock& home = s.blocks[b];
     const uint8_t open = home.brick_open;
-    constexpr int row_len = n + 2, slab_len = row_len * row_len, nn = n * n;
+    constexpr int depth = n < kApron ? n : kApron;
+    constexpr int row_len = n + 2 * kApron, slab_len = row_len * row_len, nn = n * n;
     // The 27 sources, [dz + 1][dy + 1][dx + 1]: samples, or a fill value where fill[] is set.
     const T* src[3][3][3] = {};
     T value[3][3][3] = {};
@@ -75,14 +76,14 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                 }
             }
     // Every source line first, so that their misses overlap instead of each row waiting on
-    // its own (an x neighbour gives one sample per row, but every line of its block).
+    // its own (an x neighbour gives `depth` samples per row, but every line of its block).
     for (int dz = 0; dz < 3; ++dz)
         for (int dy = 0; dy < 3; ++dy)
             for (int dx = 0; dx < 3; ++dx) {
                 const T* q = src[dz][dy][dx];
                 if (!q) continue;
-                // Of a block across a y or z side only its facing row or slab is read.
-                const int z0 = dz == 0 ? n - 1 : 0, z1 = dz == 2 ? 0 : n - 1;
+                // Of a block across a y or z side only its facing rows or slabs are read.
+                const int z0 = dz == 0 ? n - depth : 0, z1 = dz == 2 ? depth - 1 : n - 1;
                 for (int z = z0; z <= z1; ++z) {
                     if (dy == 1) {
                         const char* slab = reinterpret_cast<const char*>(q + z * nn);
@@ -90,12 +91,14 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                             __builtin_prefetch(slab + off);
                     } else {
                         __builtin_prefetch(q + z * nn + (dy == 0 ? n - 1 : 0) * n);
+                        if constexpr (depth == 2)
+                            __builtin_prefetch(q + z * nn + (dy == 0 ? n - 2 : 1) * n);
                     }
                 }
             }
     const bool x_lo = open & brick_side(0, false), x_hi = open & brick_side(0, true);
     // One row of the brick: the middle source's n samples (or its fill value) and the x
-    // apron's two, from the sources of row (dz, dy) at sample offset `at` in each.
+    // apron's, from the sources of row (dz, dy) at sample offset `at` in each.
     const auto copy_row = [&](T* row, int dz, int dy, int at) {
         if (const T* mid = src[dz][dy][1])
             std::memcpy(row, mid + at, size_t(n) * sizeof(T));
@@ -103,36 +106,48 @@ void build(const KernelScene& s, uint32_t b, T* out) {
             std::fill_n(row, n, value[dz][dy][1]);
         if (x_lo) row[-1] = src[dz][dy][0] ? src[dz][dy][0][at + n - 1] : value[dz][dy][0];
         if (x_hi) row[n] = src[dz][dy][2] ? src[dz][dy][2][at] : value[dz][dy][2];
+        if constexpr (depth == 2) {
+            if (x_lo) row[-2] = src[dz][dy][0] ? src[dz][dy][0][at + n - 2] : value[dz][dy][0];
+            if (x_hi) row[n + 1] = src[dz][dy][2] ? src[dz][dy][2][at + 1] : value[dz][dy][2];
+        }
     };
-    for (int z = -1; z <= n; ++z) {
-        const int dz = z < 0 ? 0 : (z >= n ? 2 : 1), sz = z < 0 ? n - 1 : (z >= n ? 0 : z);
+    const bool y_lo = open & brick_side(1, false), y_hi = open & brick_side(1, true);
+    for (int z = -depth; z < n + depth; ++z) {
+        const int dz = z < 0 ? 0 : (z >= n ? 2 : 1), sz = z < 0 ? n + z : (z >= n ? z - n : z);
         if (dz != 1 && !(open & brick_side(2, dz == 2))) continue;
         T* slab = out + z * slab_len;
-        if (open & brick_side(1, false)) copy_row(slab - row_len, dz, 0, sz * nn + (n - 1) * n);
-        if (open & brick_side(1, true)) copy_row(slab + n * row_len, dz, 2, sz * nn);
+        if (y_lo) copy_row(slab - row_len, dz, 0, sz * nn + (n - 1) * n);
+        if (y_hi) copy_row(slab + n * row_len, dz, 2, sz * nn);
+        if constexpr (depth == 2) {
+            if (y_lo) copy_row(slab - 2 * row_len, dz, 0, sz * nn + (n - 2) * n);
+            if (y_hi) copy_row(slab + (n + 1) * row_len, dz, 2, sz * nn + n);
+        }
         // The n rows inside the block on y all take the sources of one (dz, 1) row of the 27.
         for (int y = 0; y < n; ++y) copy_row(slab + y * row_len, dz, 1, sz * nn + y * n);
     }
 }
 
-/// build at block b's level (a compile-time row length for the copies).
+/// build at block b's level and apron (a compile-time row length for the copies).
 template <class T>
 void build_any(const KernelScene& s, uint32_t b, T* out) {
     switch (s.blocks[b].level) {
         case 1:
-            build<T, 1>(s, b, out);
+            build<T, 1, 1>(s, b, out);
             break;
         case 2:
-            build<T, 2>(s, b, out);
+            build<T, 2, 1>(s, b, out);
             break;
         case 4:
-            build<T, 4>(s, b, out);
+            build<T, 4, 1>(s, b, out);
             break;
         case 8:
-            build<T, 8>(s, b, out);
+            build<T, 8, 1>(s, b, out);
             break;
         default:
-            build<T, 16>(s, b, out);
+            if (s.brick_apron == 2)
+                build<T, 16, 2>(s, b, out);
+            else
+                build<T, 16, 1>(s, b, out);
             break;
     }
 }
@@ -145,7 +160,7 @@ BrickCache& thread_bricks(const KernelScene& s) {
     if (c.epoch != s.brick_epoch) {
         if (!h.data) {
             // Zeroed: loads may read a brick's unwritten apron and the pad (with weight 0).
-            h.data.reset(new unsigned char[size_t(kBricks) * kBrickBytes + kBrickPad]());
+            h.data.reset(new unsigned char[size_t(kBricks) * brick_bytes(kApronMax) + kBrickPad]());
             c.data = h.data.get();
         }
         for (BrickSlot& b : c.slots) {
@@ -160,8 +175,8 @@ BrickCache& thread_bricks(const KernelScene& s) {
 int brick_build(BrickCache& c, const KernelScene& s, uint32_t block, KernelCounters& n) {
     const uint64_t t0 = s.profile ? __rdtsc() : 0;
     const int id = victim(c);
-    unsigned char* at = c.data + size_t(id) * kBrickBytes;
-    const size_t centre = brick_centre(s.blocks[block].level);
+    unsigned char* at = c.data + size_t(id) * s.brick_stride;
+    const size_t centre = s.brick_centre_at[s.blocks[block].level];
     switch (s.stored_type) {
         case 0:
             build_any<uint8_t>(s, block, reinterpret_cast<uint8_t*>(at) + centre);

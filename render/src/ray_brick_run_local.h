@@ -19,11 +19,12 @@ namespace fathom::detail::FATHOM_KERNEL_NS {
 
 /// Lanes marching through a level-16 brick of 16-bit samples (load_brick_corners's lanes).
 template <class L, int W>
-uint32_t brick16_lanes(const RayPacket<W>& P) {
+uint32_t brick16_lanes(const KernelScene& s, const RayPacket<W>& P) {
+    const auto row16 = L::set(float(brick_row(16, s.brick_apron)));
     uint32_t bits = 0;
     for (int i = 0; i < W; i += L::size)
         bits |= L::bits((L::load(P.blk_in_brick + i) != L::set(0.0f)) &
-                        (L::load(P.blk_row + i) == L::set(float(kBrickRow))))
+                        (L::load(P.blk_row + i) == row16))
                 << i;
     return bits;
 }
@@ -48,10 +49,11 @@ F brick_at(const F c0[3], F row, F base) {
 
 /// The physical value at the cells `at` (fractions f) of 16-bit bricks in the lanes where `on`
 /// holds (others get the intercept): four x-pair gathers, then blend_corners's blend and
-/// rescale.
-template <class L, class T, class F, class M>
+/// rescale. The bricks' apron is kApron samples (KernelScene::brick_apron).
+template <class L, class T, int kApron, class F, class M>
 F brick_value(const void* arena, F at, const F f[3], M on, F slope, F icpt) {
-    constexpr int32_t offset[4] = {0, kBrickRow, kBrickSlab, kBrickSlab + kBrickRow};
+    constexpr int32_t R = kBrickRow<kApron>, S = kBrickSlab<kApron>;
+    constexpr int32_t offset[4] = {0, R, S, S + R};
     F c[8];
     for (int r = 0; r < 4; ++r)
         L::gather_pair(arena, at, offset[r], on, std::is_signed_v<T>, c[2 * r], c[2 * r + 1]);
@@ -64,7 +66,7 @@ F brick_value(const void* arena, F at, const F f[3], M on, F slope, F icpt) {
 template <int W>
 struct ShadeLanes {
     alignas(64) float org[3][W], lo[3][W], hi[3][W], first[3][W], last[3][W], pos[3][W];
-    alignas(64) float row[W], at[W], on[W], view[3][W], rgb[3][W];
+    alignas(64) float row[W], at[W], on[W], brick[W], view[3][W], rgb[3][W];
     int lane[W];
 };
 
@@ -107,6 +109,7 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
             c.view[1][j] = P.view_y[l];
             c.view[2][j] = P.view_z[l];
             c.row[j] = P.blk_row[l];
+            c.brick[j] = P.blk_in_brick[l];
             c.at[j] = P.blk_at[l];
             c.on[j] = j < count ? 1.0f : 0.0f;
         }
@@ -122,6 +125,17 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
                 *on_of = packed ? c.on : on;
     const uint32_t bits = !packed ? on_bits : count >= 32 ? ~0u : (1u << count) - 1u;
     const int nb = packed ? batches : B;
+    // The lanes' ranges of gradient positions (gradient_range).
+    alignas(64) float glo[3][W], ghi[3][W];
+    const float* brick = packed ? c.brick : P.blk_in_brick;
+    for (int i = 0; i < nb * L::size; i += L::size)
+        for (int a = 0; a < 3; ++a) {
+            auto range_lo = L::load(lo[a] + i), range_hi = L::load(hi[a] + i);
+            gradient_range<L>(L::load(brick + i) == L::set(2.0f), L::load(first[a] + i),
+                              L::load(last[a] + i), range_lo, range_hi);
+            L::store(&glo[a][i], range_lo);
+            L::store(&ghi[a][i], range_hi);
+        }
     alignas(64) float q[3][W], value[2][W], grad[3][W];
     for (int axis = 0; axis < 3; ++axis) {
         for (int side = 0; side < 2; ++side) {
@@ -137,7 +151,7 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
                 F c0[3];
                 for (int a = 0; a < 3; ++a)
                     ok = ok & brick_axis<L>(L::load(&q[a][i]) - L::load(org[a] + i),
-                                            L::load(lo[a] + i), L::load(hi[a] + i),
+                                            L::load(&glo[a][i]), L::load(&ghi[a][i]),
                                             L::load(first[a] + i), L::load(last[a] + i), c0[a],
                                             f[b][a]);
                 at[b] = brick_at(c0, L::load(row_of + i), L::load(at_of + i));
@@ -154,8 +168,8 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
             for (int b = 0; b < nb; ++b) {
                 const int i = b * L::size;
                 L::store(&value[side][i],
-                         brick_value<L, T>(P.bricks->data, at[b], f[b], L::load(on_of + i) != zero,
-                                           slope, icpt));
+                         brick_value<L, T, 2>(P.bricks->data, at[b], f[b],
+                                              L::load(on_of + i) != zero, slope, icpt));
             }
         }
         for (int i = 0; i < nb * L::size; i += L::size)
@@ -198,6 +212,8 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
               bool& flagged, KernelCounters& n) {
     using F = decltype(L::set(0.0f));
     constexpr int B = W / L::size;
+    // Shaded frames' level-16 bricks have a two-sample apron (KernelScene::brick_apron).
+    constexpr int kApron = kShade ? 2 : 1;
     const TfLanes<L> tf(s.tf);
     const auto zero = L::set(0.0f), one = L::set(1.0f), step = L::set(float(s.step_mm));
     const auto slope = L::set(s.slope), icpt = L::set(s.intercept),
@@ -256,7 +272,7 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             const int i = b * L::size;
             const auto on = L::load(on_run + i) != zero;
             // blend_corners's blend and rescale, then classify's table position.
-            const auto v = brick_value<L, T>(P.bricks->data, at[b], f[b], on, slope, icpt);
+            const auto v = brick_value<L, T, kApron>(P.bricks->data, at[b], f[b], on, slope, icpt);
             F fraction, record;
             tf.position(v, L::load(P.table + i), on, fraction, record);
             L::store(fr + i, fraction);

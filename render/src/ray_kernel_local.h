@@ -153,7 +153,9 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
     // Shaded steps cost several unshaded ones, so parked lanes would idle too long: a shaded
     // run ends at its first flag (1-6 % faster than parking 2, 3 or 6 lanes on LIDC skin).
     constexpr int kShadeParkLimit = 1;
-    const bool runs = has_runs && !s.mip && s.brick_runs && P.bricks != nullptr;
+    // (A brick run's gathers take the bricks' apron from kShade: two samples when shading.)
+    const bool runs = has_runs && !s.mip && s.brick_runs && P.bricks != nullptr &&
+                      s.brick_apron == (s.shade ? 2 : 1);
     bool run_blocked = false;
     for (;;) {
         const uint32_t live_bits = lane_bits<L, W>(P.active);
@@ -161,7 +163,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
         alignas(64) float check[W];
         bool any_check = false;
         if constexpr (has_runs) {
-            if (runs && !run_blocked && (live_bits & ~brick16_lanes<L, W>(P)) == 0) {
+            if (runs && !run_blocked && (live_bits & ~brick16_lanes<L, W>(s, P)) == 0) {
                 if (prof) t_start = cycles();
                 if (s.shade)
                     brick_run<L, T, W, kShadeParkLimit, true>(s, P, live_bits, check, any_check, n);
@@ -186,7 +188,7 @@ void trace_stream(const KernelScene& s, const Ray* rays, int count, float* rgba,
                 L::store(py + i, L::load(P.org_y + i) + L::load(P.dir_y + i) * t);
                 L::store(pz + i, L::load(P.org_z + i) + L::load(P.dir_z + i) * t);
             }
-            sample_march<L, T, W>(s, P, px, py, pz, P.active, v, n.slow_samples, true);
+            sample_march<L, T, W, true>(s, P, px, py, pz, P.active, v, n.slow_samples);
             if (s.mip) {
                 for (int i = 0; i < W; i += L::size) {
                     const auto act = L::load(P.active + i) != L::set(0.0f);

@@ -89,6 +89,19 @@ inline uint32_t lane_bits(const float* flag) {
     return bits;
 }
 
+/// The range [lo, hi] of gradient positions (shade's, one voxel from a sample in the block's
+/// box) on one axis, from the fast range (lo, hi on entry), widened in the lanes of `reach`
+/// (blk_in_brick 2): a level-16 brick with a two-sample apron whose neighbours are all at
+/// level 16 or not resident (full_neighbourhood, in a shaded frame), every mode is trilinear
+/// over the voxel grid within 1.5 voxels of the block (face_lanes' function), which the apron
+/// holds on each open side (first < 0, last > 15.5); on the volume's own faces the brick clamps
+/// to its last sample, as face_lanes clamps to the volume.
+template <class L, class F, class M>
+void gradient_range(M reach, F first, F last, F& lo, F& hi) {
+    lo = L::sel(reach, L::sel(first < L::set(0.0f), L::set(-1.5f), L::set(-1e30f)), lo);
+    hi = L::sel(reach, L::sel(last > L::set(15.5f), L::set(16.5f), L::set(1e30f)), hi);
+}
+
 /// Physical values at the lanes' sample positions, from the block each lane is marching
 /// through: local coordinates, the fast-range test, the trilinear fractions and the corners'
 /// sample offsets in SIMD, then only the loads per fast lane (four 32-bit pairs for 16-bit
@@ -98,16 +111,16 @@ inline uint32_t lane_bits(const float* flag) {
 /// relative to a slab base measured no faster than those on the project's machine
 /// (BENCHMARKS.md).
 /// Lanes outside their block, or outside its fast range (near a face that blends), take the
-/// position-based path. Positions need not be the march's own: gradients use it too (`marched`
+/// position-based path. Positions need not be the march's own: gradients use it too (kMarched
 /// false: a block that is not resident then blends toward its neighbours near its faces).
-template <class L, class T, int W>
+template <class L, class T, int W, bool kMarched = false>
 void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py,
-                  const float* pz, const float* mask, float* out, uint64_t& slow,
-                  bool marched = false) {
+                  const float* pz, const float* mask, float* out, uint64_t& slow) {
     alignas(64) int32_t base[W], dx[W], dy[W], dz[W], at[W];
     Corners<T, W> k;
     const float* pos[3] = {px, py, pz};
     const auto zero = L::set(0.0f), one = L::set(1.0f);
+    const int32_t row16 = brick_row(16, s.brick_apron);
     uint32_t mask_bits = 0, fast_bits = 0, inbox_bits = 0, brick16_bits = 0;
     for (int i = 0; i < W; i += L::size) {
         auto ok = L::load(mask + i) != zero;
@@ -116,24 +129,32 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
         auto in = ok;
         // Samples per row: the block's n, or a brick's.
         const auto n = L::load(P.blk_row + i);
-        const auto in_brick = L::load(P.blk_in_brick + i) != zero;
-        brick16_bits |= L::bits(in_brick & (n == L::set(float(kBrickRow)))) << i;
+        const auto brick = L::load(P.blk_in_brick + i), in_brick = brick != zero;
+        // Gradient positions reaching beyond the box (gradient_range); coarse frames have none.
+        const auto reach = brick == L::set(2.0f);
+        const bool any_reach = !kMarched && L::any(reach);
+        brick16_bits |= L::bits(in_brick & (n == L::set(float(row16)))) << i;
         decltype(L::set(0.0f)) c0[3], next[3];
         for (int a = 0; a < 3; ++a) {
             const auto x = L::load(pos[a] + i);
             const auto local = x - L::load(&P.blk_org[a][i]);
             const auto box = (local >= L::set(-0.5f)) & (local < L::set(15.5f));
             in = in & box & (x >= zero) & (x <= L::set(float(s.dims[a] - 1)));
-            ok = ok & box & (local >= L::load(&P.blk_lo[a][i])) &
-                 (local <= L::load(&P.blk_hi[a][i]));
-            const auto last = L::load(&P.blk_last[a][i]);
-            const auto c =
-                L::min(L::max(local * L::load(P.blk_inv_f + i), L::load(&P.blk_first[a][i])), last);
+            const auto last = L::load(&P.blk_last[a][i]), first = L::load(&P.blk_first[a][i]);
+            // The march's own positions lie in their block's box and its fast range; gradient
+            // positions may reach beyond the box (gradient_range).
+            auto lo = L::load(&P.blk_lo[a][i]), hi = L::load(&P.blk_hi[a][i]);
+            if constexpr (kMarched)
+                ok = ok & box;
+            else if (any_reach)
+                gradient_range<L>(reach, first, last, lo, hi);
+            ok = ok & (local >= lo) & (local <= hi);
+            const auto c = L::min(L::max(local * L::load(P.blk_inv_f + i), first), last);
             c0[a] = L::floor(c);
             L::store(&k.f[a][i], c - c0[a]);
             next[a] = L::sel(c0[a] < last, one, zero);
         }
-        // Offsets within ±18³: exact in float. In a brick a cell on the last sample of an axis
+        // Offsets within ±20³: exact in float. In a brick a cell on the last sample of an axis
         // reads the next sample too: its fraction there is 0, and the cache is padded.
         const auto cell = (c0[2] * n + c0[1]) * n + c0[0];
         L::store_int(base + i, cell);
@@ -146,7 +167,7 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
     }
     const uint32_t slow_bits = mask_bits & ~fast_bits;
     if (sizeof(T) == 2 && fast_bits != 0 && (fast_bits & ~brick16_bits) == 0)
-        load_brick_corners<L, T, W>(P.bricks->data, at, fast_bits, k);  // the common case
+        load_brick_corners<L, T, W>(P.bricks->data, at, row16, fast_bits, k);  // the common case
     else
         load_corners<L, T, W>(P.blk_samples, base, dx, dy, dz, fast_bits, k);
     uint32_t full_bits = 0;
@@ -174,7 +195,7 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
             ++slow;
             ib_bits |= 1u << l;
         } else if (!fetch_lane<T, W>(s, px[l], py[l], pz[l], k, l, slow, &P.dual[l], &deferred[l],
-                                     marched)) {
+                                     kMarched)) {
             ib_bits |= 1u << l;
         }
     }

@@ -547,14 +547,15 @@ void load_corners(const void* const* samples, const int32_t* base, const int32_t
 
 /// load_corners for lanes `bits` that all march through level-16 bricks of 16-bit samples,
 /// others getting 0: lane l's cell starts at sample at[l] of its thread's bricks (`arena`),
-/// rows kBrickRow and slabs kBrickSlab samples apart, so the four x pairs of every lane are one
-/// gather each, with no test per lane or axis. A cell on a brick's last sample of an axis reads
-/// the next sample on it too, which weighs nothing (the fraction there is 0; the cache is
-/// padded, kBrickPad).
+/// `row` samples apart (brick_row at level 16) and slabs its square, so the four x pairs of every
+/// lane are one gather each, with no test per lane or axis. A cell on a brick's last sample of an
+/// axis reads the next sample on it too, which weighs nothing (the fraction there is 0; the cache
+/// is padded, kBrickPad).
 template <class L, class T, int W>
-void load_brick_corners(const void* arena, const int32_t* at, uint32_t bits, Corners<T, W>& k) {
+void load_brick_corners(const void* arena, const int32_t* at, int32_t row, uint32_t bits,
+                        Corners<T, W>& k) {
     alignas(64) int32_t rows[4][W];
-    constexpr int32_t offset[4] = {0, kBrickRow, kBrickSlab, kBrickSlab + kBrickRow};
+    const int32_t offset[4] = {0, row, row * row, row * row + row};
     for (int r = 0; r < 4; ++r)
         for (int i = 0; i < W; i += L::size)
             L::gather_words(arena, at + i, offset[r], bits >> i, &rows[r][i]);

@@ -3,6 +3,7 @@
 // in every translation unit whatever its ISA flags.
 #include <fathom/core/camera.h>
 
+#include <cstddef>
 #include <cstdint>
 
 namespace fathom::detail {
@@ -74,8 +75,16 @@ struct KernelScene {
     float fade_lo = 0, fade_scale = 1e30f;
     float background[3] = {0, 0, 0};
     bool profile = false;  ///< time the skip, sample and shade phases (TSC cycles)
-    /// Identifies the block table the bricks copy (brick_cache_local.h); 0: no bricks.
+    /// Identifies the block table the bricks copy, and their apron (brick_cache_local.h);
+    /// 0: no bricks.
     uint64_t brick_epoch = 0;
+    /// Samples of apron on each side of a brick: 2 in shaded frames (gradient_reach), else 1;
+    /// with it the bytes from one brick to the next (brick_bytes) and, by level, the offset
+    /// of sample (0, 0, 0) in a brick (brick_centre), so that entering a block computes
+    /// neither. Set together by set_brick_apron (brick_cache_local.h).
+    int brick_apron = 1;
+    size_t brick_stride = 0;
+    uint32_t brick_centre_at[17] = {};
     /// Identifies the block table, new on each rebuild (the dual-cell memo's, in
     /// ray_sampler_local.h); 0: no memo.
     uint64_t table_epoch = 0;

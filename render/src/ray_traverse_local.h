@@ -37,10 +37,13 @@ template <int W> struct RayPacket {
     alignas(64) float blk_org[3][W];   ///< index of the block's first voxel
     alignas(64) float blk_lo[3][W], blk_hi[3][W];  ///< fast range, local voxel coordinates
     alignas(64) float blk_last[3][W];  ///< last sample index per axis
-    alignas(64) float blk_first[3][W];  ///< lowest sample index per axis (−1: a brick's apron)
+    /// Lowest sample index per axis (−brick_apron_at: a brick's apron).
+    alignas(64) float blk_first[3][W];
     alignas(64) float blk_inv_f[W];
-    alignas(64) float blk_row[W];  ///< samples per row of blk_samples (n, or kBrickRow)
-    alignas(64) float blk_in_brick[W];  ///< 1 when blk_samples is a brick (brick_acquire)
+    alignas(64) float blk_row[W];  ///< samples per row of blk_samples (n, or brick_row)
+    /// 1 when blk_samples is a brick (brick_acquire), 2 when its gradient positions reach
+    /// beyond the block's box too (gradient_reach).
+    alignas(64) float blk_in_brick[W];
     alignas(
         64) float blk_at[W];  ///< a 16-bit brick's sample (0, 0, 0): its index in the cache's data
     const void* blk_samples[W];
@@ -102,8 +105,8 @@ inline int brick_acquire(BrickCache& c, const KernelScene& s, uint32_t block, in
     if (c.slots[id].block != block) id = brick_build(c, s, block, n);
     ++c.slots[id].users;
     c.slots[id].recent = 1;
-    *origin =
-        c.data + size_t(id) * kBrickBytes + brick_centre(level) * (s.stored_type == 0 ? 1 : 2);
+    *origin = c.data + size_t(id) * s.brick_stride +
+              size_t(s.brick_centre_at[level]) * (s.stored_type == 0 ? 1 : 2);
     return id;
 }
 
@@ -254,26 +257,32 @@ void cache_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock
         // takes its upper (or lower) corners from the apron, the neighbour's samples.
         P.blk_brick[l] =
             brick_acquire(*P.bricks, s, uint32_t(&e - s.blocks), e.level, &P.blk_samples[l], n);
-        P.blk_row[l] = float(e.level + 2);
+        const int apron = brick_apron_at(s, e.level);
+        P.blk_row[l] = float(brick_row(e.level, apron));
         P.blk_in_brick[l] = 1;
-        // Exact in float: below kBricks · kBrickBytes / 2 < 2^24.
-        P.blk_at[l] = float(size_t(P.blk_brick[l]) * (kBrickBytes / 2) + brick_centre(e.level));
+        // Exact in float: below kBricks · brick_bytes / 2 < 2^24.
+        P.blk_at[l] =
+            float(size_t(P.blk_brick[l]) * (s.brick_stride / 2) + s.brick_centre_at[e.level]);
         const float top = 16.0f - float(1 << e.shift);  // the last sample's local position
         for (int a = 0; a < 3; ++a) {
             if (e.brick_open & brick_side(a, false)) {
-                P.blk_first[a][l] = -1;
+                P.blk_first[a][l] = -float(apron);
                 P.blk_lo[a][l] = -0.5f;
             } else if (e.brick_clip & brick_side(a, false)) {
                 P.blk_lo[a][l] = 0;
             }
             if (e.brick_open & brick_side(a, true)) {
-                P.blk_last[a][l] = float(e.level);
+                P.blk_last[a][l] = float(e.level + apron - 1);
                 P.blk_hi[a][l] = kBoxTop;
             } else if (e.brick_clip & brick_side(a, true)) {
                 P.blk_hi[a][l] = top;
             }
         }
     }
+    // In shaded frames a level-16 brick whose neighbours are all at level 16 or not resident
+    // (full_neighbourhood) serves gradient positions beyond its box (gradient_reach).
+    if (P.blk_in_brick[l] != 0 && s.brick_apron == 2 && e.level == 16 && e.full_neighbourhood)
+        P.blk_in_brick[l] = 2;
     P.blk_n[l] = e.level;
     P.blk_full[l] = e.full_neighbourhood != 0;
 }

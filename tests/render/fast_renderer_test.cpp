@@ -534,9 +534,15 @@ TEST(FastRenderer, BricksGiveTheFacePathImage) {
                     pool == &holes) {
                     EXPECT_LT(with.slow_samples, without.slow_samples) << what;
                 }
-                if (pool == full.get() && !shade) {
-                    // Only cells past the volume's own faces are left to the face path.
-                    EXPECT_LT(double(with.slow_samples), 0.02 * double(st.samples)) << what;
+                if (pool == full.get()) {
+                    // Only cells past the volume's own faces are left to the face path; in
+                    // shaded frames not the gradients' positions up to a voxel and a half
+                    // beyond a block either (the bricks' second apron sample, gradient_reach:
+                    // 1.4 % of the samples without it), and those past the volume's faces
+                    // clamp in the brick.
+                    EXPECT_LT(double(with.slow_samples),
+                              (shade ? 0.002 : 0.02) * double(st.samples))
+                        << what;
                 }
             }
     }

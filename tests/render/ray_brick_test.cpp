@@ -25,14 +25,17 @@ namespace {
 
 namespace k = detail::brick_test;
 
-/// A kernel scene over a pool, with bricks or without, and one lane to march with.
+/// A kernel scene over a pool, with bricks of an apron of `apron` samples (2: a shaded
+/// frame's, whose gradient positions reach further) or without (0), and one lane to march
+/// with.
 struct MarchView {
     detail::KernelBlockTable blocks;
     detail::KernelScene scene;
     std::unique_ptr<k::RayPacket<1>> P = std::make_unique<k::RayPacket<1>>();
     detail::KernelCounters counters;
 
-    MarchView(const FvbReader& r, const BlockPool& pool, InterblockMode mode, bool bricks) {
+    MarchView(const FvbReader& r, const BlockPool& pool, InterblockMode mode, int apron) {
+        const bool bricks = apron > 0;
         detail::build_kernel_blocks(pool, mode, blocks);
         scene.blocks = blocks.data();
         for (int a = 0; a < 3; ++a) {
@@ -47,6 +50,8 @@ struct MarchView {
         // A fresh epoch per view: a brick's content depends on the pool and the mode.
         static uint64_t epoch = 1000;
         scene.brick_epoch = bricks ? ++epoch : 0;
+        scene.shade = apron == 2;
+        detail::set_brick_apron(scene, bricks ? apron : 1);
         P->bricks = bricks ? &detail::thread_bricks(scene) : nullptr;
         P->blk_brick[0] = -1;
         P->dual[0].invalidate();
@@ -69,8 +74,12 @@ struct MarchView {
         uint64_t slow = 0;
         const auto run = [&](auto sample) {
             using T = decltype(sample);
-            k::sample_march<k::ScalarLanes, T, 1>(scene, *P, &p[0], &p[1], &p[2], &mask, &out, slow,
-                                                  marched);
+            if (marched)
+                k::sample_march<k::ScalarLanes, T, 1, true>(scene, *P, &p[0], &p[1], &p[2], &mask,
+                                                            &out, slow);
+            else
+                k::sample_march<k::ScalarLanes, T, 1>(scene, *P, &p[0], &p[1], &p[2], &mask, &out,
+                                                      slow);
         };
         if (scene.stored_type == 0)
             run(uint8_t{});
@@ -91,25 +100,29 @@ double expected(const BlockPool& pool, const Vec3d& p, InterblockMode mode, bool
     return sample_interblock(pool, p, mode);
 }
 
-/// Enters a lane into every resident block of `pool`, with its brick and without, and checks
+/// Enters a lane into every resident block of `pool`, with its brick (of an apron of `apron`
+/// samples, MarchView) and without, and checks
 /// what it reads at `per_block` random march positions and at the gradients' positions one
 /// voxel off on each axis against the reference, within `tolerance` (the float blend's
 /// rounding: a left-out block stands for its mean rounded to a stored value, BlockPool::mean,
 /// which a brick's apron holds exactly). Past the volume's last voxel, where the kernel and the
 /// reference clamp a gradient's position differently, half a stored unit is allowed. Returns
 /// the blocks whose bricks open a side.
-int check_pool(const FvbReader& r, const BlockPool& pool, InterblockMode mode, int per_block,
-               double tolerance, const std::string& what, std::mt19937& rng) {
+int check_pool(const FvbReader& r, const BlockPool& pool, InterblockMode mode, int apron,
+               int per_block, double tolerance, const std::string& what, std::mt19937& rng) {
     const BlockGrid& g = r.grid();
-    MarchView bricked(r, pool, mode, true), plain(r, pool, mode, false);
+    // (One bricked view at a time: the views share this thread's brick cache.)
+    MarchView bricked(r, pool, mode, apron), plain(r, pool, mode, 0);
+    MarchView* views[2] = {&bricked, &plain};
+    const char* view_name[2] = {apron == 2 ? " with shaded frames' bricks" : " with bricks",
+                                " without bricks"};
     std::uniform_real_distribution<float> u(-0.5f, 15.5f);
     int opened = 0;
     for (size_t b = 0; b < g.count(); ++b) {
         if (pool.level(b) == 0) continue;
         opened += bricked.blocks[b].brick_open != 0;
         const Vec3i c = g.coord(b);
-        bricked.enter(c);
-        plain.enter(c);
+        for (MarchView* view : views) view->enter(c);
         for (int i = 0; i < per_block; ++i) {
             float p[3];
             for (int a = 0; a < 3; ++a)
@@ -126,11 +139,10 @@ int check_pool(const FvbReader& r, const BlockPool& pool, InterblockMode mode, i
                 const double allowed = inside ? tolerance : std::max(tolerance, 0.51);
                 for (int v = 0; v < 2; ++v) {
                     EXPECT_NEAR(got[v], want, allowed)
-                        << what << " " << interblock_mode_name(mode) << (v ? " without" : " with")
-                        << " bricks, block " << c.x << "," << c.y << "," << c.z << " (level "
-                        << pool.level(b) << ", open " << int(bricked.blocks[b].brick_open)
-                        << ") at " << s[0] << "," << s[1] << "," << s[2]
-                        << (marched ? " marched" : " gradient");
+                        << what << " " << interblock_mode_name(mode) << view_name[v] << ", block "
+                        << c.x << "," << c.y << "," << c.z << " (level " << pool.level(b)
+                        << ", open " << int(bricked.blocks[b].brick_open) << ") at " << s[0] << ","
+                        << s[1] << "," << s[2] << (marched ? " marched" : " gradient");
                     if (std::abs(got[v] - want) > allowed) return opened;  // one report
                 }
             }
@@ -161,10 +173,12 @@ TEST(RayBrick, MarchAndGradientSamplesAreTheInterblockFunction) {
                 if (h == 2) return 1;
                 return c.z < 2 ? coarse[pattern] : 16;
             }));
-            const int opened =
-                check_pool(r, pool, mode, 300, 0.05, "pattern " + std::to_string(pattern), rng);
-            if (mode == InterblockMode::Max) {
-                EXPECT_GT(opened, 0) << "no brick opened a side";
+            for (int apron : {1, 2}) {
+                const int opened = check_pool(r, pool, mode, apron, 300, 0.05,
+                                              "pattern " + std::to_string(pattern), rng);
+                if (mode == InterblockMode::Max) {
+                    EXPECT_GT(opened, 0) << "no brick opened a side";
+                }
             }
         }
     }
@@ -183,9 +197,12 @@ TEST(RayBrick, CoarseRealCtPoolsReadTheInterblockFunction) {
             const TransferFunction tf = TransferFunction::preset(preset);
             BlockPool pool(r);
             pool.apply(test::select(r, tf, LodStrategy::Tf, budget));
-            const int opened = check_pool(r, pool, InterblockMode::Max, 20, 0.05,
-                                          std::string(preset) + " " + std::to_string(budget), rng);
-            EXPECT_GT(opened, 1000) << preset << " " << budget;
+            for (int apron : {1, 2}) {
+                const int opened =
+                    check_pool(r, pool, InterblockMode::Max, apron, 20, 0.05,
+                               std::string(preset) + " " + std::to_string(budget), rng);
+                EXPECT_GT(opened, 1000) << preset << " " << budget;
+            }
         }
 }
 
