@@ -40,13 +40,6 @@ auto brick_axis(F local, F lo, F hi, F first, F last, F& c0, F& f) {
     return (local >= lo) & (local <= hi);
 }
 
-/// The index in the thread's bricks of the cell at c0 of a brick whose sample (0, 0, 0) is at
-/// `base`, rows `row` samples apart (exact in float).
-template <class F>
-F brick_at(const F c0[3], F row, F base) {
-    return (c0[2] * row + c0[1]) * row + c0[0] + base;
-}
-
 /// The physical value at the cells `at` (fractions f) of 16-bit bricks in the lanes where `on`
 /// holds (others get the intercept): four x-pair gathers, then blend_corners's blend and
 /// rescale. The bricks' apron is kApron samples (KernelScene::brick_apron).
@@ -70,13 +63,14 @@ struct ShadeLanes {
     int lane[W];
 };
 
-/// The shading of a brick run's step (kShade): shade's central differences, each of the six
-/// positions read from the lanes' bricks where every shading lane reads it in its fast range
-/// (brick_run's gathers and blend, so the values sample_march gives there), else through
-/// sample_march for the packet; then light. rgb holds the lanes' TF colours and is lit in
-/// place. When the shading lanes fill fewer batches than the packet, they are packed first,
-/// so that the gathers and the lighting run for those batches only (the same operations per
-/// lane, so the same values).
+/// The shading of a brick run's step (kShade), shade's for the lanes `on` (bits on_bits): the
+/// gradients read from the bricks at once where they can be (brick_gradients); for the other
+/// lanes each of the six positions read from their bricks where every such lane reads it in
+/// its range (brick_run's gathers and blend, so the values sample_march gives there), else
+/// through sample_march for those lanes; then light. rgb holds the lanes' TF colours and is
+/// lit in place. When the shading lanes fill fewer batches than the packet, they are packed
+/// first, so that the gathers and the lighting run for those batches only (the same
+/// operations per lane, so the same values).
 template <class L, class T, int W>
 void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const pos[3],
                     const float* on, uint32_t on_bits, float (*rgb)[W], uint64_t& slow) {
@@ -109,14 +103,12 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
             c.view[1][j] = P.view_y[l];
             c.view[2][j] = P.view_z[l];
             c.row[j] = P.blk_row[l];
-            c.brick[j] = P.blk_in_brick[l];
             c.at[j] = P.blk_at[l];
+            c.brick[j] = P.blk_in_brick[l];
             c.on[j] = j < count ? 1.0f : 0.0f;
         }
     }
     const float(*org)[W] = packed ? c.org : P.blk_org;
-    const float(*lo)[W] = packed ? c.lo : P.blk_lo;
-    const float(*hi)[W] = packed ? c.hi : P.blk_hi;
     const float(*first)[W] = packed ? c.first : P.blk_first;
     const float(*last)[W] = packed ? c.last : P.blk_last;
     const float* const at_pos[3] = {packed ? c.pos[0] : pos[0], packed ? c.pos[1] : pos[1],
@@ -125,70 +117,69 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
                 *on_of = packed ? c.on : on;
     const uint32_t bits = !packed ? on_bits : count >= 32 ? ~0u : (1u << count) - 1u;
     const int nb = packed ? batches : B;
-    // The lanes' ranges of gradient positions (gradient_range).
-    alignas(64) float glo[3][W], ghi[3][W];
-    const float* brick = packed ? c.brick : P.blk_in_brick;
-    for (int i = 0; i < nb * L::size; i += L::size)
-        for (int a = 0; a < 3; ++a) {
-            auto range_lo = L::load(lo[a] + i), range_hi = L::load(hi[a] + i);
-            gradient_range<L>(L::load(brick + i) == L::set(2.0f), L::load(first[a] + i),
-                              L::load(last[a] + i), range_lo, range_hi);
-            L::store(&glo[a][i], range_lo);
-            L::store(&ghi[a][i], range_hi);
+    alignas(64) float glo[3][W], ghi[3][W], grad[3][W] = {};
+    gradient_ranges<L, W>(packed ? c.lo : P.blk_lo, packed ? c.hi : P.blk_hi, first, last,
+                          packed ? c.brick : P.blk_in_brick, nb, glo, ghi);
+    const GradientLanes<W> lanes{org,    glo,  ghi, first, last, {at_pos[0], at_pos[1], at_pos[2]},
+                                 row_of, at_of};
+    const uint32_t rest =
+        bits & ~brick_gradients<L, T, W>(s, P.bricks->data, lanes, on_of, nb, grad);
+    if (rest != 0) {
+        // The lanes left (beside a face that blends, or the volume's): their masks in the
+        // layout and in the packet.
+        alignas(64) float rest_of[W], rest_on[W] = {}, q[3][W], value[2][W];
+        for (int j = 0; j < nb * L::size; ++j) rest_of[j] = (rest >> j) & 1 ? 1.0f : 0.0f;
+        for (uint32_t left = rest; left; left &= left - 1) {
+            const int j = __builtin_ctz(left);
+            rest_on[packed ? c.lane[j] : j] = 1.0f;
         }
-    alignas(64) float q[3][W], value[2][W], grad[3][W];
-    for (int axis = 0; axis < 3; ++axis) {
-        for (int side = 0; side < 2; ++side) {
-            gradient_positions<W>(at_pos, axis, side, q);
-            // The fast-range test first: a position that some lane reads outside it goes to
-            // sample_march for every lane (its slow path for those, its brick gathers for the
-            // others: one pass, not two).
-            F at[B], f[B][3];
-            uint32_t ok_bits = 0;
-            for (int b = 0; b < nb; ++b) {
-                const int i = b * L::size;
-                auto ok = L::load(on_of + i) != zero;
-                F c0[3];
-                for (int a = 0; a < 3; ++a)
-                    ok = ok & brick_axis<L>(L::load(&q[a][i]) - L::load(org[a] + i),
-                                            L::load(&glo[a][i]), L::load(&ghi[a][i]),
-                                            L::load(first[a] + i), L::load(last[a] + i), c0[a],
-                                            f[b][a]);
-                at[b] = brick_at(c0, L::load(row_of + i), L::load(at_of + i));
-                ok_bits |= L::bits(ok) << i;
+        for (int axis = 0; axis < 3; ++axis) {
+            for (int side = 0; side < 2; ++side) {
+                gradient_positions<W>(at_pos, axis, side, q);
+                // The range test first: a position that some lane reads outside it goes to
+                // sample_march for those lanes (its slow path for the lanes outside, its brick
+                // gathers for the others: one pass, not two).
+                F at[B], f[B][3];
+                uint32_t ok_bits = 0;
+                for (int b = 0; b < nb; ++b) {
+                    const int i = b * L::size;
+                    auto ok = L::load(rest_of + i) != zero;
+                    F c0[3];
+                    for (int a = 0; a < 3; ++a)
+                        ok = ok & brick_axis<L>(L::load(&q[a][i]) - L::load(org[a] + i),
+                                                L::load(&glo[a][i]), L::load(&ghi[a][i]),
+                                                L::load(first[a] + i), L::load(last[a] + i), c0[a],
+                                                f[b][a]);
+                    at[b] = brick_at(c0, L::load(row_of + i), L::load(at_of + i));
+                    ok_bits |= L::bits(ok) << i;
+                }
+                if (ok_bits != rest) {
+                    alignas(64) float qp[3][W], v[W];
+                    gradient_positions<W>(pos, axis, side, qp);
+                    sample_march<L, T, W>(s, P, qp[0], qp[1], qp[2], rest_on, v, slow);
+                    for (int j = 0; j < nb * L::size; ++j)
+                        value[side][j] = v[packed ? c.lane[j] : j];
+                    continue;
+                }
+                for (int b = 0; b < nb; ++b) {
+                    const int i = b * L::size;
+                    L::store(&value[side][i],
+                             brick_value<L, T, 2>(P.bricks->data, at[b], f[b],
+                                                  L::load(rest_of + i) != zero, slope, icpt));
+                }
             }
-            if (ok_bits != bits) {
-                // Near a face that blends, or past the brick: the general path.
-                alignas(64) float qp[3][W], v[W];
-                gradient_positions<W>(pos, axis, side, qp);
-                sample_march<L, T, W>(s, P, qp[0], qp[1], qp[2], on, v, slow);
-                for (int j = 0; j < nb * L::size; ++j) value[side][j] = v[packed ? c.lane[j] : j];
-                continue;
-            }
-            for (int b = 0; b < nb; ++b) {
-                const int i = b * L::size;
-                L::store(&value[side][i],
-                         brick_value<L, T, 2>(P.bricks->data, at[b], f[b],
-                                              L::load(on_of + i) != zero, slope, icpt));
-            }
+            for (int i = 0; i < nb * L::size; i += L::size)
+                L::store(&grad[axis][i],
+                         L::sel(L::load(rest_of + i) != zero,
+                                (L::load(&value[0][i]) - L::load(&value[1][i])) * L::set(0.5f),
+                                L::load(&grad[axis][i])));
         }
-        for (int i = 0; i < nb * L::size; i += L::size)
-            L::store(&grad[axis][i],
-                     (L::load(&value[0][i]) - L::load(&value[1][i])) * L::set(0.5f));
     }
     float* const out[3] = {packed ? c.rgb[0] : rgb[0], packed ? c.rgb[1] : rgb[1],
                            packed ? c.rgb[2] : rgb[2]};
     const float* const view[3] = {packed ? c.view[0] : P.view_x, packed ? c.view[1] : P.view_y,
                                   packed ? c.view[2] : P.view_z};
-    for (int i = 0; i < nb * L::size; i += L::size) {
-        const F g[3] = {L::load(&grad[0][i]), L::load(&grad[1][i]), L::load(&grad[2][i])},
-                v[3] = {L::load(view[0] + i), L::load(view[1] + i), L::load(view[2] + i)};
-        auto r = L::load(out[0] + i), gr = L::load(out[1] + i), b = L::load(out[2] + i);
-        light<L>(s, g, L::load(on_of + i) != zero, v, r, gr, b);
-        L::store(out[0] + i, r);
-        L::store(out[1] + i, gr);
-        L::store(out[2] + i, b);
-    }
+    light_lanes<L, W>(s, grad, view, on_of, nb, out[0], out[1], out[2]);
     if (packed)
         for (int j = 0; j < count; ++j)
             for (int a = 0; a < 3; ++a) rgb[a][c.lane[j]] = c.rgb[a][j];

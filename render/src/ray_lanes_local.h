@@ -80,6 +80,13 @@ struct ScalarLanes {
         *lo = is_signed ? float(int16_t(u & 0xffffu)) : float(u & 0xffffu);
         *hi = is_signed ? float(int16_t(u >> 16)) : float(u >> 16);
     }
+    /// The two 16-bit samples at sample at + off of base as floats where m holds, else 0.
+    static void gather_pair(const void* base, F at, int32_t off, M m, bool is_signed, F& lo,
+                            F& hi) {
+        int32_t w = 0;
+        if (m) std::memcpy(&w, static_cast<const int16_t*>(base) + int32_t(at) + off, 4);
+        split_pair(&w, is_signed, &lo, &hi);
+    }
 };
 
 #ifdef FATHOM_KERNEL_ARCH

@@ -9,6 +9,7 @@
 #include "ray_traverse_local.h"
 
 #include <cstdint>
+#include <type_traits>
 
 #ifndef FATHOM_KERNEL_NS
 #error "define FATHOM_KERNEL_NS before including ray_march_local.h"
@@ -292,31 +293,164 @@ void gradient_positions(const float* const pos[3], int axis, int side, float (*q
             q[c][l] = pos[c][l] + (c == axis ? (side ? -1.0f : 1.0f) : 0.0f);
 }
 
-/// Blinn–Phong with a headlight (light), from central-difference gradients one voxel apart
-/// through the same sampler, for the lanes with α above the threshold.
-template <class L, class T, int W>
-void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py, const float* pz,
-           const float* mask, float* r, float* g, float* b, uint64_t& slow) {
-    alignas(64) float q[3][W], vp[W], vm[W], grad[3][W];
-    const float* pos[3] = {px, py, pz};
-    for (int axis = 0; axis < 3; ++axis) {
-        for (int side = 0; side < 2; ++side) {
-            gradient_positions<W>(pos, axis, side, q);
-            sample_march<L, T, W>(s, P, q[0], q[1], q[2], mask, side ? vm : vp, slow);
+/// The index in the thread's bricks of the cell at c0 of a brick whose sample (0, 0, 0) is at
+/// `base`, rows `row` samples apart (exact in float).
+template <class F>
+F brick_at(const F c0[3], F row, F base) {
+    return (c0[2] * row + c0[1]) * row + c0[0] + base;
+}
+
+/// The ranges of gradient positions (gradient_range) of the first `batches` batches of lanes,
+/// from their fast ranges lo, hi, their first and last samples and blk_in_brick (`brick`).
+template <class L, int W>
+void gradient_ranges(const float (*lo)[W], const float (*hi)[W], const float (*first)[W],
+                     const float (*last)[W], const float* brick, int batches, float (*glo)[W],
+                     float (*ghi)[W]) {
+    for (int i = 0; i < batches * L::size; i += L::size)
+        for (int a = 0; a < 3; ++a) {
+            auto range_lo = L::load(&lo[a][i]), range_hi = L::load(&hi[a][i]);
+            gradient_range<L>(L::load(brick + i) == L::set(2.0f), L::load(&first[a][i]),
+                              L::load(&last[a][i]), range_lo, range_hi);
+            L::store(&glo[a][i], range_lo);
+            L::store(&ghi[a][i], range_hi);
         }
-        for (int i = 0; i < W; i += L::size)
-            L::store(&grad[axis][i], (L::load(vp + i) - L::load(vm + i)) * L::set(0.5f));
+}
+
+/// The fields of the lanes whose gradients brick_gradients reads, as the step lays them out:
+/// the packet's own arrays, or copies of a brick run's shading lanes packed at the front
+/// (shade_run_step). lo and hi are the ranges of gradient positions (gradient_ranges).
+template <int W>
+struct GradientLanes {
+    const float (*org)[W], (*lo)[W], (*hi)[W], (*first)[W], (*last)[W];
+    const float* pos[3];
+    const float *row, *at;
+};
+
+/// shade's central differences for the lanes of `on` (which must march through level-16
+/// bricks of 16-bit samples with a two-sample apron, a shaded frame's) whose six positions
+/// p ± e_a all lie in their range of gradient positions and need no clamp there: read from
+/// the brick at once, as the blend at p's own cell of its corners' differences (the samples
+/// one voxel beyond and before each corner). That is the difference of the blends at p ± e_a,
+/// whose cells are p's shifted by one sample with the same fractions, up to float rounding
+/// (the differences of integer samples are exact): sixteen x-pair gathers and three blends a
+/// lane instead of six cells' 24 and six blends. Writes grad (physical units per voxel, as
+/// shade) for those lanes of the first `batches` batches and returns their bits.
+template <class L, class T, int W>
+uint32_t brick_gradients(const KernelScene& s, const void* arena, const GradientLanes<W>& g,
+                         const float* on, int batches, float (*grad)[W]) {
+    using F = decltype(L::set(0.0f));
+    constexpr int32_t R = brick_row(16, 2), S = R * R;
+    constexpr int32_t row_off[4] = {0, R, S, S + R};
+    constexpr bool sg = std::is_signed_v<T>;
+    const auto zero = L::set(0.0f), one = L::set(1.0f), scale = L::set(0.5f * s.slope);
+    uint32_t done = 0;
+    for (int b = 0; b < batches; ++b) {
+        const int i = b * L::size;
+        auto ok = L::load(on + i) != zero;
+        F c0[3], f[3];
+        for (int a = 0; a < 3; ++a) {
+            const auto local = L::load(g.pos[a] + i) - L::load(&g.org[a][i]);
+            const auto lower = L::max(L::load(&g.lo[a][i]), L::load(&g.first[a][i]));
+            const auto upper = L::min(L::load(&g.hi[a][i]), L::load(&g.last[a][i]));
+            ok = ok & (local - one >= lower) & (local + one <= upper);
+            c0[a] = L::floor(local);
+            f[a] = local - c0[a];
+        }
+        const uint32_t bits = L::bits(ok);
+        if (bits == 0) continue;
+        done |= bits << i;
+        const F at = brick_at(c0, L::load(g.row + i), L::load(g.at + i));
+        // x[r][j]: sample x − 1 + j of the cell's row r (r = y + 2 z corner bits); ym/yp the
+        // rows before and after the cell in y ([z][x]), zm/zp the slabs before and after in z
+        // ([y][x]). Every read lies in the brick: the ranges keep c0 in [−1, 15].
+        F x[4][4], ym[2][2], yp[2][2], zm[2][2], zp[2][2];
+        for (int r = 0; r < 4; ++r) {
+            L::gather_pair(arena, at, row_off[r] - 1, ok, sg, x[r][0], x[r][1]);
+            L::gather_pair(arena, at, row_off[r] + 1, ok, sg, x[r][2], x[r][3]);
+        }
+        for (int h = 0; h < 2; ++h) {
+            L::gather_pair(arena, at, h * S - R, ok, sg, ym[h][0], ym[h][1]);
+            L::gather_pair(arena, at, h * S + 2 * R, ok, sg, yp[h][0], yp[h][1]);
+            L::gather_pair(arena, at, h * R - S, ok, sg, zm[h][0], zm[h][1]);
+            L::gather_pair(arena, at, h * R + 2 * S, ok, sg, zp[h][0], zp[h][1]);
+        }
+        F d[3][8];
+        for (int c = 0; c < 8; ++c) {
+            const int hx = c & 1, hy = (c >> 1) & 1, hz = c >> 2, r = c >> 1;
+            d[0][c] = x[r][2 + hx] - x[r][hx];
+            d[1][c] = hy ? yp[hz][hx] - x[r - 1][1 + hx] : x[r + 1][1 + hx] - ym[hz][hx];
+            d[2][c] = hz ? zp[hy][hx] - x[r - 2][1 + hx] : x[r + 2][1 + hx] - zm[hy][hx];
+        }
+        for (int a = 0; a < 3; ++a) L::store(&grad[a][i], trilinear_lanes<L>(d[a], f) * scale);
     }
-    for (int i = 0; i < W; i += L::size) {
+    return done;
+}
+
+/// Lights the colours r, g, b of the first `batches` batches of lanes from their gradients,
+/// in the lanes where `mask` is set (light).
+template <class L, int W>
+void light_lanes(const KernelScene& s, const float (*grad)[W], const float* const view[3],
+                 const float* mask, int batches, float* r, float* g, float* b) {
+    for (int i = 0; i < batches * L::size; i += L::size) {
         const decltype(L::set(
             0.0f)) gv[3] = {L::load(&grad[0][i]), L::load(&grad[1][i]), L::load(&grad[2][i])},
-                   view[3] = {L::load(P.view_x + i), L::load(P.view_y + i), L::load(P.view_z + i)};
+                   v[3] = {L::load(view[0] + i), L::load(view[1] + i), L::load(view[2] + i)};
         auto R = L::load(r + i), G = L::load(g + i), B = L::load(b + i);
-        light<L>(s, gv, L::load(mask + i) != L::set(0.0f), view, R, G, B);
+        light<L>(s, gv, L::load(mask + i) != L::set(0.0f), v, R, G, B);
         L::store(r + i, R);
         L::store(g + i, G);
         L::store(b + i, B);
     }
+}
+
+/// Blinn–Phong with a headlight (light), from central-difference gradients one voxel apart
+/// through the same sampler, for the lanes with α above the threshold: read from their bricks
+/// at once where they can be (brick_gradients), else through sample_march.
+template <class L, class T, int W>
+void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* py, const float* pz,
+           const float* mask, float* r, float* g, float* b, uint64_t& slow) {
+    alignas(64) float q[3][W], vp[W], vm[W], grad[3][W] = {};
+    const float* pos[3] = {px, py, pz};
+    uint32_t done = 0;
+    if constexpr (sizeof(T) == 2) {
+        if (P.bricks && s.brick_apron == 2) {
+            alignas(64) float on[W], glo[3][W], ghi[3][W];
+            const auto row16 = L::set(float(brick_row(16, 2)));
+            uint32_t on_bits = 0;
+            for (int i = 0; i < W; i += L::size) {
+                const auto in16 = (L::load(mask + i) != L::set(0.0f)) &
+                                  (L::load(P.blk_in_brick + i) != L::set(0.0f)) &
+                                  (L::load(P.blk_row + i) == row16);
+                L::store(on + i, L::sel(in16, L::set(1.0f), L::set(0.0f)));
+                on_bits |= L::bits(in16) << i;
+            }
+            if (on_bits != 0) {
+                gradient_ranges<L, W>(P.blk_lo, P.blk_hi, P.blk_first, P.blk_last, P.blk_in_brick,
+                                      W / L::size, glo, ghi);
+                const GradientLanes<W> lanes{P.blk_org,  glo,          ghi,       P.blk_first,
+                                             P.blk_last, {px, py, pz}, P.blk_row, P.blk_at};
+                done = brick_gradients<L, T, W>(s, P.bricks->data, lanes, on, W / L::size, grad);
+            }
+        }
+    }
+    const uint32_t rest = lane_bits<L, W>(mask) & ~done;
+    if (rest != 0) {
+        // The others through sample_march.
+        alignas(64) float rest_mask[W];
+        for (int l = 0; l < W; ++l) rest_mask[l] = (rest >> l) & 1 ? 1.0f : 0.0f;
+        for (int axis = 0; axis < 3; ++axis) {
+            for (int side = 0; side < 2; ++side) {
+                gradient_positions<W>(pos, axis, side, q);
+                sample_march<L, T, W>(s, P, q[0], q[1], q[2], rest_mask, side ? vm : vp, slow);
+            }
+            for (int i = 0; i < W; i += L::size)
+                L::store(&grad[axis][i], L::sel(L::load(rest_mask + i) != L::set(0.0f),
+                                                (L::load(vp + i) - L::load(vm + i)) * L::set(0.5f),
+                                                L::load(&grad[axis][i])));
+        }
+    }
+    const float* const view[3] = {P.view_x, P.view_y, P.view_z};
+    light_lanes<L, W>(s, grad, view, mask, W / L::size, r, g, b);
 }
 
 }  // namespace fathom::detail::FATHOM_KERNEL_NS
