@@ -40,7 +40,8 @@ struct FastOptions {
     bool profile = false;    ///< time the skip, sample and shade phases (costs a few %)
     /// Blocks whose nine neighbours across a face are at their own level (level 16, or with
     /// `max` any level) are sampled through bricks: per-thread copies with a one-sample apron
-    /// (256 per thread, 3 MiB of 16-bit samples), so the fast path reaches those faces. false:
+    /// (256 per thread, 3 MiB of 16-bit samples; in shaded frames two samples at level 16, 4
+    /// MiB, so that gradients read from them too), so the fast path reaches those faces. false:
     /// the face and interblock paths there (the same values up to float rounding; for A/B).
     bool bricks = true;
     /// Unshaded, not MIP, 16-bit samples: while every lane of a packet samples a level-16
