@@ -12,7 +12,7 @@ namespace fathom::detail {
 
 /// Samples of apron on each side of a level-16 brick (KernelScene::brick_apron): one, which the
 /// march's cells need; in shaded frames two, for the gradient positions of a brick in a full
-/// neighbourhood (gradient_reach). Coarser bricks keep one. (Unshaded frames keep one: the
+/// neighbourhood (gradient_range). Coarser bricks keep one. (Unshaded frames keep one: the
 /// larger bricks cost 12-28 % of the throughput scenes' time; coarse bricks of two cost the
 /// full body's shaded 30:1 skin frames 2-4 %.)
 constexpr int kApronMax = 2;
@@ -51,7 +51,7 @@ inline int brick_apron_at(const KernelScene& s, int level) {
 }
 
 /// Sets s's level-16 brick apron (1, or 2 in shaded frames, which reach further:
-/// gradient_reach) and the geometry that follows from it.
+/// gradient_range) and the geometry that follows from it.
 inline void set_brick_apron(KernelScene& s, int apron) {
     s.brick_apron = apron;
     s.brick_stride = brick_bytes(apron);

@@ -662,7 +662,7 @@ double FastRenderer::Impl::prepare(const TransferFunction& tf, const RenderSetti
     sc.fade_lo = float(fade.lo);
     sc.fade_scale = fade.hi > fade.lo ? float(1.0 / (fade.hi - fade.lo)) : 1e30f;
     sc.profile = o.profile;
-    // Shaded frames' bricks carry a second apron sample (gradient_reach): another epoch.
+    // Shaded frames' bricks carry a second apron sample (gradient_range): another epoch.
     detail::set_brick_apron(sc, sc.shade ? 2 : 1);
     sc.brick_epoch = o.bricks ? 2 * table_epoch + uint64_t(sc.brick_apron - 1) : 0;
     sc.table_epoch = table_epoch;

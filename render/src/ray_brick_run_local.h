@@ -17,18 +17,6 @@
 
 namespace fathom::detail::FATHOM_KERNEL_NS {
 
-/// Lanes marching through a level-16 brick of 16-bit samples (load_brick_corners's lanes).
-template <class L, int W>
-uint32_t brick16_lanes(const KernelScene& s, const RayPacket<W>& P) {
-    const auto row16 = L::set(float(brick_row(16, s.brick_apron)));
-    uint32_t bits = 0;
-    for (int i = 0; i < W; i += L::size)
-        bits |= L::bits((L::load(P.blk_in_brick + i) != L::set(0.0f)) &
-                        (L::load(P.blk_row + i) == row16))
-                << i;
-    return bits;
-}
-
 /// A level-16 brick lane's cell on one axis at local coordinate `local`: its first sample c0
 /// and fraction f (the position clamped to [first, last], sample_march's operations at level
 /// 16, where blk_inv_f is 1), and whether `local` lies in the fast range [lo, hi].
@@ -128,7 +116,7 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
         // The lanes left (beside a face that blends, or the volume's): their masks in the
         // layout and in the packet.
         alignas(64) float rest_of[W], rest_on[W] = {}, q[3][W], value[2][W];
-        for (int j = 0; j < nb * L::size; ++j) rest_of[j] = (rest >> j) & 1 ? 1.0f : 0.0f;
+        lane_flags<W>(rest, nb * L::size, rest_of);
         for (uint32_t left = rest; left; left &= left - 1) {
             const int j = __builtin_ctz(left);
             rest_on[packed ? c.lane[j] : j] = 1.0f;

@@ -82,6 +82,24 @@ uint32_t face_lanes(const KernelScene& s, const RayPacket<W>& P, uint32_t bits,
     return done;
 }
 
+/// flag[l] = 1 where bit l of `bits` is set, else 0, for the first `count` lanes.
+template <int W>
+inline void lane_flags(uint32_t bits, int count, float* flag) {
+    for (int l = 0; l < count; ++l) flag[l] = (bits >> l) & 1 ? 1.0f : 0.0f;
+}
+
+/// Lanes marching through a level-16 brick of 16-bit samples (load_brick_corners's lanes).
+template <class L, int W>
+uint32_t brick16_lanes(const KernelScene& s, const RayPacket<W>& P) {
+    const auto row16 = L::set(float(brick_row(16, s.brick_apron)));
+    uint32_t bits = 0;
+    for (int i = 0; i < W; i += L::size)
+        bits |= L::bits((L::load(P.blk_in_brick + i) != L::set(0.0f)) &
+                        (L::load(P.blk_row + i) == row16))
+                << i;
+    return bits;
+}
+
 /// Bit l set where lane l's flag is non-zero (one compare and mask move per batch).
 template <class L, int W>
 inline uint32_t lane_bits(const float* flag) {
@@ -339,7 +357,7 @@ template <class L, class T, int W>
 uint32_t brick_gradients(const KernelScene& s, const void* arena, const GradientLanes<W>& g,
                          const float* on, int batches, float (*grad)[W]) {
     using F = decltype(L::set(0.0f));
-    constexpr int32_t R = brick_row(16, 2), S = R * R;
+    constexpr int32_t R = kBrickRow<2>, S = kBrickSlab<2>;
     constexpr int32_t row_off[4] = {0, R, S, S + R};
     constexpr bool sg = std::is_signed_v<T>;
     const auto zero = L::set(0.0f), one = L::set(1.0f), scale = L::set(0.5f * s.slope);
@@ -413,18 +431,12 @@ void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* 
     const float* pos[3] = {px, py, pz};
     uint32_t done = 0;
     if constexpr (sizeof(T) == 2) {
+        // (brick_gradients reads a shaded frame's two-sample-apron bricks.)
         if (P.bricks && s.brick_apron == 2) {
             alignas(64) float on[W], glo[3][W], ghi[3][W];
-            const auto row16 = L::set(float(brick_row(16, 2)));
-            uint32_t on_bits = 0;
-            for (int i = 0; i < W; i += L::size) {
-                const auto in16 = (L::load(mask + i) != L::set(0.0f)) &
-                                  (L::load(P.blk_in_brick + i) != L::set(0.0f)) &
-                                  (L::load(P.blk_row + i) == row16);
-                L::store(on + i, L::sel(in16, L::set(1.0f), L::set(0.0f)));
-                on_bits |= L::bits(in16) << i;
-            }
+            const uint32_t on_bits = lane_bits<L, W>(mask) & brick16_lanes<L, W>(s, P);
             if (on_bits != 0) {
+                lane_flags<W>(on_bits, W, on);
                 gradient_ranges<L, W>(P.blk_lo, P.blk_hi, P.blk_first, P.blk_last, P.blk_in_brick,
                                       W / L::size, glo, ghi);
                 const GradientLanes<W> lanes{P.blk_org,  glo,          ghi,       P.blk_first,
@@ -433,18 +445,24 @@ void shade(const KernelScene& s, RayPacket<W>& P, const float* px, const float* 
             }
         }
     }
-    const uint32_t rest = lane_bits<L, W>(mask) & ~done;
-    if (rest != 0) {
-        // The others through sample_march.
-        alignas(64) float rest_mask[W];
-        for (int l = 0; l < W; ++l) rest_mask[l] = (rest >> l) & 1 ? 1.0f : 0.0f;
+    // The others through sample_march: every shading lane when no brick served one (frames of
+    // coarse blocks), without a mask of their own.
+    alignas(64) float rest_mask[W];
+    const float* rest = mask;
+    if (done != 0) {
+        const uint32_t rest_bits = lane_bits<L, W>(mask) & ~done;
+        lane_flags<W>(rest_bits, W, rest_mask);
+        rest = rest_bits != 0 ? rest_mask : nullptr;
+    }
+    if (rest != nullptr) {
         for (int axis = 0; axis < 3; ++axis) {
             for (int side = 0; side < 2; ++side) {
                 gradient_positions<W>(pos, axis, side, q);
-                sample_march<L, T, W>(s, P, q[0], q[1], q[2], rest_mask, side ? vm : vp, slow);
+                sample_march<L, T, W>(s, P, q[0], q[1], q[2], rest, side ? vm : vp, slow);
             }
+            // (Lanes brick_gradients served keep their gradient.)
             for (int i = 0; i < W; i += L::size)
-                L::store(&grad[axis][i], L::sel(L::load(rest_mask + i) != L::set(0.0f),
+                L::store(&grad[axis][i], L::sel(L::load(rest + i) != L::set(0.0f),
                                                 (L::load(vp + i) - L::load(vm + i)) * L::set(0.5f),
                                                 L::load(&grad[axis][i])));
         }

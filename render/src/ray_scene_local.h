@@ -78,7 +78,7 @@ struct KernelScene {
     /// Identifies the block table the bricks copy, and their apron (brick_cache_local.h);
     /// 0: no bricks.
     uint64_t brick_epoch = 0;
-    /// Samples of apron on each side of a brick: 2 in shaded frames (gradient_reach), else 1;
+    /// Samples of apron on each side of a brick: 2 in shaded frames (gradient_range), else 1;
     /// with it the bytes from one brick to the next (brick_bytes) and, by level, the offset
     /// of sample (0, 0, 0) in a brick (brick_centre), so that entering a block computes
     /// neither. Set together by set_brick_apron (brick_cache_local.h).

@@ -42,7 +42,7 @@ template <int W> struct RayPacket {
     alignas(64) float blk_inv_f[W];
     alignas(64) float blk_row[W];  ///< samples per row of blk_samples (n, or brick_row)
     /// 1 when blk_samples is a brick (brick_acquire), 2 when its gradient positions reach
-    /// beyond the block's box too (gradient_reach).
+    /// beyond the block's box too (gradient_range).
     alignas(64) float blk_in_brick[W];
     alignas(
         64) float blk_at[W];  ///< a 16-bit brick's sample (0, 0, 0): its index in the cache's data
@@ -259,7 +259,9 @@ void cache_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock
             brick_acquire(*P.bricks, s, uint32_t(&e - s.blocks), e.level, &P.blk_samples[l], n);
         const int apron = brick_apron_at(s, e.level);
         P.blk_row[l] = float(brick_row(e.level, apron));
-        P.blk_in_brick[l] = 1;
+        // A shaded frame's level-16 brick whose neighbours are all at level 16 or not resident
+        // (full_neighbourhood) serves gradient positions beyond its box (gradient_range).
+        P.blk_in_brick[l] = apron == 2 && e.full_neighbourhood ? 2 : 1;
         // Exact in float: below kBricks · brick_bytes / 2 < 2^24.
         P.blk_at[l] =
             float(size_t(P.blk_brick[l]) * (s.brick_stride / 2) + s.brick_centre_at[e.level]);
@@ -279,10 +281,6 @@ void cache_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock
             }
         }
     }
-    // In shaded frames a level-16 brick whose neighbours are all at level 16 or not resident
-    // (full_neighbourhood) serves gradient positions beyond its box (gradient_reach).
-    if (P.blk_in_brick[l] != 0 && s.brick_apron == 2 && e.level == 16 && e.full_neighbourhood)
-        P.blk_in_brick[l] = 2;
     P.blk_n[l] = e.level;
     P.blk_full[l] = e.full_neighbourhood != 0;
 }

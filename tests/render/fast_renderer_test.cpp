@@ -537,7 +537,7 @@ TEST(FastRenderer, BricksGiveTheFacePathImage) {
                 if (pool == full.get()) {
                     // Only cells past the volume's own faces are left to the face path; in
                     // shaded frames not the gradients' positions up to a voxel and a half
-                    // beyond a block either (the bricks' second apron sample, gradient_reach:
+                    // beyond a block either (the bricks' second apron sample, gradient_range:
                     // 1.4 % of the samples without it), and those past the volume's faces
                     // clamp in the brick.
                     EXPECT_LT(double(with.slow_samples),
