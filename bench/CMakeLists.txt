@@ -43,3 +43,21 @@ if(FATHOM_PEER_OPENJPH_LIBRARY AND FATHOM_PEER_OPENJPH_INCLUDE_DIR)
   list(APPEND _fathom_peers OpenJPH)
 endif()
 message(STATUS "codec_bench peers: ${_fathom_peers}")
+
+# VolPack's shear-warp renderer on fathom's orbit scene (bench/peers/render_peers.py --volpack;
+# ANCHORS.md "Rendering"). Optional like the codec peers: built only when Debian's
+# libvolpack1-dev is installed.
+find_library(FATHOM_PEER_VOLPACK_LIBRARY NAMES volpack)
+find_path(FATHOM_PEER_VOLPACK_INCLUDE_DIR NAMES volpack.h)
+if(FATHOM_PEER_VOLPACK_LIBRARY AND FATHOM_PEER_VOLPACK_INCLUDE_DIR)
+  add_library(fathom_peer_volpack UNKNOWN IMPORTED)
+  set_target_properties(fathom_peer_volpack PROPERTIES
+    IMPORTED_LOCATION "${FATHOM_PEER_VOLPACK_LIBRARY}"
+    INTERFACE_INCLUDE_DIRECTORIES "${FATHOM_PEER_VOLPACK_INCLUDE_DIR}")
+  add_executable(volpack_peer peers/volpack_peer.cpp)
+  target_link_libraries(volpack_peer PRIVATE fathom_core fathom_warnings fathom_peer_volpack
+                                             CLI11::CLI11 nlohmann_json::nlohmann_json)
+  message(STATUS "volpack_peer: built (VolPack found)")
+else()
+  message(STATUS "volpack_peer: not built (apt-get install libvolpack1-dev)")
+endif()

@@ -21,11 +21,19 @@ sample step equal to the smallest voxel spacing. It prints one line per case and
 VTK composites the TF's linear-RGB colours, like fathom, and its 8-bit frame buffer is encoded
 to sRGB here (fathom's PNGs are sRGB), so the two images are comparable pixel by pixel.
 
+With `--volpack build/release/bench/volpack_peer` it also runs VolPack's shear-warp renderer
+(Debian's libvolpack1-dev; bench/peers/volpack_peer.cpp) on the same scene, one thread as
+VolPack has, with fathom at one thread beside it, and gives VolPack's classification time (its
+cost of a TF change) and its error against fathom's reference (VolPack has no finer setting to
+be its own reference).
+
 Needs Debian's python3-vtk9, python3-numpy and xvfb (VTK's render window needs an X server;
-run it under `xvfb-run -a`). A benchmark for developers, not part of the tests:
+run it under `xvfb-run -a`), unless `--no-vtk`. A benchmark for developers, not part of the
+tests:
 
     xvfb-run -a /usr/bin/python3 bench/peers/render_peers.py build/release/cli/fathom \
-        VOLUME.fvb -o peers/ [--tfs bone,skin] [--sizes 512,1024] [--views 36] [--threads 2]
+        VOLUME.fvb -o peers/ [--tfs bone,skin] [--sizes 512,1024] [--views 36] [--threads 2] \
+        [--volpack build/release/bench/volpack_peer] [--no-vtk] [--unshaded]
 """
 import argparse
 import json
@@ -37,13 +45,19 @@ import subprocess
 import sys
 import time
 
-try:
-    import numpy as np
-    import vtk
-    from vtk.util import numpy_support
-except ImportError as e:
-    sys.exit(f"render_peers.py: {e}: run it with Debian's /usr/bin/python3 after "
-             "`apt-get install python3-vtk9 python3-numpy xvfb`")
+np = vtk = numpy_support = None
+
+
+def load_vtk():
+    """Imports VTK and numpy (only the VTK runs need them)."""
+    global np, vtk, numpy_support
+    try:
+        import numpy as np
+        import vtk
+        from vtk.util import numpy_support
+    except ImportError as e:
+        sys.exit(f"render_peers.py: {e}: run it with Debian's /usr/bin/python3 after "
+                 "`apt-get install python3-vtk9 python3-numpy xvfb`, or pass --no-vtk")
 
 
 def srgb_to_linear(c):
@@ -228,6 +242,18 @@ def fathom_orbit(fathom, fvb, tf, size, threads, views, step, shade, out, extra=
                                               for i in range(views)]
 
 
+def volpack_orbit(peer, nrrd, tf, size, views, err_frames, shade, out):
+    """VolPack's orbit through bench/volpack_peer: its JSON (frame, classification and normal
+    times) and the PNGs of the error frames."""
+    cmd = [peer, nrrd, "--tf", tf, "--size", str(size), "--views", str(views), "-o", out,
+           "--save", ",".join(str(f) for f in err_frames)]
+    if not shade:
+        cmd.append("--unshaded")
+    j = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+    j["png"] = {f: os.path.join(out, f"volpack_{f:03d}.png") for f in err_frames}
+    return j
+
+
 def mean_errors(fathom, images, refs):
     pairs = [compare(fathom, a, b) for a, b in zip(images, refs)]
     return statistics.mean(p[0] for p in pairs), statistics.mean(p[1] for p in pairs)
@@ -245,8 +271,17 @@ def main():
                     help="views of the orbit (evenly spaced) whose errors are measured")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--unshaded", action="store_true")
+    ap.add_argument("--volpack", metavar="VOLPACK_PEER",
+                    help="also run VolPack through this build's bench/volpack_peer (one thread), "
+                         "with fathom at one thread beside it")
+    ap.add_argument("--no-vtk", action="store_true", help="leave VTK out")
     args = ap.parse_args()
-    for what, path in (("FATHOM", args.fathom), ("VOLUME.fvb", args.fvb)):
+    if not args.no_vtk:
+        load_vtk()
+    checks = [("FATHOM", args.fathom), ("VOLUME.fvb", args.fvb)]
+    if args.volpack:
+        checks.append(("VOLPACK_PEER", args.volpack))
+    for what, path in checks:
         if not os.path.isfile(path):
             sys.exit(f"render_peers.py: {what} '{path}' is not a file")
     os.makedirs(args.out, exist_ok=True)
@@ -267,21 +302,28 @@ def main():
             # fathom first, then VTK, then fathom again: the machine's slow spells show.
             fast_ms, fast_png = fathom_orbit(args.fathom, args.fvb, tf, size, args.threads,
                                              args.views, "1vox", shade, os.path.join(d, "fast"))
-            scene = VtkScene(nrrd, tf, size, args.threads, 1.0, shade)
-            vtk_ms = []
-            vtk_png = {}
-            for f, az in enumerate(azimuths):
-                png = os.path.join(d, f"vtk_{f:03d}.png") if f in err_frames else None
-                vtk_ms.append(scene.render(az, png))
-                if png:
-                    vtk_png[f] = png
+            vtk_ms, vtk_png = [], {}
+            if not args.no_vtk:
+                scene = VtkScene(nrrd, tf, size, args.threads, 1.0, shade)
+                for f, az in enumerate(azimuths):
+                    png = os.path.join(d, f"vtk_{f:03d}.png") if f in err_frames else None
+                    vtk_ms.append(scene.render(az, png))
+                    if png:
+                        vtk_png[f] = png
+            volpack = None
+            if args.volpack:
+                volpack = volpack_orbit(args.volpack, nrrd, tf, size, args.views, err_frames,
+                                        shade, d)
+                fast1_ms, _ = fathom_orbit(args.fathom, args.fvb, tf, size, 1, args.views,
+                                           "1vox", shade, os.path.join(d, "fast1"))
             fast2_ms, _ = fathom_orbit(args.fathom, args.fvb, tf, size, args.threads, args.views,
                                        "1vox", shade, os.path.join(d, "fast2"))
-            fine = VtkScene(nrrd, tf, size, args.threads, 0.1, shade)
             vtk_ref = {}
-            for f in err_frames:
-                vtk_ref[f] = os.path.join(d, f"vtkfine_{f:03d}.png")
-                fine.render(azimuths[f], vtk_ref[f])
+            if not args.no_vtk:
+                fine = VtkScene(nrrd, tf, size, args.threads, 0.1, shade)
+                for f in err_frames:
+                    vtk_ref[f] = os.path.join(d, f"vtkfine_{f:03d}.png")
+                    fine.render(azimuths[f], vtk_ref[f])
             ref_png, ref_ms = {}, []
             for f in err_frames:
                 ms, png = fathom_orbit(args.fathom, args.fvb, tf, size, args.threads, 1, "1vox",
@@ -290,28 +332,49 @@ def main():
                 ref_png[f], ref_ms = png[0], ref_ms + ms
             fast_err = mean_errors(args.fathom, [fast_png[f] for f in err_frames],
                                    [ref_png[f] for f in err_frames])
-            vtk_err = mean_errors(args.fathom, [vtk_png[f] for f in err_frames],
-                                  [vtk_ref[f] for f in err_frames])
-            cross = mean_errors(args.fathom, [vtk_png[f] for f in err_frames],
-                                [ref_png[f] for f in err_frames])
             row = {
                 "tf": tf, "size": size, "shade": shade, "views": args.views,
                 "threads": args.threads,
-                "vtk_first_ms": vtk_ms[0], "vtk_ms_median": statistics.median(vtk_ms[1:]),
-                "vtk_ms_min": min(vtk_ms[1:]),
                 "fast_ms_median": statistics.median(fast_ms),
                 "fast_ms_min": min(fast_ms), "fast2_ms_median": statistics.median(fast2_ms),
                 "reference_ms_median": statistics.median(ref_ms),
-                "fast_vs_reference": fast_err, "vtk_vs_vtk_fine": vtk_err,
-                "vtk_vs_fathom_reference": cross,
+                "fast_vs_reference": fast_err,
             }
+            line = (f"{tag}: fathom {row['fast_ms_median']:.1f} / {row['fast2_ms_median']:.1f} ms "
+                    f"({args.threads} threads), dE_RMS/dE6 {fast_err[0]:.2f}/"
+                    f"{100 * fast_err[1]:.2f}%")
+            if not args.no_vtk:
+                vtk_err = mean_errors(args.fathom, [vtk_png[f] for f in err_frames],
+                                      [vtk_ref[f] for f in err_frames])
+                cross = mean_errors(args.fathom, [vtk_png[f] for f in err_frames],
+                                    [ref_png[f] for f in err_frames])
+                row.update({
+                    "vtk_first_ms": vtk_ms[0], "vtk_ms_median": statistics.median(vtk_ms[1:]),
+                    "vtk_ms_min": min(vtk_ms[1:]), "vtk_vs_vtk_fine": vtk_err,
+                    "vtk_vs_fathom_reference": cross,
+                })
+                line += (f"; VTK {row['vtk_ms_median']:.1f} ms (first {vtk_ms[0]:.0f}), ratio "
+                         f"{row['vtk_ms_median'] / row['fast_ms_median']:.1f}x, VTK vs VTK fine "
+                         f"{vtk_err[0]:.2f}/{100 * vtk_err[1]:.2f}%, VTK vs fathom ref "
+                         f"{cross[0]:.2f}/{100 * cross[1]:.2f}%")
+            if volpack:
+                vp_cross = mean_errors(args.fathom, [volpack["png"][f] for f in err_frames],
+                                       [ref_png[f] for f in err_frames])
+                row.update({
+                    "volpack_ms_median": statistics.median(volpack["frames_ms"]),
+                    "volpack_ms_min": min(volpack["frames_ms"]),
+                    "volpack_classify_ms": volpack["classify_ms"],
+                    "volpack_normals_ms": volpack["normals_ms"],
+                    "volpack_vs_fathom_reference": vp_cross,
+                    "fast1_ms_median": statistics.median(fast1_ms),
+                    "fast1_ms_min": min(fast1_ms),
+                })
+                line += (f"; VolPack {row['volpack_ms_median']:.1f} ms (classify "
+                         f"{volpack['classify_ms']:.0f} ms) vs fathom 1 thread "
+                         f"{row['fast1_ms_median']:.1f} ms, VolPack vs fathom ref "
+                         f"{vp_cross[0]:.2f}/{100 * vp_cross[1]:.2f}%")
             results.append(row)
-            print(f"{tag}: VTK {row['vtk_ms_median']:.1f} ms (first {vtk_ms[0]:.0f}), fathom "
-                  f"{row['fast_ms_median']:.1f} / {row['fast2_ms_median']:.1f} ms, ratio "
-                  f"{row['vtk_ms_median'] / row['fast_ms_median']:.1f}x; dE_RMS/dE6: fathom "
-                  f"{fast_err[0]:.2f}/{100 * fast_err[1]:.2f}%, VTK {vtk_err[0]:.2f}/"
-                  f"{100 * vtk_err[1]:.2f}%, VTK vs fathom ref {cross[0]:.2f}/"
-                  f"{100 * cross[1]:.2f}%", flush=True)
+            print(line, flush=True)
     with open(os.path.join(args.out, "results.json"), "w") as f:
         json.dump(results, f, indent=2)
 
