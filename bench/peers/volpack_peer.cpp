@@ -107,7 +107,8 @@ void set_matrix(vpContext* vpc, int which, const double m[4][4]) {
 
 int main(int argc, char** argv) {
     CLI::App app{"VolPack (shear-warp) on fathom's orbit scene, for render_peers.py"};
-    std::string path, tf_name = "bone", out_dir, save_list;
+    std::string path, tf_name = "bone", out_dir;
+    std::vector<int> save;
     int size = 512, views = 36;
     app.add_option("VOLUME", path, "Volume file (fathom unpack's NRRD, or any fathom reads)")
         ->required();
@@ -115,7 +116,9 @@ int main(int argc, char** argv) {
     app.add_option("--size", size, "Image width and height")->check(CLI::Range(16, 4096));
     app.add_option("--views", views, "Views in the orbit")->check(CLI::Range(1, 3600));
     app.add_option("-o,--output", out_dir, "Folder for the saved views")->required();
-    app.add_option("--save", save_list, "Views to write as PNG, e.g. 0,9,18,27 (default: none)");
+    app.add_option("--save", save, "Views to write as PNG, e.g. 0,9,18,27 (default: none)")
+        ->delimiter(',')
+        ->check(CLI::Range(0, 3599));
     bool unshaded = false;
     app.add_flag("--unshaded", unshaded, "The TF colour alone (ambient 1, no diffuse or specular)");
     try {
@@ -138,12 +141,11 @@ int main(int argc, char** argv) {
         FATHOM_THROW_IF(std::max({g.dims.x, g.dims.y, g.dims.z}) > VP_MAX_VOLUME_DIM, Unsupported,
                         "%s: %dx%dx%d: VolPack renders scanlines of at most %d voxels",
                         path.c_str(), g.dims.x, g.dims.y, g.dims.z, VP_MAX_VOLUME_DIM);
-        std::vector<int> save;
-        for (size_t p = 0; p < save_list.size();) {
-            const size_t q = std::min(save_list.find(',', p), save_list.size());
-            save.push_back(std::stoi(save_list.substr(p, q - p)));
-            p = q + 1;
-        }
+        for (const int f : save)
+            FATHOM_THROW_IF(f >= views, InvalidArgument,
+                            "--save: view %d is past the orbit's last (%d); give views below "
+                            "--views",
+                            f, views - 1);
         std::filesystem::create_directories(out_dir);
 
         // Classification bins over the physical range.
