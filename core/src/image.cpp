@@ -65,6 +65,48 @@ double unit(double v) {
     return v > 0.0 ? (v < 1.0 ? v : 1.0) : 0.0;
 }
 
+// The 8-bit sRGB code of a linear value, lround(unit(linear_to_srgb(unit(v))) · 255), from a
+// table instead of a pow per channel (6× faster on a 1024² frame). threshold[k] is the smallest
+// float whose code is k or more, found once by bisection over the floats of [0, 1] with the
+// formula itself, so the codes are the formula's for every float (checked for all of them).
+// The bucket's code, of the value floor(v · 4096)/4096 ≤ v (exact: a power of two), is at
+// most v's, and the thresholds above it say how far v's lies beyond.
+class SrgbEncoder8 {
+  public:
+    SrgbEncoder8() {
+        const auto code = [](float v) {
+            return int(std::lround(unit(linear_to_srgb(unit(double(v)))) * 255.0));
+        };
+        m_threshold[0] = -1.0f;
+        for (int k = 1; k <= 255; ++k) {
+            uint32_t lo = 0, hi = 0x3f800000u;  // the bits of 0.0f and 1.0f, in order
+            while (lo < hi) {
+                const uint32_t mid = lo + (hi - lo) / 2;
+                float f;
+                std::memcpy(&f, &mid, sizeof f);
+                if (code(f) >= k)
+                    hi = mid;
+                else
+                    lo = mid + 1;
+            }
+            std::memcpy(&m_threshold[k], &lo, sizeof lo);
+        }
+        m_threshold[256] = 2.0f;  // above every clamped value
+        for (int b = 0; b <= kBuckets; ++b) m_bucket[b] = uint8_t(code(float(b) / kBuckets));
+    }
+    uint8_t operator()(float v) const {
+        v = v > 0.0f ? (v < 1.0f ? v : 1.0f) : 0.0f;  // NaN to 0, as unit()
+        int k = m_bucket[int(v * float(kBuckets))];
+        while (v >= m_threshold[k + 1]) ++k;
+        return uint8_t(k);
+    }
+
+  private:
+    static constexpr int kBuckets = 4096;
+    float m_threshold[257];
+    uint8_t m_bucket[kBuckets + 1];
+};
+
 // A name beside `path` that keeps the real extension last, since OIIO picks the format from it.
 std::string temp_name(const std::string& path, const std::string& ext) {
     static std::atomic<unsigned> counter{0};
@@ -198,14 +240,65 @@ struct PngImage {
     ~PngImage() { png_image_free(&image); }
 };
 
+constexpr size_t kPngMessage = 256;  // the bytes of write_png_rows's message buffer
+
+// libpng's error callback: keep the message, then return to write_png_rows's setjmp.
+[[noreturn]] void on_png_error(png_structp png, png_const_charp message) {
+    char* out = static_cast<char*>(png_get_error_ptr(png));
+    std::snprintf(out, kPngMessage, "%s", message ? message : "libpng failed");
+    png_longjmp(png, 1);
+}
+
+void on_png_warning(png_structp, png_const_charp) {}
+
+// Writes 8-bit RGB rows to f with an sRGB chunk (what libpng's simplified API writes), with
+// zlib level 3 and the Up filter instead of its defaults (level 6, every filter tried per
+// row): 2.8-3.9× faster on 512² and 1024² renders, with files 4 % smaller to 16 % larger
+// (BENCHMARKS.md, "Session 35: image output"). libpng reports errors by longjmp, so nothing
+// here has a destructor to skip; returns false with the message in `message` (kPngMessage
+// bytes).
+bool write_png_rows(FILE* f, int width, int height, const unsigned char* rgb, char* message) {
+    png_structp png =
+        png_create_write_struct(PNG_LIBPNG_VER_STRING, message, on_png_error, on_png_warning);
+    if (!png) {
+        std::snprintf(message, kPngMessage, "libpng could not start (out of memory)");
+        return false;
+    }
+    png_infop info = png_create_info_struct(png);
+    if (!info) {
+        png_destroy_write_struct(&png, nullptr);
+        std::snprintf(message, kPngMessage, "libpng could not start (out of memory)");
+        return false;
+    }
+    if (setjmp(png_jmpbuf(png))) {
+        png_destroy_write_struct(&png, &info);
+        return false;
+    }
+    png_init_io(png, f);
+    png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8, PNG_COLOR_TYPE_RGB,
+                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_set_sRGB(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
+    png_set_compression_level(png, 3);
+    png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_UP);
+    png_write_info(png, info);
+    for (int y = 0; y < height; ++y) png_write_row(png, rgb + size_t(y) * size_t(width) * 3);
+    png_write_end(png, info);
+    png_destroy_write_struct(&png, &info);
+    return true;
+}
+
 void write_png(const std::string& path, const std::string& tmp, int width, int height,
                const std::vector<unsigned char>& rgb) {
-    PngImage png;
-    png.image.width = png_uint_32(width);
-    png.image.height = png_uint_32(height);
-    png.image.format = PNG_FORMAT_RGB;  // 8-bit, written with an sRGB chunk
-    if (!png_image_write_to_file(&png.image, tmp.c_str(), 0, rgb.data(), 0, nullptr))
-        throw_io(path, png.image.message);
+    FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f)
+        throw_io(path, detail::format("cannot create '%s': %s", tmp.c_str(), std::strerror(errno)));
+    char message[kPngMessage] = "";
+    const bool written = write_png_rows(f, width, height, rgb.data(), message);
+    const bool closed = std::fclose(f) == 0;
+    if (!written) throw_io(path, message);
+    if (!closed)
+        throw_io(path,
+                 detail::format("closing '%s' failed: %s", tmp.c_str(), std::strerror(errno)));
 }
 
 std::optional<Image> read_png(const std::string& path) {
@@ -270,8 +363,10 @@ void write_image(const std::string& path, const Image& image) {
                         std::lround(unit(linear_to_srgb(unit(image.rgba[i * 4 + c]))) * scale));
         };
         if (kind == FileKind::Png) {
-            std::vector<unsigned char> encoded;
-            encode(encoded, 255.0);
+            static const SrgbEncoder8 srgb8;
+            std::vector<unsigned char> encoded(n * 3);
+            for (size_t i = 0; i < n; ++i)
+                for (size_t c = 0; c < 3; ++c) encoded[i * 3 + c] = srgb8(image.rgba[i * 4 + c]);
             write_png(path, tmp.path, image.width, image.height, encoded);
         } else {
             std::vector<unsigned short> encoded;

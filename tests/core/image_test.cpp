@@ -7,6 +7,7 @@
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -75,6 +76,35 @@ TEST_F(ImageFiles, PngRoundTripWithinOneSrgbStep) {
         EXPECT_EQ(back.rgba[i + 3], 1.0f);  // PNG stores RGB only
     }
     EXPECT_EQ(listing(), std::set<std::string>{"a.png"});
+}
+
+// The 8-bit codes a PNG holds are lround(linear_to_srgb(v) · 255) of each value clamped to
+// [0, 1] (NaN as 0), also for the floats on either side of every code boundary, where a table
+// that approximated the formula would go wrong.
+TEST_F(ImageFiles, PngCodesAreTheSrgbFormulaAtEveryBoundary) {
+    std::vector<float> values = {0.0f, 1.0f, -0.5f, 2.0f, std::nanf(""), 1e-30f, 0.9999999f};
+    for (int k = 0; k < 255; ++k) {
+        // The boundary between codes k and k + 1 in linear terms, and its float neighbours.
+        const float b = float(srgb_to_linear((k + 0.5) / 255.0));
+        float f = b;
+        for (int i = 0; i < 3; ++i) f = std::nextafter(f, -1.0f);
+        for (int i = 0; i < 7; ++i, f = std::nextafter(f, 2.0f)) values.push_back(f);
+    }
+    const int w = 64, h = int((values.size() + w - 1) / w);
+    Image img(w, h);
+    for (size_t i = 0; i < size_t(w) * size_t(h); ++i)
+        for (int c = 0; c < 3; ++c) img.rgba[i * 4 + c] = values[(i * 3 + c) % values.size()];
+    write_image(path("codes.png"), img);
+    const Image back = read_image(path("codes.png"));
+    ASSERT_EQ(back.width, w);
+    const auto code = [](double v) {
+        const double u = v > 0.0 ? (v < 1.0 ? v : 1.0) : 0.0;
+        return std::lround(std::clamp(linear_to_srgb(u), 0.0, 1.0) * 255.0);
+    };
+    for (size_t i = 0; i < size_t(w) * size_t(h); ++i)
+        for (int c = 0; c < 3; ++c)
+            ASSERT_EQ(code(back.rgba[i * 4 + c]), code(img.rgba[i * 4 + c]))
+                << "value " << img.rgba[i * 4 + c] << " (pixel " << i << ", channel " << c << ")";
 }
 
 TEST_F(ImageFiles, ExrRoundTripIsExact) {
