@@ -109,8 +109,9 @@ Command add_render(CLI::App& app) {
     sub->add_flag("--no-bricks", o->no_bricks,
                   "Fast renderer: sample near block faces through the face and interblock "
                   "paths instead of per-thread bricks (block copies with an apron of one or, "
-                  "when shading, two samples from neighbours at the same level); the same "
-                  "image up to float rounding, for A/B timing");
+                  "when shading, two samples from neighbours at the same level, or with "
+                  "--interp nearest at any level); the same image up to float rounding, for A/B "
+                  "timing");
     sub->add_flag("--view-lod", o->view_lod,
                   "With --budget: select the levels for this view: down-weight upgrades finer "
                   "than a pixel, skip blocks outside the view and (--lod tf) weigh each block by "

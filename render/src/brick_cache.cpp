@@ -37,10 +37,31 @@ int victim(BrickCache& c) {
     return 0;
 }
 
+/// Writes into `grid` (a 16³ block in level-16 layout) the voxels of coarse block e (level m <
+/// 16) that a level-16 brick's apron reads across the side d (−1, 0, +1 per axis): per axis the
+/// last `depth` voxels, all 16 or the first `depth`, each the nearest coarse sample of its
+/// voxel (pool_voxel, the nearest-block access of a full-resolution block).
+template <class T>
+void expand_coarse(const KernelBlock& e, const int d[3], int depth, T* grid) {
+    const int m = e.level, half = (16 / m) / 2;
+    const T* src = static_cast<const T*>(e.samples);
+    int lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = d[a] < 0 ? 16 - depth : 0;
+        hi[a] = d[a] > 0 ? depth : 16;
+    }
+    const auto coarse = [&](int v) { return std::min(m - 1, (v + half) >> e.shift); };
+    for (int z = lo[2]; z < hi[2]; ++z)
+        for (int y = lo[1]; y < hi[1]; ++y)
+            for (int x = lo[0]; x < hi[0]; ++x)
+                grid[(z * 16 + y) * 16 + x] = src[(coarse(z) * m + coarse(y)) * m + coarse(x)];
+}
+
 /// Fills `out` (origin at sample (0, 0, 0)) from block b (level n) and its neighbours across
 /// the open sides: a neighbour's samples at the same level, or at level 16 a non-resident
-/// neighbour's mean (a stored value, BlockPool::mean, so the apron holds it exactly), kApron
-/// samples deep (fewer for a block of fewer samples). Rows are n + 2 kApron samples apart.
+/// neighbour's mean (a stored value, BlockPool::mean, so the apron holds it exactly) and, with
+/// nearest-block access, a coarse neighbour's nearest samples (expand_coarse), kApron samples
+/// deep (fewer for a block of fewer samples). Rows are n + 2 kApron samples apart.
 template <class T, int n, int kApron>
 void build(const KernelScene& s, uint32_t b, T* out) {
     const int bx = s.blocks_dim[0], by = s.blocks_dim[1];
@@ -73,6 +94,13 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                     // A stored value already (BlockPool::mean): exact in T.
                     value[dz + 1][dy + 1][dx + 1] = T(e.mean_stored);
                     fill[dz + 1][dy + 1][dx + 1] = true;
+                } else if constexpr (n == 16) {
+                    // Only nearest-block access opens a level-16 side toward a coarse block
+                    // (build_kernel_blocks): its apron holds that block's nearest samples.
+                    static thread_local std::unique_ptr<T[]> expanded(new T[27 * 4096]);
+                    T* grid = expanded.get() + size_t((dz + 1) * 9 + (dy + 1) * 3 + dx + 1) * 4096;
+                    expand_coarse<T>(e, d, depth, grid);
+                    src[dz + 1][dy + 1][dx + 1] = grid;
                 }
             }
     // Every source line first, so that their misses overlap instead of each row waiting on

@@ -371,7 +371,10 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
             // A side opens for bricks when the nine blocks across it are at this block's level:
             // every mode is then trilinear over the voxel grid at level 16, and `max` over the
             // blocks' common sample grid at any level. At level 16 a non-resident neighbour
-            // counts as its mean at full resolution in every mode, so it opens a side too.
+            // counts as its mean at full resolution in every mode, so it opens a side too. With
+            // nearest-block access a level-16 block is trilinear over nearest-block voxels
+            // whatever its neighbours' levels (voxel_trilinear), so every side opens, the
+            // apron holding a coarse neighbour's nearest samples (brick_cache.cpp).
             // Below 16 (`max`) a side whose face neighbour is at the block's level may open too,
             // when each other block across it is in the apron or weighs nothing where the brick
             // serves (max_brick_sides).
@@ -399,7 +402,7 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
                             r[v] += dv;
                             const int lv = level_at(r);
                             if (lv < 0) continue;
-                            all = lv == level || (level == 16 && lv == 0);
+                            all = lv == level || (level == 16 && (lv == 0 || nearest));
                         }
                     if (all) open |= detail::brick_side(a, side == 1);
                 }

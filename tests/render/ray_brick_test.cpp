@@ -160,7 +160,10 @@ TEST(RayBrick, MarchAndGradientSamplesAreTheInterblockFunction) {
         test::packed_phantom({72, 68, 70}, {8, 8, 8}, test::scratch_dir("brick") + "/mixed.fvb"));
     const BlockGrid& g = r.grid();
     std::mt19937 rng(5);
-    for (InterblockMode mode : {InterblockMode::Min, InterblockMode::Split, InterblockMode::Max}) {
+    // Nearest-block access opens a level-16 brick's sides toward coarse blocks too, its apron
+    // holding their nearest samples.
+    for (InterblockMode mode : {InterblockMode::Nearest, InterblockMode::Min, InterblockMode::Split,
+                                InterblockMode::Max}) {
         for (int pattern = 0; pattern < 4; ++pattern) {
             const int coarse[4] = {4, 2, 8, 1};
             BlockPool pool(r);
@@ -176,7 +179,7 @@ TEST(RayBrick, MarchAndGradientSamplesAreTheInterblockFunction) {
             for (int apron : {1, 2}) {
                 const int opened = check_pool(r, pool, mode, apron, 300, 0.05,
                                               "pattern " + std::to_string(pattern), rng);
-                if (mode == InterblockMode::Max) {
+                if (mode == InterblockMode::Max || mode == InterblockMode::Nearest) {
                     EXPECT_GT(opened, 0) << "no brick opened a side";
                 }
             }
