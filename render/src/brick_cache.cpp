@@ -97,7 +97,7 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                 } else if constexpr (n == 16) {
                     // Only nearest-block access opens a level-16 side toward a coarse block
                     // (build_kernel_blocks): its apron holds that block's nearest samples.
-                    static thread_local std::unique_ptr<T[]> expanded(new T[27 * 4096]);
+                    static thread_local std::unique_ptr<T[]> expanded(new T[27 * 4096]());
                     T* grid = expanded.get() + size_t((dz + 1) * 9 + (dy + 1) * 3 + dx + 1) * 4096;
                     expand_coarse<T>(e, d, depth, grid);
                     src[dz + 1][dy + 1][dx + 1] = grid;
