@@ -69,8 +69,10 @@ void check(vpContext* vpc, vpResult r, const char* what) {
 std::vector<Voxel> make_voxels(const fathom::Volume& v, double lo, double bin_width) {
     const auto& g = v.geometry();
     const int nx = g.dims.x, ny = g.dims.y, nz = g.dims.z;
-    std::vector<double> phys(v.voxel_count());
-    for (size_t n = 0; n < phys.size(); ++n) phys[n] = v.rescale.to_physical(v.stored(n));
+    // Physical values once, as floats (exact for 16-bit stored values with a whole slope and
+    // intercept, and half the memory of doubles for a 512³ volume).
+    std::vector<float> phys(v.voxel_count());
+    for (size_t n = 0; n < phys.size(); ++n) phys[n] = float(v.rescale.to_physical(v.stored(n)));
     std::vector<Voxel> out(v.voxel_count());
     const auto at = [&](int i, int j, int k) {
         i = std::clamp(i, 0, nx - 1);
@@ -149,12 +151,7 @@ int main(int argc, char** argv) {
         std::filesystem::create_directories(out_dir);
 
         // Classification bins over the physical range.
-        double lo = 1e300, hi = -1e300;
-        for (size_t n = 0; n < v.voxel_count(); ++n) {
-            const double p = v.rescale.to_physical(v.stored(n));
-            lo = std::min(lo, p);
-            hi = std::max(hi, p);
-        }
+        const auto [lo, hi] = v.physical_range();
         const double bin_width = std::max(hi - lo, 1.0) / (kBins - 1);
         auto t0 = std::chrono::steady_clock::now();
         std::vector<Voxel> voxels = make_voxels(v, lo, bin_width);

@@ -40,21 +40,21 @@ int victim(BrickCache& c) {
 /// Writes into `grid` (a 16³ block in level-16 layout) the voxels of coarse block e (level m <
 /// 16) that a level-16 brick's apron reads across the side d (−1, 0, +1 per axis): per axis the
 /// last `depth` voxels, all 16 or the first `depth`, each the nearest coarse sample of its
-/// voxel (pool_voxel, the nearest-block access of a full-resolution block).
+/// voxel (KernelBlock::nearest_sample, as pool_voxel reads it).
 template <class T>
 void expand_coarse(const KernelBlock& e, const int d[3], int depth, T* grid) {
-    const int m = e.level, half = (16 / m) / 2;
+    const int m = e.level;
     const T* src = static_cast<const T*>(e.samples);
     int lo[3], hi[3];
     for (int a = 0; a < 3; ++a) {
         lo[a] = d[a] < 0 ? 16 - depth : 0;
         hi[a] = d[a] > 0 ? depth : 16;
     }
-    const auto coarse = [&](int v) { return std::min(m - 1, (v + half) >> e.shift); };
     for (int z = lo[2]; z < hi[2]; ++z)
         for (int y = lo[1]; y < hi[1]; ++y)
             for (int x = lo[0]; x < hi[0]; ++x)
-                grid[(z * 16 + y) * 16 + x] = src[(coarse(z) * m + coarse(y)) * m + coarse(x)];
+                grid[(z * 16 + y) * 16 + x] =
+                    src[(e.nearest_sample(z) * m + e.nearest_sample(y)) * m + e.nearest_sample(x)];
 }
 
 /// Fills `out` (origin at sample (0, 0, 0)) from block b (level n) and its neighbours across

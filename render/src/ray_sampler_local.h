@@ -77,10 +77,9 @@ inline const KernelBlock& block_at(const KernelScene& s, int bx, int by, int bz)
 template <class T> float pool_voxel(const KernelScene& s, int i, int j, int k) {
     const KernelBlock& e = block_at(s, i >> 4, j >> 4, k >> 4);
     if (e.level == 0) return e.mean_stored;
-    const int n = e.level, half = (16 / n) / 2;
-    const int x = imin(n - 1, ((i & 15) + half) >> e.shift);
-    const int y = imin(n - 1, ((j & 15) + half) >> e.shift);
-    const int z = imin(n - 1, ((k & 15) + half) >> e.shift);
+    const int n = e.level;
+    const int x = e.nearest_sample(i & 15), y = e.nearest_sample(j & 15),
+              z = e.nearest_sample(k & 15);
     return float(static_cast<const T*>(e.samples)[(z * n + y) * n + x]);
 }
 

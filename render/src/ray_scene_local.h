@@ -31,8 +31,9 @@ struct KernelBlock {
     /// for its mean.
     uint8_t full_neighbourhood = 0;
     /// The sides (brick_side bits) whose nine neighbours across are all at this block's level
-    /// (level 16, or with `max` any level), where the blend is trilinear over the blocks'
-    /// common sample grid and a brick's apron lets the fast path run up to the face. 0: none.
+    /// (level 16, or with `max` any level; at level 16 with `nearest`, any level), where the
+    /// blend is trilinear over the blocks' common sample grid (or the nearest-block voxels) and
+    /// a brick's apron lets the fast path run up to the face. 0: none.
     uint8_t brick_open = 0;
     /// Through a brick, the sides (brick_side bits) whose clamp band (a fast range reaching
     /// past the block's last sample toward a face) is cut back to the block's own samples:
@@ -40,6 +41,12 @@ struct KernelBlock {
     /// stands for. (Blocks not resident blend in as their mean within half a voxel of a face,
     /// as full-resolution ones do, so they no longer make such a band themselves.)
     uint8_t brick_clip = 0;
+    /// The sample of a resident block nearest its local voxel v (0..15) on one axis: sample s
+    /// sits on voxel s·16/level (the nearest-block voxel, BlockPool::voxel).
+    int nearest_sample(int v) const {
+        const int s = (v + ((16 / level) >> 1)) >> shift;
+        return s < level - 1 ? s : level - 1;
+    }
 };
 
 /// TF tables: per step factor 2^k (k = 0..4) and one uncorrected (k = 5, for MIP), each
