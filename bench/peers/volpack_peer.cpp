@@ -130,6 +130,11 @@ int main(int argc, char** argv) {
     }
     try {
         const fathom::TransferFunction tf = fathom::TransferFunction::load(tf_name);
+        // The peer links fathom_core only, whose readers take plain volumes.
+        FATHOM_THROW_IF(std::filesystem::path(path).extension() == ".fvb", Unsupported,
+                        "%s: a .fvb; give the peer `fathom unpack %s --level 16 -o FILE.nrrd`'s "
+                        "output (render_peers.py does)",
+                        path.c_str(), path.c_str());
         const fathom::Volume v = fathom::read_volume(path);
         const auto& g = v.geometry();
         const Vec3d dims(g.dims.x, g.dims.y, g.dims.z);
