@@ -9,6 +9,7 @@
 #include <x86intrin.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -203,6 +204,38 @@ namespace detail {
 
 namespace {
 
+/// The levels of block c's 3×3×3 neighbourhood (0: not resident), read once: −1 outside the
+/// grid. Called with grid coordinates within one block of c.
+class NeighbourLevels {
+  public:
+    NeighbourLevels(const BlockPool& pool, const Vec3i& c) : m_c(c) {
+        const BlockGrid& g = pool.grid();
+        for (int dz = -1; dz <= 1; ++dz)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx) {
+                    const int x = c.x + dx, y = c.y + dy, z = c.z + dz;
+                    const bool in = x >= 0 && y >= 0 && z >= 0 && x < g.blocks.x &&
+                                    y < g.blocks.y && z < g.blocks.z;
+                    m_level[slot(dx, dy, dz)] = int8_t(in ? pool.level(g.index(x, y, z)) : -1);
+                }
+    }
+    int operator()(const Vec3i& q) const {
+        return m_level[slot(q.x - m_c.x, q.y - m_c.y, q.z - m_c.z)];
+    }
+    /// Whether every block of the neighbourhood in the grid is at c's level.
+    bool uniform() const {
+        const int lc = m_level[slot(0, 0, 0)];
+        for (const int8_t l : m_level)
+            if (l >= 0 && l != lc) return false;
+        return true;
+    }
+
+  private:
+    static int slot(int dx, int dy, int dz) { return (dx + 1) + 3 * (dy + 1) + 9 * (dz + 1); }
+    Vec3i m_c;
+    int8_t m_level[27];
+};
+
 /// Per axis and side, how far from block c's faces its fast range must stay so that there the
 /// interblock sum is exactly c's own value. A neighbour b = c + s (s ∈ {−1,0,1}³; one not
 /// resident counts as its mean) has non-zero weight only where, along every axis a it differs on, p
@@ -210,39 +243,53 @@ namespace {
 /// on c's side (min distance: the pair's smaller δ). Keeping p out of that zone on any one of its
 /// axes excludes b, so each neighbour that is not yet excluded shrinks the axis where its zone is
 /// shallowest: face neighbours first (they fix c's own zones), then edges, then corners.
-void fast_depths(const BlockPool& pool, InterblockMode mode, const Vec3i& c, double depth[3][2]) {
-    const BlockGrid& g = pool.grid();
+/// `level_at` holds c's neighbourhood.
+void fast_depths(InterblockMode mode, const Vec3i& c, const NeighbourLevels& level_at,
+                 double depth[3][2]) {
     for (int a = 0; a < 3; ++a) depth[a][0] = depth[a][1] = 0;
-    const auto level_at = [&](const Vec3i& q) { return pool.level(g.index(q.x, q.y, q.z)); };
-    for (int order = 1; order <= 3; ++order)
-        for (int code = 0; code < 27; ++code) {
-            const Vec3i s{code % 3 - 1, (code / 3) % 3 - 1, code / 9 - 1};
-            if (std::abs(s.x) + std::abs(s.y) + std::abs(s.z) != order) continue;
-            const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
-            if (b.x < 0 || b.y < 0 || b.z < 0 || b.x >= g.blocks.x || b.y >= g.blocks.y || b.z >= g.blocks.z) continue;
-            const int lb = level_at(b);  // not resident (0): its mean, δ = ½ (pair_mode)
-            bool excluded = false;
-            int best_axis = -1;
-            double best = 1e300;
-            for (int a = 0; a < 3 && !excluded; ++a) {
-                if (s[a] == 0) continue;
-                Vec3i near = b;
-                near[a] = c[a];
-                const int ln = level_at(near);
-                // The near block of the pair faces b across its high (s = +1) or low face.
-                double d = s[a] > 0 ? interblock_delta_high(ln) : interblock_delta_low(ln);
-                if (pair_mode(mode, ln, lb) == InterblockMode::Min)
-                    d = std::min(d,
-                                 s[a] > 0 ? interblock_delta_low(lb) : interblock_delta_high(lb));
-                const int side = s[a] > 0 ? 1 : 0;
-                if (d <= depth[a][side]) excluded = true;
-                else if (d < best) {
-                    best = d;
-                    best_axis = a;
-                }
+    // Most blocks (air, and what the TF hides) lie among blocks at their own level. Then each
+    // edge or corner neighbour's zone along its first differing axis is the face neighbour's
+    // there, so it is excluded: only the face neighbours count, and the loop below is left
+    // with them alone.
+    // The 26 neighbours' offsets, faces first, then edges, then corners.
+    static const auto offsets = [] {
+        std::array<Vec3i, 26> o{};
+        int i = 0;
+        for (int order = 1; order <= 3; ++order)
+            for (int code = 0; code < 27; ++code) {
+                const Vec3i s{code % 3 - 1, (code / 3) % 3 - 1, code / 9 - 1};
+                if (std::abs(s.x) + std::abs(s.y) + std::abs(s.z) == order) o[size_t(i++)] = s;
             }
-            if (!excluded && best_axis >= 0) depth[best_axis][s[best_axis] > 0 ? 1 : 0] = best;
+        return o;
+    }();
+    const int count = level_at.uniform() ? 6 : 26;
+    for (int i = 0; i < count; ++i) {
+        const Vec3i& s = offsets[size_t(i)];
+        const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
+        const int lb = level_at(b);  // not resident (0): its mean, δ = ½ (pair_mode)
+        if (lb < 0) continue;        // outside the grid
+        bool excluded = false;
+        int best_axis = -1;
+        double best = 1e300;
+        for (int a = 0; a < 3 && !excluded; ++a) {
+            if (s[a] == 0) continue;
+            Vec3i near = b;
+            near[a] = c[a];
+            const int ln = level_at(near);
+            // The near block of the pair faces b across its high (s = +1) or low face.
+            double d = s[a] > 0 ? interblock_delta_high(ln) : interblock_delta_low(ln);
+            if (pair_mode(mode, ln, lb) == InterblockMode::Min)
+                d = std::min(d, s[a] > 0 ? interblock_delta_low(lb) : interblock_delta_high(lb));
+            const int side = s[a] > 0 ? 1 : 0;
+            if (d <= depth[a][side])
+                excluded = true;
+            else if (d < best) {
+                best = d;
+                best_axis = a;
+            }
         }
+        if (!excluded && best_axis >= 0) depth[best_axis][s[best_axis] > 0 ? 1 : 0] = best;
+    }
 }
 
 }  // namespace
@@ -341,7 +388,7 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
                 // A block that is not resident blends too (its mean, δ = ½): gradients sample
                 // it within half a voxel of a resident neighbour.
                 double depth[3][2];
-                fast_depths(pool, interp, c, depth);
+                fast_depths(interp, c, NeighbourLevels(pool, c), depth);
                 for (int a = 0; a < 3; ++a) {
                     e.fast_lo[a] = c[a] > 0 ? -0.5f + float(depth[a][0]) : -kInf;
                     e.fast_hi[a] = c[a] + 1 < g.blocks[a] ? 15.5f - float(depth[a][1]) : kInf;
@@ -381,11 +428,7 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
             // A one-voxel block never does: its sample blends from the block's centre (δ = 8),
             // not from the voxel s·16/n = 0 where a brick's cells would put it.
             if ((level != 16 && interp != InterblockMode::Max) || level == 1) continue;
-            const auto level_at = [&](const Vec3i& r) {
-                for (int a = 0; a < 3; ++a)
-                    if (r[a] < 0 || r[a] >= g.blocks[a]) return -1;
-                return int(blocks[g.index(r.x, r.y, r.z)].level);
-            };
+            const NeighbourLevels level_at(pool, c);
             uint8_t open = 0, face = 0;
             for (int a = 0; a < 3; ++a)
                 for (int side = 0; side < 2; ++side) {

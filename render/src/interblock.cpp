@@ -32,13 +32,6 @@ const char* interblock_mode_name(InterblockMode m) {
 // A one-voxel block (level 1) is constant, so its sample may as well sit at the block centre:
 // δ = 8 on both sides keeps every interblock region within half a block of its face. At the far
 // edge of the volume the last sample may sit further in; that face has no neighbour.
-double interblock_delta_low(int level) {
-    return level == 1 ? 8.0 : 0.5;
-}
-double interblock_delta_high(int level) {
-    return level == 1 ? 8.0 : (level == 0 ? 0.5 : 16.0 / level - 0.5);
-}
-
 double sample_block(const BlockPool& pool, size_t b, const Vec3d& local) {
     const int n = pool.level(b);
     if (n == 0) return pool.mean(b);
@@ -70,10 +63,6 @@ double edge_weight(InterblockMode mode, double x, double da, double db) {
 }
 
 }  // namespace
-
-InterblockMode pair_mode(InterblockMode mode, int la, int lb) {
-    return la == 0 || lb == 0 ? InterblockMode::Min : mode;
-}
 
 double pair_edge_weight(InterblockMode mode, int la, int lb, double x) {
     return edge_weight(pair_mode(mode, la, lb), x, interblock_delta_high(la),

@@ -23,8 +23,12 @@ const char* interblock_mode_name(InterblockMode m);
 /// faces: 0.5 and 16/level − 0.5 (samples on voxels s·16/level); 8 for a one-voxel block; 0.5
 /// for a block that is not resident (level 0), which blends in as its mean beside a
 /// full-resolution block (pair_edge_weight).
-double interblock_delta_low(int level);
-double interblock_delta_high(int level);
+inline double interblock_delta_low(int level) {
+    return level == 1 ? 8.0 : 0.5;
+}
+inline double interblock_delta_high(int level) {
+    return level == 1 ? 8.0 : (level == 0 ? 0.5 : 16.0 / level - 0.5);
+}
 
 /// Grid coordinates of the block holding the voxel nearest p (continuous voxel index, clamped
 /// into the volume): the block nearest-block access reads, and the home of every blend.
@@ -56,7 +60,9 @@ double sample_interblock(const BlockPool& pool, const Vec3d& p, InterblockMode m
 /// The mode a pair of blocks at levels la (lower) and lb (upper) blends by: `mode`, or minimum
 /// distance when either is not resident (level 0, δ = ½), so that a block not resident
 /// reaches half a voxel into its neighbour whatever the neighbour's level.
-InterblockMode pair_mode(InterblockMode mode, int la, int lb);
+inline InterblockMode pair_mode(InterblockMode mode, int la, int lb) {
+    return la == 0 || lb == 0 ? InterblockMode::Min : mode;
+}
 
 /// The weight of the upper block of such a pair for x voxels above their face: DESIGN.md's
 /// edge weight of pair_mode between −δ_high(la) and +δ_low(lb) (clamp(x + ½, 0, 1) beside a
