@@ -24,6 +24,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <future>
 #include <memory>
 
 #include <unistd.h>
@@ -255,13 +256,26 @@ Command add_render(CLI::App& app) {
                 if (fast) renderer = std::make_unique<FastRenderer>(*pool);
 
                 nlohmann::json frame_stats = nlohmann::json::array();
-                Image img;         // reused between the frames of an orbit
-                LodSelection sel;  // likewise
-                nlohmann::json j;
                 // An orbit's frames show progress on a terminal's stderr when stdout, where
                 // each frame's line goes, is not that terminal (batch mode: stdout to a file).
                 std::unique_ptr<Progress> progress;
                 if (frames > 1 && ::isatty(1) != 1) progress = std::make_unique<Progress>("frames");
+                // An orbit writes frame f while frame f + 1 renders (an image's encoding is one
+                // thread's work, rendering is every thread's): two images take turns, and a
+                // frame's line is printed once its file is in place.
+                Image images[2];            // reused between the frames of an orbit
+                LodSelection sel;           // likewise
+                std::future<void> writing;  // the previous frame's write
+                std::string written;        // its line
+                int written_frames = 0;     // frames whose files are in place, that one too
+                const auto finish_write = [&] {
+                    if (!writing.valid()) return;
+                    writing.get();  // its error, if any, ends the command here
+                    std::fputs(written.c_str(), stdout);
+                    std::fflush(stdout);  // a log file follows the orbit frame by frame
+                    if (progress) progress->update(double(written_frames), double(frames));
+                };
+                nlohmann::json j;
                 for (int f = 0; f < frames; ++f) {
                     const double az = o->azimuth + 360.0 * f / frames;
                     Camera cam;
@@ -277,6 +291,7 @@ Command add_render(CLI::App& app) {
                                             o->perspective > 0 ? o->perspective : 30,
                                             double(s.width) / double(s.height));
                     }
+                    Image& img = images[f & 1];
                     RenderStats stats;
                     FastStats fs;
                     nlohmann::json fj;
@@ -338,7 +353,6 @@ Command add_render(CLI::App& app) {
                         std::snprintf(idx, sizeof idx, "_%03d", f);
                         out = out.substr(0, dot) + idx + (dot == std::string::npos ? "" : out.substr(dot));
                     }
-                    write_image(out, img);
                     fj["wall_ms"] = stats.wall_ms;
                     fj["samples"] = stats.samples;
                     fj["rays"] = stats.rays;
@@ -354,19 +368,25 @@ Command add_render(CLI::App& app) {
                         j["tf"] = tf.name();
                     }
                     frame_stats.push_back(fj);
-                    std::printf("%s: %dx%d, %s, %.1f ms, %llu samples", out.c_str(), s.width,
-                                s.height, tf.name().c_str(), stats.wall_ms,
-                                (unsigned long long)stats.samples);
-                    if (fast) std::printf(", %s x%d", isa_name(fs.isa), fs.packet_width);
+                    std::string line = detail::format(
+                        "%s: %dx%d, %s, %.1f ms, %llu samples", out.c_str(), s.width, s.height,
+                        tf.name().c_str(), stats.wall_ms, (unsigned long long)stats.samples);
+                    if (fast) line += detail::format(", %s x%d", isa_name(fs.isa), fs.packet_width);
                     if (pooled)
-                        std::printf(", select %.2f ms, decoded %zu blocks in %.1f ms, resident %.1f MiB",
-                                    fj["select_ms"].get<double>(), fj["blocks_decoded"].get<size_t>(),
-                                    fj["decode_ms"].get<double>(),
-                                    double(pool->resident_bytes()) / (1 << 20));
-                    std::printf("\n");
-                    std::fflush(stdout);  // a log file follows the orbit frame by frame
-                    if (progress) progress->update(double(f + 1), double(frames));
+                        line += detail::format(
+                            ", select %.2f ms, decoded %zu blocks in %.1f ms, resident %.1f MiB",
+                            fj["select_ms"].get<double>(), fj["blocks_decoded"].get<size_t>(),
+                            fj["decode_ms"].get<double>(),
+                            double(pool->resident_bytes()) / (1 << 20));
+                    line += "\n";
+                    finish_write();  // frame f − 1's, which used the other image
+                    written = std::move(line);
+                    written_frames = f + 1;
+                    // One frame is written right away, in this thread (finish_write below).
+                    writing = std::async(frames > 1 ? std::launch::async : std::launch::deferred,
+                                         [out, &img] { write_image(out, img); });
                 }
+                finish_write();
                 if (frames > 1) j["frames"] = frame_stats;
                 if (!o->stats.empty()) write_text_atomic(o->stats, j.dump(2) + "\n");
                 return 0;

@@ -611,6 +611,48 @@ TEST(Cli, ViewLodSelectsEveryFrameOfAnOrbitWithinTheBudget) {
     EXPECT_GT(later_decodes, 0u);
 }
 
+// An orbit writes each frame while the next one renders: each file must still be the frame
+// that a render of its azimuth alone gives, and a frame that cannot be written must end the
+// orbit there, with no frame after it and no temporary file.
+TEST(Cli, OrbitFramesAreTheSingleRendersAndAFailedWriteEndsTheOrbit) {
+    const std::string dir = scratch_dir("orbit_writes");
+    const std::string fvb = dir + "/body.fvb";
+    ASSERT_EQ(run_fathom("pack '" + small_phantom() + "' -o '" + fvb + "'").exit_code, 0);
+    const std::string common = "render '" + fvb + "' --tf skin --budget 60KiB --size 48x40 ";
+    const auto r = run_fathom(common + "--frames orbit:4 -o '" + dir + "/f.png'");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    size_t at = 0;
+    for (int f = 0; f < 4; ++f) {
+        const std::string name = dir + "/f_00" + std::to_string(f) + ".png";
+        // Each frame's line, in order, once its file is in place.
+        const size_t line = r.out.find(name + ": 48x40", at);
+        ASSERT_NE(line, std::string::npos) << "frame " << f << ":\n" << r.out;
+        at = line + 1;
+        const std::string single = dir + "/single.png";
+        ASSERT_EQ(
+            run_fathom(common + "--azimuth " + std::to_string(90 * f) + " -o '" + single + "'")
+                .exit_code,
+            0);
+        const auto c =
+            nlohmann::json::parse(run_fathom("compare '" + name + "' '" + single + "' --json").out);
+        EXPECT_EQ(c["delta_e_max"], 0.0) << "frame " << f;
+    }
+
+    // Frame 1's name is taken by a folder, so its file cannot be renamed into place.
+    const std::string stuck = dir + "/stuck";
+    fs::create_directories(stuck + "/g_001.png");
+    const auto bad = run_fathom(common + "--frames orbit:4 -o '" + stuck + "/g.png'");
+    EXPECT_EQ(bad.exit_code, 3) << bad.out;
+    EXPECT_NE(bad.out.find("g_001.png"), std::string::npos) << bad.out;
+    EXPECT_TRUE(fs::exists(stuck + "/g_000.png"));
+    size_t entries = 0;
+    for (const auto& e : fs::directory_iterator(stuck)) {
+        (void)e;
+        ++entries;
+    }
+    EXPECT_EQ(entries, 2u) << "g_000.png and the folder only: no later frame, no temporary file";
+}
+
 TEST(Cli, DamagedFvbExitsThree) {
     const std::string dir = scratch_dir("fvb");
     const std::string fvb = dir + "/body.fvb";
