@@ -236,6 +236,41 @@ class NeighbourLevels {
     int8_t m_level[27];
 };
 
+/// How deep into block c, along axis w, reaches the blend zone of the pair that its neighbour
+/// b (differing from c on w) forms with the block beside b toward c on that axis: that pair's
+/// δ on c's side (with minimum distance, the pair's smaller δ). `level_at` holds c's
+/// neighbourhood; a block not resident (0) stands for its mean, δ = ½ (pair_mode).
+template <class LevelAt>
+double zone_depth(InterblockMode mode, const Vec3i& c, const Vec3i& b, int w,
+                  const LevelAt& level_at) {
+    Vec3i near = b;
+    near[w] = c[w];
+    const int ln = level_at(near), lb = level_at(b);
+    // The near block of the pair faces b across its high (b above c) or low face.
+    const bool up = b[w] > c[w];
+    double d = up ? interblock_delta_high(ln) : interblock_delta_low(ln);
+    if (pair_mode(mode, ln, lb) == InterblockMode::Min)
+        d = std::min(d, up ? interblock_delta_low(lb) : interblock_delta_high(lb));
+    return d;
+}
+
+/// Calls fn(s, b) for the eight blocks b = c + s across block c's side (a, sa) other than its
+/// face neighbour (s[a] = sa), those in the grid (level_at ≥ 0).
+template <class LevelAt, class Fn>
+void across_side(const Vec3i& c, int a, int sa, const LevelAt& level_at, const Fn& fn) {
+    const int u = (a + 1) % 3, v = (a + 2) % 3;
+    for (int su = -1; su <= 1; ++su)
+        for (int sv = -1; sv <= 1; ++sv) {
+            if (su == 0 && sv == 0) continue;
+            Vec3i s{0, 0, 0};
+            s[a] = sa;
+            s[u] = su;
+            s[v] = sv;
+            const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
+            if (level_at(b) >= 0) fn(s, b);
+        }
+}
+
 /// Per axis and side, how far from block c's faces its fast range must stay so that there the
 /// interblock sum is exactly c's own value. A neighbour b = c + s (s ∈ {−1,0,1}³; one not
 /// resident counts as its mean) has non-zero weight only where, along every axis a it differs on, p
@@ -266,20 +301,13 @@ void fast_depths(InterblockMode mode, const Vec3i& c, const NeighbourLevels& lev
     for (int i = 0; i < count; ++i) {
         const Vec3i& s = offsets[size_t(i)];
         const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
-        const int lb = level_at(b);  // not resident (0): its mean, δ = ½ (pair_mode)
-        if (lb < 0) continue;        // outside the grid
+        if (level_at(b) < 0) continue;  // outside the grid
         bool excluded = false;
         int best_axis = -1;
         double best = 1e300;
         for (int a = 0; a < 3 && !excluded; ++a) {
             if (s[a] == 0) continue;
-            Vec3i near = b;
-            near[a] = c[a];
-            const int ln = level_at(near);
-            // The near block of the pair faces b across its high (s = +1) or low face.
-            double d = s[a] > 0 ? interblock_delta_high(ln) : interblock_delta_low(ln);
-            if (pair_mode(mode, ln, lb) == InterblockMode::Min)
-                d = std::min(d, s[a] > 0 ? interblock_delta_low(lb) : interblock_delta_high(lb));
+            const double d = zone_depth(mode, c, b, a, level_at);
             const int side = s[a] > 0 ? 1 : 0;
             if (d <= depth[a][side])
                 excluded = true;
@@ -313,37 +341,18 @@ uint8_t max_brick_sides(const Vec3i& c, int n, uint8_t nine, uint8_t face,
         for (int a = 0; a < 3; ++a)
             for (int sa = -1; sa <= 1; sa += 2) {
                 if (!(open & bit(a, sa)) || (nine & bit(a, sa))) continue;
-                const int u = (a + 1) % 3, v = (a + 2) % 3;
                 bool holds = true;
-                for (int su = -1; su <= 1 && holds; ++su)
-                    for (int sv = -1; sv <= 1 && holds; ++sv) {
-                        if (su == 0 && sv == 0) continue;
-                        Vec3i s{0, 0, 0};
-                        s[a] = sa;
-                        s[u] = su;
-                        s[v] = sv;
-                        const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
-                        const int lb = level_at(b);
-                        if (lb < 0) continue;
-                        bool across_open = true, excluded = false;
-                        for (int w : {u, v}) {
-                            if (s[w] == 0) continue;
-                            if (open & bit(w, s[w])) {
-                                continue;
-                            }
-                            across_open = false;
-                            Vec3i near = b;
-                            near[w] = c[w];
-                            const int ln = level_at(near);
-                            double d =
-                                s[w] > 0 ? interblock_delta_high(ln) : interblock_delta_low(ln);
-                            if (pair_mode(InterblockMode::Max, ln, lb) == InterblockMode::Min)
-                                d = std::min(d, s[w] > 0 ? interblock_delta_low(lb)
-                                                         : interblock_delta_high(lb));
-                            excluded = excluded || d <= depth[w][s[w] > 0 ? 1 : 0];
-                        }
-                        holds = excluded || (across_open && lb == n);
+                across_side(c, a, sa, level_at, [&](const Vec3i& s, const Vec3i& b) {
+                    if (!holds) return;
+                    bool across_open = true, excluded = false;
+                    for (int w = 0; w < 3; ++w) {
+                        if (w == a || s[w] == 0 || (open & bit(w, s[w]))) continue;
+                        across_open = false;
+                        excluded = excluded || zone_depth(InterblockMode::Max, c, b, w, level_at) <=
+                                                   depth[w][s[w] > 0 ? 1 : 0];
                     }
+                    holds = excluded || (across_open && level_at(b) == n);
+                });
                 if (!holds) {
                     open &= uint8_t(~bit(a, sa));
                     changed = true;
@@ -351,6 +360,65 @@ uint8_t max_brick_sides(const Vec3i& c, int n, uint8_t nine, uint8_t face,
             }
     }
     return open;
+}
+
+/// The band beside one closed side that block c's brick (level n, sides `open` open) can serve
+/// too (KernelBlock::band_side): a closed side whose face neighbour is at level n (at level 16,
+/// or not resident), so that the blend across it is the two blocks' trilinear over their
+/// common grid, which the brick's apron on that side holds. The band is the fast range (the
+/// depths `depth`, fast_depths') reaching that face, its other two axes narrowed until every
+/// other block across the side is excluded on one of them, as fast_depths excludes: then no
+/// block but the two weighs anything there. Of the sides that have one, the largest band.
+template <class LevelAt>
+void brick_band(InterblockMode mode, const Vec3i& c, const Vec3i& blocks_dim, int n, uint8_t open,
+                const double (&depth)[3][2], const LevelAt& level_at, KernelBlock& e) {
+    double best_volume = 0;
+    e.band_side = 0;
+    for (int a = 0; a < 3; ++a)
+        for (int sa = -1; sa <= 1; sa += 2) {
+            const uint8_t side = detail::brick_side(a, sa > 0);
+            if (open & side) continue;
+            Vec3i f = c;
+            f[a] += sa;
+            const int lf = level_at(f);
+            if (lf < 0 || !(lf == n || (n == 16 && lf == 0))) continue;
+            double d2[3][2];
+            for (int w = 0; w < 3; ++w)
+                for (int h = 0; h < 2; ++h) d2[w][h] = depth[w][h];
+            across_side(c, a, sa, level_at, [&](const Vec3i& s, const Vec3i& b) {
+                int best_axis = -1;
+                double shallowest = 1e300;
+                for (int w = 0; w < 3; ++w) {
+                    if (w == a || s[w] == 0) continue;
+                    const double d = zone_depth(mode, c, b, w, level_at);
+                    if (d <= d2[w][s[w] > 0 ? 1 : 0]) return;  // excluded already
+                    if (d < shallowest) {
+                        shallowest = d;
+                        best_axis = w;
+                    }
+                }
+                d2[best_axis][s[best_axis] > 0 ? 1 : 0] = shallowest;
+            });
+            // The ranges on the other axes (the volume's faces bound them at the box).
+            double lo[2], hi[2], area = 1;
+            int k = 0;
+            for (int w = 0; w < 3; ++w) {
+                if (w == a) continue;
+                lo[k] = c[w] > 0 ? -0.5 + d2[w][0] : -0.5;
+                hi[k] = c[w] + 1 < blocks_dim[w] ? 15.5 - d2[w][1] : 15.5;
+                area *= std::max(0.0, hi[k] - lo[k]);
+                ++k;
+            }
+            const double volume = depth[a][sa > 0 ? 1 : 0] * area;
+            if (!(volume > best_volume)) continue;
+            best_volume = volume;
+            e.band_side = side;
+            for (k = 0; k < 2; ++k) {
+                // Halves of a voxel in [−0.5, 15.5]: exact.
+                e.band_lo[k] = int8_t(std::lround(2 * lo[k]));
+                e.band_hi[k] = int8_t(std::lround(2 * hi[k]));
+            }
+        }
 }
 
 void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlockTable& blocks) {
@@ -449,17 +517,15 @@ void build_kernel_blocks(const BlockPool& pool, InterblockMode interp, KernelBlo
                         }
                     if (all) open |= detail::brick_side(a, side == 1);
                 }
-            if (level != 16) {
-                // fast_depths' depths, as the first pass left them in the fast range (exact in
-                // float: halves and 8); −∞ on the volume's faces, where no block lies across.
-                const KernelBlock& k = blocks[b];
-                double depth[3][2];
-                for (int a = 0; a < 3; ++a) {
-                    depth[a][0] = double(k.fast_lo[a]) + 0.5;
-                    depth[a][1] = 15.5 - double(k.fast_hi[a]);
-                }
-                open = max_brick_sides(c, level, open, face, depth, level_at);
+            // fast_depths' depths, as the first pass left them in the fast range (exact in
+            // float: halves and 8); −∞ on the volume's faces, where no block lies across.
+            double depth[3][2];
+            for (int a = 0; a < 3; ++a) {
+                depth[a][0] = double(blocks[b].fast_lo[a]) + 0.5;
+                depth[a][1] = 15.5 - double(blocks[b].fast_hi[a]);
             }
+            if (level != 16) open = max_brick_sides(c, level, open, face, depth, level_at);
+            brick_band(interp, c, g.blocks, level, open, depth, level_at, blocks[b]);
             // A band where the block clamps to its own samples because the neighbours across
             // are not resident (the interblock modes renormalize over the others) would meet
             // another axis's open band at their common edge, where the blocks across the open

@@ -41,6 +41,30 @@ F brick_value(const void* arena, F at, const F f[3], M on, F slope, F icpt) {
     return trilinear_lanes<L>(c, f) * slope + icpt;
 }
 
+/// The lanes of `on` (P.band_bits among them) whose step k lies in their bricks' bands
+/// (cache_block): brick_run's test where a lane left its fast range, out of its loop.
+template <class L, int W, class F>
+[[gnu::noinline]] uint32_t band_lanes(const RayPacket<W>& P, const F* k, const float* on,
+                                      float step_mm) {
+    uint32_t bits = 0;
+    const auto step = L::set(step_mm), zero = L::set(0.0f);
+    for (int b = 0; b < W / L::size; ++b) {
+        const int i = b * L::size;
+        const auto t = k[b] * step;
+        auto band = L::load(on + i) != zero;
+        const float* org[3] = {P.org_x, P.org_y, P.org_z};
+        const float* dir[3] = {P.dir_x, P.dir_y, P.dir_z};
+        for (int a = 0; a < 3; ++a) {
+            const auto local =
+                L::load(org[a] + i) + L::load(dir[a] + i) * t - L::load(&P.blk_org[a][i]);
+            band = band & (local >= L::load(&P.blk_band_lo[a][i])) &
+                   (local <= L::load(&P.blk_band_hi[a][i]));
+        }
+        bits |= L::bits(band) << i;
+    }
+    return bits & P.band_bits;
+}
+
 /// The lanes a brick run's step shades, as shade_run_step reads them: the fields of their
 /// blocks and positions, `batches` batches of them. Either the packet's own arrays, or copies
 /// of the shading lanes' packed at the front (lane[j] the packet lane of copy j).
@@ -181,11 +205,12 @@ void shade_run_step(const KernelScene& s, RayPacket<W>& P, const float* const po
 /// step's lane sorting.
 /// Only what is redundant here is left out: the box test (enter_block keeps the fast range
 /// inside the box) and the scale by blk_inv_f (1 at level 16).
-/// Stops before a step in which a marching lane leaves its fast range (the general step takes
-/// it). A lane whose advance flags it (opaque, or at its block's exit) is marked in `check`
-/// and parks: it takes no further step, its state as the general step would leave it. The run
-/// stops after the step at which kParkLimit lanes, or all, have parked, and sets `flagged`
-/// when any has. Returns the steps taken; P.k and the colours are up to date.
+/// Stops before a step in which a marching lane leaves its fast range and its brick's band
+/// (cache_block; the general step takes it). A lane whose advance flags it (opaque, or at its
+/// block's exit) is marked in `check` and parks: it takes no further step, its state as the general
+/// step would leave it. The run stops after the step at which kParkLimit lanes, or all, have
+/// parked, and sets `flagged` when any has. Returns the steps taken; P.k and the colours are up to
+/// date.
 template <class L, class T, int W, int kParkLimit, bool kShade>
 int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* check,
               bool& flagged, KernelCounters& n) {
@@ -223,6 +248,8 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
     alignas(64) float pos[kShade ? 3 : 1][W], rgb[kShade ? 3 : 1][W], shade_on[kShade ? W : 1];
     int steps = 0;
     flagged = false;
+    // Lanes whose bricks serve a band beside a closed side too (cache_block): a second box.
+    const bool bands = P.band_bits & live_bits;
     while (!flagged) {
         F f[B][3], at[B];
         uint32_t ok_bits = 0;
@@ -242,7 +269,12 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
             at[b] = brick_at(c0, L::load(P.blk_row + i), L::load(P.blk_at + i));
             ok_bits |= L::bits(ok) << i;
         }
-        if (ok_bits != (kParkLimit > 1 ? live_bits & ~parked : live_bits)) break;
+        const uint32_t marching = kParkLimit > 1 ? live_bits & ~parked : live_bits;
+        // A lane outside the fast range may be in its brick's band (cache_block), tested only
+        // then: the step's other work is the same either way.
+        if (ok_bits != marching && bands)
+            ok_bits |= band_lanes<L, W>(P, k, on_run, float(s.step_mm));
+        if (ok_bits != marching) break;
         if constexpr (kParkLimit > 1)
             lane_samples += uint64_t(__builtin_popcount(live_bits & ~parked));
         alignas(64) float fr[W];

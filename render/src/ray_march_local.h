@@ -141,6 +141,8 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
     const auto zero = L::set(0.0f), one = L::set(1.0f);
     const int32_t row16 = brick_row(16, s.brick_apron);
     uint32_t mask_bits = 0, fast_bits = 0, inbox_bits = 0, brick16_bits = 0;
+    // Lanes whose bricks serve a band beside a closed side too (cache_block): a second box.
+    const bool bands = P.band_bits != 0;
     for (int i = 0; i < W; i += L::size) {
         auto ok = L::load(mask + i) != zero;
         mask_bits |= L::bits(ok) << i;
@@ -183,6 +185,18 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
         L::store_int(dz + i, L::sel(in_brick, one, next[2]) * n * n);
         fast_bits |= L::bits(ok) << i;
         inbox_bits |= L::bits(in) << i;
+    }
+    if (bands && (mask_bits & ~fast_bits)) {
+        // Lanes outside the fast range may be in their bricks' bands: the same cells.
+        for (int i = 0; i < W; i += L::size) {
+            auto band = L::load(mask + i) != zero;
+            for (int a = 0; a < 3; ++a) {
+                const auto local = L::load(pos[a] + i) - L::load(&P.blk_org[a][i]);
+                band = band & (local >= L::load(&P.blk_band_lo[a][i])) &
+                       (local <= L::load(&P.blk_band_hi[a][i]));
+            }
+            fast_bits |= (L::bits(band) << i) & P.band_bits;
+        }
     }
     const uint32_t slow_bits = mask_bits & ~fast_bits;
     if (sizeof(T) == 2 && fast_bits != 0 && (fast_bits & ~brick16_bits) == 0)

@@ -61,6 +61,10 @@ template <int W> struct RayPacket {
     double t_in[W], t_exit[W], t_end[W];
     double t_query[W];  ///< Embree: where the next query starts (just past t_in)
     alignas(64) float t_exit_f[W];  ///< t_exit a little low, for the vector test
+    /// The band a brick serves too (KernelBlock::band_side), local voxel coordinates, in the
+    /// lanes of band_bits (the others' are stale).
+    alignas(64) float blk_band_lo[3][W], blk_band_hi[3][W];
+    uint32_t band_bits = 0;
 };
 
 /// Ray/box overlap in index space: the interval [t0, t1] where o + d·t lies in [lo, hi] on
@@ -251,8 +255,11 @@ void cache_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock
     P.blk_row[l] = float(e.level);
     P.blk_samples[l] = e.samples;
     P.blk_in_brick[l] = 0;
+    P.band_bits &= ~(1u << l);  // no band (its ranges are read only where the bit is set)
     brick_release(P, l);
-    if (e.brick_open && P.bricks) {
+    // Unshaded frames' bricks serve a band beside a closed side too (KernelBlock::band_side).
+    const bool band = e.band_side && s.brick_apron == 1;
+    if ((e.brick_open || band) && P.bricks) {
         // Through the brick, the fast range reaches each open side's face: the cell there
         // takes its upper (or lower) corners from the apron, the neighbour's samples.
         P.blk_brick[l] =
@@ -279,6 +286,30 @@ void cache_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock
             } else if (e.brick_clip & brick_side(a, true)) {
                 P.blk_hi[a][l] = top;
             }
+        }
+        // The band beside a closed side: its apron is built with the brick (brick_cache.cpp);
+        // box 1 never reads it with a weight, its range on that axis ending at the block's last
+        // sample there.
+        if (band) {
+            int k = 0;
+            for (int a = 0; a < 3; ++a) {
+                const bool low = e.band_side & brick_side(a, false),
+                           high = e.band_side & brick_side(a, true);
+                if (low || high) {
+                    // The fast range's other end, not the brick's: the band must not reach
+                    // into another open side's band where box 1's ranges are clipped.
+                    P.blk_band_lo[a][l] = low || e.fast_lo[a] < -0.5f ? -0.5f : e.fast_lo[a];
+                    P.blk_band_hi[a][l] = high || e.fast_hi[a] > kBoxTop ? kBoxTop : e.fast_hi[a];
+                    if (low) P.blk_first[a][l] = -1.0f;
+                    if (high) P.blk_last[a][l] = float(e.level);
+                } else {
+                    P.blk_band_lo[a][l] = 0.5f * float(e.band_lo[k]);
+                    const float hi = 0.5f * float(e.band_hi[k]);
+                    P.blk_band_hi[a][l] = hi > kBoxTop ? kBoxTop : hi;
+                    ++k;
+                }
+            }
+            P.band_bits |= 1u << l;
         }
     }
     P.blk_n[l] = e.level;

@@ -107,9 +107,11 @@ double expected(const BlockPool& pool, const Vec3d& p, InterblockMode mode, bool
 /// rounding: a left-out block stands for its mean rounded to a stored value, BlockPool::mean,
 /// which a brick's apron holds exactly). Past the volume's last voxel, where the kernel and the
 /// reference clamp a gradient's position differently, half a stored unit is allowed. Returns
-/// the blocks whose bricks open a side.
+/// the blocks whose bricks open a side, and in *banded those that serve a band beside a
+/// closed side (KernelBlock::band_side; only bricks of a one-sample apron do).
 int check_pool(const FvbReader& r, const BlockPool& pool, InterblockMode mode, int apron,
-               int per_block, double tolerance, const std::string& what, std::mt19937& rng) {
+               int per_block, double tolerance, const std::string& what, std::mt19937& rng,
+               int* banded = nullptr) {
     const BlockGrid& g = r.grid();
     // (One bricked view at a time: the views share this thread's brick cache.)
     MarchView bricked(r, pool, mode, apron), plain(r, pool, mode, 0);
@@ -121,6 +123,7 @@ int check_pool(const FvbReader& r, const BlockPool& pool, InterblockMode mode, i
     for (size_t b = 0; b < g.count(); ++b) {
         if (pool.level(b) == 0) continue;
         opened += bricked.blocks[b].brick_open != 0;
+        if (banded && apron == 1) *banded += bricked.blocks[b].band_side != 0;
         const Vec3i c = g.coord(b);
         for (MarchView* view : views) view->enter(c);
         for (int i = 0; i < per_block; ++i) {
@@ -177,10 +180,16 @@ TEST(RayBrick, MarchAndGradientSamplesAreTheInterblockFunction) {
                 return c.z < 2 ? coarse[pattern] : 16;
             }));
             for (int apron : {1, 2}) {
+                int banded = 0;
                 const int opened = check_pool(r, pool, mode, apron, 300, 0.05,
-                                              "pattern " + std::to_string(pattern), rng);
+                                              "pattern " + std::to_string(pattern), rng, &banded);
                 if (mode == InterblockMode::Max || mode == InterblockMode::Nearest) {
                     EXPECT_GT(opened, 0) << "no brick opened a side";
+                }
+                // Level-16 blocks beside coarse ones keep closed sides toward level-16 face
+                // neighbours, which bands serve (nearest opens every side instead).
+                if (apron == 1 && mode != InterblockMode::Nearest) {
+                    EXPECT_GT(banded, 0) << "no brick served a band, pattern " << pattern;
                 }
             }
         }
@@ -201,10 +210,14 @@ TEST(RayBrick, CoarseRealCtPoolsReadTheInterblockFunction) {
             BlockPool pool(r);
             pool.apply(test::select(r, tf, LodStrategy::Tf, budget));
             for (int apron : {1, 2}) {
+                int banded = 0;
                 const int opened =
                     check_pool(r, pool, InterblockMode::Max, apron, 20, 0.05,
-                               std::string(preset) + " " + std::to_string(budget), rng);
+                               std::string(preset) + " " + std::to_string(budget), rng, &banded);
                 EXPECT_GT(opened, 1000) << preset << " " << budget;
+                if (apron == 1) {
+                    EXPECT_GT(banded, 100) << preset << " " << budget;
+                }
             }
         }
 }
