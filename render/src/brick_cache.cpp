@@ -68,8 +68,8 @@ void build(const KernelScene& s, uint32_t b, T* out) {
     const int c[3] = {int(b % uint32_t(bx)), int((b / uint32_t(bx)) % uint32_t(by)),
                       int(b / (uint32_t(bx) * uint32_t(by)))};
     const KernelBlock& home = s.blocks[b];
-    // With a one-sample apron, the band side's too (KernelBlock::band_side).
-    const uint8_t open = home.brick_open | (s.brick_apron == 1 ? home.band_side : 0);
+    // And the band side's (KernelBlock::band_side).
+    const uint8_t open = home.brick_open | home.band_side;
     constexpr int depth = n < kApron ? n : kApron;
     constexpr int row_len = n + 2 * kApron, slab_len = row_len * row_len, nn = n * n;
     // The 27 sources, [dz + 1][dy + 1][dx + 1]: samples, or a fill value where fill[] is set.

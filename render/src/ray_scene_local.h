@@ -41,13 +41,12 @@ struct KernelBlock {
     /// stands for. (Blocks not resident blend in as their mean within half a voxel of a face,
     /// as full-resolution ones do, so they no longer make such a band themselves.)
     uint8_t brick_clip = 0;
-    /// Through a brick with a one-sample apron (unshaded frames), a second box the fast path
-    /// serves: the fast range reaching the face of the closed side `band_side` (a brick_side
-    /// bit; 0: none), whose face neighbour is at this block's level (at level 16, or not
-    /// resident), and on the other two axes (in axis order) the ranges band_lo..band_hi in
-    /// half voxels, narrowed so that no other block across that side weighs anything there.
-    /// The blend there is the block's and its face neighbour's alone, trilinear over their
-    /// common grid, which the brick's apron on that side holds (brick_band).
+    /// Through a brick, a second box the fast path serves: the fast range reaching the face of the
+    /// closed side `band_side` (a brick_side bit; 0: none), whose face neighbour is at this block's
+    /// level (at level 16, or not resident), and on the other two axes (in axis order) the ranges
+    /// band_lo..band_hi in half voxels, narrowed so that no other block across that side weighs
+    /// anything there. The blend there is the block's and its face neighbour's alone, trilinear
+    /// over their common grid, which the brick's apron on that side holds (brick_band).
     uint8_t band_side = 0;
     int8_t band_lo[2] = {0, 0}, band_hi[2] = {0, 0};
     /// The sample of a resident block nearest its local voxel v (0..15) on one axis: sample s

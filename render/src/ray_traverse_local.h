@@ -257,8 +257,10 @@ void cache_block(const KernelScene& s, RayPacket<W>& P, int l, const KernelBlock
     P.blk_in_brick[l] = 0;
     P.band_bits &= ~(1u << l);  // no band (its ranges are read only where the bit is set)
     brick_release(P, l);
-    // Unshaded frames' bricks serve a band beside a closed side too (KernelBlock::band_side).
-    const bool band = e.band_side && s.brick_apron == 1;
+    // Bricks serve a band beside a closed side too (KernelBlock::band_side). Shading's
+    // gradient positions take their bricks' fast ranges only (gradient_ranges); where they
+    // leave them, sample_march tests the band as it does for the march's positions.
+    const bool band = e.band_side != 0;
     if ((e.brick_open || band) && P.bricks) {
         // Through the brick, the fast range reaches each open side's face: the cell there
         // takes its upper (or lower) corners from the apron, the neighbour's samples.

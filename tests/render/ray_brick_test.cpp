@@ -108,7 +108,7 @@ double expected(const BlockPool& pool, const Vec3d& p, InterblockMode mode, bool
 /// which a brick's apron holds exactly). Past the volume's last voxel, where the kernel and the
 /// reference clamp a gradient's position differently, half a stored unit is allowed. Returns
 /// the blocks whose bricks open a side, and in *banded those that serve a band beside a
-/// closed side (KernelBlock::band_side; only bricks of a one-sample apron do).
+/// closed side (KernelBlock::band_side).
 int check_pool(const FvbReader& r, const BlockPool& pool, InterblockMode mode, int apron,
                int per_block, double tolerance, const std::string& what, std::mt19937& rng,
                int* banded = nullptr) {
@@ -123,7 +123,7 @@ int check_pool(const FvbReader& r, const BlockPool& pool, InterblockMode mode, i
     for (size_t b = 0; b < g.count(); ++b) {
         if (pool.level(b) == 0) continue;
         opened += bricked.blocks[b].brick_open != 0;
-        if (banded && apron == 1) *banded += bricked.blocks[b].band_side != 0;
+        if (banded) *banded += bricked.blocks[b].band_side != 0;
         const Vec3i c = g.coord(b);
         for (MarchView* view : views) view->enter(c);
         for (int i = 0; i < per_block; ++i) {
@@ -187,8 +187,9 @@ TEST(RayBrick, MarchAndGradientSamplesAreTheInterblockFunction) {
                     EXPECT_GT(opened, 0) << "no brick opened a side";
                 }
                 // Level-16 blocks beside coarse ones keep closed sides toward level-16 face
-                // neighbours, which bands serve (nearest opens every side instead).
-                if (apron == 1 && mode != InterblockMode::Nearest) {
+                // neighbours, which bands serve, in shaded frames' bricks too (nearest opens
+                // every side instead).
+                if (mode != InterblockMode::Nearest) {
                     EXPECT_GT(banded, 0) << "no brick served a band, pattern " << pattern;
                 }
             }
@@ -215,9 +216,7 @@ TEST(RayBrick, CoarseRealCtPoolsReadTheInterblockFunction) {
                     check_pool(r, pool, InterblockMode::Max, apron, 20, 0.05,
                                std::string(preset) + " " + std::to_string(budget), rng, &banded);
                 EXPECT_GT(opened, 1000) << preset << " " << budget;
-                if (apron == 1) {
-                    EXPECT_GT(banded, 100) << preset << " " << budget;
-                }
+                EXPECT_GT(banded, 100) << preset << " " << budget;
             }
         }
 }
