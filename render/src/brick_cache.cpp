@@ -97,7 +97,9 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                     fill[dz + 1][dy + 1][dx + 1] = true;
                 } else if constexpr (n == 16) {
                     // Only nearest-block access opens a level-16 side toward a coarse block
-                    // (build_kernel_blocks): its apron holds that block's nearest samples.
+                    // (build_kernel_blocks): its apron holds that block's nearest samples. (An
+                    // edge between a band and an open side may lie across one too; cells read
+                    // it there with weight 0.)
                     static thread_local std::unique_ptr<T[]> expanded(new T[27 * 4096]());
                     T* grid = expanded.get() + size_t((dz + 1) * 9 + (dy + 1) * 3 + dx + 1) * 4096;
                     expand_coarse<T>(e, d, depth, grid);
