@@ -395,6 +395,23 @@ TEST(Cli, RenderWritesImageAndStats) {
     EXPECT_LE(j["rays"].get<double>(), 40 * 30);
 }
 
+// A plain volume is packed under TMPDIR to be rendered: a TMPDIR that is no folder must be
+// one message naming the volume and TMPDIR, exit 3, and no image.
+TEST(Cli, RenderNamesATmpdirItCannotPackInto) {
+    const std::string dir = scratch_dir("tmpdir");
+    for (const std::string& tmp : {dir + "/missing", small_phantom()}) {
+        ::setenv("TMPDIR", tmp.c_str(), 1);
+        const auto r =
+            run_fathom("render '" + small_phantom() + "' --size 24x24 -o '" + dir + "/x.png'");
+        ::unsetenv("TMPDIR");
+        EXPECT_EQ(r.exit_code, 3) << r.out;
+        EXPECT_NE(r.out.find(small_phantom()), std::string::npos) << r.out;
+        EXPECT_NE(r.out.find("TMPDIR '" + tmp + "'"), std::string::npos) << r.out;
+        EXPECT_EQ(r.out.find("filesystem error"), std::string::npos) << r.out;
+        EXPECT_FALSE(fs::exists(dir + "/x.png"));
+    }
+}
+
 TEST(Cli, FastRendererIsTheDefaultAndAgreesWithTheReference) {
     const std::string dir = scratch_dir("fast");
     // A plain volume is packed into a temporary .fvb under TMPDIR, removed afterwards.
