@@ -68,7 +68,8 @@ void build(const KernelScene& s, uint32_t b, T* out) {
     const int c[3] = {int(b % uint32_t(bx)), int((b / uint32_t(bx)) % uint32_t(by)),
                       int(b / (uint32_t(bx) * uint32_t(by)))};
     const KernelBlock& home = s.blocks[b];
-    // And the band side's (KernelBlock::band_side).
+    // And the band side's (KernelBlock::band_side): its face neighbour's plane only, since the
+    // band keeps off the edges across it (their cells there have weight 0).
     const uint8_t open = home.brick_open | home.band_side;
     constexpr int depth = n < kApron ? n : kApron;
     constexpr int row_len = n + 2 * kApron, slab_len = row_len * row_len, nn = n * n;
@@ -80,9 +81,11 @@ void build(const KernelScene& s, uint32_t b, T* out) {
         for (int dy = -1; dy <= 1; ++dy)
             for (int dx = -1; dx <= 1; ++dx) {
                 const int d[3] = {dx, dy, dz};
+                const uint8_t sides =
+                    (dx != 0) + (dy != 0) + (dz != 0) == 1 ? open : home.brick_open;
                 bool needed = true;
                 for (int a = 0; a < 3; ++a) {
-                    if (d[a] != 0 && !(open & brick_side(a, d[a] > 0))) needed = false;
+                    if (d[a] != 0 && !(sides & brick_side(a, d[a] > 0))) needed = false;
                     if (c[a] + d[a] < 0 || c[a] + d[a] >= s.blocks_dim[a]) needed = false;
                 }
                 if (!needed) continue;
@@ -97,9 +100,7 @@ void build(const KernelScene& s, uint32_t b, T* out) {
                     fill[dz + 1][dy + 1][dx + 1] = true;
                 } else if constexpr (n == 16) {
                     // Only nearest-block access opens a level-16 side toward a coarse block
-                    // (build_kernel_blocks): its apron holds that block's nearest samples. (An
-                    // edge between a band and an open side may lie across one too; cells read
-                    // it there with weight 0.)
+                    // (build_kernel_blocks): its apron holds that block's nearest samples.
                     static thread_local std::unique_ptr<T[]> expanded(new T[27 * 4096]());
                     T* grid = expanded.get() + size_t((dz + 1) * 9 + (dy + 1) * 3 + dx + 1) * 4096;
                     expand_coarse<T>(e, d, depth, grid);

@@ -254,6 +254,27 @@ double zone_depth(InterblockMode mode, const Vec3i& c, const Vec3i& b, int w,
     return d;
 }
 
+/// Keeps block c's fast range (depths `depth`) out of the blend zones of its neighbour b = c + s
+/// on one of the axes b differs on, `skip` aside: nothing when b's zone on one of them lies
+/// within the depth there already, else the axis where b's zone is shallowest deepens to it.
+template <class LevelAt>
+void exclude(InterblockMode mode, const Vec3i& c, const Vec3i& s, int skip, const LevelAt& level_at,
+             double (&depth)[3][2]) {
+    const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
+    int best_axis = -1;
+    double shallowest = 1e300;
+    for (int w = 0; w < 3; ++w) {
+        if (w == skip || s[w] == 0) continue;
+        const double d = zone_depth(mode, c, b, w, level_at);
+        if (d <= depth[w][s[w] > 0 ? 1 : 0]) return;  // excluded already
+        if (d < shallowest) {
+            shallowest = d;
+            best_axis = w;
+        }
+    }
+    if (best_axis >= 0) depth[best_axis][s[best_axis] > 0 ? 1 : 0] = shallowest;
+}
+
 /// Calls fn(s, b) for the eight blocks b = c + s across block c's side (a, sa) other than its
 /// face neighbour (s[a] = sa), those in the grid (level_at ≥ 0).
 template <class LevelAt, class Fn>
@@ -280,7 +301,7 @@ void across_side(const Vec3i& c, int a, int sa, const LevelAt& level_at, const F
 /// shallowest: face neighbours first (they fix c's own zones), then edges, then corners.
 /// `level_at` holds c's neighbourhood.
 void fast_depths(InterblockMode mode, const Vec3i& c, const NeighbourLevels& level_at,
-                 double depth[3][2]) {
+                 double (&depth)[3][2]) {
     for (int a = 0; a < 3; ++a) depth[a][0] = depth[a][1] = 0;
     // Most blocks (air, and what the TF hides) lie among blocks at their own level. Then each
     // edge or corner neighbour's zone along its first differing axis is the face neighbour's
@@ -300,23 +321,8 @@ void fast_depths(InterblockMode mode, const Vec3i& c, const NeighbourLevels& lev
     const int count = level_at.uniform() ? 6 : 26;
     for (int i = 0; i < count; ++i) {
         const Vec3i& s = offsets[size_t(i)];
-        const Vec3i b{c.x + s.x, c.y + s.y, c.z + s.z};
-        if (level_at(b) < 0) continue;  // outside the grid
-        bool excluded = false;
-        int best_axis = -1;
-        double best = 1e300;
-        for (int a = 0; a < 3 && !excluded; ++a) {
-            if (s[a] == 0) continue;
-            const double d = zone_depth(mode, c, b, a, level_at);
-            const int side = s[a] > 0 ? 1 : 0;
-            if (d <= depth[a][side])
-                excluded = true;
-            else if (d < best) {
-                best = d;
-                best_axis = a;
-            }
-        }
-        if (!excluded && best_axis >= 0) depth[best_axis][s[best_axis] > 0 ? 1 : 0] = best;
+        if (level_at(Vec3i{c.x + s.x, c.y + s.y, c.z + s.z}) >= 0)  // in the grid
+            exclude(mode, c, s, -1, level_at, depth);
     }
 }
 
@@ -385,19 +391,8 @@ void brick_band(InterblockMode mode, const Vec3i& c, const Vec3i& blocks_dim, in
             double d2[3][2];
             for (int w = 0; w < 3; ++w)
                 for (int h = 0; h < 2; ++h) d2[w][h] = depth[w][h];
-            across_side(c, a, sa, level_at, [&](const Vec3i& s, const Vec3i& b) {
-                int best_axis = -1;
-                double shallowest = 1e300;
-                for (int w = 0; w < 3; ++w) {
-                    if (w == a || s[w] == 0) continue;
-                    const double d = zone_depth(mode, c, b, w, level_at);
-                    if (d <= d2[w][s[w] > 0 ? 1 : 0]) return;  // excluded already
-                    if (d < shallowest) {
-                        shallowest = d;
-                        best_axis = w;
-                    }
-                }
-                d2[best_axis][s[best_axis] > 0 ? 1 : 0] = shallowest;
+            across_side(c, a, sa, level_at, [&](const Vec3i& s, const Vec3i&) {
+                exclude(mode, c, s, a, level_at, d2);
             });
             // The ranges on the other axes (the volume's faces bound them at the box).
             double lo[2], hi[2], area = 1;

@@ -41,28 +41,23 @@ F brick_value(const void* arena, F at, const F f[3], M on, F slope, F icpt) {
     return trilinear_lanes<L>(c, f) * slope + icpt;
 }
 
-/// The lanes of `on` (P.band_bits among them) whose step k lies in their bricks' bands
-/// (cache_block): brick_run's test where a lane left its fast range, out of its loop.
+/// The lanes of `on` whose step k lies in their bricks' bands (band_lanes): brick_run's test
+/// where a lane left its fast range, out of the run's loop.
 template <class L, int W, class F>
-[[gnu::noinline]] uint32_t band_lanes(const RayPacket<W>& P, const F* k, const float* on,
-                                      float step_mm) {
+[[gnu::noinline]] uint32_t run_band_lanes(const RayPacket<W>& P, const F* k, const float* on,
+                                          float step_mm) {
+    const float* org[3] = {P.org_x, P.org_y, P.org_z};
+    const float* dir[3] = {P.dir_x, P.dir_y, P.dir_z};
     uint32_t bits = 0;
-    const auto step = L::set(step_mm), zero = L::set(0.0f);
     for (int b = 0; b < W / L::size; ++b) {
         const int i = b * L::size;
-        const auto t = k[b] * step;
-        auto band = L::load(on + i) != zero;
-        const float* org[3] = {P.org_x, P.org_y, P.org_z};
-        const float* dir[3] = {P.dir_x, P.dir_y, P.dir_z};
-        for (int a = 0; a < 3; ++a) {
-            const auto local =
-                L::load(org[a] + i) + L::load(dir[a] + i) * t - L::load(&P.blk_org[a][i]);
-            band = band & (local >= L::load(&P.blk_band_lo[a][i])) &
-                   (local <= L::load(&P.blk_band_hi[a][i]));
-        }
-        bits |= L::bits(band) << i;
+        const F t = k[b] * L::set(step_mm);
+        const F x[3] = {L::load(org[0] + i) + L::load(dir[0] + i) * t,
+                        L::load(org[1] + i) + L::load(dir[1] + i) * t,
+                        L::load(org[2] + i) + L::load(dir[2] + i) * t};
+        bits |= band_lanes<L, W>(P, i, x, L::load(on + i) != L::set(0.0f));
     }
-    return bits & P.band_bits;
+    return bits;
 }
 
 /// The lanes a brick run's step shades, as shade_run_step reads them: the fields of their
@@ -273,7 +268,7 @@ int brick_run(const KernelScene& s, RayPacket<W>& P, uint32_t live_bits, float* 
         // A lane outside the fast range may be in its brick's band (cache_block), tested only
         // then: the step's other work is the same either way.
         if (ok_bits != marching && bands)
-            ok_bits |= band_lanes<L, W>(P, k, on_run, float(s.step_mm));
+            ok_bits |= run_band_lanes<L, W>(P, k, on_run, float(s.step_mm));
         if (ok_bits != marching) break;
         if constexpr (kParkLimit > 1)
             lane_samples += uint64_t(__builtin_popcount(live_bits & ~parked));

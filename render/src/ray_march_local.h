@@ -121,6 +121,18 @@ void gradient_range(M reach, F first, F last, F& lo, F& hi) {
     hi = L::sel(reach, L::sel(last > L::set(15.5f), L::set(16.5f), L::set(1e30f)), hi);
 }
 
+/// The lanes of `on` in batch i whose positions x (index space) lie in their bricks' bands
+/// (cache_block), P.band_bits among them: the fast path's second box.
+template <class L, int W, class F, class M>
+uint32_t band_lanes(const RayPacket<W>& P, int i, const F (&x)[3], M on) {
+    for (int a = 0; a < 3; ++a) {
+        const F local = x[a] - L::load(&P.blk_org[a][i]);
+        on = on & (local >= L::load(&P.blk_band_lo[a][i])) &
+             (local <= L::load(&P.blk_band_hi[a][i]));
+    }
+    return (L::bits(on) << i) & P.band_bits;
+}
+
 /// Physical values at the lanes' sample positions, from the block each lane is marching
 /// through: local coordinates, the fast-range test, the trilinear fractions and the corners'
 /// sample offsets in SIMD, then only the loads per fast lane (four 32-bit pairs for 16-bit
@@ -189,13 +201,8 @@ void sample_march(const KernelScene& s, RayPacket<W>& P, const float* px, const 
     if (bands && (mask_bits & ~fast_bits)) {
         // Lanes outside the fast range may be in their bricks' bands: the same cells.
         for (int i = 0; i < W; i += L::size) {
-            auto band = L::load(mask + i) != zero;
-            for (int a = 0; a < 3; ++a) {
-                const auto local = L::load(pos[a] + i) - L::load(&P.blk_org[a][i]);
-                band = band & (local >= L::load(&P.blk_band_lo[a][i])) &
-                       (local <= L::load(&P.blk_band_hi[a][i]));
-            }
-            fast_bits |= (L::bits(band) << i) & P.band_bits;
+            const decltype(zero) x[3] = {L::load(px + i), L::load(py + i), L::load(pz + i)};
+            fast_bits |= band_lanes<L, W>(P, i, x, L::load(mask + i) != zero);
         }
     }
     const uint32_t slow_bits = mask_bits & ~fast_bits;
