@@ -96,6 +96,9 @@ void get_record(const uint8_t* r, BlockEntry& e, BlockMeta& m, uint32_t version)
     get_rms(q + 52, m.error_rms);
 }
 
+/// Records rebuilt from the transposed bytes at a time (unpack_index).
+constexpr size_t kTileRecords = 64;
+
 size_t chunk_count(size_t blocks) {
     return (blocks + kIndexChunkBlocks - 1) / kIndexChunkBlocks;
 }
@@ -158,7 +161,7 @@ std::vector<uint8_t> pack_index(std::span<const BlockEntry> table,
 }
 
 void unpack_index(const uint8_t* data, size_t bytes, const BlockGrid& grid, uint64_t streams_bytes,
-                  std::vector<BlockEntry>& table, std::vector<BlockMeta>& meta, const char* file,
+                  IndexVector<BlockEntry>& table, IndexVector<BlockMeta>& meta, const char* file,
                   uint32_t version) {
     FATHOM_THROW_IF(version != 3 && version != 4, InvalidArgument, "block index: no format %u",
                     version);
@@ -190,7 +193,7 @@ void unpack_index(const uint8_t* data, size_t bytes, const BlockGrid& grid, uint
     meta.assign(blocks, BlockMeta{});
     std::atomic<size_t> bad{SIZE_MAX};
     parallel_for(0, chunks, 1, [&](size_t c0, size_t c1) {
-        std::vector<uint8_t> plain, rec(record);
+        std::vector<uint8_t> plain, tile(kTileRecords * record);
         for (size_t c = c0; c < c1; ++c) {
             const size_t first = c * kIndexChunkBlocks,
                          n = std::min(kIndexChunkBlocks, blocks - first);
@@ -202,11 +205,21 @@ void unpack_index(const uint8_t* data, size_t bytes, const BlockGrid& grid, uint
                 bad = c;
                 continue;
             }
-            for (size_t i = 0; i < n; ++i) {
-                for (size_t j = 0; j < record; ++j) rec[j] = plain[j * n + i];
-                get_record(rec.data(), table[first + i], meta[first + i], version);
-                const Vec3i ext = grid.extent(first + i);
-                meta[first + i].voxels = uint16_t(ext.x * ext.y * ext.z);
+            // Records are rebuilt a tile at a time: byte j of a tile's records is one run of
+            // the plain bytes. Rebuilding one record at a time read its bytes n apart, n = 4096
+            // in a full chunk: 104 loads a record, all in one cache set (2.5x slower).
+            for (size_t i0 = 0; i0 < n; i0 += kTileRecords) {
+                const size_t t = std::min(kTileRecords, n - i0);
+                for (size_t j = 0; j < record; ++j) {
+                    const uint8_t* from = plain.data() + j * n + i0;
+                    for (size_t i = 0; i < t; ++i) tile[i * record + j] = from[i];
+                }
+                for (size_t i = 0; i < t; ++i) {
+                    const size_t b = first + i0 + i;
+                    get_record(tile.data() + i * record, table[b], meta[b], version);
+                    const Vec3i ext = grid.extent(b);
+                    meta[b].voxels = uint16_t(ext.x * ext.y * ext.z);
+                }
             }
         }
     });

@@ -45,8 +45,8 @@ struct FvbReader::Impl {
     VolumeGeometry geometry;
     BlockGrid grid;
     std::string modality, units;
-    std::vector<BlockEntry> table;  ///< from the block index
-    std::vector<BlockMeta> meta;
+    detail::IndexVector<BlockEntry> table;  ///< from the block index
+    detail::IndexVector<BlockMeta> meta;
     std::vector<std::array<float, 2>> ranges;  ///< per block {min, max}
     double value_lo = 0, value_hi = 0;         ///< over every block
     const uint8_t* streams = nullptr;
@@ -248,7 +248,41 @@ void release_pages(const uint8_t* from, const uint8_t* to) {
     if (end > begin) ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_DONTNEED);
 }
 
+/// Populates the page tables of the read-only file pages that [from, to) touches.
+void populate_pages(const uint8_t* from, const uint8_t* to) {
+#ifndef MADV_POPULATE_READ
+    constexpr int MADV_POPULATE_READ = 22;  // Linux 5.14; older kernels answer EINVAL
+#endif
+    const uintptr_t page = uintptr_t(::sysconf(_SC_PAGE_SIZE));
+    const uintptr_t begin = uintptr_t(from) & ~(page - 1);
+    const uintptr_t end = uintptr_t(to);
+    if (end > begin)
+        (void)::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_POPULATE_READ);
+}
+
 }  // namespace
+
+void FvbReader::map_stream_pages(std::span<const uint32_t> blocks,
+                                 std::span<const uint8_t> levels) const {
+    const Impl& m = *m_impl;
+    constexpr uint64_t kGap = 64 << 10;
+    uint64_t from = 0, to = 0;
+    bool open = false;
+    for (const uint32_t b : blocks) {
+        if (b >= block_count() || b >= levels.size()) continue;
+        const int li = level_index(levels[b]);
+        if (li < 0) continue;
+        const BlockEntry& e = m.table[b];
+        const uint64_t lo = e.offset, hi = e.offset + e.ends[size_t(li)];
+        if (open && lo >= to && lo - to < kGap) {
+            to = std::max(to, hi);
+            continue;
+        }
+        if (open) populate_pages(m.streams + from, m.streams + to);
+        from = lo, to = hi, open = true;
+    }
+    if (open) populate_pages(m.streams + from, m.streams + to);
+}
 
 void FvbReader::release_stream_pages(size_t first, size_t last) const {
     const Impl& m = *m_impl;

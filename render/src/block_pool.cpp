@@ -187,6 +187,7 @@ BlockPool::Update BlockPool::apply(const LodSelection& sel) {
         parallel_for(batch, batch_end, 8, [&](size_t i0, size_t i1) {
             alignas(64) int32_t c[kBlockVoxels];
             size_t local = 0;
+            m_fvb.map_stream_pages({to_decode.data() + i0, i1 - i0}, m_level);
             for (size_t i = i0; i < i1; ++i) {
                 const size_t b = to_decode[i];
                 const int n = m_level[b], li = level_index(n);

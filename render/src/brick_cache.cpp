@@ -1,6 +1,7 @@
 #include "brick_cache_local.h"
 
 #include <fathom/core/error.h>
+#include <fathom/core/huge_pages.h>
 
 #include <x86intrin.h>
 
@@ -12,10 +13,21 @@ namespace fathom::detail {
 
 namespace {
 
+/// Bytes of one thread's bricks and pad, rounded up to whole huge pages: 4 MiB for 3.1 MB of
+/// bricks, so that the first frame does not fault them in 4 KiB at a time (about 750 faults a
+/// thread, 9 us each on the project's VM: huge_pages.h).
+constexpr size_t kCacheBytes =
+    (size_t(kBricks) * brick_bytes(kApronMax) + kBrickPad + kHugePageBytes - 1) / kHugePageBytes *
+    kHugePageBytes;
+
 /// Owns this thread's cache and its bricks' memory (freed when the thread ends).
 struct BrickHolder {
     BrickCache cache;
-    std::unique_ptr<unsigned char[]> data;
+    unsigned char* data = nullptr;
+    BrickHolder() = default;
+    BrickHolder(const BrickHolder&) = delete;
+    BrickHolder& operator=(const BrickHolder&) = delete;
+    ~BrickHolder() { huge_free(data, kCacheBytes); }
 };
 
 thread_local BrickHolder t_bricks;
@@ -192,8 +204,8 @@ BrickCache& thread_bricks(const KernelScene& s) {
     if (c.epoch != s.brick_epoch) {
         if (!h.data) {
             // Zeroed: loads may read a brick's unwritten apron and the pad (with weight 0).
-            h.data.reset(new unsigned char[size_t(kBricks) * brick_bytes(kApronMax) + kBrickPad]());
-            c.data = h.data.get();
+            h.data = static_cast<unsigned char*>(huge_alloc(kCacheBytes));
+            c.data = h.data;
         }
         for (BrickSlot& b : c.slots) {
             FATHOM_DCHECK(b.users == 0);

@@ -166,6 +166,46 @@ TEST(Fvb, LevelDecodeIsTheWaveletApproximation) {
     EXPECT_DOUBLE_EQ(half.geometry().spacing.x, 2 * v.geometry().spacing.x);
 }
 
+TEST(Fvb, MappingAndReleasingStreamPagesChangeNoDecode) {
+    // map_stream_pages and release_stream_pages are hints about the mapping: every decode
+    // after them equals the decode before, and hostile block lists (ids past the last block,
+    // levels that are no level, a level table shorter than the ids) are ignored, not read
+    // out of bounds (the sanitizer build checks that).
+    const std::string dir = scratch_dir("fvb");
+    pack_volume(small_body(), dir + "/v.fvb");
+    const FvbReader r(dir + "/v.fvb");
+    const size_t nb = r.block_count();
+    ASSERT_GT(nb, 8u);
+    std::vector<std::vector<int32_t>> before;
+    std::vector<int32_t> out(kBlockVoxels);
+    for (size_t b = 0; b < nb; ++b)
+        for (int n : {1, 2, 4, 8, 16}) {
+            std::fill(out.begin(), out.end(), 0);  // a decode writes only its n³ corner
+            r.decode(b, n, out.data());
+            before.push_back(out);
+        }
+    std::vector<uint32_t> all(nb), hostile = {0, 1, uint32_t(nb), uint32_t(nb) + 7, UINT32_MAX};
+    for (size_t b = 0; b < nb; ++b) all[b] = uint32_t(b);
+    std::vector<uint8_t> levels(nb, 16), odd(nb, 3), short_levels(2, 8);
+    for (size_t b = 0; b < nb; ++b) levels[b] = uint8_t(16 >> (b % 5));
+    r.release_stream_pages(0, nb - 1);
+    r.map_stream_pages(all, levels);
+    r.map_stream_pages(hostile, levels);
+    r.map_stream_pages(all, odd);
+    r.map_stream_pages(all, short_levels);
+    r.map_stream_pages({}, levels);
+    size_t i = 0;
+    for (size_t b = 0; b < nb; ++b)
+        for (int n : {1, 2, 4, 8, 16}) {
+            std::fill(out.begin(), out.end(), 0);
+            r.decode(b, n, out.data());
+            ASSERT_EQ(out, before[i++]) << "block " << b << " level " << n;
+        }
+    r.release_stream_pages(0, nb - 1);
+    r.decode(nb - 1, 16, out.data());
+    EXPECT_EQ(out, before.back());
+}
+
 TEST(Fvb, LossyMeetsMaxError) {
     const std::string dir = scratch_dir("fvb");
     const Volume v = small_body();
@@ -323,10 +363,12 @@ TEST(Fvb, PackingRefusesARescaleThatFloatsCannotCarryNamingTheInput) {
 }
 
 TEST(FvbIndex, RoundTripsEveryFieldOverSeveralChunks) {
-    // 17 × 16 × 16 blocks: two chunks, the second partly filled; edge blocks of 5 voxels.
-    const BlockGrid grid({16 * 16 + 5, 16 * 16, 16 * 15 + 5});
+    // 17 × 17 × 16 blocks: two chunks, the second partly filled and ending in a partial tile
+    // of records (528 = 8 · 64 + 16); edge blocks of 5 and 1 voxels.
+    const BlockGrid grid({16 * 16 + 5, 16 * 16 + 1, 16 * 15 + 5});
     const size_t n = grid.count();
     ASSERT_GT(n, detail::kIndexChunkBlocks);
+    ASSERT_NE((n - detail::kIndexChunkBlocks) % 64, 0u);
     std::mt19937 rng(7);
     std::vector<BlockEntry> table(n);
     std::vector<BlockMeta> meta(n);
@@ -356,8 +398,8 @@ TEST(FvbIndex, RoundTripsEveryFieldOverSeveralChunks) {
         m.voxels = uint16_t(ext.x * ext.y * ext.z);
     }
     const std::vector<uint8_t> packed = detail::pack_index(table, meta);
-    std::vector<BlockEntry> t2;
-    std::vector<BlockMeta> m2;
+    detail::IndexVector<BlockEntry> t2;
+    detail::IndexVector<BlockMeta> m2;
     detail::unpack_index(packed.data(), packed.size(), grid, offset, t2, m2, "x.fvb");
     ASSERT_EQ(t2.size(), n);
     ASSERT_EQ(m2.size(), n);

@@ -146,6 +146,12 @@ class FvbReader {
     /// (they are re-read on demand; block order is file order), so a renderer's resident
     /// memory is its pool, not the blocks it once decoded: the pool releases each batch.
     void release_stream_pages(size_t first, size_t last) const;
+    /// Maps in, ahead of decode(), the stream pages that decoding `blocks` (ascending) at
+    /// `levels[b]` (16, 8, 4, 2 or 1; indexed by block) reads: one call per run of streams
+    /// less than 64 KiB apart, instead of a page fault per stream, which costs microseconds
+    /// under virtualization. Only a hint: a kernel without MADV_POPULATE_READ (before Linux
+    /// 5.14) leaves the faults to decode().
+    void map_stream_pages(std::span<const uint32_t> blocks, std::span<const uint8_t> levels) const;
     /// The geometry of decode_volume(n)'s volume. Throws Error(InvalidArgument) for a level
     /// other than 16, 8, 4, 2 or 1.
     VolumeGeometry geometry_at(int n) const;
