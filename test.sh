@@ -30,6 +30,6 @@ if ! (cd build/sanitize && ctest --output-on-failure -j "$jobs") 2>&1 | tee "$lo
   (cd build/sanitize && ctest --output-on-failure --rerun-failed)
 fi
 
-echo "== Fuzz smoke pass of the .fvb reader (libFuzzer) =="
+echo "== Fuzz smoke passes of the .fvb reader and the TF JSON parser (libFuzzer) =="
 tests/fuzz/run_smoke.sh build/release/cli/fathom "${FATHOM_FUZZ_RUNS:-20000}"
 echo "all tests passed in both builds"

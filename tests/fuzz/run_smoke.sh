@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# Builds the .fvb reader fuzz target with clang's libFuzzer (when clang is installed) and runs
-# a short, deterministic smoke pass (fixed seed, fixed number of runs) seeded with real .fvb
-# files. Usage: run_smoke.sh FATHOM_EXE [RUNS]. For open-ended fuzzing run the built target by
-# hand with -max_total_time.
+# Builds the libFuzzer targets of the parsers of untrusted bytes with clang (when it is
+# installed): the .fvb reader and the transfer-function JSON parser. Runs a short,
+# deterministic smoke pass of each (fixed seed, fixed number of runs), seeded with real .fvb
+# files and with TF files of every kind. Usage: run_smoke.sh FATHOM_EXE [RUNS]. For
+# open-ended fuzzing run a built target by hand with -max_total_time (and, for the TF target,
+# -dict=tests/fuzz/tf_json.dict).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 fathom=$1
@@ -29,4 +31,30 @@ mkdir -p "$work/corpus"
 TMPDIR="$work" "$work/fuzz" -seed=1 -runs="$runs" -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
   "$work/corpus" 2>"$work/log" || { tail -40 "$work/log"; exit 1; }
 grep -E "^#[0-9]+.*DONE|Done [0-9]+ runs" "$work/log" | tail -1
-echo "fuzz smoke: no crash in $runs runs"
+echo "fuzz smoke (.fvb reader): no crash in $runs runs"
+
+clang++ -std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -I"$root/core/include" \
+  "$root/tests/fuzz/tf_json_fuzz.cpp" "$root"/core/src/{transfer_function,color,error,math}.cpp \
+  -o "$work/tf_fuzz"
+mkdir -p "$work/tf_corpus"
+cat >"$work/tf_corpus/components.json" <<'JSON'
+{"name": "bone and vessels", "description": "free text", "reference_step_mm": 1.0,
+ "components": [{"type": "ramp", "from": 200, "to": 700, "alpha": 0.8, "color": [1, 1, 1]},
+  {"type": "trapezoid", "lo": 150, "top_lo": 250, "top_hi": 450, "hi": 600, "alpha": 0.5,
+   "color": "#d03020"}],
+ "points": [{"value": -1000, "color": [0, 0, 0], "alpha": 0}]}
+JSON
+cat >"$work/tf_corpus/points.json" <<'JSON'
+{"name": "p", "reference_step_mm": 0.5, "points": [{"value": 0, "alpha": 0},
+ {"value": 10, "alpha": 1, "color": "#ff00aa"}, {"value": 10, "alpha": 0.2}]}
+JSON
+cat >"$work/tf_corpus/falling.json" <<'JSON'
+{"components": [{"type": "ramp", "from": 100, "to": 0, "alpha": 0.6},
+ {"type": "ramp", "from": 50, "to": 60, "alpha": 1, "color": [0.2, 0.9, 0.1]},
+ {"type": "trapezoid", "lo": 0, "top_lo": 0, "top_hi": 30, "hi": 30, "alpha": 0.9}]}
+JSON
+"$work/tf_fuzz" -seed=1 -runs="$runs" -max_len=4096 -timeout=10 -rss_limit_mb=2048 \
+  -dict="$root/tests/fuzz/tf_json.dict" "$work/tf_corpus" 2>"$work/tf_log" ||
+  { tail -40 "$work/tf_log"; exit 1; }
+grep -E "Done [0-9]+ runs" "$work/tf_log" | tail -1
+echo "fuzz smoke (TF JSON): no crash and no broken property in $runs runs"
