@@ -35,6 +35,94 @@ namespace {
 /// The farthest an explicit camera's eye or target may lie from the patient origin, in mm (a
 /// kilometre: any view of a scan, with room for numerics that stay finite).
 constexpr double kMaxCameraMm = 1e6;
+
+/// One of --tf's transfer functions, and what its images' names carry when there are several.
+struct RenderTf {
+    std::string spec;  ///< as given: a preset name or a .json path
+    TransferFunction tf;
+    std::string suffix;  ///< "_bone", or "_" and the JSON file's stem; empty for a single TF
+};
+
+/// --tf's transfer functions: one (a preset, or a JSON file, even one whose path holds a
+/// comma), or several separated by commas, each a preset or a JSON file. Each is loaded (and
+/// refused) here, before any work; two whose images would have the same names are refused.
+std::vector<RenderTf> load_render_tfs(const std::string& arg) {
+    std::error_code ec;
+    if (arg.find(',') == std::string::npos || TransferFunction::is_preset(arg) ||
+        std::filesystem::exists(arg, ec))
+        return {{arg, TransferFunction::load(arg), ""}};
+    std::vector<RenderTf> tfs;
+    for (const std::string& part : split_list(arg)) {
+        FATHOM_THROW_IF(part.empty(), InvalidArgument,
+                        "--tf '%s': an empty entry; give presets or .json files separated by "
+                        "commas",
+                        arg.c_str());
+        const std::string suffix =
+            "_" + (TransferFunction::is_preset(part) ? part
+                                                     : std::filesystem::path(part).stem().string());
+        for (const RenderTf& t : tfs)
+            FATHOM_THROW_IF(t.suffix == suffix, InvalidArgument,
+                            "--tf '%s': '%s' and '%s' would both write the images named *%s; "
+                            "give each TF once, in files of different names",
+                            arg.c_str(), t.spec.c_str(), part.c_str(), suffix.c_str());
+        tfs.push_back({part, TransferFunction::load(part), suffix});
+    }
+    return tfs;
+}
+
+/// OUT with `suffix` and, in an orbit, the frame's number before its extension:
+/// out_bone_007.png.
+std::string image_path(const std::string& out, const std::string& suffix, int frame, int frames) {
+    std::string tail = suffix;
+    if (frames > 1) tail += detail::format("_%03d", frame);
+    const auto dot = out.find_last_of('.');
+    const auto slash = out.find_last_of('/');
+    if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return out + tail;
+    return out.substr(0, dot) + tail + out.substr(dot);
+}
+
+/// A pooled frame's statistics for --stats: the selection, the pool's update and, for the
+/// fast renderer (`fs` not null), its counters.
+nlohmann::json pooled_frame_json(const LodSelection& sel, const BlockPool::Update& up,
+                                 const BlockPool& pool, bool budgeted, LodStrategy strategy,
+                                 InterblockMode interp, const FastStats* fs,
+                                 const FastOptions& fo) {
+    nlohmann::json fj = {{"select_ms", sel.select_ms},
+                         {"decode_ms", up.decode_ms},
+                         {"blocks_decoded", up.decoded_blocks},
+                         {"voxels_decoded", up.voxels_decoded},
+                         {"budget_bytes", budgeted ? sel.budget_bytes : 0},
+                         {"resident_bytes", pool.resident_bytes()},
+                         {"blocks_per_level",
+                          {{"1", sel.blocks_per_level[0]},
+                           {"2", sel.blocks_per_level[1]},
+                           {"4", sel.blocks_per_level[2]},
+                           {"8", sel.blocks_per_level[3]},
+                           {"16", sel.blocks_per_level[4]}}},
+                         {"empty_blocks", sel.empty_blocks},
+                         {"flat_blocks", sel.flat_blocks},
+                         {"lod", lod_strategy_name(strategy)},
+                         {"interp", interblock_mode_name(interp)}};
+    if (fs) {
+        fj["isa"] = isa_name(fs->isa);
+        fj["packet_width"] = fs->packet_width;
+        fj["per_block_step"] = fo.per_block_step;
+        fj["skip"] = skip_method_name(fo.skip);
+        fj["samples_per_second_per_core"] = fs->samples_per_second_per_core;
+        fj["lane_utilization"] = fs->lane_utilization;
+        fj["blocks_visited"] = fs->blocks_visited;
+        fj["interblock_samples"] = fs->slow_samples;
+        fj["bricks"] = fo.bricks;
+        fj["brick_builds"] = fs->brick_builds;
+        fj["culled_pixels"] = fs->culled_pixels;
+        fj["brick_ms"] = fs->brick_ms;
+        fj["skip_ms"] = fs->skip_ms;
+        fj["sample_ms"] = fs->sample_ms;
+        fj["shade_ms"] = fs->shade_ms;
+        fj["prepare_ms"] = fs->prepare_ms;
+    }
+    return fj;
+}
 }  // namespace
 
 Command add_render(CLI::App& app) {
@@ -54,7 +142,9 @@ Command add_render(CLI::App& app) {
     add_input_options(*sub, o->input);
     sub->add_option("--tf", o->tf,
                     "Transfer function: a preset (bodybag, skin, bone, vessels, soft) or a "
-                    ".json file")
+                    ".json file; several separated by commas (bodybag,skin,bone) render one "
+                    "after another from the same block pool, into OUT_bodybag.png, "
+                    "OUT_skin.png, ... (a JSON file's stem names its images)")
         ->capture_default_str();
     sub->add_option("-o,--output", o->out, "Output image: .png, .exr, .tif")->required();
     sub->add_option("--size", o->size, "Image size WIDTHxHEIGHT")->capture_default_str();
@@ -150,7 +240,7 @@ Command add_render(CLI::App& app) {
                 s.validate();
                 FATHOM_THROW_IF(o->eye.empty() != o->target.empty(), InvalidArgument,
                                 "--eye and --target go together");
-                const TransferFunction tf = TransferFunction::load(o->tf);
+                const std::vector<RenderTf> tfs = load_render_tfs(o->tf);
                 int frames = 1;
                 if (!o->frames.empty()) {
                     FATHOM_THROW_IF(o->frames.rfind("orbit:", 0) != 0, InvalidArgument,
@@ -196,7 +286,7 @@ Command add_render(CLI::App& app) {
                 if (!o->stats.empty()) {
                     check_output_path(o->stats);
                     check_not_input(o->stats, o->file, "--stats");
-                    check_not_input(o->stats, o->tf, "--stats");
+                    for (const RenderTf& t : tfs) check_not_input(o->stats, t.spec, "--stats");
                     std::error_code ec;
                     FATHOM_THROW_IF(std::filesystem::weakly_canonical(o->stats, ec) ==
                                         std::filesystem::weakly_canonical(o->out, ec),
@@ -238,10 +328,10 @@ Command add_render(CLI::App& app) {
                 const VolumeGeometry& geom = pooled ? fvb->geometry() : vol->geometry();
                 {
                     const auto [lo, hi] = pooled ? fvb->value_range() : vol->physical_range();
-                    warn_if_not_hounsfield("render", o->file,
-                                           TransferFunction::is_preset(o->tf)
-                                               ? std::vector<std::string>{o->tf}
-                                               : std::vector<std::string>{},
+                    std::vector<std::string> presets;
+                    for (const RenderTf& t : tfs)
+                        if (TransferFunction::is_preset(t.spec)) presets.push_back(t.spec);
+                    warn_if_not_hounsfield("render", o->file, presets,
                                            pooled ? fvb->modality() : vol->modality,
                                            pooled ? fvb->units() : vol->units, lo, hi,
                                            "give a TF in the volume's own values with --tf "
@@ -255,15 +345,16 @@ Command add_render(CLI::App& app) {
                 if (pooled) pool = std::make_unique<BlockPool>(*fvb);
                 if (fast) renderer = std::make_unique<FastRenderer>(*pool);
 
-                nlohmann::json frame_stats = nlohmann::json::array();
-                // An orbit's frames show progress on a terminal's stderr when stdout, where
-                // each frame's line goes, is not that terminal (batch mode: stdout to a file).
+                // Every TF's frames, one TF after another: `total` images.
+                const int total = frames * int(tfs.size());
+                // Frames show progress on a terminal's stderr when stdout, where each frame's
+                // line goes, is not that terminal (batch mode: stdout to a file).
                 std::unique_ptr<Progress> progress;
-                if (frames > 1 && ::isatty(1) != 1) progress = std::make_unique<Progress>("frames");
-                // An orbit writes frame f while frame f + 1 renders (an image's encoding is one
+                if (total > 1 && ::isatty(1) != 1) progress = std::make_unique<Progress>("frames");
+                // Frame g is written while frame g + 1 renders (an image's encoding is one
                 // thread's work, rendering is every thread's): two images take turns, and a
                 // frame's line is printed once its file is in place.
-                Image images[2];            // reused between the frames of an orbit
+                Image images[2];            // reused between the frames
                 LodSelection sel;           // likewise
                 std::future<void> writing;  // the previous frame's write
                 std::string written;        // its line
@@ -272,123 +363,101 @@ Command add_render(CLI::App& app) {
                     if (!writing.valid()) return;
                     writing.get();  // its error, if any, ends the command here
                     std::fputs(written.c_str(), stdout);
-                    std::fflush(stdout);  // a log file follows the orbit frame by frame
-                    if (progress) progress->update(double(written_frames), double(frames));
+                    std::fflush(stdout);  // a log file follows the frames one by one
+                    if (progress) progress->update(double(written_frames), double(total));
                 };
-                nlohmann::json j;
-                for (int f = 0; f < frames; ++f) {
-                    const double az = o->azimuth + 360.0 * f / frames;
-                    Camera cam;
-                    if (!o->eye.empty()) {
-                        cam.eye = eye;
-                        cam.target = target;
-                        cam.up = up;
-                        cam.perspective = o->perspective > 0;
-                        cam.fov_deg = o->perspective > 0 ? o->perspective : 30;
-                        cam.view_height_mm = 2.0 * geom.radius() / o->zoom;
-                    } else {
-                        cam = Camera::orbit(geom, az, o->elevation, o->zoom, o->perspective > 0,
-                                            o->perspective > 0 ? o->perspective : 30,
-                                            double(s.width) / double(s.height));
-                    }
-                    Image& img = images[f & 1];
-                    RenderStats stats;
-                    FastStats fs;
-                    nlohmann::json fj;
-                    if (pooled) {
-                        LodOptions lo;
-                        lo.strategy = strategy;
-                        lo.budget_bytes = budget;
-                        if (o->view_lod) {
-                            lo.camera = &cam;
-                            lo.width = s.width;
-                            lo.height = s.height;
+                nlohmann::json per_tf = nlohmann::json::array();
+                for (size_t t = 0; t < tfs.size(); ++t) {
+                    const TransferFunction& tf = tfs[t].tf;
+                    nlohmann::json frame_stats = nlohmann::json::array();
+                    nlohmann::json j;
+                    for (int f = 0; f < frames; ++f) {
+                        const int g = int(t) * frames + f;  // the frame's place among all
+                        const double az = o->azimuth + 360.0 * f / frames;
+                        Camera cam;
+                        if (!o->eye.empty()) {
+                            cam.eye = eye;
+                            cam.target = target;
+                            cam.up = up;
+                            cam.perspective = o->perspective > 0;
+                            cam.fov_deg = o->perspective > 0 ? o->perspective : 30;
+                            cam.view_height_mm = 2.0 * geom.radius() / o->zoom;
+                        } else {
+                            cam = Camera::orbit(geom, az, o->elevation, o->zoom, o->perspective > 0,
+                                                o->perspective > 0 ? o->perspective : 30,
+                                                double(s.width) / double(s.height));
                         }
-                        select_lod(*fvb, tf, lo, sel);
-                        const BlockPool::Update up = pool->apply(sel);
+                        Image& img = images[g & 1];
+                        RenderStats stats;
+                        FastStats fs;
+                        nlohmann::json fj;
+                        if (pooled) {
+                            LodOptions lo;
+                            lo.strategy = strategy;
+                            lo.budget_bytes = budget;
+                            if (o->view_lod) {
+                                lo.camera = &cam;
+                                lo.width = s.width;
+                                lo.height = s.height;
+                            }
+                            select_lod(*fvb, tf, lo, sel);
+                            const BlockPool::Update up = pool->apply(sel);
+                            if (fast)
+                                renderer->render_into(img, tf, cam, s, fo, &stats, &fs);
+                            else
+                                img = render_reference(*pool, tf, cam, s, &stats, nullptr, interp);
+                            fj = pooled_frame_json(sel, up, *pool, !o->budget.empty(), strategy,
+                                                   interp, fast ? &fs : nullptr, fo);
+                        } else {
+                            img = render_reference(*vol, tf, cam, s, &stats);
+                        }
+                        stats.threads = limit.threads();
+                        const std::string out = image_path(o->out, tfs[t].suffix, f, frames);
+                        fj["wall_ms"] = stats.wall_ms;
+                        fj["samples"] = stats.samples;
+                        fj["rays"] = stats.rays;
+                        fj["azimuth"] = az;
+                        if (f == 0) {
+                            j = fj;
+                            j["renderer"] =
+                                fast ? "fast" : (pooled ? "reference-pool" : "reference");
+                            j["load_ms"] = load_ms;
+                            j["width"] = stats.width;
+                            j["height"] = stats.height;
+                            j["threads"] = stats.threads;
+                            j["step_mm"] = s.step.resolve_mm(geom);
+                            j["tf"] = tf.name();
+                        }
+                        frame_stats.push_back(fj);
+                        std::string line = detail::format(
+                            "%s: %dx%d, %s, %.1f ms, %llu samples", out.c_str(), s.width, s.height,
+                            tf.name().c_str(), stats.wall_ms, (unsigned long long)stats.samples);
                         if (fast)
-                            renderer->render_into(img, tf, cam, s, fo, &stats, &fs);
-                        else
-                            img = render_reference(*pool, tf, cam, s, &stats, nullptr, interp);
-                        fj = {{"select_ms", sel.select_ms},
-                              {"decode_ms", up.decode_ms},
-                              {"blocks_decoded", up.decoded_blocks},
-                              {"voxels_decoded", up.voxels_decoded},
-                              {"budget_bytes", o->budget.empty() ? 0 : sel.budget_bytes},
-                              {"resident_bytes", pool->resident_bytes()},
-                              {"blocks_per_level",
-                               {{"1", sel.blocks_per_level[0]}, {"2", sel.blocks_per_level[1]},
-                                {"4", sel.blocks_per_level[2]}, {"8", sel.blocks_per_level[3]},
-                                {"16", sel.blocks_per_level[4]}}},
-                              {"empty_blocks", sel.empty_blocks},
-                              {"flat_blocks", sel.flat_blocks},
-                              {"lod", lod_strategy_name(strategy)},
-                              {"interp", interblock_mode_name(interp)}};
-                        if (fast) {
-                            fj["isa"] = isa_name(fs.isa);
-                            fj["packet_width"] = fs.packet_width;
-                            fj["per_block_step"] = fo.per_block_step;
-                            fj["skip"] = skip_method_name(fo.skip);
-                            fj["samples_per_second_per_core"] = fs.samples_per_second_per_core;
-                            fj["lane_utilization"] = fs.lane_utilization;
-                            fj["blocks_visited"] = fs.blocks_visited;
-                            fj["interblock_samples"] = fs.slow_samples;
-                            fj["bricks"] = fo.bricks;
-                            fj["brick_builds"] = fs.brick_builds;
-                            fj["culled_pixels"] = fs.culled_pixels;
-                            fj["brick_ms"] = fs.brick_ms;
-                            fj["skip_ms"] = fs.skip_ms;
-                            fj["sample_ms"] = fs.sample_ms;
-                            fj["shade_ms"] = fs.shade_ms;
-                            fj["prepare_ms"] = fs.prepare_ms;
-                        }
-                    } else {
-                        img = render_reference(*vol, tf, cam, s, &stats);
+                            line += detail::format(", %s x%d", isa_name(fs.isa), fs.packet_width);
+                        if (pooled)
+                            line += detail::format(
+                                ", select %.2f ms, decoded %zu blocks in %.1f ms, resident %.1f "
+                                "MiB",
+                                fj["select_ms"].get<double>(), fj["blocks_decoded"].get<size_t>(),
+                                fj["decode_ms"].get<double>(),
+                                double(pool->resident_bytes()) / (1 << 20));
+                        line += "\n";
+                        finish_write();  // frame g − 1's, which used the other image
+                        written = std::move(line);
+                        written_frames = g + 1;
+                        // One frame is written right away, in this thread (finish_write below).
+                        writing = std::async(total > 1 ? std::launch::async : std::launch::deferred,
+                                             [out, &img] { write_image(out, img); });
                     }
-                    stats.threads = limit.threads();
-                    std::string out = o->out;
-                    if (frames > 1) {
-                        const auto dot = out.find_last_of('.');
-                        char idx[16];
-                        std::snprintf(idx, sizeof idx, "_%03d", f);
-                        out = out.substr(0, dot) + idx + (dot == std::string::npos ? "" : out.substr(dot));
-                    }
-                    fj["wall_ms"] = stats.wall_ms;
-                    fj["samples"] = stats.samples;
-                    fj["rays"] = stats.rays;
-                    fj["azimuth"] = az;
-                    if (f == 0) {
-                        j = fj;
-                        j["renderer"] = fast ? "fast" : (pooled ? "reference-pool" : "reference");
-                        j["load_ms"] = load_ms;
-                        j["width"] = stats.width;
-                        j["height"] = stats.height;
-                        j["threads"] = stats.threads;
-                        j["step_mm"] = s.step.resolve_mm(geom);
-                        j["tf"] = tf.name();
-                    }
-                    frame_stats.push_back(fj);
-                    std::string line = detail::format(
-                        "%s: %dx%d, %s, %.1f ms, %llu samples", out.c_str(), s.width, s.height,
-                        tf.name().c_str(), stats.wall_ms, (unsigned long long)stats.samples);
-                    if (fast) line += detail::format(", %s x%d", isa_name(fs.isa), fs.packet_width);
-                    if (pooled)
-                        line += detail::format(
-                            ", select %.2f ms, decoded %zu blocks in %.1f ms, resident %.1f MiB",
-                            fj["select_ms"].get<double>(), fj["blocks_decoded"].get<size_t>(),
-                            fj["decode_ms"].get<double>(),
-                            double(pool->resident_bytes()) / (1 << 20));
-                    line += "\n";
-                    finish_write();  // frame f − 1's, which used the other image
-                    written = std::move(line);
-                    written_frames = f + 1;
-                    // One frame is written right away, in this thread (finish_write below).
-                    writing = std::async(frames > 1 ? std::launch::async : std::launch::deferred,
-                                         [out, &img] { write_image(out, img); });
+                    if (frames > 1) j["frames"] = frame_stats;
+                    per_tf.push_back(std::move(j));
                 }
                 finish_write();
-                if (frames > 1) j["frames"] = frame_stats;
-                if (!o->stats.empty()) write_text_atomic(o->stats, j.dump(2) + "\n");
+                // One TF's statistics as they always were; several TFs' in a list, each as one
+                // TF's would be.
+                const nlohmann::json stats_json =
+                    tfs.size() == 1 ? per_tf[0] : nlohmann::json{{"tfs", per_tf}};
+                if (!o->stats.empty()) write_text_atomic(o->stats, stats_json.dump(2) + "\n");
                 return 0;
             }};
 }

@@ -670,6 +670,68 @@ TEST(Cli, OrbitFramesAreTheSingleRendersAndAFailedWriteEndsTheOrbit) {
     EXPECT_EQ(entries, 2u) << "g_000.png and the folder only: no later frame, no temporary file";
 }
 
+// --tf with several TFs renders them one after another from one pool (one read, one pack),
+// each into its own images, which must be the single renders of that TF; lists that would
+// name two TFs' images alike, or that hold an empty or unknown entry, are refused before any
+// work.
+TEST(Cli, SeveralTfsRenderFromOnePoolIntoTheirOwnImages) {
+    const std::string dir = scratch_dir("several_tfs");
+    const std::string json = dir + "/my tf.json";
+    write_file(json, R"({"components": [{"type": "ramp", "from": 0, "to": 400, "alpha": 0.5,
+                         "color": "#40a0ff"}]})");
+    // A plain volume: packed once for all three.
+    const std::string common = "render '" + small_phantom() + "' --budget 60KiB --size 48x40 ";
+    const auto r = run_fathom(common + "--tf 'bodybag,bone," + json + "' -o '" + dir +
+                              "/m.png' --stats '" + dir + "/m.json'");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    const std::vector<std::pair<std::string, std::string>> each = {
+        {"bodybag", "bodybag"}, {"bone", "bone"}, {"my tf", json}};
+    size_t at = 0;
+    for (const auto& [name, spec] : each) {
+        const std::string image = dir + "/m_" + name + ".png";
+        const size_t line = r.out.find(image + ": 48x40", at);  // in --tf's order
+        ASSERT_NE(line, std::string::npos) << name << ":\n" << r.out;
+        at = line + 1;
+        const std::string single = dir + "/single.png";
+        ASSERT_EQ(run_fathom(common + "--tf '" + spec + "' -o '" + single + "'").exit_code, 0);
+        const auto c = nlohmann::json::parse(
+            run_fathom("compare '" + image + "' '" + single + "' --json").out);
+        EXPECT_EQ(c["delta_e_max"], 0.0) << name;
+    }
+    EXPECT_FALSE(fs::exists(dir + "/m.png"));
+    const auto j = nlohmann::json::parse(test::read_file(dir + "/m.json"));
+    ASSERT_TRUE(j.contains("tfs")) << j.dump();
+    ASSERT_EQ(j["tfs"].size(), 3u);
+    EXPECT_EQ(j["tfs"][0]["tf"], "bodybag");
+    EXPECT_EQ(j["tfs"][1]["tf"], "bone");
+    EXPECT_GT(j["tfs"][2]["samples"].get<double>(), 0);
+
+    // An orbit per TF: OUT_TF_NNN.
+    ASSERT_EQ(
+        run_fathom(common + "--tf skin,bone --frames orbit:2 -o '" + dir + "/o.png'").exit_code, 0);
+    for (const char* f : {"o_skin_000.png", "o_skin_001.png", "o_bone_000.png", "o_bone_001.png"})
+        EXPECT_TRUE(fs::exists(dir + "/" + f)) << f;
+
+    // A JSON file whose name holds a comma is one TF, named as always.
+    const std::string comma = dir + "/a,b.json";
+    fs::copy_file(json, comma);
+    ASSERT_EQ(run_fathom(common + "--tf '" + comma + "' -o '" + dir + "/c.png'").exit_code, 0);
+    EXPECT_TRUE(fs::exists(dir + "/c.png"));
+
+    // Refused before any work, naming what is wrong.
+    fs::create_directories(dir + "/x");
+    fs::copy_file(json, dir + "/x/my tf.json");
+    const std::string out = " -o '" + dir + "/bad.png'";
+    expect_refused(common + "--tf bone,bone" + out, 2, "give each TF once");
+    expect_refused(common + "--tf 'bone," + json + "," + dir + "/x/my tf.json'" + out, 2,
+                   "*_my tf");
+    expect_refused(common + "--tf bone,,skin" + out, 2, "an empty entry");
+    expect_refused(common + "--tf bone,skni" + out, 2, "skni");
+    for (const auto& e : fs::directory_iterator(dir))
+        EXPECT_EQ(e.path().filename().string().rfind("bad", 0), std::string::npos)
+            << e.path() << " written by a refused command";
+}
+
 TEST(Cli, DamagedFvbExitsThree) {
     const std::string dir = scratch_dir("fvb");
     const std::string fvb = dir + "/body.fvb";
