@@ -8,6 +8,7 @@ add_library(fathom_render
   src/interblock.cpp
   src/isa.cpp
   src/fast_renderer.cpp
+  src/kernel_tables.cpp
   src/brick_cache.cpp
   src/embree_skip.cpp
   src/ray_kernel_scalar.cpp
