@@ -196,14 +196,16 @@ double max_error_at(const int32_t* blk, const int32_t* coeffs, const Vec3i& ext,
     std::copy(coeffs, coeffs + kBlockVoxels, dec);
     quantize_details(dec, q);
     wavelet_inverse_53(dec, kBlockSize);
-    double e = 0;
+    int32_t e = 0;  // |differences| of integers below 2^31: exact
     for (int z = 0; z < ext.z; ++z)
-        for (int y = 0; y < ext.y; ++y)
+        for (int y = 0; y < ext.y; ++y) {
+            const int i = (z * S + y) * S;
             for (int x = 0; x < ext.x; ++x) {
-                const int i = (z * S + y) * S + x;
-                e = std::max(e, std::abs(double(dec[i]) - double(blk[i])));
+                const int32_t d = dec[i + x] - blk[i + x];
+                e = std::max(e, d < 0 ? -d : d);
             }
-    return e;
+        }
+    return double(e);
 }
 
 /// Quantizer steps tried in lossy mode, growing by about √2.
@@ -257,45 +259,54 @@ void code_block(const int32_t* blk, const Vec3i& ext, const Rescale& rs, double 
                 ++m.histogram[seg];
             }
 
-    // Detail RMS: the coefficients a level-n decode leaves out (all finer steps).
+    // Detail RMS: the coefficients a level-n decode leaves out (all finer steps): the sum of
+    // every square less the n³ corner's. In integers (|c| < 2^18, so every sum is below 2^53
+    // and equals the double sum it replaces).
     const double slope = std::abs(rs.slope);
+    int64_t all = 0;
+    for (int i = 0; i < kBlockVoxels; ++i) all += int64_t(c[i]) * c[i];
     for (int li = 0; li < 4; ++li) {
         const int n = kBlockLevels[li];
-        double ss = 0;
-        size_t cnt = 0;
-        for (int z = 0; z < S; ++z)
-            for (int y = 0; y < S; ++y)
-                for (int x = 0; x < S; ++x) {
-                    if (x < n && y < n && z < n) continue;
-                    const double d = c[(z * S + y) * S + x];
-                    ss += d * d;
-                    ++cnt;
+        int64_t corner = 0;
+        for (int z = 0; z < n; ++z)
+            for (int y = 0; y < n; ++y)
+                for (int x = 0; x < n; ++x) {
+                    const int64_t d = c[(z * S + y) * S + x];
+                    corner += d * d;
                 }
-        m.detail_rms[li] = float(slope * std::sqrt(ss / double(cnt)));
+        m.detail_rms[li] =
+            float(slope * std::sqrt(double(all - corner) / double(kBlockVoxels - n * n * n)));
     }
     // Reconstruction error of each coarse level against the input, over the true extent,
-    // from the coefficients the decoder will see (no entropy decoding needed).
+    // from the coefficients the decoder will see (no entropy decoding needed). Differences
+    // and squares in integers (|d| < 2^18), as exact as the doubles they replace. Unquantized
+    // details (step 1) decode at 16 to the input itself (the lifting is exactly invertible,
+    // which the lossless round-trip tests check), so that level is computed only when lossy.
     alignas(64) int32_t rec[kBlockVoxels], dec[kBlockVoxels];
     std::copy(c, c + kBlockVoxels, rec);
     quantize_details(rec, int(cb.qstep));
-    for (int li = 0; li < 5; ++li) {
-        const int n = kBlockLevels[li], f = S / n;
+    cb.max_error = 0;
+    for (int li = 0; li < (cb.qstep == 1 ? 4 : 5); ++li) {
+        const int n = kBlockLevels[li], shift = 4 - li;  // voxel x lies in sample x >> shift
         std::copy(rec, rec + kBlockVoxels, dec);
         wavelet_inverse_53(dec, n);
-        double emax = 0, ess = 0;
+        int32_t emax = 0;
+        int64_t ess = 0;
         for (int z = 0; z < ext.z; ++z)
-            for (int y = 0; y < ext.y; ++y)
+            for (int y = 0; y < ext.y; ++y) {
+                const int32_t* coarse = dec + ((z >> shift) * S + (y >> shift)) * S;
+                const int32_t* in = blk + (z * S + y) * S;
                 for (int x = 0; x < ext.x; ++x) {
-                    const double d = double(dec[((z / f) * S + y / f) * S + x / f]) -
-                                     double(blk[(z * S + y) * S + x]);
-                    emax = std::max(emax, std::abs(d));
-                    ess += d * d;
+                    const int32_t d = coarse[x >> shift] - in[x];
+                    emax = std::max(emax, d < 0 ? -d : d);
+                    ess += int64_t(d) * d;
                 }
+            }
         if (li < 4) {
-            m.error_max[li] = float(slope * emax);
-            m.error_rms[li] = float(slope * std::sqrt(ess / nvox));
+            m.error_max[li] = float(slope * double(emax));
+            m.error_rms[li] = float(slope * std::sqrt(double(ess) / nvox));
         } else {
-            cb.max_error = emax;
+            cb.max_error = double(emax);
         }
     }
 }
