@@ -25,7 +25,7 @@ inline constexpr size_t kIndexChunkBlocks = 4096;
 /// The reader's block table and metadata (136 bytes a block: 30 MB for a full-body scan) on
 /// huge pages, which fault in 10x faster under virtualization than 4 KiB pages (huge_pages.h).
 template <class T>
-using IndexVector = std::vector<T, HugePageAllocator<T>>;
+using IndexVector = HugeVector<T>;
 
 /// Builds the index section block by block, compressing each chunk as soon as it is full, so
 /// a writer holds the raw records of one chunk and the compressed bytes of the others (about

@@ -5,6 +5,7 @@
 #include "volume_io_local.h"
 
 #include <fathom/core/error.h>
+#include <fathom/core/huge_pages.h>
 
 #include <gdcmImageReader.h>
 #include <gdcmReader.h>
@@ -444,6 +445,16 @@ Volume read_series_as(const std::string& dir, const std::string& uid,
     auto reader = itk::ImageSeriesReader<ImageType>::New();
     reader->SetImageIO(io);
     reader->SetFileNames(files);
+    // The reader reports progress 0 right after allocating its output (the whole series) and
+    // before copying the first slice in: advised for huge pages then, the buffer faults in
+    // 2 MiB at a time instead of 4 KiB (LIDC: 16 000 faults of about 9 us on the project's VM).
+    bool advised = false;
+    reader->AddObserver(itk::ProgressEvent(), [&](const itk::EventObject&) {
+        ImageType* out = reader->GetOutput();
+        if (advised || !out->GetBufferPointer()) return;
+        advised = true;
+        advise_huge_pages(out->GetBufferPointer(), out->GetPixelContainer()->Size() * sizeof(P));
+    });
     try {
         reader->Update();
     } catch (const itk::ExceptionObject& e) {

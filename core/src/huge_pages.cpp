@@ -51,4 +51,15 @@ void huge_free(void* p, size_t bytes) noexcept {
     ::operator delete(p, std::align_val_t(kSmallAlign));
 }
 
+void advise_huge_pages(void* p, size_t bytes) noexcept {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    const uintptr_t begin = round_up(reinterpret_cast<uintptr_t>(p), kHugePageBytes);
+    const uintptr_t end =
+        (reinterpret_cast<uintptr_t>(p) + bytes) / kHugePageBytes * kHugePageBytes;
+    if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#else
+    (void)p, (void)bytes;
+#endif
+}
+
 }  // namespace fathom

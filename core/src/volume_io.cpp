@@ -5,6 +5,7 @@
 #include "volume_io_local.h"
 
 #include <fathom/core/error.h>
+#include <fathom/core/huge_pages.h>
 #include <fathom/core/temp_files.h>
 #include <fathom/core/volume_io.h>
 
@@ -222,23 +223,11 @@ std::string meta_string(const itk::MetaDataDictionary& dict, const std::string& 
     return v;
 }
 
+/// A buffer of integers of another type than the four stored ones, narrowed.
 template <class Src>
-Volume copy_buffer(const std::string& source, const VolumeGeometry& g, const std::vector<char>& buf,
+Volume copy_buffer(const std::string& source, const VolumeGeometry& g, const HugeVector<char>& buf,
                    Rescale rescale) {
-    // The four stored types are kept as they are; other integer types are narrowed.
-    constexpr bool native = std::is_same_v<Src, uint8_t> || std::is_same_v<Src, int16_t> ||
-                            std::is_same_v<Src, uint16_t>;
-    if constexpr (native) {
-        const VoxelType t = std::is_same_v<Src, uint8_t>    ? VoxelType::UInt8
-                            : std::is_same_v<Src, int16_t> ? VoxelType::Int16
-                                                           : VoxelType::UInt16;
-        Volume vol(g, t, source);
-        std::memcpy(vol.bytes(), buf.data(), vol.byte_count());
-        vol.rescale = rescale;
-        return vol;
-    } else {
-        return store_narrowed(source, g, reinterpret_cast<const Src*>(buf.data()), rescale, true);
-    }
+    return store_narrowed(source, g, reinterpret_cast<const Src*>(buf.data()), rescale, true);
 }
 
 /// Streams the inflated bytes of a gzip file to `sink(data, n)`, which returns false to stop
@@ -660,10 +649,28 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
         region.SetSize(a, io->GetDimensions(a));
     }
     io->SetIORegion(region);
-    std::vector<char> buf;
+    // The four stored types are read straight into the volume (on huge pages, which fault in
+    // 10x faster than 4 KiB pages); other types into a buffer (likewise), then converted.
+    const IOComponent ct = io->GetComponentType();
+    const bool native =
+        ct == IOComponent::UCHAR || ct == IOComponent::SHORT || ct == IOComponent::USHORT;
+    Volume vol;
+    HugeVector<char> buf;
     try {
-        buf.resize(size_t(io->GetImageSizeInBytes()));
-        io->Read(buf.data());
+        if (native) {
+            vol = Volume(g,
+                         ct == IOComponent::UCHAR   ? VoxelType::UInt8
+                         : ct == IOComponent::SHORT ? VoxelType::Int16
+                                                    : VoxelType::UInt16,
+                         path);
+            FATHOM_THROW_IF(size_t(io->GetImageSizeInBytes()) != vol.byte_count(), CorruptData,
+                            "%s: the reader would return %zu bytes, expected %zu", path.c_str(),
+                            size_t(io->GetImageSizeInBytes()), vol.byte_count());
+            io->Read(vol.bytes());
+        } else {
+            buf.resize(size_t(io->GetImageSizeInBytes()));
+            io->Read(buf.data());
+        }
     } catch (const itk::ExceptionObject& e) {
         FATHOM_THROW(CorruptData, "%s: cannot read the voxel data: %s", path.c_str(),
                         itk_reason(e).c_str());
@@ -671,7 +678,7 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
         FATHOM_THROW(OutOfBudget, "%s: not enough memory for the voxel data",
                         path.c_str());
     }
-    FATHOM_THROW_IF(buf.size() != g.voxel_count() * comp, CorruptData,
+    FATHOM_THROW_IF(!native && buf.size() != g.voxel_count() * comp, CorruptData,
                     "%s: the reader returned %zu bytes, expected %zu", path.c_str(), buf.size(),
                     g.voxel_count() * comp);
 
@@ -690,41 +697,54 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
     if (const std::string m = meta_string(dict, "fathom_modality"); !m.empty()) modality = m;
     units = meta_string(dict, "fathom_units");
 
-    Volume vol;
-    switch (io->GetComponentType()) {
-    case IOComponent::UCHAR: vol = copy_buffer<uint8_t>(path, g, buf, rescale); break;
-    case IOComponent::CHAR: vol = copy_buffer<int8_t>(path, g, buf, rescale); break;
-    case IOComponent::USHORT: vol = copy_buffer<uint16_t>(path, g, buf, rescale); break;
-    case IOComponent::SHORT: vol = copy_buffer<int16_t>(path, g, buf, rescale); break;
-    case IOComponent::UINT: vol = copy_buffer<uint32_t>(path, g, buf, rescale); break;
-    case IOComponent::INT: vol = copy_buffer<int32_t>(path, g, buf, rescale); break;
-    case IOComponent::ULONG:
-    case IOComponent::ULONGLONG: vol = copy_buffer<uint64_t>(path, g, buf, rescale); break;
-    case IOComponent::LONG:
-    case IOComponent::LONGLONG: vol = copy_buffer<int64_t>(path, g, buf, rescale); break;
-    case IOComponent::FLOAT:
-    case IOComponent::DOUBLE: {
-        std::vector<float> f(g.voxel_count());
-        if (io->GetComponentType() == IOComponent::FLOAT)
-            std::memcpy(f.data(), buf.data(), f.size() * 4);
-        else
-            for (size_t i = 0; i < f.size(); ++i) f[i] = float(reinterpret_cast<double*>(buf.data())[i]);
-        buf.clear();
-        buf.shrink_to_fit();
-        Rescale r = rescale;
-        // ITK's NIfTI reader applies scl_slope/scl_inter and hands back floats; undo that to
-        // keep the stored integers beside their rescale.
-        if (nifti) {
-            const bool integer_on_disk = nifti->datatype != 16 && nifti->datatype != 64;
-            if (integer_on_disk && nifti->slope != 0 && std::isfinite(nifti->slope))
-                r = Rescale{nifti->slope, std::isfinite(nifti->intercept) ? nifti->intercept : 0.0};
+    switch (ct) {
+        case IOComponent::UCHAR:
+        case IOComponent::USHORT:
+        case IOComponent::SHORT:
+            vol.rescale = rescale;
+            break;
+        case IOComponent::CHAR:
+            vol = copy_buffer<int8_t>(path, g, buf, rescale);
+            break;
+        case IOComponent::UINT:
+            vol = copy_buffer<uint32_t>(path, g, buf, rescale);
+            break;
+        case IOComponent::INT:
+            vol = copy_buffer<int32_t>(path, g, buf, rescale);
+            break;
+        case IOComponent::ULONG:
+        case IOComponent::ULONGLONG:
+            vol = copy_buffer<uint64_t>(path, g, buf, rescale);
+            break;
+        case IOComponent::LONG:
+        case IOComponent::LONGLONG:
+            vol = copy_buffer<int64_t>(path, g, buf, rescale);
+            break;
+        case IOComponent::FLOAT:
+        case IOComponent::DOUBLE: {
+            HugeVector<float> f(g.voxel_count());
+            if (io->GetComponentType() == IOComponent::FLOAT)
+                std::memcpy(f.data(), buf.data(), f.size() * 4);
+            else
+                for (size_t i = 0; i < f.size(); ++i)
+                    f[i] = float(reinterpret_cast<double*>(buf.data())[i]);
+            buf.clear();
+            buf.shrink_to_fit();
+            Rescale r = rescale;
+            // ITK's NIfTI reader applies scl_slope/scl_inter and hands back floats; undo that to
+            // keep the stored integers beside their rescale.
+            if (nifti) {
+                const bool integer_on_disk = nifti->datatype != 16 && nifti->datatype != 64;
+                if (integer_on_disk && nifti->slope != 0 && std::isfinite(nifti->slope))
+                    r = Rescale{nifti->slope,
+                                std::isfinite(nifti->intercept) ? nifti->intercept : 0.0};
+            }
+            vol = from_physical(path, g, f.data(), r);
+            break;
         }
-        vol = from_physical(path, g, f.data(), r);
-        break;
-    }
-    default:
-        FATHOM_THROW(Unsupported, "%s: voxel component type %s is not supported",
-                        path.c_str(), io->GetComponentTypeAsString(io->GetComponentType()).c_str());
+        default:
+            FATHOM_THROW(Unsupported, "%s: voxel component type %s is not supported", path.c_str(),
+                         io->GetComponentTypeAsString(io->GetComponentType()).c_str());
     }
     vol.modality = modality;
     vol.units = units;

@@ -25,6 +25,22 @@ TEST(HugePages, AllocationsAreZeroedAlignedAndWritableAtEverySize) {
     }
 }
 
+TEST(HugePages, AdviceOnAnotherAllocatorsBufferKeepsItsContents) {
+    // A library's buffer (here operator new's): unaligned, smaller and larger than a huge
+    // page, advised before and after it is written. Advice must change no byte and touch
+    // nothing outside the buffer (the sanitizer build checks that).
+    for (size_t bytes : {size_t(0), size_t(100), kHugePageBytes - 3, 5 * kHugePageBytes + 777}) {
+        std::vector<uint8_t> v(bytes + 1);
+        uint8_t* p = v.data() + 1;  // not aligned to anything
+        advise_huge_pages(p, bytes);
+        for (size_t i = 0; i < bytes; ++i) p[i] = uint8_t(i * 13 + 1);
+        advise_huge_pages(p, bytes);
+        for (size_t i = 0; i < bytes; i += 4091) ASSERT_EQ(p[i], uint8_t(i * 13 + 1)) << bytes;
+        if (bytes) ASSERT_EQ(p[bytes - 1], uint8_t((bytes - 1) * 13 + 1));
+    }
+    advise_huge_pages(nullptr, 0);
+}
+
 TEST(HugePages, ImpossibleSizesThrowInsteadOfWrapping) {
     EXPECT_THROW(huge_alloc(size_t(-1)), std::bad_alloc);
     EXPECT_THROW(huge_alloc(size_t(-1) - kHugePageBytes), std::bad_alloc);

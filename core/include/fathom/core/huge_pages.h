@@ -6,6 +6,7 @@
 /// (BENCHMARKS.md, "Huge pages").
 #include <cstddef>
 #include <new>
+#include <vector>
 
 namespace fathom {
 
@@ -18,6 +19,9 @@ inline constexpr size_t kHugePageBytes = size_t(2) << 20;
 void* huge_alloc(size_t bytes);
 /// Frees what huge_alloc(bytes) returned, given the same `bytes`.
 void huge_free(void* p, size_t bytes) noexcept;
+/// Advises the whole 2 MiB pages inside [p, p + bytes) for huge pages: for a large buffer
+/// that a library allocated, before its pages are first touched. Advice only.
+void advise_huge_pages(void* p, size_t bytes) noexcept;
 
 /// A standard allocator over huge_alloc, for std::vector.
 template <class T>
@@ -36,5 +40,9 @@ struct HugePageAllocator {
         return true;
     }
 };
+
+/// A std::vector whose large buffers are on huge pages.
+template <class T>
+using HugeVector = std::vector<T, HugePageAllocator<T>>;
 
 }  // namespace fathom
