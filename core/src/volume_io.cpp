@@ -153,8 +153,39 @@ template <class P>
 Volume from_physical(const std::string& source, const VolumeGeometry& g, const P* physical,
                      Rescale rescale) {
     const size_t n = g.voxel_count();
-    if (rescale.slope != 0 && std::isfinite(rescale.slope) && std::isfinite(rescale.intercept) &&
-        !(rescale.slope == 1 && rescale.intercept == 0)) {
+    const bool undoable = rescale.slope != 0 && std::isfinite(rescale.slope) &&
+                          std::isfinite(rescale.intercept) &&
+                          !(rescale.slope == 1 && rescale.intercept == 0);
+    if constexpr (std::is_integral_v<P> && sizeof(P) <= 2) {
+        // Integers from a DICOM reader: at most 65 536 distinct values, so each present value
+        // is undone once, by the same formula as below, and the voxels are looked up.
+        if (undoable) {
+            constexpr int64_t first = std::numeric_limits<P>::min();
+            constexpr size_t count = size_t(1) << (8 * sizeof(P));
+            std::vector<uint8_t> present(count, 0);
+            for (size_t i = 0; i < n; ++i) present[size_t(int64_t(physical[i]) - first)] = 1;
+            std::vector<double> stored(count, 0.0);
+            bool exact = true;
+            double lo = n ? std::numeric_limits<double>::infinity() : 0.0, hi = n ? -lo : 0.0;
+            for (size_t k = 0; k < count && exact; ++k) {
+                if (!present[k]) continue;
+                const double p = double(int64_t(k) + first);
+                const double st = std::nearbyint(rescale.to_stored(p)),
+                             back = rescale.to_physical(st);
+                exact = std::abs(back - p) <= 1e-4 * std::max(1.0, std::abs(back));
+                stored[k] = st;
+                lo = std::min(lo, st);
+                hi = std::max(hi, st);
+            }
+            const VoxelType type = exact ? narrowest_integer_type(lo, hi) : VoxelType::Float32;
+            if (type != VoxelType::Float32)
+                return filled_volume(source, g, type, rescale, [&](size_t i) {
+                    return stored[size_t(int64_t(physical[i]) - first)];
+                });
+        }
+        return store_narrowed(source, g, physical, Rescale{}, false);
+    }
+    if (undoable) {
         const auto stored = [&](size_t i) {
             return std::nearbyint(rescale.to_stored(physical[i]));
         };
