@@ -36,7 +36,9 @@ TEST(HugePages, AdviceOnAnotherAllocatorsBufferKeepsItsContents) {
         for (size_t i = 0; i < bytes; ++i) p[i] = uint8_t(i * 13 + 1);
         advise_huge_pages(p, bytes);
         for (size_t i = 0; i < bytes; i += 4091) ASSERT_EQ(p[i], uint8_t(i * 13 + 1)) << bytes;
-        if (bytes) ASSERT_EQ(p[bytes - 1], uint8_t((bytes - 1) * 13 + 1));
+        if (bytes) {
+            ASSERT_EQ(p[bytes - 1], uint8_t((bytes - 1) * 13 + 1));
+        }
     }
     advise_huge_pages(nullptr, 0);
 }
