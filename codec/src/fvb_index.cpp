@@ -161,7 +161,7 @@ std::vector<uint8_t> pack_index(std::span<const BlockEntry> table,
 }
 
 void unpack_index(const uint8_t* data, size_t bytes, const BlockGrid& grid, uint64_t streams_bytes,
-                  IndexVector<BlockEntry>& table, IndexVector<BlockMeta>& meta, const char* file,
+                  HugeVector<BlockEntry>& table, HugeVector<BlockMeta>& meta, const char* file,
                   uint32_t version) {
     FATHOM_THROW_IF(version != 3 && version != 4, InvalidArgument, "block index: no format %u",
                     version);

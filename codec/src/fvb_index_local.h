@@ -22,11 +22,6 @@ namespace fathom::detail {
 
 inline constexpr size_t kIndexChunkBlocks = 4096;
 
-/// The reader's block table and metadata (136 bytes a block: 30 MB for a full-body scan) on
-/// huge pages, which fault in 10x faster under virtualization than 4 KiB pages (huge_pages.h).
-template <class T>
-using IndexVector = HugeVector<T>;
-
 /// Builds the index section block by block, compressing each chunk as soon as it is full, so
 /// a writer holds the raw records of one chunk and the compressed bytes of the others (about
 /// half of what the raw records of every block would take).
@@ -57,7 +52,7 @@ std::vector<uint8_t> pack_index(std::span<const BlockEntry> table, std::span<con
 /// naming `file` and the index when it does not decompress to the grid's blocks, or when the
 /// blocks' streams do not add up to streams_bytes; the caller checks each block's fields.
 void unpack_index(const uint8_t* data, size_t bytes, const BlockGrid& grid, uint64_t streams_bytes,
-                  IndexVector<BlockEntry>& table, IndexVector<BlockMeta>& meta, const char* file,
+                  HugeVector<BlockEntry>& table, HugeVector<BlockMeta>& meta, const char* file,
                   uint32_t version = 4);
 
 }  // namespace fathom::detail

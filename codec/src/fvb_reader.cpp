@@ -45,8 +45,9 @@ struct FvbReader::Impl {
     VolumeGeometry geometry;
     BlockGrid grid;
     std::string modality, units;
-    detail::IndexVector<BlockEntry> table;  ///< from the block index
-    detail::IndexVector<BlockMeta> meta;
+    // Huge pages: 136 bytes a block, 30 MB for a full-body scan (huge_pages.h).
+    HugeVector<BlockEntry> table;  ///< from the block index
+    HugeVector<BlockMeta> meta;
     std::vector<std::array<float, 2>> ranges;  ///< per block {min, max}
     double value_lo = 0, value_hi = 0;         ///< over every block
     const uint8_t* streams = nullptr;
@@ -239,25 +240,18 @@ void FvbReader::decode(size_t b, int n, int32_t* out) const {
 
 namespace {
 
-/// MADV_DONTNEED over the whole pages that [from, to) touches: read-only file pages, so the
-/// kernel just drops them and a later read faults them back in.
-void release_pages(const uint8_t* from, const uint8_t* to) {
-    const uintptr_t page = uintptr_t(::sysconf(_SC_PAGE_SIZE));
-    const uintptr_t begin = uintptr_t(from) & ~(page - 1);
-    const uintptr_t end = uintptr_t(to);
-    if (end > begin) ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_DONTNEED);
-}
-
-/// Populates the page tables of the read-only file pages that [from, to) touches.
-void populate_pages(const uint8_t* from, const uint8_t* to) {
 #ifndef MADV_POPULATE_READ
-    constexpr int MADV_POPULATE_READ = 22;  // Linux 5.14; older kernels answer EINVAL
+constexpr int MADV_POPULATE_READ = 22;  // Linux 5.14; older kernels answer EINVAL
 #endif
+
+/// madvise over the whole pages that [from, to) of the mapped file touches. The file is mapped
+/// read-only, so MADV_DONTNEED just drops its pages (a later read faults them back in) and
+/// MADV_POPULATE_READ maps them in; both are hints, so their failure changes nothing.
+void advise_pages(const uint8_t* from, const uint8_t* to, int advice) {
     const uintptr_t page = uintptr_t(::sysconf(_SC_PAGE_SIZE));
     const uintptr_t begin = uintptr_t(from) & ~(page - 1);
     const uintptr_t end = uintptr_t(to);
-    if (end > begin)
-        (void)::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_POPULATE_READ);
+    if (end > begin) (void)::madvise(reinterpret_cast<void*>(begin), end - begin, advice);
 }
 
 }  // namespace
@@ -278,10 +272,10 @@ void FvbReader::map_stream_pages(std::span<const uint32_t> blocks,
             to = std::max(to, hi);
             continue;
         }
-        if (open) populate_pages(m.streams + from, m.streams + to);
+        if (open) advise_pages(m.streams + from, m.streams + to, MADV_POPULATE_READ);
         from = lo, to = hi, open = true;
     }
-    if (open) populate_pages(m.streams + from, m.streams + to);
+    if (open) advise_pages(m.streams + from, m.streams + to, MADV_POPULATE_READ);
 }
 
 void FvbReader::release_stream_pages(size_t first, size_t last) const {
@@ -289,7 +283,7 @@ void FvbReader::release_stream_pages(size_t first, size_t last) const {
     if (first > last || last >= block_count()) return;
     const BlockEntry& a = m.table[first];
     const BlockEntry& b = m.table[last];
-    release_pages(m.streams + a.offset, m.streams + b.offset + b.ends[4]);
+    advise_pages(m.streams + a.offset, m.streams + b.offset + b.ends[4], MADV_DONTNEED);
 }
 
 VolumeGeometry FvbReader::geometry_at(int n) const {

@@ -21,8 +21,9 @@ void* huge_alloc(size_t bytes) {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
     if (bytes >= kHugePageBytes) {
         // Map one huge page more than needed and trim both ends, so the buffer starts on a
-        // 2 MiB boundary and every whole huge page inside it can be backed by one.
-        const size_t len = round_up(bytes, 4096), span = len + kHugePageBytes;
+        // 2 MiB boundary and spans whole huge pages: its tail too is backed by one, not by
+        // 4 KiB pages faulted in one at a time.
+        const size_t len = round_up(bytes, kHugePageBytes), span = len + kHugePageBytes;
         void* raw = mmap(nullptr, span, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
         if (raw == MAP_FAILED) throw std::bad_alloc();
         const uintptr_t start = reinterpret_cast<uintptr_t>(raw);
@@ -44,7 +45,7 @@ void huge_free(void* p, size_t bytes) noexcept {
     if (!p) return;
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
     if (bytes >= kHugePageBytes) {
-        munmap(p, round_up(bytes, 4096));
+        munmap(p, round_up(bytes, kHugePageBytes));
         return;
     }
 #endif

@@ -685,6 +685,9 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
     const IOComponent ct = io->GetComponentType();
     const bool native =
         ct == IOComponent::UCHAR || ct == IOComponent::SHORT || ct == IOComponent::USHORT;
+    FATHOM_THROW_IF(size_t(io->GetImageSizeInBytes()) != g.voxel_count() * comp, CorruptData,
+                    "%s: the reader would return %zu bytes, expected %zu", path.c_str(),
+                    size_t(io->GetImageSizeInBytes()), g.voxel_count() * comp);
     Volume vol;
     HugeVector<char> buf;
     try {
@@ -694,12 +697,9 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
                          : ct == IOComponent::SHORT ? VoxelType::Int16
                                                     : VoxelType::UInt16,
                          path);
-            FATHOM_THROW_IF(size_t(io->GetImageSizeInBytes()) != vol.byte_count(), CorruptData,
-                            "%s: the reader would return %zu bytes, expected %zu", path.c_str(),
-                            size_t(io->GetImageSizeInBytes()), vol.byte_count());
             io->Read(vol.bytes());
         } else {
-            buf.resize(size_t(io->GetImageSizeInBytes()));
+            buf.resize(g.voxel_count() * comp);
             io->Read(buf.data());
         }
     } catch (const itk::ExceptionObject& e) {
@@ -709,9 +709,6 @@ Volume read_with_io(const std::string& path, itk::ImageIOBase::Pointer io, bool 
         FATHOM_THROW(OutOfBudget, "%s: not enough memory for the voxel data",
                         path.c_str());
     }
-    FATHOM_THROW_IF(!native && buf.size() != g.voxel_count() * comp, CorruptData,
-                    "%s: the reader returned %zu bytes, expected %zu", path.c_str(), buf.size(),
-                    g.voxel_count() * comp);
 
     const auto& dict = io->GetMetaDataDictionary();
     Rescale rescale;

@@ -13,21 +13,12 @@ namespace fathom::detail {
 
 namespace {
 
-/// Bytes of one thread's bricks and pad, rounded up to whole huge pages: 4 MiB for 3.1 MB of
-/// bricks, so that the first frame does not fault them in 4 KiB at a time (about 750 faults a
-/// thread, 9 us each on the project's VM: huge_pages.h).
-constexpr size_t kCacheBytes =
-    (size_t(kBricks) * brick_bytes(kApronMax) + kBrickPad + kHugePageBytes - 1) / kHugePageBytes *
-    kHugePageBytes;
-
-/// Owns this thread's cache and its bricks' memory (freed when the thread ends).
+/// Owns this thread's cache and its bricks' memory (freed when the thread ends), on huge
+/// pages: 3.1 MB that the first frame would otherwise fault in 4 KiB at a time (about 750
+/// faults a thread, 9 us each on the project's VM: huge_pages.h).
 struct BrickHolder {
     BrickCache cache;
-    unsigned char* data = nullptr;
-    BrickHolder() = default;
-    BrickHolder(const BrickHolder&) = delete;
-    BrickHolder& operator=(const BrickHolder&) = delete;
-    ~BrickHolder() { huge_free(data, kCacheBytes); }
+    HugeVector<unsigned char> data;
 };
 
 thread_local BrickHolder t_bricks;
@@ -202,10 +193,10 @@ BrickCache& thread_bricks(const KernelScene& s) {
     BrickHolder& h = t_bricks;
     BrickCache& c = h.cache;
     if (c.epoch != s.brick_epoch) {
-        if (!h.data) {
+        if (h.data.empty()) {
             // Zeroed: loads may read a brick's unwritten apron and the pad (with weight 0).
-            h.data = static_cast<unsigned char*>(huge_alloc(kCacheBytes));
-            c.data = h.data;
+            h.data.resize(size_t(kBricks) * brick_bytes(kApronMax) + kBrickPad);
+            c.data = h.data.data();
         }
         for (BrickSlot& b : c.slots) {
             FATHOM_DCHECK(b.users == 0);

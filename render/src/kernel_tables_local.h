@@ -14,7 +14,7 @@ namespace fathom::detail {
 
 /// The block table, one entry per block of the grid (12 MB for the full-body phantom, in huge
 /// pages so that it faults in quickly; see huge_pages.h).
-using KernelBlockTable = std::vector<KernelBlock, HugePageAllocator<KernelBlock>>;
+using KernelBlockTable = HugeVector<KernelBlock>;
 
 /// Fills `blocks` with the block table of a pool for an interpolation mode (levels, samples,
 /// fast ranges), reusing its memory; in parallel, the same table for any thread count.

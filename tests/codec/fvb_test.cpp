@@ -398,8 +398,8 @@ TEST(FvbIndex, RoundTripsEveryFieldOverSeveralChunks) {
         m.voxels = uint16_t(ext.x * ext.y * ext.z);
     }
     const std::vector<uint8_t> packed = detail::pack_index(table, meta);
-    detail::IndexVector<BlockEntry> t2;
-    detail::IndexVector<BlockMeta> m2;
+    HugeVector<BlockEntry> t2;
+    HugeVector<BlockMeta> m2;
     detail::unpack_index(packed.data(), packed.size(), grid, offset, t2, m2, "x.fvb");
     ASSERT_EQ(t2.size(), n);
     ASSERT_EQ(m2.size(), n);

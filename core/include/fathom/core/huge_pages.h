@@ -10,8 +10,10 @@
 
 namespace fathom {
 
-/// Requests of at least this many bytes are mapped on their own, 2 MiB-aligned, and advised
-/// for huge pages; smaller ones come from operator new.
+/// Requests of at least this many bytes are mapped on their own, 2 MiB-aligned and rounded up
+/// to whole 2 MiB pages, and advised for huge pages (so a buffer may hold up to 2 MiB more
+/// physical memory than it asked for, once its last page is touched); smaller ones come from
+/// operator new.
 inline constexpr size_t kHugePageBytes = size_t(2) << 20;
 
 /// `bytes` of zeroed memory (fresh mappings are zero; small requests are zeroed here), aligned

@@ -14,7 +14,7 @@ struct Image {
     int width = 0;
     int height = 0;
     /// 4 floats per pixel, linear (huge pages: a 1024² frame is 16 MiB of fresh memory)
-    std::vector<float, HugePageAllocator<float>> rgba;
+    HugeVector<float> rgba;
 
     Image() = default;
     Image(int w, int h) : width(w), height(h), rgba(size_t(w) * size_t(h) * 4, 0.0f) {}

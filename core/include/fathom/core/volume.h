@@ -113,7 +113,7 @@ class Volume {
   private:
     VolumeGeometry m_geometry;
     VoxelType m_type = VoxelType::Int16;
-    std::vector<std::byte, HugePageAllocator<std::byte>> m_data;  ///< huge pages: volumes are large
+    HugeVector<std::byte> m_data;  ///< huge pages: volumes are large
 };
 
 /// Calls f(T* voxels) with the volume's stored type: const T* for a const volume, T* (to write
