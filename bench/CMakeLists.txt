@@ -3,6 +3,7 @@ foreach(name phantom_bench render_bench lod_bench lossy_bench fast_render_bench)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE fathom_render fathom_codec fathom_core fathom_warnings
                                         benchmark::benchmark)
+  fathom_executable_reads_volumes(${name})
 endforeach()
 
 # fathom's lossless codec beside its peers (ANCHORS.md). Each peer is bench-only and optional:
@@ -10,6 +11,7 @@ endforeach()
 add_executable(codec_bench codec_bench.cpp)
 target_link_libraries(codec_bench PRIVATE fathom_codec fathom_core fathom_warnings
                                           benchmark::benchmark)
+fathom_executable_reads_volumes(codec_bench)
 set(_fathom_peers "")
 pkg_check_modules(FATHOM_PEER_ZSTD QUIET IMPORTED_TARGET libzstd)
 if(FATHOM_PEER_ZSTD_FOUND)

@@ -12,6 +12,7 @@ add_executable(fathom
 )
 target_link_libraries(fathom PRIVATE fathom_report fathom_render fathom_codec fathom_core fathom_warnings
                                      CLI11::CLI11 nlohmann_json::nlohmann_json)
+fathom_executable_reads_volumes(fathom)
 # The source commit, refreshed at every build (cli/git_commit.cmake), for the report's summary.
 add_custom_target(fathom_git_commit
   COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/git_commit.h

@@ -38,6 +38,7 @@ target_compile_definitions(fathom_tests PRIVATE
   FATHOM_EXE="$<TARGET_FILE:fathom>"
   FATHOM_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data")
 add_dependencies(fathom_tests fathom)
+fathom_executable_reads_volumes(fathom_tests)
 gtest_discover_tests(fathom_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # The per-ISA objects keep their inline code to themselves (see the script).

@@ -1,8 +1,8 @@
 // DICOM series: the checks that keep GDCM's assertions and allocations away from damaged
-// slices, and the series read through ITK's GDCM reader. With volume_io.cpp the only
-// translation units that see ITK or GDCM headers (see there).
+// slices, and the series read through ITK's GDCM reader. Part of the ITK module; with
+// volume_itk.cpp the only translation units that see ITK or GDCM headers (see there).
 #include "slice_positions_local.h"
-#include "volume_io_local.h"
+#include "volume_itk_local.h"
 
 #include <fathom/core/error.h>
 #include <fathom/core/huge_pages.h>
@@ -547,18 +547,17 @@ Volume read_dicom_series(const std::string& dir, const std::string& series_uid) 
     }
     FATHOM_THROW_IF(entries.empty(), CorruptData, "%s: the folder holds no files", dir.c_str());
 
-    std::optional<TempDir> unwrapped;
     std::string scan_dir = dir;
     if (any_gz) {
-        unwrapped.emplace();
+        const fs::path unwrapped = host_temp_dir("gzip-wrapped DICOM files");
         for (const auto& p : entries) {
             const std::string name = p.filename().string();
             if (ends_with(lower(name), ".gz"))
-                gunzip_file(p, unwrapped->path / name.substr(0, name.size() - 3));
+                gunzip_file(p, unwrapped / name.substr(0, name.size() - 3));
             else
-                fs::copy_file(p, unwrapped->path / name);
+                fs::copy_file(p, unwrapped / name);
         }
-        scan_dir = unwrapped->path.string();
+        scan_dir = unwrapped.string();
     }
 
     for (const auto& e : fs::directory_iterator(scan_dir))

@@ -5,8 +5,8 @@
 #include <fathom/core/text_file.h>
 
 #include "image_oiio_module.h"
+#include "modules_local.h"
 
-#include <dlfcn.h>
 #include <png.h>
 #include <unistd.h>
 
@@ -176,49 +176,21 @@ struct OiioModule {
     FathomOiioFree free = nullptr;
 };
 
-std::string executable_dir() {
-    std::error_code ec;
-    const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-    return ec ? std::string() : exe.parent_path().string();
-}
-
-// Looks in $FATHOM_MODULE_DIR alone when it is set, else beside the executable and then in
-// the build folder the module was built in. Throws Error(Unsupported) naming where it looked.
+// Throws Error(Unsupported) naming where it looked (detail::open_module).
 const OiioModule& oiio_module(const char* action, const std::string& path) {
     static std::mutex mutex;
     static OiioModule module;
     std::lock_guard<std::mutex> lock(mutex);
     if (module.write) return module;
-    std::vector<std::string> dirs;
-    if (const char* env = std::getenv("FATHOM_MODULE_DIR"); env && *env) {
-        dirs.push_back(env);
-    } else {
-        dirs.push_back(executable_dir());
-#ifdef FATHOM_MODULE_BUILD_DIR
-        dirs.push_back(FATHOM_MODULE_BUILD_DIR);
-#endif
-    }
+    static const char* const kSymbols[] = {"fathom_oiio_write", "fathom_oiio_read",
+                                           "fathom_oiio_free", nullptr};
+    void* at[3] = {};
     std::string tried, failure;
-    for (const std::string& dir : dirs) {
-        if (dir.empty()) continue;
-        const std::string file = dir + "/" + FATHOM_OIIO_MODULE;
-        tried += (tried.empty() ? "" : ", ") + dir;
-        if (!std::filesystem::exists(file)) continue;
-        void* handle = ::dlopen(file.c_str(), RTLD_NOW | RTLD_LOCAL);
-        if (!handle) {
-            const char* e = ::dlerror();
-            failure = detail::format(" (%s)", e ? e : "dlopen failed");
-            continue;
-        }
-        OiioModule m;
-        m.write = reinterpret_cast<FathomOiioWrite>(::dlsym(handle, "fathom_oiio_write"));
-        m.read = reinterpret_cast<FathomOiioRead>(::dlsym(handle, "fathom_oiio_read"));
-        m.free = reinterpret_cast<FathomOiioFree>(::dlsym(handle, "fathom_oiio_free"));
-        if (m.write && m.read && m.free) {
-            module = m;  // never unloaded: OIIO keeps global state
-            return module;
-        }
-        failure = detail::format(" (%s lacks its entry points)", file.c_str());
+    if (detail::open_module(FATHOM_OIIO_MODULE, kSymbols, at, tried, failure)) {
+        module.write = reinterpret_cast<FathomOiioWrite>(at[0]);
+        module.read = reinterpret_cast<FathomOiioRead>(at[1]);
+        module.free = reinterpret_cast<FathomOiioFree>(at[2]);
+        return module;
     }
     throw Error(ErrorCode::Unsupported,
                 detail::format("cannot %s image '%s': formats other than PNG need fathom's OpenImageIO "

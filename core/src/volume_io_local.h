@@ -1,44 +1,84 @@
 #pragma once
-// What the two translation units that see ITK share: volume_io.cpp (files, read_volume) and
-// dicom_io.cpp (DICOM series). Only they include this header, since it includes ITK's.
+// What the volume readers share: volume_io.cpp (in core: raw files, read_volume, the ITK
+// module's loading) and the ITK module's volume_itk.cpp and dicom_io.cpp. No ITK here; the
+// module's own declarations are in volume_itk_local.h.
 #include <fathom/core/error.h>
 #include <fathom/core/temp_files.h>
 #include <fathom/core/volume.h>
 
-#include <itkMacro.h>
+#include <zlib.h>
 
 #include <stdlib.h>
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace fathom::io {
 
 std::string lower(std::string s);
 bool ends_with(const std::string& s, const std::string& suffix);
-/// ITK messages carry a class prefix and NrrdIO a trace of nested calls: the one line that
-/// says what is wrong.
-std::string itk_reason(const itk::ExceptionObject& e);
+/// Bytes of physical memory (16 GiB when the system does not say).
+size_t physical_memory_bytes();
 /// Refuses sizes that cannot be real before anything is allocated.
 void check_allocation(const std::string& source, const VolumeGeometry& g, size_t bytes_per_voxel,
                       size_t file_bytes_bound);
-/// Rebuilds stored integers from rescaled values (floats, or the integers a DICOM reader
-/// rescaled into) when slope/intercept undo exactly, into the narrowest integer type that holds
-/// them; otherwise keeps the values. Instantiated for uint8_t, int8_t, uint16_t, int16_t and
-/// float.
-template <class P>
-Volume from_physical(const std::string& source, const VolumeGeometry& g, const P* physical,
-                     Rescale rescale);
+
+/// Streams the inflated bytes of a gzip file to `sink(data, n)`, which returns false to stop
+/// early (or throws). Throws CorruptData on a damaged or truncated stream, or past `limit`
+/// bytes.
+template <class Sink>
+void inflate(const std::string& path, size_t limit, const Sink& sink) {
+    gzFile f = gzopen(path.c_str(), "rb");
+    FATHOM_THROW_IF(!f, Io, "%s: cannot open", path.c_str());
+    std::vector<char> buf(1 << 18);
+    size_t total = 0;
+    for (;;) {
+        const int n = gzread(f, buf.data(), unsigned(buf.size()));
+        if (n < 0) {
+            int err = 0;
+            const std::string msg = gzerror(f, &err);
+            gzclose(f);
+            FATHOM_THROW(CorruptData, "%s: the gzip stream is corrupt (%s)", path.c_str(),
+                         msg.c_str());
+        }
+        if (n == 0) break;
+        total += size_t(n);
+        if (total > limit) {
+            gzclose(f);
+            FATHOM_THROW(CorruptData, "%s: inflates beyond %zu bytes; refusing", path.c_str(),
+                         limit);
+        }
+        bool more;
+        try {
+            more = sink(buf.data(), size_t(n));
+        } catch (...) {  // the sink's refusal: the stream is still open
+            gzclose(f);
+            throw;
+        }
+        if (!more) {
+            gzclose(f);
+            return;
+        }
+    }
+    // gzread returns 0 early on a truncated stream; gzclose reports that as an error.
+    FATHOM_THROW_IF(gzclose(f) != Z_OK, CorruptData, "%s: the gzip stream is truncated",
+                    path.c_str());
+}
+
+/// Unwraps one .dcm.gz into `out`; refuses files that inflate beyond 2 GiB.
+void gunzip_file(const std::filesystem::path& in, const std::filesystem::path& out);
 
 /// A temporary folder of plain files, removed when it goes and when a signal stops the process.
+/// Made by the executable only: the ITK module asks it for one (ItkRequest::make_temp_dir), so
+/// that the executable's signal handler knows the folder.
 struct TempDir {
     std::filesystem::path path;
     std::optional<TempFileRegistration> cleanup;
-    TempDir() {
-        std::string tmpl =
-            (std::filesystem::temp_directory_path() / "fathom-dicom-XXXXXX").string();
+    explicit TempDir(const char* purpose) {
+        std::string tmpl = (std::filesystem::temp_directory_path() / "fathom-io-XXXXXX").string();
         FATHOM_THROW_IF(::mkdtemp(tmpl.data()) == nullptr, Io,
-                        "cannot create a temporary folder for gzip-wrapped DICOM files");
+                        "cannot create a temporary folder for %s", purpose);
         path = tmpl;
         cleanup.emplace(tmpl, true);
     }
@@ -46,12 +86,8 @@ struct TempDir {
         std::error_code ec;
         std::filesystem::remove_all(path, ec);
     }
+    TempDir(const TempDir&) = delete;
+    TempDir& operator=(const TempDir&) = delete;
 };
-
-/// Unwraps one .dcm.gz into `out`; refuses files that inflate beyond 2 GiB.
-void gunzip_file(const std::filesystem::path& in, const std::filesystem::path& out);
-
-/// The DICOM series `series_uid` of folder `dir` (its only one when the UID is empty).
-Volume read_dicom_series(const std::string& dir, const std::string& series_uid);
 
 }  // namespace fathom::io

@@ -324,6 +324,36 @@ TEST(Cli, PngNeedsNoModuleAndOtherFormatsNameTheMissingOne) {
     EXPECT_TRUE(fs::exists(dir + "/b.exr"));
 }
 
+TEST(Cli, VolumeFilesNeedTheItkModuleAndFvbFilesDoNot) {
+    // NRRD, MetaImage, NIfTI and DICOM go through the ITK module, loaded on the first such
+    // read; a .fvb, a phantom and fathom's own raw NRRD files never load it.
+    const std::string& p = small_phantom();
+    const std::string dir = scratch_dir("itk_module");
+    const std::string mha = dir + "/cube.mha", fvb = dir + "/body.fvb";
+    write_file(mha,
+               "ObjectType = Image\nNDims = 3\nDimSize = 4 4 4\nElementType = MET_SHORT\n"
+               "ElementSpacing = 1 1 2\nElementDataFile = LOCAL\n" +
+                   std::string(4 * 4 * 4 * 2, '\x01'));
+    ASSERT_EQ(run_fathom("pack '" + p + "' -o '" + fvb + "'").exit_code, 0);
+    ::setenv("FATHOM_MODULE_DIR", (dir + "/nowhere").c_str(), 1);
+    const auto mha_info = run_fathom("info '" + mha + "'");
+    const auto fvb_info = run_fathom("info '" + fvb + "'");
+    const auto fvb_render = run_fathom("render '" + fvb + "' -o '" + dir + "/a.png' --size 32x32");
+    const auto nrrd_render = run_fathom("render '" + p + "' -o '" + dir + "/b.png' --size 32x32");
+    ::unsetenv("FATHOM_MODULE_DIR");
+    EXPECT_EQ(mha_info.exit_code, 3) << mha_info.out;
+    EXPECT_NE(mha_info.out.find(mha), std::string::npos) << mha_info.out;
+    EXPECT_NE(mha_info.out.find("libfathom_volume_itk.so"), std::string::npos) << mha_info.out;
+    EXPECT_NE(mha_info.out.find("FATHOM_MODULE_DIR"), std::string::npos) << mha_info.out;
+    EXPECT_EQ(fvb_info.exit_code, 0) << fvb_info.out;
+    EXPECT_EQ(fvb_render.exit_code, 0) << fvb_render.out;
+    EXPECT_EQ(nrrd_render.exit_code, 0) << nrrd_render.out;
+    // Found in the build folder by default.
+    const auto found = run_fathom("info '" + mha + "'");
+    EXPECT_EQ(found.exit_code, 0) << found.out;
+    EXPECT_NE(found.out.find("4 x 4 x 4"), std::string::npos) << found.out;
+}
+
 TEST(Cli, BenchReportRefusesBadArgumentsWithExitTwo) {
     const std::string& p = small_phantom();
     const std::string out = scratch_dir("rep") + "/report";
