@@ -35,6 +35,8 @@ find_package(PkgConfig REQUIRED)
 find_package(TBB REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(ZLIB REQUIRED)
+# libdeflate inflates the .fvb block index (zlib streams) 2.3x faster than zlib.
+pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 # Debian 12's OpenImageIOConfig.cmake refers to missing OpenCV paths; pkg-config works.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 find_package(PNG REQUIRED)

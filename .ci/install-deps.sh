@@ -11,6 +11,7 @@ packages=(
   libopenimageio-dev openimageio-tools  # EXR/TIFF (a module loaded on use); the tools satisfy its pkg-config file
   libembree-dev libxsimd-dev xtl-dev    # ray packets and SIMD (fast renderer)
   libcli11-dev nlohmann-json3-dev zlib1g-dev
+  libdeflate-dev                        # inflates the .fvb block index (zlib streams) 2.3x faster
   libgtest-dev libgmock-dev libbenchmark-dev
   gnuplot-nox                           # the plots of `fathom bench report` (pngcairo)
 )

@@ -475,6 +475,36 @@ TEST(FvbIndex, RoundTripsEveryFieldOverSeveralChunks) {
     expect_refused(flip, offset, "flipped");
     expect_refused(std::vector<uint8_t>(packed.begin(), packed.begin() + 3), offset,
                    "no chunk count");
+    // The last chunk replaced by an intact zlib stream one byte short, then one byte long.
+    {
+        uint32_t count = 0;
+        std::memcpy(&count, packed.data(), 4);
+        size_t last = 4 + 4 * size_t(count);
+        for (uint32_t c = 0; c + 1 < count; ++c) {
+            uint32_t len = 0;
+            std::memcpy(&len, packed.data() + 4 + 4 * c, 4);
+            last += len;
+        }
+        uint32_t last_len = 0;
+        std::memcpy(&last_len, packed.data() + 4 + 4 * size_t(count - 1), 4);
+        // 104 bytes a record in format 4.
+        std::vector<uint8_t> plain((n - size_t(count - 1) * detail::kIndexChunkBlocks) * 104);
+        uLongf len = uLongf(plain.size());
+        ASSERT_EQ(uncompress(plain.data(), &len, packed.data() + last, last_len), Z_OK);
+        ASSERT_EQ(len, plain.size());
+        for (const long delta : {-1L, 1L}) {
+            std::vector<uint8_t> other(size_t(long(plain.size()) + delta));
+            std::copy_n(plain.begin(), std::min(plain.size(), other.size()), other.begin());
+            uLongf zlen = compressBound(uLong(other.size()));
+            std::vector<uint8_t> z(zlen);
+            ASSERT_EQ(compress2(z.data(), &zlen, other.data(), uLong(other.size()), 6), Z_OK);
+            std::vector<uint8_t> bad(packed.begin(), packed.begin() + long(last));
+            const uint32_t zlen32 = uint32_t(zlen);
+            std::memcpy(bad.data() + 4 + 4 * size_t(count - 1), &zlen32, 4);
+            bad.insert(bad.end(), z.begin(), z.begin() + long(zlen));
+            expect_refused(bad, offset, delta < 0 ? "a short chunk" : "a long chunk");
+        }
+    }
     // A writer that adds fewer or more blocks than it announced is stopped.
     detail::IndexBuilder two(2);
     two.add(table[0], meta[0]);

@@ -23,7 +23,7 @@ clang++ -std=c++20 -O1 -g -DFATHOM_FUZZING -fsanitize=fuzzer-no-link,address,und
 clang++ -std=c++20 -O1 -g -DFATHOM_FUZZING -fsanitize=fuzzer,address,undefined -Wno-unknown-pragmas \
   -I"$root/core/include" -I"$root/codec/include" "$root/tests/fuzz/fvb_reader_fuzz.cpp" \
   "$root"/codec/src/{wavelet,block_codec,block_decode,cpu,crc32c,fvb_index,fvb_reader}.cpp "$work/wavelet_avx2.o" \
-  "$root"/core/src/{error,isa,math,volume,parallel,huge_pages}.cpp -ltbb -lz -o "$work/fuzz"
+  "$root"/core/src/{error,isa,math,volume,parallel,huge_pages}.cpp -ltbb -lz -ldeflate -o "$work/fuzz"
 mkdir -p "$work/corpus"
 "$fathom" phantom --dims 20,18,40 --spacing 20,20,45 -o "$work/p.nrrd" >/dev/null
 "$fathom" pack "$work/p.nrrd" -o "$work/corpus/lossless.fvb" >/dev/null
