@@ -3,6 +3,7 @@ add_library(fathom_core
   src/math.cpp
   src/volume.cpp
   src/volume_io.cpp
+  src/volume_headers.cpp
   src/modules.cpp
   src/slice_positions.cpp
   src/nrrd_writer.cpp

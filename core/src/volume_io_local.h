@@ -10,6 +10,7 @@
 
 #include <stdlib.h>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -65,6 +66,28 @@ void inflate(const std::string& path, size_t limit, const Sink& sink) {
     FATHOM_THROW_IF(gzclose(f) != Z_OK, CorruptData, "%s: the gzip stream is truncated",
                     path.c_str());
 }
+
+/// What fathom needs from a NIfTI-1 header besides what ITK reads.
+struct NiftiHeader {
+    int datatype = 0;
+    double slope = 0, intercept = 0;
+};
+/// NIfTI-1 sanity before ITK sees the file (ITK accepts short files and bad magic), and the
+/// header fields needed to keep stored integers beside scl_slope/scl_inter.
+NiftiHeader check_nifti(const std::string& path, bool spacing_given);
+
+/// A MetaImage header: its `key = value` lines up to ElementDataFile (within the file's first
+/// 64 KiB), keys in lower case, and where the data after them starts.
+struct MetaImageHeader {
+    std::map<std::string, std::string> field;
+    size_t data_at = 0;
+};
+/// What ITK's MetaImage reader would hang on (NDims = -1), misread (NDims = 3.5 as 3) or answer
+/// with its own lines on stdout before failing: refused first, by field. Returns the header.
+MetaImageHeader check_metaimage_header(const std::string& path);
+/// MetaImage with ElementDataFile = LOCAL, uncompressed: the data after the header must be
+/// complete.
+void check_metaimage(const std::string& path, const MetaImageHeader& header, size_t image_bytes);
 
 /// Unwraps one .dcm.gz into `out`; refuses files that inflate beyond 2 GiB.
 void gunzip_file(const std::filesystem::path& in, const std::filesystem::path& out);
