@@ -10,6 +10,10 @@
 #include <fathom/core/temp_files.h>
 #include <fathom/core/text_file.h>
 
+#include <emmintrin.h>
+
+#include <unistd.h>
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -18,7 +22,6 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <unistd.h>
 
 namespace fathom {
 
@@ -224,6 +227,191 @@ void choose_step(const int32_t* blk, const int32_t* coeffs, const Vec3i& ext, do
     cb.qstep = uint32_t(kSteps[lo]);
 }
 
+/// |v| of four integers above −2^31.
+inline __m128i abs4(__m128i v) {
+    const __m128i sign = _mm_srai_epi32(v, 31);
+    return _mm_sub_epi32(_mm_xor_si128(v, sign), sign);
+}
+
+/// The larger of each pair of non-negative integers.
+inline __m128i max4(__m128i a, __m128i b) {
+    const __m128i gt = _mm_cmpgt_epi32(a, b);
+    return _mm_or_si128(_mm_and_si128(gt, a), _mm_andnot_si128(gt, b));
+}
+
+/// acc (two 64-bit sums) + the squares of a's four non-negative integers below 2^31.
+inline __m128i add_squares4(__m128i acc, __m128i a) {
+    const __m128i odd = _mm_srli_epi64(a, 32);
+    return _mm_add_epi64(_mm_add_epi64(acc, _mm_mul_epu32(a, a)), _mm_mul_epu32(odd, odd));
+}
+
+inline uint64_t sum64(__m128i v) {
+    alignas(16) uint64_t lanes[2];
+    _mm_store_si128(reinterpret_cast<__m128i*>(lanes), v);
+    return lanes[0] + lanes[1];
+}
+
+inline uint32_t max32(__m128i v) {
+    alignas(16) uint32_t lanes[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(lanes), v);
+    return std::max(std::max(lanes[0], lanes[1]), std::max(lanes[2], lanes[3]));
+}
+
+/// Σ v² of `count` integers (a multiple of 4) with |v| < 2^18 (wavelet coefficients).
+uint64_t sum_squares(const int32_t* v, int count) {
+    __m128i acc = _mm_setzero_si128();
+    for (int i = 0; i < count; i += 4)
+        acc = add_squares4(acc, abs4(_mm_loadu_si128(reinterpret_cast<const __m128i*>(v + i))));
+    return sum64(acc);
+}
+
+/// Max |d| and Σ d² of d = decoded − input over the block's true extent, for a level whose
+/// sample x stands for voxels [x << Shift, (x + 1) << Shift) on each axis. Integers
+/// (|d| < 2^18), so any order of the sums gives the same figures: full rows (the true
+/// extent's x is 16 in most blocks) go four voxels at a time in SSE2, which every x86-64
+/// has; the rows of narrower blocks one voxel at a time.
+template <int Shift>
+void level_error(const int32_t* dec, const int32_t* blk, const Vec3i& ext, uint32_t& emax,
+                 uint64_t& ess) {
+    alignas(16) int32_t row[S];
+    __m128i mx4 = _mm_setzero_si128(), ss4 = _mm_setzero_si128();
+    uint32_t mx = 0;
+    uint64_t ss = 0;
+    for (int z = 0; z < ext.z; ++z)
+        for (int y = 0; y < ext.y; ++y) {
+            const int32_t* coarse = dec + ((z >> Shift) * S + (y >> Shift)) * S;
+            for (int x = 0; x < S; ++x) row[x] = coarse[x >> Shift];
+            const int32_t* in = blk + (z * S + y) * S;
+            if (ext.x == S) {
+                for (int x = 0; x < S; x += 4) {
+                    const __m128i d =
+                        _mm_sub_epi32(_mm_load_si128(reinterpret_cast<const __m128i*>(row + x)),
+                                      _mm_loadu_si128(reinterpret_cast<const __m128i*>(in + x)));
+                    const __m128i a = abs4(d);
+                    mx4 = max4(a, mx4);
+                    ss4 = add_squares4(ss4, a);
+                }
+                continue;
+            }
+            for (int x = 0; x < ext.x; ++x) {
+                const int32_t d = row[x] - in[x];
+                const uint32_t a = uint32_t(d < 0 ? -d : d);
+                mx = std::max(mx, a);
+                ss += uint64_t(a) * a;
+            }
+        }
+    emax = std::max(mx, max32(mx4));
+    ess = ss + sum64(ss4);
+}
+
+/// The voxels of the true extent, visited a row at a time: f(row, count).
+template <class F>
+void for_rows(const int32_t* blk, const Vec3i& ext, const F& f) {
+    for (int z = 0; z < ext.z; ++z)
+        for (int y = 0; y < ext.y; ++y) f(blk + (z * S + y) * S, ext.x);
+}
+
+/// The block's physical min, max, mean and 8-segment histogram (BlockMeta), the same floats
+/// as the direct per-voxel computation (kept below as the general case) but mostly in
+/// integers. The physical value v(s) = slope·s + intercept of a stored s is monotone in s
+/// (each rounding is), so the extremes are v of the stored extremes, and a voxel's segment,
+/// min(7, ⌊(v − min)/w⌋), is monotone in s too: segment k starts at a stored threshold,
+/// found by bisection with the same expression, and the segments are counted by comparing
+/// the stored integers with the thresholds. With an integer rescale (CT's) every v and every
+/// partial sum of them is an integer below 2^53, so the double sum is exact and equals the
+/// integer one; otherwise the mean is summed in doubles voxel by voxel, as before.
+void value_summary(const int32_t* blk, const Vec3i& ext, const Rescale& rs, BlockMeta& m) {
+    const int nvox = ext.x * ext.y * ext.z;
+    int32_t smin = std::numeric_limits<int32_t>::max(), smax = std::numeric_limits<int32_t>::min();
+    int64_t ssum = 0;
+    for_rows(blk, ext, [&](const int32_t* row, int n) {
+        for (int x = 0; x < n; ++x) {
+            smin = std::min(smin, row[x]);
+            smax = std::max(smax, row[x]);
+            ssum += row[x];
+        }
+    });
+    const double v_min = rs.to_physical(smin), v_max = rs.to_physical(smax);
+    const double lo = std::min(v_min, v_max), hi = std::max(v_min, v_max);
+    const bool integral = rs.slope == std::nearbyint(rs.slope) && std::abs(rs.slope) <= 65536 &&
+                          rs.intercept == std::nearbyint(rs.intercept) &&
+                          std::abs(rs.intercept) <= 2147483648.0;  // stored |s| < 2^16
+    double sum = 0;
+    if (integral) {
+        sum = double(int64_t(rs.slope) * ssum + int64_t(rs.intercept) * nvox);
+    } else {
+        for_rows(blk, ext, [&](const int32_t* row, int n) {
+            for (int x = 0; x < n; ++x) sum += rs.to_physical(row[x]);
+        });
+    }
+    m.min = float(lo);
+    m.max = float(hi);
+    m.mean = float(sum / nvox);
+    m.voxels = uint16_t(nvox);
+    const double w = (hi - lo) / 8.0;
+    std::fill(std::begin(m.histogram), std::end(m.histogram), uint16_t(0));
+    if (!(w > 0)) {
+        m.histogram[0] = uint16_t(nvox);
+        return;
+    }
+    auto segment = [&](int32_t s) { return std::min(7, int((rs.to_physical(s) - lo) / w)); };
+    // at_least[k]: the voxels whose segment is k or above, k = 1..7. With a positive slope
+    // those are the stored values from a threshold up, else from one down.
+    const bool rising = rs.slope > 0;
+    int32_t bound[8] = {};
+    for (int k = 1; k < 8; ++k) {
+        // rising: the least s in [smin, smax + 1] with segment(s) >= k (smax + 1: none);
+        // falling: the greatest s in [smin − 1, smax] with segment(s) >= k.
+        int64_t a = smin, b = int64_t(smax) + 1;  // the answer lies in [a, b]
+        if (rising) {
+            while (a < b) {
+                const int64_t mid = a + (b - a) / 2;
+                if (segment(int32_t(mid)) >= k)
+                    b = mid;
+                else
+                    a = mid + 1;
+            }
+            bound[k] = int32_t(a - 1);  // at least k: s > bound
+        } else {
+            a = int64_t(smin) - 1;
+            b = smax;
+            while (a < b) {
+                const int64_t mid = a + (b - a + 1) / 2;
+                if (segment(int32_t(mid)) >= k)
+                    a = mid;
+                else
+                    b = mid - 1;
+            }
+            bound[k] = int32_t(a + 1);  // at least k: s < bound
+        }
+    }
+    uint32_t at_least[8] = {};
+    __m128i count[8];
+    for (int k = 1; k < 8; ++k) count[k] = _mm_setzero_si128();
+    for_rows(blk, ext, [&](const int32_t* row, int n) {
+        int x = 0;
+        for (; x + 4 <= n; x += 4) {
+            const __m128i s4 = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x));
+            for (int k = 1; k < 8; ++k) {
+                const __m128i t = _mm_set1_epi32(bound[k]);
+                count[k] = _mm_sub_epi32(count[k],
+                                         rising ? _mm_cmpgt_epi32(s4, t) : _mm_cmpgt_epi32(t, s4));
+            }
+        }
+        for (; x < n; ++x)
+            for (int k = 1; k < 8; ++k)
+                at_least[k] += rising ? row[x] > bound[k] : row[x] < bound[k];
+    });
+    for (int k = 1; k < 8; ++k) {
+        alignas(16) uint32_t lanes[4];
+        _mm_store_si128(reinterpret_cast<__m128i*>(lanes), count[k]);
+        at_least[k] += lanes[0] + lanes[1] + lanes[2] + lanes[3];
+    }
+    at_least[0] = uint32_t(nvox);
+    for (int k = 0; k < 8; ++k)
+        m.histogram[k] = uint16_t(at_least[k] - (k < 7 ? at_least[k + 1] : 0));
+}
+
 /// Codes one block and computes its metadata (physical units).
 void code_block(const int32_t* blk, const Vec3i& ext, const Rescale& rs, double limit_stored,
                 bool lossy, CodedBlock& cb) {
@@ -237,43 +425,25 @@ void code_block(const int32_t* blk, const Vec3i& ext, const Rescale& rs, double 
 
     BlockMeta& m = cb.meta;
     const int nvox = ext.x * ext.y * ext.z;
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo, sum = 0;
-    for (int z = 0; z < ext.z; ++z)
-        for (int y = 0; y < ext.y; ++y)
-            for (int x = 0; x < ext.x; ++x) {
-                const double v = rs.to_physical(blk[(z * S + y) * S + x]);
-                lo = std::min(lo, v);
-                hi = std::max(hi, v);
-                sum += v;
-            }
-    m.min = float(lo);
-    m.max = float(hi);
-    m.mean = float(sum / nvox);
-    m.voxels = uint16_t(nvox);
-    const double w = (hi - lo) / 8.0;
-    for (int z = 0; z < ext.z; ++z)
-        for (int y = 0; y < ext.y; ++y)
-            for (int x = 0; x < ext.x; ++x) {
-                const double v = rs.to_physical(blk[(z * S + y) * S + x]);
-                const int seg = w > 0 ? std::min(7, int((v - lo) / w)) : 0;
-                ++m.histogram[seg];
-            }
+    value_summary(blk, ext, rs, m);
 
     // Detail RMS: the coefficients a level-n decode leaves out (all finer steps): the sum of
     // every square less the n³ corner's. In integers (|c| < 2^18, so every sum is below 2^53
     // and equals the double sum it replaces).
     const double slope = std::abs(rs.slope);
-    int64_t all = 0;
-    for (int i = 0; i < kBlockVoxels; ++i) all += int64_t(c[i]) * c[i];
+    const uint64_t all = sum_squares(c, kBlockVoxels);
     for (int li = 0; li < 4; ++li) {
         const int n = kBlockLevels[li];
-        int64_t corner = 0;
+        uint64_t corner = 0;
         for (int z = 0; z < n; ++z)
-            for (int y = 0; y < n; ++y)
-                for (int x = 0; x < n; ++x) {
-                    const int64_t d = c[(z * S + y) * S + x];
-                    corner += d * d;
+            for (int y = 0; y < n; ++y) {
+                const int32_t* r = c + (z * S + y) * S;
+                if (n >= 4) {
+                    corner += sum_squares(r, n);
+                } else {
+                    for (int x = 0; x < n; ++x) corner += uint64_t(int64_t(r[x]) * r[x]);
                 }
+            }
         m.detail_rms[li] =
             float(slope * std::sqrt(double(all - corner) / double(kBlockVoxels - n * n * n)));
     }
@@ -287,21 +457,19 @@ void code_block(const int32_t* blk, const Vec3i& ext, const Rescale& rs, double 
     quantize_details(rec, int(cb.qstep));
     cb.max_error = 0;
     for (int li = 0; li < (cb.qstep == 1 ? 4 : 5); ++li) {
-        const int n = kBlockLevels[li], shift = 4 - li;  // voxel x lies in sample x >> shift
-        std::copy(rec, rec + kBlockVoxels, dec);
+        // wavelet_inverse_53 reads and writes [0, n)³ only: copy just that corner.
+        const int n = kBlockLevels[li];
+        for (int z = 0; z < n; ++z)
+            for (int y = 0; y < n; ++y)
+                std::copy_n(rec + (z * S + y) * S, n, dec + (z * S + y) * S);
         wavelet_inverse_53(dec, n);
-        int32_t emax = 0;
-        int64_t ess = 0;
-        for (int z = 0; z < ext.z; ++z)
-            for (int y = 0; y < ext.y; ++y) {
-                const int32_t* coarse = dec + ((z >> shift) * S + (y >> shift)) * S;
-                const int32_t* in = blk + (z * S + y) * S;
-                for (int x = 0; x < ext.x; ++x) {
-                    const int32_t d = coarse[x >> shift] - in[x];
-                    emax = std::max(emax, d < 0 ? -d : d);
-                    ess += int64_t(d) * d;
-                }
-            }
+        uint32_t emax = 0;
+        uint64_t ess = 0;
+        // Voxel x lies in sample x >> (4 − li).
+        static constexpr void (*kLevelError[5])(const int32_t*, const int32_t*, const Vec3i&,
+                                                uint32_t&, uint64_t&) = {
+            level_error<4>, level_error<3>, level_error<2>, level_error<1>, level_error<0>};
+        kLevelError[li](dec, blk, ext, emax, ess);
         if (li < 4) {
             m.error_max[li] = float(slope * double(emax));
             m.error_rms[li] = float(slope * std::sqrt(double(ess) / nvox));

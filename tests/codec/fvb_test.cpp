@@ -232,53 +232,72 @@ TEST(Fvb, LossyMeetsMaxError) {
 
 TEST(Fvb, MetadataMatchesDecodedVoxels) {
     const std::string dir = scratch_dir("fvb");
-    const Volume v = small_body();
-    pack_volume(v, dir + "/v.fvb");
-    const FvbReader r(dir + "/v.fvb");
-    for (size_t b = 0; b < r.block_count(); ++b) {
-        const Vec3i o = r.grid().origin(b), ext = r.grid().extent(b);
-        double lo = 1e30, hi = -1e30, sum = 0;
-        std::vector<double> vals;
-        for (int z = 0; z < ext.z; ++z)
-            for (int y = 0; y < ext.y; ++y)
-                for (int x = 0; x < ext.x; ++x) {
-                    const double p = v.physical(o.x + x, o.y + y, o.z + z);
-                    lo = std::min(lo, p);
-                    hi = std::max(hi, p);
-                    sum += p;
-                    vals.push_back(p);
-                }
-        const BlockMeta& m = r.meta(b);
-        ASSERT_EQ(m.voxels, vals.size()) << "block " << b;
-        EXPECT_FLOAT_EQ(m.min, float(lo));
-        EXPECT_FLOAT_EQ(m.max, float(hi));
-        // The packed value ranges the LOD classification reads are the same numbers.
-        ASSERT_EQ(r.value_ranges().size(), r.block_count());
-        EXPECT_FLOAT_EQ(r.value_ranges()[b][0], float(lo)) << "block " << b;
-        EXPECT_FLOAT_EQ(r.value_ranges()[b][1], float(hi)) << "block " << b;
-        EXPECT_NEAR(m.mean, sum / double(vals.size()), 1e-3 * std::max(1.0, std::abs(sum / double(vals.size()))));
-        uint32_t total = 0;
-        for (uint16_t c : m.histogram) total += c;
-        EXPECT_EQ(total, vals.size());  // padding never enters the histogram
-        // The per-level errors are those of the decoded coarse samples: sample (x,y,z) of
-        // level n stands for the voxels [x·16/n, (x+1)·16/n) of each axis.
-        std::vector<int32_t> dec(kBlockVoxels);
-        for (int li = 0; li < 4; ++li) {
-            const int n = kBlockLevels[li], f = 16 / n;
-            r.decode(b, n, dec.data());
-            double emax = 0, ess = 0;
-            size_t k = 0;
+    Volume v = small_body();
+    // The body's own rescale (integral), a fractional one, and two falling ones: the packer
+    // computes the extremes and the histogram from stored thresholds, which must give the
+    // segments of the physical values themselves in every case.
+    const Rescale own = v.rescale;
+    for (const Rescale rescale :
+         {own, Rescale{2.20863, 0}, Rescale{-1, 1000}, Rescale{-0.37, 12.5}}) {
+        SCOPED_TRACE(testing::Message()
+                     << "rescale " << rescale.slope << ", " << rescale.intercept);
+        v.rescale = rescale;
+        pack_volume(v, dir + "/v.fvb");
+        const FvbReader r(dir + "/v.fvb");
+        for (size_t b = 0; b < r.block_count(); ++b) {
+            const Vec3i o = r.grid().origin(b), ext = r.grid().extent(b);
+            double lo = 1e30, hi = -1e30, sum = 0;
+            std::vector<double> vals;
             for (int z = 0; z < ext.z; ++z)
                 for (int y = 0; y < ext.y; ++y)
-                    for (int x = 0; x < ext.x; ++x, ++k) {
-                        const double c = r.rescale().to_physical(dec[size_t(((z / f) * 16 + y / f) * 16 + x / f)]);
-                        emax = std::max(emax, std::abs(c - vals[k]));
-                        ess += (c - vals[k]) * (c - vals[k]);
+                    for (int x = 0; x < ext.x; ++x) {
+                        const double p = v.physical(o.x + x, o.y + y, o.z + z);
+                        lo = std::min(lo, p);
+                        hi = std::max(hi, p);
+                        sum += p;
+                        vals.push_back(p);
                     }
-            EXPECT_NEAR(m.error_max[li], emax, 1e-3 * std::max(1.0, emax)) << "block " << b << " level " << n;
-            // RMS figures are stored as bfloat16: within 2^-8 relative (fvb_index_local.h).
-            const double rms = std::sqrt(ess / double(vals.size()));
-            EXPECT_NEAR(m.error_rms[li], rms, 1e-3 * std::max(1.0, emax) + rms / 256);
+            const BlockMeta& m = r.meta(b);
+            ASSERT_EQ(m.voxels, vals.size()) << "block " << b;
+            EXPECT_FLOAT_EQ(m.min, float(lo));
+            EXPECT_FLOAT_EQ(m.max, float(hi));
+            // The packed value ranges the LOD classification reads are the same numbers.
+            ASSERT_EQ(r.value_ranges().size(), r.block_count());
+            EXPECT_FLOAT_EQ(r.value_ranges()[b][0], float(lo)) << "block " << b;
+            EXPECT_FLOAT_EQ(r.value_ranges()[b][1], float(hi)) << "block " << b;
+            EXPECT_NEAR(m.mean, sum / double(vals.size()),
+                        1e-3 * std::max(1.0, std::abs(sum / double(vals.size()))));
+            uint32_t total = 0;
+            for (uint16_t c : m.histogram) total += c;
+            EXPECT_EQ(total, vals.size());  // padding never enters the histogram
+            // Each segment's count: min(7, ⌊(v − min)/w⌋) over the physical values, w = range/8.
+            uint16_t expect_hist[8] = {};
+            const double w = (hi - lo) / 8.0;
+            for (const double p : vals) ++expect_hist[w > 0 ? std::min(7, int((p - lo) / w)) : 0];
+            for (int k = 0; k < 8; ++k)
+                ASSERT_EQ(m.histogram[k], expect_hist[k]) << "block " << b << " segment " << k;
+            // The per-level errors are those of the decoded coarse samples: sample (x,y,z) of
+            // level n stands for the voxels [x·16/n, (x+1)·16/n) of each axis.
+            std::vector<int32_t> dec(kBlockVoxels);
+            for (int li = 0; li < 4; ++li) {
+                const int n = kBlockLevels[li], f = 16 / n;
+                r.decode(b, n, dec.data());
+                double emax = 0, ess = 0;
+                size_t k = 0;
+                for (int z = 0; z < ext.z; ++z)
+                    for (int y = 0; y < ext.y; ++y)
+                        for (int x = 0; x < ext.x; ++x, ++k) {
+                            const double c = r.rescale().to_physical(
+                                dec[size_t(((z / f) * 16 + y / f) * 16 + x / f)]);
+                            emax = std::max(emax, std::abs(c - vals[k]));
+                            ess += (c - vals[k]) * (c - vals[k]);
+                        }
+                EXPECT_NEAR(m.error_max[li], emax, 1e-3 * std::max(1.0, emax))
+                    << "block " << b << " level " << n;
+                // RMS figures are stored as bfloat16: within 2^-8 relative (fvb_index_local.h).
+                const double rms = std::sqrt(ess / double(vals.size()));
+                EXPECT_NEAR(m.error_rms[li], rms, 1e-3 * std::max(1.0, emax) + rms / 256);
+            }
         }
     }
 }
