@@ -513,27 +513,16 @@ PackStats pack_source(SlabSource& src, const std::string& in_name, const std::st
 
     detail::IndexBuilder index(grid.count());
     const size_t slab_voxels = size_t(g.dims.x) * size_t(g.dims.y) * S;
-    std::vector<int32_t> slab(slab_voxels);
     const size_t row_blocks = size_t(grid.blocks.x) * size_t(grid.blocks.y);
-    std::vector<CodedBlock> coded(row_blocks);
+    // Two of each: while one row of blocks is coded, the row before it is written and the
+    // slab after it read (parallel_invoke), so the reads and writes leave no core idle.
+    std::vector<int32_t> slab(slab_voxels), next_slab(slab_voxels);
+    std::vector<CodedBlock> coded(row_blocks), written(row_blocks);
     uint64_t stream_pos = 0;
     double max_err = 0;
-    for (int bz = 0; bz < grid.blocks.z; ++bz) {
-        const int k0 = bz * S, k1 = std::min(g.dims.z, k0 + S);
-        src.read(k0, k1, slab.data());
-        parallel_for(0, row_blocks, 1, [&](size_t r0, size_t r1) {
-            alignas(64) int32_t blk[kBlockVoxels];
-            for (size_t r = r0; r < r1; ++r) {
-                const size_t b = size_t(bz) * row_blocks + r;
-                const Vec3i o = grid.origin(b), ext = grid.extent(b);
-                gather_block(slab.data(), g.dims, k1 - k0, o, blk);
-                coded[r] = CodedBlock{};
-                code_block(blk, ext, src.rescale, limit_stored, lossy, coded[r]);
-            }
-        });
-        size_t buffered = slab.size() * sizeof(int32_t);
-        for (size_t r = 0; r < row_blocks; ++r) {
-            const CodedBlock& cb = coded[r];
+    // A coded row's streams go to the file and its records to the index, in block order.
+    auto write_row = [&](const std::vector<CodedBlock>& row) {
+        for (const CodedBlock& cb : row) {
             BlockEntry e;
             e.offset = stream_pos;
             e.ends = cb.ends;
@@ -549,12 +538,39 @@ PackStats pack_source(SlabSource& src, const std::string& in_name, const std::st
             index.add(e, cb.meta);
             out.write(reinterpret_cast<const char*>(cb.bytes.data()), std::streamsize(cb.bytes.size()));
             stream_pos += cb.bytes.size();
-            buffered += cb.bytes.capacity();
             max_err = std::max(max_err, cb.max_error);
         }
+    };
+    const int rows = grid.blocks.z;
+    src.read(0, std::min(g.dims.z, S), slab.data());
+    for (int bz = 0; bz < rows; ++bz) {
+        const int k0 = bz * S, k1 = std::min(g.dims.z, k0 + S);
+        parallel_invoke(
+            [&] {
+                parallel_for(0, row_blocks, 1, [&](size_t r0, size_t r1) {
+                    alignas(64) int32_t blk[kBlockVoxels];
+                    for (size_t r = r0; r < r1; ++r) {
+                        const size_t b = size_t(bz) * row_blocks + r;
+                        const Vec3i o = grid.origin(b), ext = grid.extent(b);
+                        gather_block(slab.data(), g.dims, k1 - k0, o, blk);
+                        coded[r] = CodedBlock{};
+                        code_block(blk, ext, src.rescale, limit_stored, lossy, coded[r]);
+                    }
+                });
+            },
+            [&] {
+                if (bz > 0) write_row(written);
+                if (bz + 1 < rows) src.read(k1, std::min(g.dims.z, k1 + S), next_slab.data());
+            });
+        size_t buffered = 2 * slab.size() * sizeof(int32_t);
+        for (size_t r = 0; r < row_blocks; ++r)
+            buffered += coded[r].bytes.capacity() + written[r].bytes.capacity();
         stats.peak_buffer_bytes = std::max(stats.peak_buffer_bytes, buffered);
+        std::swap(slab, next_slab);
+        std::swap(coded, written);
         if (options.progress) options.progress(size_t(k1), size_t(g.dims.z));
     }
+    write_row(written);
     FATHOM_THROW_IF(!out, Io, "%s: write failed (disk full?)", out_path.c_str());
 
     // The block index after the streams.

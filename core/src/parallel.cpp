@@ -5,6 +5,7 @@
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/partitioner.h>
 
 #include <algorithm>
@@ -36,6 +37,10 @@ void parallel_for(size_t begin, size_t end, size_t grain,
     tbb::parallel_for(tbb::blocked_range<size_t>(begin, end, std::max<size_t>(1, grain)),
                       [&](const tbb::blocked_range<size_t>& r) { body(r.begin(), r.end()); },
                       tbb::simple_partitioner());
+}
+
+void parallel_invoke(const std::function<void()>& a, const std::function<void()>& b) {
+    tbb::parallel_invoke(a, b);
 }
 
 void parallel_for_2d(int width, int height, int tile,

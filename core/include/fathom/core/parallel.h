@@ -31,6 +31,11 @@ class ThreadLimit {
 void parallel_for(size_t begin, size_t end, size_t grain,
                   const std::function<void(size_t, size_t)>& body);
 
+/// Runs a() and b(), at once when a worker is free (each may run parallel loops), and returns
+/// when both have. An exception from either is rethrown here once neither is running (the
+/// other may then not have run at all).
+void parallel_invoke(const std::function<void()>& a, const std::function<void()>& b);
+
 /// Calls body(x0, x1, y0, y1) over tiles of a width × height image.
 void parallel_for_2d(int width, int height, int tile,
                      const std::function<void(int, int, int, int)>& body);
