@@ -182,6 +182,15 @@ struct CodedBlock {
 
 /// Gathers block b of a slab (slices z0..z0+nz of the volume) with edge replication.
 void gather_block(const int32_t* slab, const Vec3i& dims, int nz, const Vec3i& o, int32_t* blk) {
+    if (nz == S && o.x + S <= dims.x && o.y + S <= dims.y) {  // inside: whole rows
+        for (int z = 0; z < S; ++z)
+            for (int y = 0; y < S; ++y)
+                std::memcpy(blk + (z * S + y) * S,
+                            slab + (size_t(z) * size_t(dims.y) + size_t(o.y + y)) * size_t(dims.x) +
+                                size_t(o.x),
+                            S * sizeof(int32_t));
+        return;
+    }
     for (int z = 0; z < S; ++z) {
         const int sz = std::min(z, nz - 1);
         for (int y = 0; y < S; ++y) {
