@@ -192,12 +192,13 @@ const OiioModule& oiio_module(const char* action, const std::string& path) {
         module.free = reinterpret_cast<FathomOiioFree>(at[2]);
         return module;
     }
-    throw Error(ErrorCode::Unsupported,
-                detail::format("cannot %s image '%s': formats other than PNG need fathom's OpenImageIO "
-                               "module %s, not found in %s%s; set FATHOM_MODULE_DIR to the folder that "
-                               "holds it, or use .png",
-                               action, path.c_str(), FATHOM_OIIO_MODULE,
-                               tried.empty() ? "(nowhere)" : tried.c_str(), failure.c_str()));
+    throw Error(
+        ErrorCode::Unsupported,
+        detail::format("cannot %s image '%s': formats other than PNG need fathom's OpenImageIO "
+                       "module %s, which could not be loaded from %s%s; set FATHOM_MODULE_DIR "
+                       "to the folder that holds it, or use .png",
+                       action, path.c_str(), FATHOM_OIIO_MODULE,
+                       tried.empty() ? "(nowhere)" : tried.c_str(), failure.c_str()));
 }
 
 // ---------------------------------------------------------------------------------------

@@ -101,8 +101,9 @@ const ItkModule& itk_module(const std::string& path) {
                                  abi, kItkAbi);
     }
     FATHOM_THROW(Unsupported,
-                 "%s: NRRD, MetaImage, NIfTI and DICOM volumes need fathom's ITK module %s, not "
-                 "found in %s%s; set FATHOM_MODULE_DIR to the folder that holds it",
+                 "%s: NRRD, MetaImage, NIfTI and DICOM volumes need fathom's ITK module %s, which "
+                 "could not be loaded from %s%s; set FATHOM_MODULE_DIR to the folder that holds "
+                 "it",
                  path.c_str(), FATHOM_ITK_MODULE, tried.empty() ? "(nowhere)" : tried.c_str(),
                  failure.c_str());
 }

@@ -348,6 +348,16 @@ TEST(Cli, VolumeFilesNeedTheItkModuleAndFvbFilesDoNot) {
     EXPECT_EQ(fvb_info.exit_code, 0) << fvb_info.out;
     EXPECT_EQ(fvb_render.exit_code, 0) << fvb_render.out;
     EXPECT_EQ(nrrd_render.exit_code, 0) << nrrd_render.out;
+    // A damaged module (not a shared object at all) is named with the loader's complaint.
+    const std::string broken = dir + "/broken";
+    fs::create_directories(broken);
+    write_file(broken + "/libfathom_volume_itk.so", "not an ELF file");
+    ::setenv("FATHOM_MODULE_DIR", broken.c_str(), 1);
+    const auto damaged = run_fathom("info '" + mha + "'");
+    ::unsetenv("FATHOM_MODULE_DIR");
+    EXPECT_EQ(damaged.exit_code, 3) << damaged.out;
+    EXPECT_NE(damaged.out.find("libfathom_volume_itk.so"), std::string::npos) << damaged.out;
+    EXPECT_NE(damaged.out.find(broken), std::string::npos) << damaged.out;
     // Found in the build folder by default.
     const auto found = run_fathom("info '" + mha + "'");
     EXPECT_EQ(found.exit_code, 0) << found.out;
