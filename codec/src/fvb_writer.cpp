@@ -104,7 +104,8 @@ class RawNrrdSource final : public SlabSource {
     void read(int k0, int k1, int32_t* out) override {
         const size_t slice = size_t(geometry.dims.x) * size_t(geometry.dims.y);
         const size_t bpv = voxel_bytes(original);
-        std::vector<char> buf(size_t(k1 - k0) * slice * bpv);
+        m_buf.resize(size_t(k1 - k0) * slice * bpv);  // reused: no zero-filling a slab each time
+        std::vector<char>& buf = m_buf;
         m_in.seekg(std::streamoff(m_layout.data_offset + size_t(k0) * slice * bpv));
         m_in.read(buf.data(), std::streamsize(buf.size()));
         FATHOM_THROW_IF(!m_in, CorruptData, "%s: slices %d..%d cannot be read; the file is truncated",
@@ -127,6 +128,7 @@ class RawNrrdSource final : public SlabSource {
   private:
     RawNrrdLayout m_layout;
     std::ifstream m_in;
+    std::vector<char> m_buf;
     std::string m_path;
 };
 
@@ -562,7 +564,10 @@ PackStats pack_source(SlabSource& src, const std::string& in_name, const std::st
                         const size_t b = size_t(bz) * row_blocks + r;
                         const Vec3i o = grid.origin(b), ext = grid.extent(b);
                         gather_block(slab.data(), g.dims, k1 - k0, o, blk);
+                        // Fresh figures, but the stream buffer keeps its capacity.
+                        std::vector<uint8_t> bytes = std::move(coded[r].bytes);
                         coded[r] = CodedBlock{};
+                        coded[r].bytes = std::move(bytes);
                         code_block(blk, ext, src.rescale, limit_stored, lossy, coded[r]);
                     }
                 });
