@@ -13,5 +13,8 @@ bool cpu_has_bmi2();
 /// The two builds of the inverse transform (wavelet_inverse_53 picks one), for tests.
 void wavelet_inverse_53_baseline(int32_t* block, int n);
 void wavelet_inverse_53_avx2(int32_t* block, int n);
+/// The two builds of the forward transform (wavelet_forward_53 picks one), for tests.
+void wavelet_forward_53_baseline(int32_t* block);
+void wavelet_forward_53_avx2(int32_t* block);
 
 }  // namespace fathom::detail

@@ -1,6 +1,7 @@
-// The inverse 5/3 transform built with -mavx2 -O2; wavelet_inverse_53 calls it only where the CPU
-// has AVX2. The y and z passes are the shared templates, vectorized 8 wide by the compiler; the
-// x pass of the 16³ step, a scalar loop there, is one line per register pair here.
+// The 5/3 transforms built with -mavx2 -O2; wavelet_inverse_53 and wavelet_forward_53 call them
+// only where the CPU has AVX2. The y and z passes are the shared templates, vectorized 8 wide by
+// the compiler; the x pass of the 16³ step, a scalar loop there, is one line per register pair
+// here.
 #include "cpu_local.h"
 
 #include <fathom/codec/wavelet.h>
@@ -17,6 +18,8 @@ constexpr bool kHasInverseX16 = true;
 void inverse_x16(int32_t* x);
 
 #include "wavelet_inverse.inc"
+// After the inverse templates, whose lifting steps it uses.
+#include "wavelet_forward.inc"
 
 /// A line of 16 in Mallat order (lo[0..7] then hi[0..7]) back to samples, as inverse_x<16>:
 /// even[i] = lo[i] − ⌊(hi[i−1] + hi[i] + 2)/4⌋ with hi[−1] = hi[0], then
@@ -40,6 +43,10 @@ void inverse_x16(int32_t* x) {
 
 void wavelet_inverse_53_avx2(int32_t* b, int n) {
     avx2::inverse_53(b, n);
+}
+
+void wavelet_forward_53_avx2(int32_t* b) {
+    avx2::forward_53(b);
 }
 
 }  // namespace fathom::detail

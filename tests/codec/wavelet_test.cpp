@@ -181,6 +181,24 @@ TEST(Crc32c, KnownValueIncrementalAndBothBuilds) {
         EXPECT_EQ(detail::crc32c_table(data.data(), n, 123), detail::crc32c_sse42(data.data(), n, 123)) << n;
 }
 
+TEST(Wavelet, BothForwardBuildsAgree) {
+    if (!isa_supported(Isa::Avx2)) {
+        GTEST_SKIP() << "this CPU lacks AVX2: only the baseline forward transform runs here";
+    }
+    std::mt19937 rng(23);
+    for (int kind = 0; kind < 8; ++kind) {
+        // Real-looking blocks, and raw extremes that wrap.
+        std::vector<int32_t> a =
+            kind < 7 ? block_of(kind, rng) : std::vector<int32_t>(kBlockVoxels);
+        if (kind == 7)
+            for (auto& v : a) v = int32_t(rng());
+        std::vector<int32_t> b = a;
+        detail::wavelet_forward_53_baseline(a.data());
+        detail::wavelet_forward_53_avx2(b.data());
+        ASSERT_EQ(a, b) << "kind " << kind;
+    }
+}
+
 TEST(Wavelet, BothInverseBuildsAgree) {
     if (!isa_supported(Isa::Avx2)) {
         GTEST_SKIP() << "this CPU lacks AVX2: only the baseline inverse runs here";
