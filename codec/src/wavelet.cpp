@@ -15,8 +15,9 @@
 namespace fathom {
 
 namespace detail::baseline {
-constexpr bool kHasInverseX16 = false;
+constexpr bool kHasInverseX16 = false, kHasForwardX16 = false;
 inline void inverse_x16(int32_t*) {}
+inline void forward_x16(int32_t*) {}
 #include "wavelet_inverse.inc"
 // After the inverse templates, whose lifting steps it uses.
 #include "wavelet_forward.inc"

@@ -1,7 +1,8 @@
 // The forward 5/3 transform's templates, included after wavelet_inverse.inc (whose S and
 // wrapping lifting steps they use) by wavelet.cpp (baseline x86-64) and wavelet_avx2.cpp
 // (built with -mavx2), each inside its own namespace, under the same rules as that file: no
-// includes, no standard-library templates. The y and z passes lift whole rows of n values,
+// includes, no standard-library templates. The includer declares kHasForwardX16 and, where it
+// is true, forward_x16: a wider x step for 16-long lines. The y and z passes lift whole rows of n values,
 // n a constant, which the compiler vectorizes to the build's width.
 
 /// One forward level along x of a contiguous line of n values.
@@ -45,7 +46,13 @@ void forward_rows(int32_t* base, int stride) {
 template <int n>
 void forward_level(int32_t* b) {
     for (int z = 0; z < n; ++z)
-        for (int y = 0; y < n; ++y) forward_x<n>(b + (z * S + y) * S);
+        for (int y = 0; y < n; ++y) {
+            if constexpr (n == 16 && kHasForwardX16) {
+                forward_x16(b + (z * S + y) * S);  // the includer's wider line
+            } else {
+                forward_x<n>(b + (z * S + y) * S);
+            }
+        }
     for (int z = 0; z < n; ++z) forward_rows<n>(b + z * S * S, S);  // along y
     for (int y = 0; y < n; ++y) forward_rows<n>(b + y * S, S * S);  // along z
 }
