@@ -203,41 +203,6 @@ void gather_block(const int32_t* slab, const Vec3i& dims, int nz, const Vec3i& o
     }
 }
 
-/// Max |error| over the true extent of a full decode with quantizer step q (stored units),
-/// from the block's forward coefficients as the decoder reconstructs them (no entropy coding).
-double max_error_at(const int32_t* blk, const int32_t* coeffs, const Vec3i& ext, int q) {
-    alignas(64) int32_t dec[kBlockVoxels];
-    std::copy(coeffs, coeffs + kBlockVoxels, dec);
-    quantize_details(dec, q);
-    wavelet_inverse_53(dec, kBlockSize);
-    int32_t e = 0;  // |differences| of integers below 2^31: exact
-    for (int z = 0; z < ext.z; ++z)
-        for (int y = 0; y < ext.y; ++y) {
-            const int i = (z * S + y) * S;
-            for (int x = 0; x < ext.x; ++x) {
-                const int32_t d = dec[i + x] - blk[i + x];
-                e = std::max(e, d < 0 ? -d : d);
-            }
-        }
-    return double(e);
-}
-
-/// Quantizer steps tried in lossy mode, growing by about √2.
-constexpr int kSteps[] = {1,   2,   3,   4,    6,    8,    11,   16,   23,   32,   45,    64,   90,
-                          128, 181, 256, 362, 512, 724, 1024, 1448, 2048, 2896, 4096, 5793, 8192};
-
-/// The largest step whose full-resolution error stays within `limit` (stored units).
-void choose_step(const int32_t* blk, const int32_t* coeffs, const Vec3i& ext, double limit,
-                 CodedBlock& cb) {
-    int lo = 0, hi = int(std::size(kSteps)) - 1;  // kSteps[lo] is known to satisfy (lossless)
-    while (lo < hi) {
-        const int mid = (lo + hi + 1) / 2;
-        if (max_error_at(blk, coeffs, ext, kSteps[mid]) <= limit) lo = mid;
-        else hi = mid - 1;
-    }
-    cb.qstep = uint32_t(kSteps[lo]);
-}
-
 /// |v| of four integers above −2^31.
 inline __m128i abs4(__m128i v) {
     const __m128i sign = _mm_srai_epi32(v, 31);
@@ -291,7 +256,11 @@ void level_error(const int32_t* dec, const int32_t* blk, const Vec3i& ext, uint3
     for (int z = 0; z < ext.z; ++z)
         for (int y = 0; y < ext.y; ++y) {
             const int32_t* coarse = dec + ((z >> Shift) * S + (y >> Shift)) * S;
-            for (int x = 0; x < S; ++x) row[x] = coarse[x >> Shift];
+            if constexpr (Shift == 0) {
+                __builtin_memcpy(row, coarse, sizeof row);
+            } else {
+                for (int x = 0; x < S; ++x) row[x] = coarse[x >> Shift];
+            }
             const int32_t* in = blk + (z * S + y) * S;
             if (ext.x == S) {
                 for (int x = 0; x < S; x += 4) {
@@ -313,6 +282,37 @@ void level_error(const int32_t* dec, const int32_t* blk, const Vec3i& ext, uint3
         }
     emax = std::max(mx, max32(mx4));
     ess = ss + sum64(ss4);
+}
+
+/// Max |error| over the true extent of a full decode with quantizer step q (stored units),
+/// from the block's forward coefficients as the decoder reconstructs them (no entropy coding).
+double max_error_at(const int32_t* blk, const int32_t* coeffs, const Vec3i& ext, int q) {
+    alignas(64) int32_t dec[kBlockVoxels];
+    std::copy(coeffs, coeffs + kBlockVoxels, dec);
+    quantize_details(dec, q);
+    wavelet_inverse_53(dec, kBlockSize);
+    uint32_t e = 0;
+    uint64_t squares = 0;
+    level_error<0>(dec, blk, ext, e, squares);
+    return double(e);
+}
+
+/// Quantizer steps tried in lossy mode, growing by about √2.
+constexpr int kSteps[] = {1,   2,   3,   4,   6,   8,   11,   16,   23,   32,   45,   64,   90,
+                          128, 181, 256, 362, 512, 724, 1024, 1448, 2048, 2896, 4096, 5793, 8192};
+
+/// The largest step whose full-resolution error stays within `limit` (stored units).
+void choose_step(const int32_t* blk, const int32_t* coeffs, const Vec3i& ext, double limit,
+                 CodedBlock& cb) {
+    int lo = 0, hi = int(std::size(kSteps)) - 1;  // kSteps[lo] is known to satisfy (lossless)
+    while (lo < hi) {
+        const int mid = (lo + hi + 1) / 2;
+        if (max_error_at(blk, coeffs, ext, kSteps[mid]) <= limit)
+            lo = mid;
+        else
+            hi = mid - 1;
+    }
+    cb.qstep = uint32_t(kSteps[lo]);
 }
 
 /// The voxels of the true extent, visited a row at a time: f(row, count).
@@ -565,9 +565,9 @@ PackStats pack_source(SlabSource& src, const std::string& in_name, const std::st
                         const Vec3i o = grid.origin(b), ext = grid.extent(b);
                         gather_block(slab.data(), g.dims, k1 - k0, o, blk);
                         // Fresh figures, but the stream buffer keeps its capacity.
-                        std::vector<uint8_t> bytes = std::move(coded[r].bytes);
-                        coded[r] = CodedBlock{};
-                        coded[r].bytes = std::move(bytes);
+                        CodedBlock fresh;
+                        fresh.bytes = std::move(coded[r].bytes);
+                        coded[r] = std::move(fresh);
                         code_block(blk, ext, src.rescale, limit_stored, lossy, coded[r]);
                     }
                 });

@@ -9,9 +9,6 @@
 
 #include <emmintrin.h>
 
-#include <algorithm>
-#include <cstring>
-
 namespace fathom {
 
 namespace detail::baseline {
